@@ -1,0 +1,75 @@
+"""SHA-256 of the ``/pam/sample`` values of every bundled scenario.
+
+Each scenario runs through the command line (``pamtwin run NAME``) into a
+temporary MCAP; the samples are decoded and their floats hashed in the
+order of the log contract's fields (required, then optional, absent ones
+skipped), as little-endian doubles.  A change of encoding alone (JSON
+layout, compression, chunking) leaves the hash as it is; a change of any
+value changes it.  Use it to show that a refactoring preserves behaviour
+bit for bit::
+
+    python tools/hash_scenarios.py > before.txt
+    ... change the code ...
+    python tools/hash_scenarios.py | diff before.txt -
+
+The decoder here uses the ``mcap`` package directly, not pamtwin's reader,
+so that it does not move when pamtwin does.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import struct
+import subprocess
+import sys
+import tempfile
+
+# The field order of the run-log contract (docs/log-format.md).
+FIELDS = ("t_s", "angle_rad", "velocity_rad_s", "angle_ref_rad", "p1_pa", "p2_pa", "p1_ref_pa", "p2_ref_pa",
+          "u1_v", "u2_v", "f1_n", "f2_n", "payload_kg", "s1_m", "s2_m", "tau_ref_nm", "tau_ext_nm", "gap")
+
+
+def sample_hash(path: str) -> tuple[str, int]:
+    """(hex SHA-256, number of samples) of the ``/pam/sample`` values in ``path``."""
+    from mcap.reader import make_reader
+    h = hashlib.sha256()
+    n = 0
+    with open(path, "rb") as f:
+        for _schema, channel, message in make_reader(f).iter_messages(topics=["/pam/sample"]):
+            smp = json.loads(message.data)
+            for k in FIELDS:
+                if k in smp and smp[k] is not None:
+                    h.update(k.encode())
+                    h.update(struct.pack("<d", float(smp[k])))
+            h.update(struct.pack("<q", message.log_time))
+            n += 1
+    return h.hexdigest(), n
+
+
+def bundled() -> list[str]:
+    out = subprocess.run([sys.executable, "-m", "pamtwin", "scenarios"], check=True, capture_output=True, text=True)
+    return [line.split()[0] for line in out.stdout.splitlines() if line.strip()]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("scenarios", nargs="*", help="bundled names (default: all)")
+    args = ap.parse_args(argv)
+    names = args.scenarios or bundled()
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in names:
+            out = os.path.join(tmp, f"{name}.mcap")
+            r = subprocess.run([sys.executable, "-m", "pamtwin", "run", name, "-o", out, "--no-progress"],
+                               capture_output=True, text=True)
+            if not os.path.exists(out):
+                print(f"{name:20s} no log (exit {r.returncode}): {r.stderr.strip()}")
+                continue
+            digest, n = sample_hash(out)
+            print(f"{name:20s} {n:7d} {digest}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
