@@ -1,8 +1,37 @@
-"""pamtwin: a MuJoCo digital twin of a pneumatic-artificial-muscle testbed."""
-from .errors import LogError, ParameterError, PamtwinError, ScenarioError, SimulationDiverged
-from .params import TestbedParams, load_params
-from .twin import Twin
+"""pamtwin: a MuJoCo digital twin of a pneumatic-artificial-muscle testbed.
+
+The top-level names are exported lazily (PEP 562): ``import pamtwin.physics``
+or ``import pamtwin.params`` does not import MuJoCo; ``pamtwin.Twin`` does,
+on first use.
+"""
+from __future__ import annotations
+
+import importlib
 
 __version__ = "0.1.0"
-__all__ = ["Twin", "TestbedParams", "load_params", "ParameterError", "ScenarioError", "LogError",
-           "SimulationDiverged", "PamtwinError", "__version__"]
+
+#: exported name -> module that defines it
+_EXPORTS = {
+    "Twin": "pamtwin.twin",
+    "TestbedParams": "pamtwin.params",
+    "load_params": "pamtwin.params",
+    "ParameterError": "pamtwin.errors",
+    "ScenarioError": "pamtwin.errors",
+    "LogError": "pamtwin.errors",
+    "SimulationDiverged": "pamtwin.errors",
+    "PamtwinError": "pamtwin.errors",
+}
+__all__ = [*_EXPORTS, "__version__"]
+
+
+def __getattr__(name: str):
+    mod = _EXPORTS.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'pamtwin' has no attribute {name!r}")
+    value = getattr(importlib.import_module(mod), name)
+    globals()[name] = value   # later lookups skip this hook
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))

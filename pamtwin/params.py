@@ -11,8 +11,8 @@ import dataclasses
 import pathlib
 from typing import Any, Mapping
 
-from .config import build, field, load_yaml, set_dotted, to_plain
-from .errors import ParameterError
+from pamtwin.config import build, field, load_yaml, set_dotted, to_plain
+from pamtwin.errors import ParameterError
 
 MODELS_DIR = pathlib.Path(__file__).resolve().parent.parent / "models"
 DEFAULT_PARAMS = MODELS_DIR / "testbed.yaml"

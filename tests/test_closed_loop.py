@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 
 from pamtwin import ScenarioError
-from pamtwin.closed_loop import ClosedLoopDriver, nominal_plant
+from pamtwin.run.closed_loop import ClosedLoopDriver, nominal_plant
 from pamtwin.params import load_params
-from pamtwin.runner import run_scenario, scenario_params
-from pamtwin.scenario import load_scenario
-from pamtwin.twin import Twin
+from pamtwin.run.loop import run_scenario, scenario_params
+from pamtwin.run.scenario import load_scenario
+from pamtwin.twin.core import Twin
 
 
 def _run(name, sets=(), duration=1.5):

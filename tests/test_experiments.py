@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from pamtwin.log import read_log
-from pamtwin.metrics import log_metrics
-from pamtwin.runner import run_scenario
-from pamtwin.scenario import bundled, load_scenario
+from pamtwin.analysis.metrics import log_metrics
+from pamtwin.run.loop import run_scenario
+from pamtwin.run.scenario import bundled, load_scenario
 
 EXPERIMENTS = ["square-4bar", "square-2bar", "square-no-load", "sine-2s", "wide-25deg-arm", "tube-10m",
                "mass-1kg", "mass-5kg"]
@@ -69,8 +69,8 @@ def test_wide_range_with_arm_under_paper_max_error(logs):
 
 def _tracking(logs, name):
     """Metrics of a sine scenario after the start-up from rest, as the report computes them."""
-    from pamtwin.metrics import MetricSettings
-    from pamtwin.report import TRACKING_START_S
+    from pamtwin.analysis.metrics import MetricSettings
+    from pamtwin.analysis.report import TRACKING_START_S
     return log_metrics(logs[name], MetricSettings(t_start_s=TRACKING_START_S))
 
 
@@ -80,8 +80,8 @@ def test_tube_degrades_tracking_but_stays_stable(logs):
     tube = _tracking(logs, "tube-10m")
     assert tube["max_error_deg"] < 1.0          # the paper: "always less than 1 deg"
     # the paper's finding: the tube degrades tracking (same run without it)
-    from pamtwin.metrics import MetricSettings, compute
-    from pamtwin.report import TRACKING_START_S
+    from pamtwin.analysis.metrics import MetricSettings, compute
+    from pamtwin.analysis.report import TRACKING_START_S
     rows = []
     run_scenario(load_scenario("tube-10m", ["params.line.tube_length_m=0"]), None, progress=False,
                  on_sample=rows.append)

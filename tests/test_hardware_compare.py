@@ -6,9 +6,9 @@ import time
 import numpy as np
 import pytest
 
-from pamtwin.compare import (CompareError, compare_logs, compare_signals, estimate_lag, fit_percent, load_log,
+from pamtwin.analysis.compare import (CompareError, compare_logs, compare_signals, estimate_lag, fit_percent, load_log,
                              parse_tolerance)
-from pamtwin.hardware import write_log
+from pamtwin.log.csvio import write_log
 from pamtwin.log import SAMPLE_FIELDS, read_log
 
 

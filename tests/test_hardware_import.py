@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from pamtwin.hardware import HardwareImportError, export_csv, import_csv, read_table, unit_factor
+from pamtwin.log.csvio import HardwareImportError, export_csv, import_csv, read_table, unit_factor
 from pamtwin.log import read_log
 
 ATM = 101325.0
@@ -104,8 +104,8 @@ def test_gap_policy_nan_and_slicing(tmp_path):
 
 
 def test_export_import_round_trip_in_python(tmp_path):
-    from pamtwin.runner import run_scenario
-    from pamtwin.scenario import load_scenario
+    from pamtwin.run.loop import run_scenario
+    from pamtwin.run.scenario import load_scenario
     src = tmp_path / "twin.mcap"
     run_scenario(load_scenario("open-loop-chirp", duration_s=0.5), src, progress=False)
     csv = export_csv(src, tmp_path / "twin.csv")

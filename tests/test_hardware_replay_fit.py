@@ -4,13 +4,13 @@ import json
 import numpy as np
 import pytest
 
-from pamtwin.compare import compare_signals
-from pamtwin.hardware import export_csv, import_csv, write_log
+from pamtwin.analysis.compare import compare_signals
+from pamtwin.log.csvio import export_csv, import_csv, write_log
 from pamtwin.log import read_log
 from pamtwin.params import load_params
-from pamtwin.replay import ReplayError, replay
-from pamtwin.runner import run_scenario
-from pamtwin.scenario import load_scenario
+from pamtwin.analysis.replay import ReplayError, replay
+from pamtwin.run.loop import run_scenario
+from pamtwin.run.scenario import load_scenario
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +77,7 @@ def test_fit_recovers_a_perturbed_noisy_twin(tmp_path, capsys):
     write_log(tmp_path / "noisy.mcap", s, {"name": "n", "kind": "hardware"}, base.to_dict(), "hardware")
     export_csv(tmp_path / "noisy.mcap", tmp_path / "noisy.csv")  # treated as hardware: through CSV
     import_csv(tmp_path / "noisy.csv", None, None, tmp_path / "hw.mcap")
-    from pamtwin.fit import fit_log, format_fit, write_params
+    from pamtwin.analysis.fit import fit_log, format_fit, write_params
     res = fit_log(tmp_path / "hw.mcap", "force,valve.sonic_conductance_m3_s_pa,arm.viscous_friction_nm_s_rad")
     with capsys.disabled():
         print("\n" + format_fit(res))

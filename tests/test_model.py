@@ -5,7 +5,7 @@ import mujoco
 import numpy as np
 
 from pamtwin import Twin, load_params
-from pamtwin.twin import DEFAULT_MODEL
+from pamtwin.twin.core import DEFAULT_MODEL
 
 P = load_params()
 

@@ -5,7 +5,7 @@ import yaml
 
 from pamtwin import ParameterError, ScenarioError, load_params
 from pamtwin.params import DEFAULT_PARAMS, params_from_dict
-from pamtwin.scenario import load_scenario
+from pamtwin.run.scenario import load_scenario
 
 
 def raw():

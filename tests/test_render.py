@@ -133,7 +133,7 @@ def test_bad_options_are_one_line_exit_2(tmp_path):
 
 def test_no_backend_error_when_every_probe_fails(tmp_path, monkeypatch, capsys):
     """The same error, reached in process with every backend's probe failing: runs on any machine."""
-    import pamtwin.render as render_mod
+    import pamtwin.render.core as render_mod
     from pamtwin.cli import main
     monkeypatch.setattr(render_mod, "process_backend", lambda: "none")
     monkeypatch.setattr(render_mod, "probe_backend", lambda b, timeout_s=60.0: (False, f"no {b} library"))
@@ -172,8 +172,8 @@ def test_video_frames_count_size_and_content(square_video):
 
 def test_render_loop_matches_pamtwin_run(square_video):
     """The scenario render steps the twin exactly as `pamtwin run` does."""
-    from pamtwin.runner import run_scenario
-    from pamtwin.scenario import load_scenario
+    from pamtwin.run.loop import run_scenario
+    from pamtwin.run.scenario import load_scenario
     got = read_log(square_video["log"]).signals
     ref = read_log(run_scenario(load_scenario(str(square_video["yaml"])),
                                 square_video["dir"] / "run.mcap", progress=False).path).signals

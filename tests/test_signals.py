@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from pamtwin import ScenarioError
-from pamtwin.signals import build_signal
+from pamtwin.run.signals import build_signal
 
 
 def test_steps_ramp_chirp_sine_square():

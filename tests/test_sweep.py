@@ -11,10 +11,10 @@ import pytest
 import yaml
 
 from pamtwin import cli
-from pamtwin.report import run_one
-from pamtwin.sweep import (ResultsTable, load_results, load_sweep, make_plan, points, resolve_point, run_id_of,
+from pamtwin.analysis.report import run_one
+from pamtwin.campaigns.sweep import (ResultsTable, load_results, load_sweep, make_plan, points, resolve_point, run_id_of,
                            run_sweep)
-from pamtwin.scenario import resolved
+from pamtwin.run.scenario import resolved
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 METRICS = ("max_error_deg", "rms_error_deg", "rise_time_s", "settling_time_s", "steady_state_error_deg",

@@ -180,7 +180,7 @@ def test_tube_flow_law_limits():
 def test_control_hook_fallback_gives_the_same_trajectory():
     """Forces through the affine bias from the first dyn callback, or through bias callbacks with
     the muscles evaluated in mjcb_control: identical steps."""
-    from pamtwin import callbacks
+    from pamtwin.twin import callbacks
 
     def traj():
         tw = Twin()
@@ -198,7 +198,7 @@ def test_control_hook_fallback_gives_the_same_trajectory():
     try:
         callbacks._ORDER = False
         Twin.__init__.__globals__["callbacks"]._install()
-        from pamtwin.twin import PamPhysics
+        from pamtwin.twin.core import PamPhysics
         PamPhysics.eval_in_dyn = False
         original = callbacks.dyn_runs_before_bias
         callbacks.dyn_runs_before_bias = lambda model=None: False

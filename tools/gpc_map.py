@@ -10,7 +10,7 @@ import sys
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 from controllers.gpc_stability import first_stable_horizon, gpc_stability_map  # noqa: E402
-from pamtwin.plots import _plt  # noqa: E402
+from pamtwin.analysis.plots import _plt  # noqa: E402
 
 
 def main():

@@ -31,7 +31,7 @@ def _jsonable(x):
 
 def read_log_noted(path, label: str = ""):
     """``read_log`` with a one-line notice on stderr when the file had to be recovered."""
-    from .compare import load_log
+    from pamtwin.analysis.compare import load_log
     log = load_log(path)
     if log.recovered:
         t = log.signals["t_s"]
@@ -41,12 +41,12 @@ def read_log_noted(path, label: str = ""):
 
 
 def _pairs(items, what):
-    from .hardware import parse_pairs
+    from pamtwin.log.csvio import parse_pairs
     return parse_pairs(items, what)
 
 
 def _cmd_import(args) -> int:
-    from .hardware import HardwareImportError, import_csv
+    from pamtwin.log.csvio import HardwareImportError, import_csv
     consts = {}
     for k, v in _pairs(args.const, "--const").items():
         try:
@@ -55,7 +55,7 @@ def _cmd_import(args) -> int:
             raise HardwareImportError(f"--const {k}={v}: the value must be a number (SI)") from None
     scenario = None
     if args.scenario:
-        from .scenario import load_scenario, resolved
+        from pamtwin.run.scenario import load_scenario, resolved
         scenario = resolved(load_scenario(args.scenario))
     res = import_csv(args.csv, _pairs(args.map, "--map"), _pairs(args.units, "--units"), args.output,
                      params=args.params, constants=consts, scenario=scenario, dt_s=args.dt,
@@ -75,7 +75,7 @@ def _cmd_import(args) -> int:
 
 
 def _cmd_export(args) -> int:
-    from .hardware import export_csv
+    from pamtwin.log.csvio import export_csv
     log = read_log_noted(args.log)
     export_csv(log, args.output)
     print(f"{args.log}: {len(log)} samples, {len(log.signals)} columns -> {args.output}")
@@ -83,10 +83,10 @@ def _cmd_export(args) -> int:
 
 
 def _cmd_compare(args) -> int:
-    from .compare import compare_logs, format_result, parse_tolerance
+    from pamtwin.analysis.compare import compare_logs, format_result, parse_tolerance
     tols = [parse_tolerance(t) for t in args.tolerance or ()]
     if not (args.max_lag > 0):
-        from .compare import CompareError
+        from pamtwin.analysis.compare import CompareError
         raise CompareError(f"--max-lag {args.max_lag}: must be > 0 s")
     a = read_log_noted(args.a)
     b = read_log_noted(args.b)
@@ -96,8 +96,8 @@ def _cmd_compare(args) -> int:
 
 
 def _overrides(sets):
-    from .config import parse_scalar
-    from .errors import ParameterError
+    from pamtwin.config import parse_scalar
+    from pamtwin.errors import ParameterError
     out = {}
     for item in sets or ():
         if "=" not in item:
@@ -108,7 +108,7 @@ def _overrides(sets):
 
 
 def _cmd_replay(args) -> int:
-    from .replay import replay
+    from pamtwin.analysis.replay import replay
     log = read_log_noted(args.recording)
     res = replay(log, args.mode, out=args.output, params=args.params, overrides=_overrides(args.set))
     rate = res["simulated_s"] / res["wall_s"] if res["wall_s"] > 0 else math.inf
@@ -126,8 +126,8 @@ def _cmd_replay(args) -> int:
 def _cmd_fit(args) -> int:
     import pathlib
 
-    from .fit import fit_forcemap, fit_log, format_fit, plot_forcemap, public, write_params
-    from .params import load_params
+    from pamtwin.analysis.fit import fit_forcemap, fit_log, format_fit, plot_forcemap, public, write_params
+    from pamtwin.params import load_params
     overrides = _overrides(args.set)
     base = load_params(args.params, overrides)
     src = pathlib.Path(args.input)
@@ -140,9 +140,9 @@ def _cmd_fit(args) -> int:
         res = fit_log(log, args.fit, base, mode=args.mode, max_nfev=args.max_nfev, start_s=args.start,
                       duration_s=args.duration)
         if args.plot:
-            from .compare import compare_logs
-            from .hardware import write_log
-            from .log import read_log
+            from pamtwin.analysis.compare import compare_logs
+            from pamtwin.log.csvio import write_log
+            from pamtwin.log.runlog import read_log
             out_dir = pathlib.Path(args.plot)
             out_dir.mkdir(parents=True, exist_ok=True)
             twin_path = out_dir / f"fit_{src.stem}_replay.mcap"
@@ -194,7 +194,7 @@ def add_parsers(sub) -> None:
                                        "step metrics; exit 1 outside --tolerance")
     c.add_argument("a", help="run log A (reference, e.g. hardware)")
     c.add_argument("b", help="run log B (model, e.g. twin)")
-    c.add_argument("--json", action="store_true", help="print JSON (keys: see pamtwin.compare)")
+    c.add_argument("--json", action="store_true", help="print JSON (keys: see pamtwin.analysis.compare)")
     c.add_argument("--plot", metavar="DIR", help="write DIR/compare_<signal>.png")
     c.add_argument("--tolerance", action="append", metavar="SIGNAL=LIMIT",
                    help="angle=0.01 (RMSE <= 0.01 rad), p1=rmse<5000, angle=max<0.05, angle=fit>95, all=fit>95")

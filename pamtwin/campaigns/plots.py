@@ -18,8 +18,8 @@ def _slug(key: str) -> str:
 
 def summary_plots(rows: list[dict], spec, plan, outdir: pathlib.Path) -> list[pathlib.Path]:
     """Write ``DIR/plots/<metric>-vs-<key>.png`` for every swept key with numbers; returns the paths."""
-    from .plots import _plt
-    from .sweep import swept_keys
+    from pamtwin.analysis.plots import _plt
+    from pamtwin.campaigns.sweep import swept_keys
     plt = _plt()
     out = []
     pdir = pathlib.Path(outdir) / "plots"

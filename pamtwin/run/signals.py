@@ -13,7 +13,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .errors import ScenarioError
+from pamtwin.errors import ScenarioError
 
 KINDS = ("constant", "steps", "ramp", "chirp", "sine", "square", "table", "mirror")
 _KEYS = {
@@ -43,7 +43,7 @@ def _num(spec, key, where, lo=None, positive=False):
 
 def build_signal(spec: Any, where: str, base_dir: pathlib.Path | None = None) -> Callable[[float], float] | tuple:
     """A function ``f(t_s) -> value`` from a signal mapping (``mirror`` returns a marker tuple)."""
-    from .config import nearest
+    from pamtwin.config import nearest
     if isinstance(spec, (int, float)) and not isinstance(spec, bool):
         spec = {"type": "constant", "value": spec}
     if not isinstance(spec, dict) or "type" not in spec:

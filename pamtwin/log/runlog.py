@@ -19,7 +19,7 @@ from typing import Any, Mapping
 import numpy as np
 import orjson
 
-from .errors import LogError
+from pamtwin.errors import LogError
 
 SAMPLE_TOPIC = "/pam/sample"
 SAMPLE_SCHEMA_NAME = "pamtwin.Sample"
@@ -74,7 +74,7 @@ class RunLogWriter:
                  chunk_size: int = 64 * 1024):
         from mcap.writer import CompressionType, Writer
 
-        from . import __version__
+        from pamtwin import __version__
         if source not in ("twin", "hardware"):
             raise LogError(f"source = {source!r}: must be 'twin' or 'hardware'")
         self.path = pathlib.Path(path)

@@ -3,7 +3,7 @@
 MuJoCo's ``mjcb_*`` hooks are process-global, but each call receives the
 caller's own ``MjModel`` and ``MjData``.  One set of dispatchers is installed
 once; each looks the model up in a registry and forwards to that model's
-:class:`~pamtwin.twin.PamPhysics`, so two twins with different parameters
+:class:`~pamtwin.twin.core.PamPhysics`, so two twins with different parameters
 in one process never see each other's physics.  Models with no registered
 physics get zero from every hook.
 

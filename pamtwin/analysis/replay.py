@@ -37,8 +37,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .errors import LogError, PamtwinError
-from .log import RunLog, read_log
+from pamtwin.errors import LogError, PamtwinError
+from pamtwin.log.runlog import RunLog, read_log
 
 MODES = ("closed", "open", "pressure")
 #: a hardware recording's initial state is the intercept of a quadratic through its first 20 ms (noise)
@@ -164,7 +164,7 @@ def _interp_finite(grid, t, x):
 
 def simulate(inp: ReplayInputs, params, keep_state: bool = True) -> dict[str, np.ndarray]:
     """Run the twin on ``inp``; returns arrays on the twin's grid (``t_s`` from 0)."""
-    from .twin import Twin
+    from pamtwin.twin.core import Twin
     tw = Twin(params)
     try:
         return _simulate(inp, tw, params)
@@ -237,8 +237,8 @@ def _simulate(inp: ReplayInputs, tw, params) -> dict[str, np.ndarray]:
 
 
 def _closed_driver(inp: ReplayInputs, tw, params):
-    from .closed_loop import ClosedLoopDriver
-    from .scenario import scenario_from_dict
+    from pamtwin.run.closed_loop import ClosedLoopDriver
+    from pamtwin.run.scenario import scenario_from_dict
     duration = max(inp.n_steps * inp.dt, inp.dt)
     sc_raw = None
     if inp.scenario and inp.scenario.get("kind") == "closed-loop":
@@ -287,7 +287,7 @@ def scenario_overrides(log) -> dict:
 def replay_params(log, params=None, overrides: Mapping[str, Any] | None = None):
     """Base parameters (file or TestbedParams, default models/testbed.yaml), then the recording's
     scenario overrides, then ``overrides``."""
-    from .params import TestbedParams, load_params, with_overrides
+    from pamtwin.params import TestbedParams, load_params, with_overrides
     ov = {**scenario_overrides(log), **(overrides or {})}
     if isinstance(params, TestbedParams):
         return with_overrides(params, ov) if ov else params
@@ -303,7 +303,7 @@ def replay(log: RunLog | str | pathlib.Path, mode: str, out=None, params=None,
     """
     import time
 
-    from .hardware import write_log
+    from pamtwin.log.csvio import write_log
     if not hasattr(log, "signals"):
         log = read_log(log)
     p = replay_params(log, params, overrides)

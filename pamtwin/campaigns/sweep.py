@@ -28,10 +28,10 @@ import re
 import time
 from typing import Any, Iterable, Sequence
 
-from .config import load_yaml, nearest, parse_scalar
-from .errors import PamtwinError, ParameterError, ScenarioError
+from pamtwin.config import load_yaml, nearest, parse_scalar
+from pamtwin.errors import PamtwinError, ParameterError, ScenarioError
 
-CAMPAIGNS_DIR = pathlib.Path(__file__).resolve().parent / "campaigns"
+CAMPAIGNS_DIR = pathlib.Path(__file__).resolve().parent
 STATUSES = ("complete", "diverged", "failed")
 TABLE = "results.csv"
 
@@ -104,7 +104,7 @@ def load_sweep(name_or_path: str | pathlib.Path | dict, density: int = 1) -> Swe
     base = raw["base"]
     if not isinstance(base, str) or not base:
         raise SweepError(f"{w}base = {base!r}: must be a bundled scenario name or a scenario file")
-    from .scenario import bundled
+    from pamtwin.run.scenario import bundled
     if base not in bundled():
         cand = (path.parent / base) if path else pathlib.Path(base)
         if not cand.exists():
@@ -130,7 +130,7 @@ def load_sweep(name_or_path: str | pathlib.Path | dict, density: int = 1) -> Swe
     if not isinstance(rep, dict):
         raise SweepError(f"{w}report = {rep!r}: must be a mapping (type: robustness, threshold_deg: ...)")
     if rep:
-        from .sweep_report import check_report_settings
+        from pamtwin.campaigns.report import check_report_settings
         spec.report = check_report_settings(rep, f"{w}report")
     # every key must be a known one; values are checked when the points are resolved
     for key in itertools.chain(spec.sets, *(g for _, g in spec.grid), (spec.random or {}).get("keys", {})):
@@ -248,7 +248,7 @@ def _random_block(r, w, density) -> dict:
 def _metrics(m, w) -> dict:
     if m is None:
         return {}
-    from .metrics import MetricSettings
+    from pamtwin.analysis.metrics import MetricSettings
     names = [f.name for f in dataclasses.fields(MetricSettings)]
     if not isinstance(m, dict):
         raise SweepError(f"{w}metrics = {m!r}: must be a mapping ({', '.join(names)})")
@@ -263,7 +263,7 @@ def _metrics(m, w) -> dict:
 
 
 def _check_key(key: str, w: str) -> None:
-    from .scenario import Scenario
+    from pamtwin.run.scenario import Scenario
     if key in MISMATCH or key.startswith("noise."):
         if key.startswith("noise.") and key[len("noise."):] not in NOISE:
             raise SweepError(f"{w}{key}: unknown key{nearest(key, ['noise.' + n for n in NOISE])}")
@@ -339,11 +339,11 @@ def resolve_point(base: str, point: dict, duration_s: float | None = None):
     ``controller.nominal.KEY`` and ``mismatch.*_pct`` become entries of the controller's dotted
     ``nominal`` overrides (a mismatch of x % is the twin's value times 1 + x/100; 0 % sets nothing).
     """
-    from .closed_loop import ControllerSettings
-    from .config import build
-    from .params import with_overrides
-    from .runner import scenario_params
-    from .scenario import load_scenario, scenario_from_dict
+    from pamtwin.run.closed_loop import ControllerSettings
+    from pamtwin.config import build
+    from pamtwin.params import with_overrides
+    from pamtwin.run.loop import scenario_params
+    from pamtwin.run.scenario import load_scenario, scenario_from_dict
     sets, nominal, mismatch = [], {}, {}
     for k, v in point.items():
         if k in MISMATCH:
@@ -404,7 +404,7 @@ def controller_type(sc) -> str:
 
 def make_plan(spec: SweepSpec, outdir: pathlib.Path | None = None, keep_logs: bool = False) -> list[PlanEntry]:
     """Resolve every point; bad values raise one-line ``SweepError`` naming the point."""
-    from .scenario import resolved
+    from pamtwin.run.scenario import resolved
     plan = []
     for i, (study, pt) in enumerate(points(spec)):
         full = {**spec.sets, **pt}
@@ -435,7 +435,7 @@ def swept_keys(spec: SweepSpec) -> list[str]:
 
 # ----------------------------------------------------------------------------------------------- table
 
-from .sweep_worker import METRIC_KEYS, run_point, warm  # noqa: E402
+from pamtwin.campaigns.worker import METRIC_KEYS, run_point, warm  # noqa: E402
 
 HEAD_COLUMNS = ["run_id", "point", "study", "status", "error", "controller_type"]
 TAIL_COLUMNS = [*METRIC_KEYS, "n_steps", "samples", "t_end_s", "duration_s", "final_angle_deg",
@@ -667,7 +667,7 @@ def run_sweep(spec: SweepSpec | str | pathlib.Path, outdir: str | pathlib.Path, 
             for rid in todo:
                 f = client.submit(run_point, by_id[rid][0].task, key=f"pamtwin-sweep-{rid}", pure=False)
                 futs[f] = rid
-            from .progress import Progress
+            from pamtwin.progress import Progress
             failed = 0
             with Progress(len(todo), f"sweep {spec.name}", enabled=progress) as bar:
                 bar.update(0, f"done 0 failed 0 remaining {len(todo)}")
@@ -694,10 +694,10 @@ def run_sweep(spec: SweepSpec | str | pathlib.Path, outdir: str | pathlib.Path, 
     rows = [r for r in load_results(table.path) if r.get("run_id") in by_id]
     out.rows = rows
     if plots and rows:
-        from .sweep_plots import summary_plots
+        from pamtwin.campaigns.plots import summary_plots
         out.plots = summary_plots(rows, spec, plan, outdir)
     if spec.report and rows:
-        from .sweep_report import write_report
+        from pamtwin.campaigns.report import write_report
         out.report = write_report(spec, plan, rows, outdir)
     out.total_s = time.perf_counter() - t_all
     return out

@@ -12,10 +12,10 @@ import dataclasses
 import pathlib
 from typing import Any, Mapping, Sequence
 
-from .config import build, field, load_yaml, nearest, parse_scalar, set_dotted, to_plain
-from .errors import ScenarioError
+from pamtwin.config import build, field, load_yaml, nearest, parse_scalar, set_dotted, to_plain
+from pamtwin.errors import ScenarioError
 
-BUNDLED_DIR = pathlib.Path(__file__).resolve().parent / "scenarios"
+BUNDLED_DIR = pathlib.Path(__file__).resolve().parents[1] / "scenarios"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,7 +89,7 @@ def _validate(raw: Any, base_dir: pathlib.Path) -> Scenario:
     valves = raw.get("valves") or []
     if not isinstance(valves, list):
         raise ScenarioError(f"valves = {valves!r}: must be a list of signals, one per muscle")
-    from .signals import build_signal
+    from pamtwin.run.signals import build_signal
     for i, v in enumerate(valves):
         build_signal(v, f"valves[{i}]", base_dir)
     if head.kind == "open-loop" and not valves:
@@ -157,7 +157,7 @@ def load_scenario(name_or_path: str | pathlib.Path, sets: Sequence[str] = (),
         key = key.strip()
         val = parse_scalar(value)
         if key.startswith("params."):
-            from .params import TestbedParams
+            from pamtwin.params import TestbedParams
             sub = {}
             set_dotted(sub, key[len("params."):], val, _param_error_as_scenario, TestbedParams)
             raw.setdefault("params", {})
@@ -176,7 +176,7 @@ def load_scenario(name_or_path: str | pathlib.Path, sets: Sequence[str] = (),
 
 
 def _param_error_as_scenario(msg):
-    from .errors import ParameterError
+    from pamtwin.errors import ParameterError
     return ParameterError(msg)
 
 

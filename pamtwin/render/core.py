@@ -70,7 +70,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .errors import PamtwinError, SimulationDiverged
+from pamtwin.errors import PamtwinError, SimulationDiverged
 
 BACKENDS = ("egl", "osmesa")
 BACKENDS_ENV = "PAMTWIN_RENDER_BACKENDS"
@@ -293,7 +293,7 @@ def _no_backend_error(tried: dict[str, str]) -> RenderError:
 def render(job: RenderJob) -> RenderResult:
     """Carry out ``job`` with a working GL backend, in this process or in a child (see the module doc)."""
     import mujoco
-    from .twin import DEFAULT_MODEL
+    from pamtwin.twin.core import DEFAULT_MODEL
     spec = mujoco.MjSpec.from_file(str(DEFAULT_MODEL))
     cams = [c.name for c in spec.cameras]
     _check_options(job, (spec.visual.global_.offwidth, spec.visual.global_.offheight), cams)
@@ -351,7 +351,7 @@ def _run_child(job: RenderJob, backend: str) -> RenderResult:
     raise RenderError(msg)
 
 
-def _child_main(argv: Sequence[str]) -> int:
+def child_main(argv: Sequence[str]) -> int:
     job_text, res_path = argv[0], argv[1]
 
     def report(d: dict) -> None:
@@ -601,7 +601,7 @@ _ORANGE = (255, 170, 70)
 # ---- jobs ------------------------------------------------------------------------
 def _signals_raise():
     """SIGTERM/SIGINT -> ``Interrupted`` while rendering, as ``pamtwin run`` does (if the runner offers it)."""
-    from . import runner
+    import pamtwin.run.loop as runner
     f = getattr(runner, "_signals_raise", None)
     return f() if f is not None else contextlib.nullcontext()
 
@@ -635,11 +635,11 @@ def _times_for(job: RenderJob, t0: float, t1: float, what: str) -> np.ndarray:
 
 
 def _render_scenario(job: RenderJob, backend: str) -> RenderResult:
-    from .log import RunLogWriter
-    from .progress import Progress
-    from .runner import apply_command, control_period, exit_status, prepare, scenario_params
-    from .scenario import load_scenario, resolved
-    from .twin import Twin
+    from pamtwin.log.runlog import RunLogWriter
+    from pamtwin.progress import Progress
+    from pamtwin.run.loop import apply_command, control_period, exit_status, prepare, scenario_params
+    from pamtwin.run.scenario import load_scenario, resolved
+    from pamtwin.twin.core import Twin
 
     wall0 = time.perf_counter()
     sc = load_scenario(job.source, job.sets, duration_s=job.duration)
@@ -712,7 +712,7 @@ class _LogTrack:
     """A run log resampled at the frame times."""
 
     def __init__(self, path: str):
-        from .log import read_log
+        from pamtwin.log.runlog import read_log
         self.log = read_log(path)
         self.name = pathlib.Path(path).name
         s = self.log.signals
@@ -734,14 +734,14 @@ class _LogTrack:
 
 
 def _log_params(log):
-    from .params import load_params, params_from_dict
+    from pamtwin.params import load_params, params_from_dict
     raw = log.json_meta("params")
     return params_from_dict(raw) if raw else load_params()
 
 
 def _render_logs(job: RenderJob, path_a: str, path_b: str | None, backend: str) -> RenderResult:
-    from .progress import Progress
-    from .twin import Twin
+    from pamtwin.progress import Progress
+    from pamtwin.twin.core import Twin
     import mujoco
 
     wall0 = time.perf_counter()
@@ -819,6 +819,3 @@ def render_log(log: str | pathlib.Path, out: str | pathlib.Path, compare: str | 
         return render(RenderJob(out=str(out), compare=(str(log), str(compare)), **options))
     return render(RenderJob(out=str(out), source=str(log), **options))
 
-
-if __name__ == "__main__":  # the render child: python -m pamtwin.render JOB_JSON RESULT_PATH
-    sys.exit(_child_main(sys.argv[1:]))

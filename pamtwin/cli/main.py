@@ -11,7 +11,7 @@ import importlib
 import json
 import sys
 
-from .errors import PamtwinError, SimulationDiverged
+from pamtwin.errors import PamtwinError, SimulationDiverged
 
 
 class _Parser(argparse.ArgumentParser):
@@ -21,8 +21,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _cmd_run(args) -> int:
-    from .runner import run_scenario
-    from .scenario import load_scenario
+    from pamtwin.run.loop import run_scenario
+    from pamtwin.run.scenario import load_scenario
     sc = load_scenario(args.scenario, args.set or (), duration_s=args.duration)
     if args.output is None:
         args.output = f"{sc.name}.mcap"
@@ -44,7 +44,7 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_scenarios(args) -> int:
-    from .scenario import bundled, load_scenario
+    from pamtwin.run.scenario import bundled, load_scenario
     for name in bundled():
         sc = load_scenario(name)
         print(f"{name:18s} {sc.kind:11s} {sc.duration_s:6.1f} s  {sc.description}")
@@ -52,7 +52,7 @@ def _cmd_scenarios(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    from .bench import main as bench_main
+    from pamtwin.cli.bench import main as bench_main
     return bench_main(args)
 
 
@@ -84,7 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 #: Modules that add subcommands: each has ``add_parsers(subparsers)``; a
 #: subcommand sets ``func(args) -> int`` with ``set_defaults``.
-_SUBCOMMAND_MODULES = ("cli_experiments", "cli_hardware", "cli_render", "cli_sweep")
+_SUBCOMMAND_MODULES = ("cli.experiments", "cli.hardware", "cli.render", "cli.sweep")
 
 
 def main(argv=None) -> int:

@@ -2,7 +2,7 @@
 
 Kept small and import-light so that a worker process imports only what a
 run needs.  A worker process runs one twin at a time (``threads_per_worker=1``):
-MuJoCo's callbacks are process-global (``pamtwin.callbacks``).
+MuJoCo's callbacks are process-global (``pamtwin.twin.callbacks``).
 """
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import math
 import os
 import time
 
-#: Metric keys copied from ``pamtwin.metrics.compute`` into the table (empty when absent).
+#: Metric keys copied from ``pamtwin.analysis.metrics.compute`` into the table (empty when absent).
 METRIC_KEYS = ("max_error_deg", "rms_error_deg", "rise_time_s", "settling_time_s", "steady_state_error_deg",
                "positive_overshoot_pct", "negative_overshoot_pct", "max_error_switching_deg",
                "max_error_tracking_deg")
@@ -18,7 +18,10 @@ METRIC_KEYS = ("max_error_deg", "rms_error_deg", "rise_time_s", "settling_time_s
 
 def warm() -> str:
     """Import what a run needs and solve the default pressure-loop synthesis once (cached per process)."""
-    from . import closed_loop, metrics, runner, scenario  # noqa: F401
+    import pamtwin.run.closed_loop as closed_loop
+    import pamtwin.analysis.metrics as metrics
+    import pamtwin.run.loop as runner
+    import pamtwin.run.scenario as scenario  # noqa: F401
     try:
         closed_loop._hinf(-100.0, 15.0, 0.001)
     except Exception:  # noqa: BLE001 - warming is an optimisation only
@@ -27,10 +30,10 @@ def warm() -> str:
 
 
 def metrics_of(t, ref_rad, angle_rad, settings: dict | None = None) -> dict:
-    """The table's metric columns from time and angle arrays (radians), as ``pamtwin.report.run_one`` computes them."""
+    """The table's metric columns from time and angle arrays (radians), as ``pamtwin.analysis.report.run_one`` computes them."""
     import numpy as np
 
-    from .metrics import MetricSettings, compute
+    from pamtwin.analysis.metrics import MetricSettings, compute
     out = {k: None for k in METRIC_KEYS}
     out["n_steps"] = None
     if len(t) < 2:
@@ -46,9 +49,9 @@ def metrics_of(t, ref_rad, angle_rad, settings: dict | None = None) -> dict:
 
 def run_point(task: dict) -> dict:
     """Run one resolved scenario; never raises for a run's own failure (the status says it)."""
-    from .errors import SimulationDiverged
-    from .runner import run_scenario
-    from .scenario import scenario_from_dict
+    from pamtwin.errors import SimulationDiverged
+    from pamtwin.run.loop import run_scenario
+    from pamtwin.run.scenario import scenario_from_dict
 
     t0 = time.perf_counter()
     t, r, y = [], [], []

@@ -19,12 +19,12 @@ from typing import Any
 
 import numpy as np
 
-from .config import build, field
-from .errors import ScenarioError
-from .params import TestbedParams, load_params, with_overrides
-from .signals import build_signal
-from .twin import tube_volume_m3
-from .units import BAR_PA, deg_to_rad
+from pamtwin.config import build, field
+from pamtwin.errors import ScenarioError
+from pamtwin.params import TestbedParams, load_params, with_overrides
+from pamtwin.run.signals import build_signal
+from pamtwin.twin.core import tube_volume_m3
+from pamtwin.units import BAR_PA, deg_to_rad
 
 
 @dataclasses.dataclass(frozen=True)
@@ -108,7 +108,7 @@ class ClosedLoopDriver:
             raise ScenarioError(f"controller: the cascade drives two antagonistic muscles; the model has {twin.n_muscles}")
         self.cs = build(ControllerSettings, sc.controller, "controller", ScenarioError)
         base = pathlib.Path(sc.base_dir)
-        from .scenario import _flatten
+        from pamtwin.run.scenario import _flatten
         overrides: dict[str, Any] = {}
         _flatten(self.cs.nominal, "", overrides)   # nested mappings from --set become dotted keys
         if self.cs.nominal_params_file:

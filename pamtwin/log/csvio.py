@@ -51,8 +51,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .errors import PamtwinError
-from .log import OPTIONAL_FIELDS, SAMPLE_FIELDS, RunLogWriter, read_log
+from pamtwin.errors import PamtwinError
+from pamtwin.log.runlog import OPTIONAL_FIELDS, SAMPLE_FIELDS, RunLogWriter, read_log
 
 
 class HardwareImportError(PamtwinError, ValueError):
@@ -237,7 +237,7 @@ def _resolve_mapping(table: Table, mapping: Mapping[str, str] | None) -> dict[st
         if fld.startswith("-"):
             sign, fld = -1.0, fld[1:]
         if fld not in FIELD_KINDS:
-            from .config import nearest
+            from pamtwin.config import nearest
             raise HardwareImportError(f"--map {col}={fld}: unknown field {fld!r}{nearest(fld, FIELD_KINDS)}")
         if fld in out:
             raise HardwareImportError(f"--map {col}={fld}: field {fld} is already mapped from column {out[fld][0]!r}")
@@ -277,7 +277,7 @@ def import_csv(path, mapping: Mapping[str, str] | None = None, units: Mapping[st
         One line naming the row and the column (non-number, time not increasing), a missing
         required column, or an unknown unit.
     """
-    from .params import TestbedParams, load_params
+    from pamtwin.params import TestbedParams, load_params
     if gap_policy not in ("interpolate", "nan"):
         raise HardwareImportError(f"gap_policy = {gap_policy!r}: must be 'interpolate' or 'nan'")
     if not (gap_factor > 1):

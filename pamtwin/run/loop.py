@@ -17,14 +17,14 @@ import signal
 import time
 from typing import Callable
 
-from .errors import ScenarioError, SimulationDiverged
-from .log import RunLogWriter
-from .params import TestbedParams, load_params, with_overrides
-from .progress import Progress
-from .scenario import Scenario, resolved
-from .signals import build_signal
-from .twin import Twin
-from .units import bar_gauge_to_pa_abs, deg_to_rad
+from pamtwin.errors import ScenarioError, SimulationDiverged
+from pamtwin.log.runlog import RunLogWriter
+from pamtwin.params import TestbedParams, load_params, with_overrides
+from pamtwin.progress import Progress
+from pamtwin.run.scenario import Scenario, resolved
+from pamtwin.run.signals import build_signal
+from pamtwin.twin.core import Twin
+from pamtwin.units import bar_gauge_to_pa_abs, deg_to_rad
 
 
 class Interrupted(KeyboardInterrupt):
@@ -102,7 +102,7 @@ class OpenLoopDriver:
 def make_driver(sc: Scenario, twin: Twin, params: TestbedParams):
     if sc.kind == "open-loop":
         return OpenLoopDriver(sc, twin)
-    from .closed_loop import ClosedLoopDriver  # the cascade and its baselines
+    from pamtwin.run.closed_loop import ClosedLoopDriver  # the cascade and its baselines
     return ClosedLoopDriver(sc, twin, params)
 
 

@@ -16,10 +16,10 @@ def _jsonable(x):
 
 
 def _cmd_metrics(args) -> int:
-    from .log import read_log
-    from .metrics import MetricSettings, format_metrics, log_metrics
+    from pamtwin.log.runlog import read_log
+    from pamtwin.analysis.metrics import MetricSettings, format_metrics, log_metrics
     if not 0 < args.band < 1:
-        from .errors import ScenarioError
+        from pamtwin.errors import ScenarioError
         raise ScenarioError(f"--band = {args.band}: must be a fraction in (0, 1), e.g. 0.05")
     m = log_metrics(read_log(args.log), MetricSettings(settle_band=args.band, t_start_s=args.start))
     print(json.dumps(_jsonable(m), indent=2) if args.json else format_metrics(m))
@@ -27,7 +27,7 @@ def _cmd_metrics(args) -> int:
 
 
 def _cmd_report(args) -> int:
-    from .report import main as report_main
+    from pamtwin.analysis.report import main as report_main
     return report_main(args)
 
 

@@ -33,10 +33,10 @@ from typing import Any, Mapping, Sequence
 import mujoco
 import numpy as np
 
-from . import callbacks
-from .errors import ParameterError, SimulationDiverged
-from .params import MODELS_DIR, TestbedParams, load_params, with_overrides
-from .physics import LAMINAR_RATIO, RHO_ANR_KG_M3, T_ANR_K
+import pamtwin.twin.callbacks as callbacks
+from pamtwin.errors import ParameterError, SimulationDiverged
+from pamtwin.params import MODELS_DIR, TestbedParams, load_params, with_overrides
+from pamtwin.physics import LAMINAR_RATIO, RHO_ANR_KG_M3, T_ANR_K
 
 DEFAULT_MODEL = MODELS_DIR / "pam_arm.xml"
 PAM_CLASS = "pam"
@@ -390,7 +390,7 @@ class Twin:
                                      f"entries: {', '.join(params.muscles)}")
         for n in params.muscles:
             if n not in names:
-                from .config import nearest
+                from pamtwin.config import nearest
                 raise ParameterError(f"muscles.{n}: no PAM actuator of that name in {model_path.name}{nearest(n, names)}")
         self.is_testbed = _has(spec.body, "arm") and _has(spec.joint, "hinge") and _has(spec.body, "payload")
         if self.is_testbed:

@@ -22,7 +22,7 @@ Per signal (where both logs have it and it is not all NaN)
     (100 = perfect, 0 = no better than the mean of A, negative = worse; NaN,
     JSON ``null``, for a constant ``y`` unless the error is zero, then 100).
 Step-response metrics
-    :func:`pamtwin.metrics.compute` on each log (its own reference against
+    :func:`pamtwin.analysis.metrics.compute` on each log (its own reference against
     its own angle), side by side.
 
 JSON (``pamtwin compare --json``)::
@@ -59,8 +59,8 @@ import time
 
 import numpy as np
 
-from .errors import PamtwinError
-from .log import RunLog
+from pamtwin.errors import PamtwinError
+from pamtwin.log.runlog import RunLog
 
 SIGNALS: dict[str, tuple[str, str]] = {
     "angle": ("angle_rad", "rad"), "velocity": ("velocity_rad_s", "rad/s"),
@@ -206,7 +206,7 @@ def compare_signals(a: dict, b: dict, lag: bool = False, max_lag_s: float = 1.0,
 
 def step_metrics(sig: dict) -> dict | None:
     """Step-response metrics of a log, or None where it has no angle or no reference (ref = angle)."""
-    from .metrics import compute
+    from pamtwin.analysis.metrics import compute
     ang = _finite(sig, "angle_rad")
     ref = sig.get("angle_ref_rad")
     if ang is None or ref is None or not np.isfinite(ref).all() or np.array_equal(ref, ang):
@@ -229,7 +229,7 @@ def load_log(path) -> RunLog:
     import orjson
     from mcap.reader import make_reader
 
-    from .log import SAMPLE_FIELDS, SAMPLE_TOPIC, read_log
+    from pamtwin.log.runlog import SAMPLE_FIELDS, SAMPLE_TOPIC, read_log
     path = pathlib.Path(path)
     try:
         data = path.read_bytes()
@@ -286,7 +286,7 @@ def parse_tolerance(text: str) -> Tolerance:
                            f"{', '.join(SIGNALS)}, all)")
     name, spec = (s.strip() for s in text.split("=", 1))
     if name not in SIGNALS and name != "all":
-        from .config import nearest
+        from pamtwin.config import nearest
         raise CompareError(f"--tolerance {text!r}: unknown signal {name!r}{nearest(name, list(SIGNALS) + ['all'])}")
     try:
         return Tolerance(name, "rmse", "<", _pos(float(spec), text))
@@ -349,7 +349,7 @@ _DISPLAY = {"rad": (np.degrees, "deg"), "rad/s": (np.degrees, "deg/s"), "Pa": (l
 
 def plot_compare(a: RunLog, b: RunLog, res: dict, grid, plot_dir, max_points: int = 4000) -> list[pathlib.Path]:
     """One PNG per compared signal: both logs overlaid, the difference B - A underneath."""
-    from .plots import _plt
+    from pamtwin.analysis.plots import _plt
     plt = _plt()
     plot_dir = pathlib.Path(plot_dir)
     plot_dir.mkdir(parents=True, exist_ok=True)

@@ -13,12 +13,12 @@ import time
 
 import numpy as np
 
-from .errors import SimulationDiverged
-from .metrics import MetricSettings, compute
-from .plots import run_figure, xy_figure
-from .progress import Progress
-from .runner import run_scenario
-from .scenario import load_scenario
+from pamtwin.errors import SimulationDiverged
+from pamtwin.analysis.metrics import MetricSettings, compute
+from pamtwin.analysis.plots import run_figure, xy_figure
+from pamtwin.progress import Progress
+from pamtwin.run.loop import run_scenario
+from pamtwin.run.scenario import load_scenario
 
 #: (scenario, metric key, paper value, kind, note). kind: "rel25" = within 25 % of the paper,
 #: "max" = at most the paper's bound, "info" = shown, no target.
@@ -149,7 +149,7 @@ def write_report(outdir: str | pathlib.Path, only=None, progress: bool | None = 
 
 
 def _markdown(results, hz, tubes, wall) -> str:
-    from .closed_loop import ControllerSettings
+    from pamtwin.run.closed_loop import ControllerSettings
     cs = ControllerSettings()
     L = ["# pamtwin: the paper's experiments on the twin", "",
          "Chikh et al., ACC 2010, Section IV, reproduced on the twin with one parameter file "
@@ -157,7 +157,7 @@ def _markdown(results, hz, tubes, wall) -> str:
          f"N = {cs.gpc_horizon}, lambda = {cs.gpc_lambda}, GPC error in {cs.gpc_error_units}, preview "
          f"{'on' if cs.preview else 'off'}, H-infinity disk centre {cs.disk_center:g}, radius {cs.disk_radius:g}, "
          f"pressure-reference feedforward {'on' if cs.pressure_feedforward else 'off'}.",
-         f"Metrics are computed from the samples by `pamtwin.metrics` (settling band 5 % of the step; for sine "
+         f"Metrics are computed from the samples by `pamtwin.analysis.metrics` (settling band 5 % of the step; for sine "
          f"references from t = {TRACKING_START_S:g} s on, after the start-up from rest: `pamtwin metrics LOG --start "
          f"{TRACKING_START_S:g}`). "
          f"Generated in {wall:.1f} s.", "",

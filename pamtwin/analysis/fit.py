@@ -2,7 +2,7 @@
 
 Dynamic fits (an MCAP run log, e.g. an imported hardware recording)
     ``scipy.optimize.least_squares`` (trust-region reflective, finite-
-    difference Jacobian) over replays of the recording (``pamtwin.replay``):
+    difference Jacobian) over replays of the recording (``pamtwin.analysis.replay``):
     ``open`` mode where the recording has valve voltages, else ``pressure``
     mode.  Residuals: the recorded angle and, in open mode, both pressures,
     each divided by its standard deviation over the recording (so every
@@ -53,7 +53,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .errors import ParameterError, PamtwinError, SimulationDiverged
+from pamtwin.errors import ParameterError, PamtwinError, SimulationDiverged
 
 GROUPS: dict[str, tuple[str, ...]] = {
     "force": ("muscle.force_coeffs",),
@@ -101,7 +101,7 @@ def expand_groups(spec: str | Sequence[str], base_dict: dict, static: bool = Fal
         try:
             v = _get(base_dict, it)
         except KeyError:
-            from .config import nearest
+            from pamtwin.config import nearest
             raise FitError(f"--fit {it}: not a group or a parameter{nearest(it, list(GROUPS) + ['force_poly'])}") from None
         if isinstance(v, bool) or not (isinstance(v, (int, float)) or
                                        (isinstance(v, (list, tuple)) and all(isinstance(x, (int, float)) for x in v))):
@@ -140,14 +140,14 @@ def fit_log(log, groups, params=None, mode: str | None = None, max_nfev: int = 6
     """
     from scipy.optimize import least_squares
 
-    from .compare import compare_signals
-    from .log import read_log
-    from .params import with_overrides
-    from .replay import on_recording_times, prepare, simulate
+    from pamtwin.analysis.compare import compare_signals
+    from pamtwin.log.runlog import read_log
+    from pamtwin.params import with_overrides
+    from pamtwin.analysis.replay import on_recording_times, prepare, simulate
     w0 = time.perf_counter()
     if not hasattr(log, "signals"):
         log = read_log(log)
-    from .replay import replay_params
+    from pamtwin.analysis.replay import replay_params
     base = replay_params(log, params)  # + the recording's scenario overrides (its physical setup)
     bdict = base.to_dict()
     names = expand_groups(groups, bdict)
@@ -226,7 +226,7 @@ def fit_log(log, groups, params=None, mode: str | None = None, max_nfev: int = 6
         pars.append({"name": nme, "base": b, "value": _scaled(b, th), "scale": float(th), "scale_std": float(sd),
                      "std": _scaled(np.abs(np.asarray(b)).tolist() if isinstance(b, (list, tuple)) else abs(b), sd),
                      "unit": pmeta.get(nme, "")})
-    from .replay import scenario_overrides
+    from pamtwin.analysis.replay import scenario_overrides
     return {"input": str(log.path), "kind": "dynamic", "mode": mode, "scenario_overrides": scenario_overrides(log), "samples": int(len(t_rec)),
             "residuals": int(m), "signals_fitted": [f for f, *_ in targets],
             "parameters": pars, "correlation": corr.tolist() if corr is not None else None,
@@ -259,7 +259,7 @@ def _units(names) -> dict[str, str]:
     import dataclasses
     import typing
 
-    from .params import TestbedParams
+    from pamtwin.params import TestbedParams
     hints = typing.get_type_hints(TestbedParams)
     out = {}
     for n in names:
@@ -275,7 +275,7 @@ def _units(names) -> dict[str, str]:
 # ---- static force map ---------------------------------------------------------------
 def read_forcemap(path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(length_m, pressure_pa_gauge, force_n) from a long or wide force-map CSV."""
-    from .hardware import read_table
+    from pamtwin.log.csvio import read_table
     tab = read_table(path)
     if all(c in tab.names for c in ("length_m", "pressure_Pa", "force_N")):
         cols = [tab.numbers(tab.column(c)[0], c) for c in ("length_m", "pressure_Pa", "force_N")]
@@ -303,8 +303,8 @@ def fit_forcemap(path, groups="force", params=None, nominal_length_m: float | No
     """Fit the force law to a static force map (see the module docstring)."""
     from scipy.optimize import least_squares
 
-    from .compare import fit_percent
-    from .params import TestbedParams, load_params, with_overrides
+    from pamtwin.analysis.compare import fit_percent
+    from pamtwin.params import TestbedParams, load_params, with_overrides
     w0 = time.perf_counter()
     base = params if isinstance(params, TestbedParams) else load_params(params)
     names = expand_groups(groups, base.to_dict(), static=True)
@@ -378,7 +378,7 @@ def fit_forcemap(path, groups="force", params=None, nominal_length_m: float | No
 
 def plot_forcemap(res: dict, path) -> pathlib.Path:
     """Force against pressure at each length: the map's points and the law before and after the fit."""
-    from .plots import _plt
+    from pamtwin.analysis.plots import _plt
     plt = _plt()
     L, pg, F, s = res["_data"]
     c0 = np.array(res["parameters"][0]["base"])
@@ -411,8 +411,8 @@ def write_params(res: dict, out, base_path=None, overrides: Mapping[str, Any] | 
     ``{value, unit, source: "fit to ..."}``; checked by loading it back."""
     import yaml
 
-    from .config import load_yaml, set_dotted
-    from .params import DEFAULT_PARAMS, TestbedParams, load_params
+    from pamtwin.config import load_yaml, set_dotted
+    from pamtwin.params import DEFAULT_PARAMS, TestbedParams, load_params
     raw = load_yaml(base_path or DEFAULT_PARAMS, ParameterError)
     for k, v in (overrides or {}).items():
         set_dotted(raw, k, v, ParameterError, TestbedParams)

@@ -24,10 +24,10 @@ def _best(fn, repeats=3):
 
 
 def measure(seconds: float = 10.0) -> dict:
-    from . import callbacks
-    from .runner import run_scenario
-    from .scenario import load_scenario
-    from .twin import Twin
+    import pamtwin.twin.callbacks as callbacks
+    from pamtwin.run.loop import run_scenario
+    from pamtwin.run.scenario import load_scenario
+    from pamtwin.twin.core import Twin
 
     tw = Twin()
     dt = tw.model.opt.timestep
@@ -78,11 +78,11 @@ def measure_controller(seconds: float = 8.4) -> dict:
     from controllers import LMIRegion, synthesize_hinf
     from controllers.gpc import design_gpc
 
-    from . import callbacks
-    from .closed_loop import ControllerSettings
-    from .runner import run_scenario
-    from .scenario import load_scenario
-    from .twin import Twin
+    import pamtwin.twin.callbacks as callbacks
+    from pamtwin.run.closed_loop import ControllerSettings
+    from pamtwin.run.loop import run_scenario
+    from pamtwin.run.scenario import load_scenario
+    from pamtwin.twin.core import Twin
 
     cs = ControllerSettings()
     t0 = time.perf_counter()

@@ -47,7 +47,7 @@ import math
 
 import numpy as np
 
-from .log import RunLog
+from pamtwin.log.runlog import RunLog
 
 
 @dataclasses.dataclass(frozen=True)

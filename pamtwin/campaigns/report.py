@@ -15,14 +15,14 @@ import math
 import pathlib
 import time
 
-from .config import nearest
+from pamtwin.config import nearest
 
 DEFAULTS = {"type": "robustness", "threshold_deg": 3.0, "ratio": 2.0, "metric": "max_error_deg"}
 
 
 def check_report_settings(rep: dict, where: str) -> dict:
-    from .sweep import SweepError
-    from .sweep_worker import METRIC_KEYS
+    from pamtwin.campaigns.sweep import SweepError
+    from pamtwin.campaigns.worker import METRIC_KEYS
     for k in rep:
         if k not in DEFAULTS:
             raise SweepError(f"{where}.{k}: unknown key{nearest(str(k), DEFAULTS)}")

@@ -1,0 +1,1 @@
+"""Scenarios, their signals and drivers, and the one loop that steps a scenario on the twin."""
