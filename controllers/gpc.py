@@ -37,12 +37,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from .errors import config_error
+from .interop import python_control
 
-__all__ = ["diophantine", "GPCDesign", "design_gpc", "GPC", "closed_loop_characteristic"]
+__all__ = ["diophantine", "GPCDesign", "RST", "GPCTransferFunctions", "design_gpc", "GPC",
+           "closed_loop_characteristic"]
 
 _DEG_PER_RAD = 180.0 / math.pi
 
@@ -109,6 +112,63 @@ class GPCDesign:
     b: np.ndarray
     lam: float
     scale: float
+
+    def rst(self) -> "RST":
+        """The control law (36) as polynomials in ``z^-1``.
+
+        ``S(z^-1) du(t) = -R(z^-1) y(t) + T . w``, with ``S = [1, K Gp]``,
+        ``R = K F`` and ``T = K`` acting on ``w = [w(t+1) .. w(t+N)]``
+        (without preview ``w`` holds ``w(t)``, so ``T`` reduces to ``sum(K)``);
+        ``du = (1 - z^-1) v`` and ``y``, ``w`` in the GPC's units.
+        """
+        S = np.concatenate([[1.0], self.K @ self.Gp]) if self.Gp.size else np.array([1.0])
+        return RST(R=self.K @ self.F, S=S, T=self.K.copy())
+
+    def to_transfer_functions(self, sample_time_s: float = 1e-3) -> "GPCTransferFunctions":
+        """python-control discrete transfer functions of the GPC loop (no preview).
+
+        ``controller`` is ``v = C(z) (w - y)`` only where ``R`` sums to ``T``
+        (true for the CARIMA GPC); here the two-degree-of-freedom form is
+        returned: ``feedback = R / (Delta S)`` (from ``-y`` to ``v``),
+        ``reference = sum(K) / (Delta S)`` (from ``w`` to ``v``), the plant
+        ``B z^-1 / A`` (from ``v`` to ``y``) and the position closed loop
+        ``y / w``.  Polynomials in ``z^-1`` are turned into ``z`` by padding
+        to a common degree.
+        """
+        control = python_control()
+        r = self.rst()
+        delta_s = np.convolve(r.S, [1.0, -1.0])
+        plant_num = np.concatenate([[0.0], self.b])          # z^-1 B
+        feedback = _tf_zinv(control, r.R, delta_s, sample_time_s)
+        reference = _tf_zinv(control, [float(np.sum(r.T))], delta_s, sample_time_s)
+        plant = _tf_zinv(control, plant_num, self.a, sample_time_s)
+        char, _ = closed_loop_characteristic(self)
+        closed = _tf_zinv(control, np.convolve(plant_num, [float(np.sum(r.T))]), char, sample_time_s)
+        return GPCTransferFunctions(feedback=feedback, reference=reference, plant=plant, closed_loop=closed)
+
+
+class RST(NamedTuple):
+    """Polynomials of the GPC law in ascending powers of ``z^-1`` (see :meth:`GPCDesign.rst`)."""
+    R: np.ndarray
+    S: np.ndarray
+    T: np.ndarray
+
+
+class GPCTransferFunctions(NamedTuple):
+    """python-control transfer functions of a GPC loop (see :meth:`GPCDesign.to_transfer_functions`)."""
+    feedback: object
+    reference: object
+    plant: object
+    closed_loop: object
+
+
+def _tf_zinv(control, num, den, dt: float):
+    """Transfer function of ``num(z^-1) / den(z^-1)`` (ascending powers) in powers of ``z``."""
+    num = np.atleast_1d(np.asarray(num, dtype=float))
+    den = np.atleast_1d(np.asarray(den, dtype=float))
+    n = max(num.size, den.size)
+    # multiply through by z^(n-1): the ascending z^-1 coefficients become descending z coefficients
+    return control.tf(np.pad(num, (0, n - num.size)), np.pad(den, (0, n - den.size)), dt)
 
 
 def design_gpc(a=(1.0, -2.0, 1.0), b=(5e-7, 5e-7), horizon: int = 100, lam: float = 0.09,

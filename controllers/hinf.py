@@ -77,6 +77,7 @@ import scipy.linalg as sla
 from scipy.signal import cont2discrete
 
 from .errors import SynthesisInfeasible, config_error
+from .interop import python_control
 
 __all__ = [
     "LMIRegion",
@@ -336,6 +337,19 @@ class HinfResult:
     coupling_beta: float
     solver: str
     info: dict = field(default_factory=dict)
+
+    def to_statespace(self, discrete: bool = False):
+        """The controller ``u = K(s) y`` as a python-control ``StateSpace``.
+
+        ``discrete=True`` gives the Tustin form run at 1 kHz (``dt =
+        sample_time_s``).  Close it around the plant of eq. (37) with
+        positive feedback, ``control.feedback(P, K, sign=+1)``, where ``P``
+        maps ``u`` to ``y``: its poles are :attr:`closed_loop_poles`.
+        """
+        control = python_control()
+        if discrete:
+            return control.ss(self.AKd, self.BKd, self.CKd, self.DKd, self.sample_time_s)
+        return control.ss(self.AK, self.BK, self.CK, self.DK)
 
 
 # =========================================================================== LMIs

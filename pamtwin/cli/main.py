@@ -84,7 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 #: Modules that add subcommands: each has ``add_parsers(subparsers)``; a
 #: subcommand sets ``func(args) -> int`` with ``set_defaults``.
-_SUBCOMMAND_MODULES = ("cli.experiments", "cli.hardware", "cli.render", "cli.sweep")
+_SUBCOMMAND_MODULES = ("cli.experiments", "cli.hardware", "cli.render", "cli.sweep", "cli.synth")
 
 
 def main(argv=None) -> int:
