@@ -1,0 +1,97 @@
+"""Output files that never destroy an input or an existing file unless complete.
+
+Every command that writes a file goes through :func:`check_output` (before
+any work: the folder exists, the path is not a folder, not one of the
+command's inputs) and :func:`atomic_output` (the file is written beside
+the target under a temporary name and renamed into place when complete, so
+an existing file is only ever replaced by a whole new one).  Run logs are
+the one exception to "only when complete": a run that fails or is
+interrupted still renames its finalized log into place, because that log
+is readable and says in its ``pamtwin.status`` record why it stopped.
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import pathlib
+import tempfile
+from typing import Iterable, Iterator
+
+from pamtwin.errors import PamtwinError
+
+
+class OutputError(PamtwinError, ValueError):
+    """An output path that cannot or must not be written."""
+
+
+def _same_file(a: pathlib.Path, b: pathlib.Path) -> bool:
+    try:
+        return a.resolve() == b.resolve() or (a.exists() and b.exists() and os.path.samefile(a, b))
+    except OSError:
+        return False
+
+
+def check_output(path: str | os.PathLike, inputs: Iterable[str | os.PathLike | None] = (), flag: str = "-o",
+                 folder: bool = False) -> pathlib.Path:
+    """Check an output path before any work; return it as a Path.
+
+    ``folder=True`` for an output folder (created if its parent exists).
+    Raises :class:`OutputError` with one line naming the flag and the path.
+    """
+    p = pathlib.Path(path)
+    for src in inputs:
+        if src is not None and _same_file(p, pathlib.Path(src)):
+            raise OutputError(f"{flag} {p}: is an input of this command ({src}); choose another output")
+    parent = p.parent if str(p.parent) else pathlib.Path(".")
+    for anc in [parent, *parent.parents]:
+        if anc.exists() and not anc.is_dir():
+            raise OutputError(f"{flag} {p}: {anc} is a file, not a folder")
+        if anc.exists():
+            break
+    if not parent.is_dir():
+        raise OutputError(f"{flag} {p}: folder {parent} does not exist")
+    if folder:
+        if p.exists() and not p.is_dir():
+            raise OutputError(f"{flag} {p}: is a file; an output folder is expected")
+    elif p.is_dir():
+        raise OutputError(f"{flag} {p}: is a folder; an output file is expected")
+    if not os.access(parent, os.W_OK):
+        raise OutputError(f"{flag} {p}: folder {parent} is not writable")
+    return p
+
+
+@contextlib.contextmanager
+def atomic_output(path: str | os.PathLike, keep_on_error: bool = False) -> Iterator[pathlib.Path]:
+    """Yield a temporary path beside ``path``; rename it onto ``path`` when the block completes.
+
+    On an exception the temporary file is removed (the target is left as it
+    was), unless ``keep_on_error``: then it is renamed into place too (run
+    logs, which are finalized with a status record before this happens).
+    """
+    target = pathlib.Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent or ".")
+    os.close(fd)
+    tmp_path = pathlib.Path(tmp)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp_path, 0o666 & ~umask)      # mkstemp makes it private; the output is an ordinary file
+    try:
+        yield tmp_path
+    except BaseException:
+        if keep_on_error and tmp_path.exists() and tmp_path.stat().st_size > 0:
+            os.replace(tmp_path, target)
+        else:
+            tmp_path.unlink(missing_ok=True)
+        raise
+    else:
+        os.replace(tmp_path, target)
+    finally:
+        if tmp_path.exists() and tmp_path != target:
+            tmp_path.unlink(missing_ok=True)
+
+
+def write_text(path: str | os.PathLike, text: str) -> pathlib.Path:
+    """Write a whole text file atomically (beside, then rename)."""
+    with atomic_output(path) as tmp:
+        tmp.write_text(text)
+    return pathlib.Path(path)
