@@ -6,10 +6,8 @@ import time
 import numpy as np
 import pytest
 
-from pamtwin.analysis.compare import (CompareError, compare_logs, compare_signals, estimate_lag, fit_percent, load_log,
-                             parse_tolerance)
-from pamtwin.log.csvio import write_log
-from pamtwin.log import SAMPLE_FIELDS, read_log
+from pamtwin.analysis.compare import CompareError, compare_logs, compare_signals, estimate_lag, fit_percent, parse_tolerance
+from pamtwin.log import SAMPLE_FIELDS, read_log, write_log
 
 
 def _signals(t, angle, **kw):
@@ -44,11 +42,12 @@ def test_alignment_on_different_time_bases_and_lag():
     a = _signals(t1, f(t1))
     b = _signals(t2, f(t2 - 0.0237))  # B lags A by 23.7 ms
     res = compare_signals(a, b)
-    assert res["overlap_s"] == pytest.approx([0.5, 9.998], abs=0.003) and res["dt_s"] == pytest.approx(0.002)
-    assert res["signals"]["angle"]["fit_pct"] < 90
+    assert res.overlap_s == pytest.approx([0.5, 9.998], abs=0.003) and res.dt_s == pytest.approx(0.002)
+    assert res.alignment.dt_s == res.dt_s and res.alignment.grid[0] == res.overlap_s[0] and not res.alignment.same
+    assert res.signals["angle"].fit_pct < 90
     res = compare_signals(a, b, lag=True)
-    assert res["lag_s"] == pytest.approx(0.0237, abs=5e-4)
-    assert res["signals"]["angle"]["fit_pct"] > 99.5
+    assert res.lag_s == pytest.approx(0.0237, abs=5e-4)
+    assert res.signals["angle"].fit_pct > 99.5
     grid = np.arange(0, 5, 0.001)
     assert estimate_lag(grid, f(grid), f(grid + 0.010), 0.5) == pytest.approx(-0.010, abs=2e-4)
 
@@ -62,7 +61,7 @@ def test_gap_flagged_samples_are_left_out():
     gap[50:60] = 1
     b = _signals(t, bad, gap=gap)
     res = compare_signals(a, b)
-    assert res["signals"]["angle"]["fit_pct"] == 100.0 and res["excluded_samples"] == 10
+    assert res.signals["angle"].fit_pct == 100.0 and res.excluded_samples == 10
 
 
 @pytest.mark.parametrize("text,expect", [
@@ -104,9 +103,10 @@ def test_plots_are_written(tmp_path):
     t = np.arange(0, 1, 0.001)
     a = _log(tmp_path / "a.mcap", _signals(t, np.sin(3 * t)))
     b = _log(tmp_path / "b.mcap", _signals(t, np.sin(3 * t) * 1.01))
-    res = compare_logs(read_log(a), read_log(b), plot_dir=tmp_path / "plots")
+    res = compare_logs(a, b, plot_dir=tmp_path / "plots")  # paths are read as logs
     assert (tmp_path / "plots" / "compare_angle.png").stat().st_size > 5000
-    assert len(res["plots"]) == len(res["signals"])
+    assert len(res.plots) == len(res.comparison.signals)
+    assert res.a.path == str(a) and res.to_json()["plots"] == res.plots
 
 
 # ---- robust reading -----------------------------------------------------------------------------
@@ -123,7 +123,7 @@ def test_truncated_file_is_recovered_with_a_notice(cli, tmp_path):
     data = a.read_bytes()
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(data[:int(len(data) * 0.6)])
-    assert load_log(cut).recovered
+    assert read_log(cut).recovered
     proc = cli("compare", a, cut, "--tolerance", "angle=1e-9")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     notes = [ln for ln in proc.stderr.splitlines() if ln]
@@ -154,13 +154,58 @@ def test_foreign_and_corrupt_files_are_one_line_errors(cli, tmp_path):
                                                    "-o", tmp_path / "f.yaml"))
 
 
-def test_load_log_matches_read_log(tmp_path):
+def test_finalized_and_recovered_reads_agree(tmp_path):
+    """The indexed read of a finalized file and the stream read of the same file without its summary."""
     t = np.arange(0, 2, 0.001)
-    p = _log(tmp_path / "a.mcap", _signals(t, np.sin(t), f1_n=np.full(len(t), np.nan)))
-    a, b = load_log(p), read_log(p)
-    assert a.metadata == b.metadata and a.signals.keys() == b.signals.keys() and not a.recovered
+    sig = _signals(t, np.sin(t), f1_n=np.full(len(t), np.nan))
+    p = _log(tmp_path / "a.mcap", sig)
+    a = read_log(p)
+    data = p.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[:data.index(b"pamtwin.status") - 64])  # the full chunks, without the summary
+    b = read_log(cut)
+    assert not a.recovered and b.recovered and b.metadata["pamtwin"] == a.metadata["pamtwin"]
+    n = len(b)
+    assert list(a.signals) == list(b.signals) and len(a) == len(t) and 0.8 * len(t) < n < len(t)
     for k in a.signals:
-        assert np.array_equal(a.signals[k], b.signals[k], equal_nan=True)
+        assert np.array_equal(a.signals[k], np.asarray(sig[k], float), equal_nan=True)
+        assert np.array_equal(a.signals[k][:n], b.signals[k], equal_nan=True)
+
+
+def test_samples_are_put_in_log_time_order(tmp_path):
+    from pamtwin.log import RunLogWriter
+    p = tmp_path / "shuffled.mcap"
+    t = np.arange(20) * 0.01
+    order = np.random.default_rng(3).permutation(20)
+    with RunLogWriter(p, {}, {}) as w:
+        for i in order:
+            w.write_sample({**{k: 0.0 for k in SAMPLE_FIELDS}, "t_s": float(t[i]), "angle_rad": float(i)})
+    log = read_log(p)
+    assert np.array_equal(log.signals["t_s"], t) and np.array_equal(log.signals["angle_rad"], np.arange(20.0))
+
+
+def test_nan_literals_and_bad_messages(tmp_path):
+    """NaN literals (written by some JSON encoders) read as NaN; a message that is not JSON is named."""
+    from mcap.writer import Writer
+    from pamtwin.errors import LogError
+
+    def write(path, payloads):
+        with open(path, "wb") as fh:
+            w = Writer(fh)
+            w.start()
+            sid = w.register_schema(name="pamtwin.Sample", encoding="jsonschema", data=b"{}")
+            cid = w.register_channel(topic="/pam/sample", message_encoding="json", schema_id=sid)
+            for i, d in enumerate(payloads):
+                w.add_message(cid, log_time=i * 1000000, publish_time=i * 1000000, data=d)
+            w.finish()
+        return path
+
+    fields = ", ".join(f'"{k}": 0' for k in SAMPLE_FIELDS if k not in ("t_s", "f1_n"))
+    rows = [f'{{"t_s": {i * 1e-3}, "f1_n": {"NaN" if i == 1 else 2.0}, {fields}}}'.encode() for i in range(3)]
+    log = read_log(write(tmp_path / "nan.mcap", rows))
+    assert np.array_equal(log.signals["f1_n"], [2.0, np.nan, 2.0], equal_nan=True)
+    with pytest.raises(LogError, match="message at log_time 1000000 on /pam/sample is not JSON"):
+        read_log(write(tmp_path / "bad.mcap", [rows[0], b"{not json", rows[2]]))
 
 
 def test_compare_two_60s_logs_at_1khz_is_fast(tmp_path, capsys):
@@ -169,9 +214,9 @@ def test_compare_two_60s_logs_at_1khz_is_fast(tmp_path, capsys):
     a = _log(tmp_path / "a.mcap", _signals(t, 0.2 * np.sin(2 * np.pi * 0.5 * t)))
     b = _log(tmp_path / "b.mcap", _signals(t, 0.2 * np.sin(2 * np.pi * 0.5 * (t - 0.004))))
     w0 = time.perf_counter()
-    res = compare_logs(load_log(a), load_log(b), lag=True)
+    res = compare_logs(a, b, lag=True)
     wall = time.perf_counter() - w0
     with capsys.disabled():
         print(f"\n[compare] two 60 s logs at 1 kHz: read + compare + lag in {wall:.2f} s")
-    assert res["samples"] > 59990 and res["lag_s"] == pytest.approx(0.004, abs=3e-4)
+    assert res.comparison.samples > 59990 and res.comparison.lag_s == pytest.approx(0.004, abs=3e-4)
     assert wall < 60  # a sanity bound only; the target (< 5 s) is reported above

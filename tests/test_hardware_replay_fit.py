@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from pamtwin.analysis.compare import compare_signals
-from pamtwin.log.csvio import export_csv, import_csv, write_log
-from pamtwin.log import read_log
+from pamtwin.log.csvio import export_csv, import_csv
+from pamtwin.log import read_log, write_log
 from pamtwin.params import load_params
 from pamtwin.analysis.replay import ReplayError, replay
 from pamtwin.run.loop import run_scenario
@@ -25,7 +25,7 @@ def test_open_replay_of_a_twin_log_reproduces_it(chirp, tmp_path):
     a, b = read_log(chirp).signals, read_log(tmp_path / "r.mcap")
     assert b.source == "twin" and np.array_equal(a["t_s"], b.signals["t_s"])
     c = compare_signals(a, b.signals)
-    assert all(c["signals"][k]["fit_pct"] > 99.999 for k in ("angle", "p1", "p2", "f1", "f2"))
+    assert all(c.signals[k].fit_pct > 99.999 for k in ("angle", "p1", "p2", "f1", "f2"))
     assert res["samples"] == 1000
 
 
@@ -81,14 +81,16 @@ def test_fit_recovers_a_perturbed_noisy_twin(tmp_path, capsys):
     res = fit_log(tmp_path / "hw.mcap", "force,valve.sonic_conductance_m3_s_pa,arm.viscous_friction_nm_s_rad")
     with capsys.disabled():
         print("\n" + format_fit(res))
-    scales = {p["name"]: p for p in res["parameters"]}
+    scales = {p["name"]: p for p in res.parameters}
     for name, want in (("muscle.force_coeffs", 1.10), ("valve.sonic_conductance_m3_s_pa", 1.12),
                        ("arm.viscous_friction_nm_s_rad", 0.87)):
         p = scales[name]
         assert abs(p["scale"] / want - 1) < 0.03, (name, p["scale"], want)
         assert 0 < p["scale_std"] < 0.05
-    assert all(res["after"][k]["fit_pct"] >= 95 for k in ("angle", "p1", "p2")), res["after"]
-    assert res["after"]["angle"]["fit_pct"] > res["before"]["angle"]["fit_pct"]
+    assert all(res.after[k]["fit_pct"] >= 95 for k in ("angle", "p1", "p2")), res.after
+    assert res.after["angle"]["fit_pct"] > res.before["angle"]["fit_pct"]
+    assert np.array_equal(res.replay_after["t_s"], res.recording["t_s"])
+    assert res.params.valve.sonic_conductance_m3_s_pa == pytest.approx(scales["valve.sonic_conductance_m3_s_pa"]["value"])
     out = write_params(res, tmp_path / "fitted.yaml")
     p = load_params(out)
     assert p.valve.sonic_conductance_m3_s_pa == pytest.approx(scales["valve.sonic_conductance_m3_s_pa"]["value"])

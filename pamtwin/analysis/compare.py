@@ -22,8 +22,13 @@ Per signal (where both logs have it and it is not all NaN)
     (100 = perfect, 0 = no better than the mean of A, negative = worse; NaN,
     JSON ``null``, for a constant ``y`` unless the error is zero, then 100).
 Step-response metrics
-    :func:`pamtwin.analysis.metrics.compute` on each log (its own reference against
-    its own angle), side by side.
+    :func:`pamtwin.analysis.metrics.step_response_summary` of each log (its
+    own reference against its own angle), side by side.
+
+Python: :func:`compare_logs` (logs or paths) returns a :class:`LogComparison`,
+:func:`compare_signals` (signal dicts) a :class:`Comparison` with one
+:class:`SignalComparison` per compared signal and the common grid as its
+:class:`Alignment`; their ``to_json()`` is the JSON below.
 
 JSON (``pamtwin compare --json``)::
 
@@ -56,11 +61,14 @@ import math
 import pathlib
 import re
 import time
+from typing import Mapping
 
 import numpy as np
 
+from pamtwin.analysis.metrics import STEP_SUMMARY_KEYS, step_response_summary
+from pamtwin.config import nearest
 from pamtwin.errors import PamtwinError
-from pamtwin.log.runlog import RunLog
+from pamtwin.log import RunLog, finite_signal, gap_mask, read_log, resample, same_times
 
 SIGNALS: dict[str, tuple[str, str]] = {
     "angle": ("angle_rad", "rad"), "velocity": ("velocity_rad_s", "rad/s"),
@@ -68,9 +76,6 @@ SIGNALS: dict[str, tuple[str, str]] = {
     "f1": ("f1_n", "N"), "f2": ("f2_n", "N"), "s1": ("s1_m", "m"), "s2": ("s2_m", "m"),
     "tau_ext": ("tau_ext_nm", "N m"),
 }
-_METRIC_KEYS = ("samples", "duration_s", "max_error_deg", "rms_error_deg", "rise_time_s", "settling_time_s",
-                "steady_state_error_deg", "positive_overshoot_pct", "negative_overshoot_pct",
-                "max_error_switching_deg", "max_error_tracking_deg")
 
 
 class CompareError(PamtwinError, ValueError):
@@ -88,13 +93,6 @@ def fit_percent(y: np.ndarray, yhat: np.ndarray) -> float:
     if den <= tiny:
         return 100.0 if num <= tiny else math.nan
     return 100.0 * (1.0 - num / den)
-
-
-def _finite(sig: dict, field: str):
-    x = sig.get(field)
-    if x is None or not np.isfinite(x).any():
-        return None
-    return x
 
 
 def _median_dt(t):
@@ -132,137 +130,135 @@ def estimate_lag(t: np.ndarray, y: np.ndarray, yhat: np.ndarray, max_lag_s: floa
     return float((best + frac) * dt)
 
 
-def _gap_mask(sig, t_grid, t):
-    g = sig.get("gap")
-    if g is None:
-        return np.zeros(len(t_grid), bool)
-    return np.interp(t_grid, t, np.nan_to_num(g)) > 0.0
+@dataclasses.dataclass(frozen=True)
+class Alignment:
+    """The common time base of two logs: ``grid`` over their overlap, B's times shifted by the lag."""
+    grid: np.ndarray    # common times, s
+    t_a: np.ndarray     # A's sample times, s
+    t_b: np.ndarray     # B's sample times minus the lag, s
+    mask: np.ndarray    # True on the grid where neither log is flagged gap
+    dt_s: float         # grid period, s
+    same: bool          # both logs already on the grid: their samples are used as they are
+
+    def on_a(self, x: np.ndarray) -> np.ndarray:
+        """A signal of A on the grid (linear interpolation)."""
+        return x if self.same else resample(self.t_a, x, self.grid)
+
+    def on_b(self, x: np.ndarray) -> np.ndarray:
+        """A signal of B on the grid (linear interpolation, after the lag shift)."""
+        return x if self.same else resample(self.t_b, x, self.grid)
 
 
-def align(a: dict, b: dict, lag_s: float = 0.0):
-    """Common grid over the overlap (B shifted earlier by ``lag_s``); returns (grid, interp_a, interp_b, mask)."""
+def align(a: Mapping[str, np.ndarray], b: Mapping[str, np.ndarray], lag_s: float = 0.0) -> Alignment:
+    """The common grid over the overlap of ``a`` and ``b`` (B shifted earlier by ``lag_s``) at the coarser
+    of their median periods; where both share their samples (and no lag), those samples are the grid."""
     ta, tb = a["t_s"], b["t_s"] - lag_s
     t0, t1 = max(ta[0], tb[0]), min(ta[-1], tb[-1])
     if not t1 > t0:
         raise CompareError(f"the logs do not overlap in time (A: {ta[0]:.6g}-{ta[-1]:.6g} s, "
                            f"B: {tb[0]:.6g}-{tb[-1]:.6g} s{', after the lag shift' if lag_s else ''})")
     dt = max(_median_dt(ta), _median_dt(tb))
-    same = lag_s == 0.0 and len(ta) == len(tb) and np.allclose(ta, tb, rtol=0, atol=1e-9)
+    same = lag_s == 0.0 and same_times(ta, tb)
     if same:
         grid = ta
-        ia = lambda x: x  # noqa: E731
-        ib = lambda x: x  # noqa: E731
     else:
         n = int(math.floor((t1 - t0) / dt + 1e-9)) + 1
         grid = t0 + np.arange(n) * dt
-        ia = lambda x: np.interp(grid, ta, x)  # noqa: E731
-        ib = lambda x: np.interp(grid, tb, x)  # noqa: E731
-    mask = ~(_gap_mask(a, grid, ta) | _gap_mask(b, grid, tb))
-    return grid, ia, ib, mask, dt
+    mask = ~(gap_mask(a, grid, ta) | gap_mask(b, grid, tb))
+    return Alignment(grid, ta, tb, mask, dt, same)
 
 
-def compare_signals(a: dict, b: dict, lag: bool = False, max_lag_s: float = 1.0, names=None) -> dict:
+@dataclasses.dataclass(frozen=True)
+class SignalComparison:
+    """Errors of one signal, B against A, over the grid samples both have (SI unit of the signal)."""
+    field: str
+    unit: str
+    rmse: float
+    max_error: float
+    fit_pct: float
+    mean_a: float
+    mean_b: float
+    samples: int
+
+
+@dataclasses.dataclass
+class Comparison:
+    """Errors between two sets of signals on their common grid (see the module docstring)."""
+    overlap_s: list[float]
+    dt_s: float
+    samples: int
+    lag_s: float | None
+    lag_applied: bool
+    lag_at_limit: bool
+    signals: dict[str, SignalComparison]
+    skipped: dict[str, str]
+    excluded_samples: int
+    alignment: Alignment = dataclasses.field(repr=False, compare=False)
+
+    def to_json(self) -> dict:
+        return {"overlap_s": list(self.overlap_s), "dt_s": self.dt_s, "samples": self.samples, "lag_s": self.lag_s,
+                "lag_applied": self.lag_applied, "lag_at_limit": self.lag_at_limit,
+                "signals": {k: dataclasses.asdict(v) for k, v in self.signals.items()},
+                "skipped": dict(self.skipped), "excluded_samples": self.excluded_samples}
+
+
+def compare_signals(a: Mapping[str, np.ndarray], b: Mapping[str, np.ndarray], lag: bool = False,
+                    max_lag_s: float = 1.0, names=None) -> Comparison:
     """Errors between two signal dicts (``RunLog.signals``-like: ``t_s`` and fields)."""
     lag_s = None
     lag_at_limit = False
     names = list(names or SIGNALS)
     if lag:
-        grid, ia, ib, mask, dt = align(a, b)
-        lag_sig = next((SIGNALS[n][0] for n in ["angle"] + names if _finite(a, SIGNALS[n][0]) is not None
-                        and _finite(b, SIGNALS[n][0]) is not None), None)
+        al = align(a, b)
+        lag_sig = next((SIGNALS[n][0] for n in ["angle"] + names if finite_signal(a, SIGNALS[n][0]) is not None
+                        and finite_signal(b, SIGNALS[n][0]) is not None), None)
         if lag_sig is not None:
-            ya, yb = ia(a[lag_sig]), ib(b[lag_sig])
-            lim = min(max_lag_s, 0.25 * (grid[-1] - grid[0]))
-            lag_s = estimate_lag(grid, ya, yb, lim)
-            lag_at_limit = abs(lag_s) >= lim - 1.5 * _median_dt(grid)
+            ya, yb = al.on_a(a[lag_sig]), al.on_b(b[lag_sig])
+            lim = min(max_lag_s, 0.25 * (al.grid[-1] - al.grid[0]))
+            lag_s = estimate_lag(al.grid, ya, yb, lim)
+            lag_at_limit = abs(lag_s) >= lim - 1.5 * _median_dt(al.grid)
         else:
             lag_s = 0.0
-    grid, ia, ib, mask, dt = align(a, b, lag_s or 0.0)
-    out = {"overlap_s": [float(grid[0]), float(grid[-1])], "dt_s": dt, "samples": int(len(grid)),
-           "lag_s": lag_s, "lag_applied": bool(lag), "lag_at_limit": bool(lag_at_limit), "signals": {}, "skipped": {}}
-    excluded = ~mask
+    al = align(a, b, lag_s or 0.0)
+    rows: dict[str, SignalComparison] = {}
+    skipped: dict[str, str] = {}
+    excluded = ~al.mask
     for name in names:
         fld, unit = SIGNALS[name]
-        xa, xb = _finite(a, fld), _finite(b, fld)
+        xa, xb = finite_signal(a, fld), finite_signal(b, fld)
         if xa is None or xb is None:
             who = " and ".join(w for w, x in (("A", xa), ("B", xb)) if x is None)
-            out["skipped"][name] = f"not in {who}"
+            skipped[name] = f"not in {who}"
             continue
-        ya, yb = ia(xa), ib(xb)
-        ok = mask & np.isfinite(ya) & np.isfinite(yb)
+        ya, yb = al.on_a(xa), al.on_b(xb)
+        ok = al.mask & np.isfinite(ya) & np.isfinite(yb)
         excluded |= ~(np.isfinite(ya) & np.isfinite(yb))
         if ok.sum() < 2:
-            out["skipped"][name] = "fewer than 2 comparable samples"
+            skipped[name] = "fewer than 2 comparable samples"
             continue
         e = yb[ok] - ya[ok]
-        out["signals"][name] = {"field": fld, "unit": unit, "rmse": float(np.sqrt(np.mean(e * e))),
-                                "max_error": float(np.max(np.abs(e))), "fit_pct": fit_percent(ya[ok], yb[ok]),
-                                "mean_a": float(np.mean(ya[ok])), "mean_b": float(np.mean(yb[ok])),
-                                "samples": int(ok.sum())}
-    out["excluded_samples"] = int(excluded.sum())
-    out["_grid"] = (grid, ia, ib, mask)
-    return out
+        rows[name] = SignalComparison(fld, unit, float(np.sqrt(np.mean(e * e))), float(np.max(np.abs(e))),
+                                      fit_percent(ya[ok], yb[ok]), float(np.mean(ya[ok])), float(np.mean(yb[ok])),
+                                      int(ok.sum()))
+    return Comparison([float(al.grid[0]), float(al.grid[-1])], al.dt_s, int(len(al.grid)), lag_s, bool(lag),
+                      bool(lag_at_limit), rows, skipped, int(excluded.sum()), al)
 
 
-def step_metrics(sig: dict) -> dict | None:
-    """Step-response metrics of a log, or None where it has no angle or no reference (ref = angle)."""
-    from pamtwin.analysis.metrics import compute
-    ang = _finite(sig, "angle_rad")
-    ref = sig.get("angle_ref_rad")
-    if ang is None or ref is None or not np.isfinite(ref).all() or np.array_equal(ref, ang):
-        return None
-    ok = np.isfinite(ang)
-    m = compute(sig["t_s"][ok], np.degrees(ref[ok]), np.degrees(ang[ok]))
-    res = {k: m[k] for k in _METRIC_KEYS if k in m}
-    res["steps"] = len(m.get("steps", []))
-    return res
+@dataclasses.dataclass(frozen=True)
+class LogInfo:
+    """What a comparison says about each log."""
+    path: str
+    source: str
+    status: str
+    recovered: bool
+    samples: int
+    duration_s: float
 
-
-def load_log(path) -> RunLog:
-    """:func:`pamtwin.log.read_log`, faster for a finalized file (file-order read, one orjson parse).
-
-    Anything unusual (no summary, foreign schema, damage) goes to ``read_log`` itself,
-    which recovers or raises :class:`~pamtwin.errors.LogError` with its own message.
-    """
-    import io
-
-    import orjson
-    from mcap.reader import make_reader
-
-    from pamtwin.log.runlog import SAMPLE_FIELDS, SAMPLE_TOPIC, read_log
-    path = pathlib.Path(path)
-    try:
-        data = path.read_bytes()
-        if data[:8] != b"\x89MCAP0\r\n":
-            raise ValueError("magic")
-        reader = make_reader(io.BytesIO(data))
-        if reader.get_summary() is None:
-            raise ValueError("no summary")
-        meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-        raw, extra = [], {}
-        for _, ch, msg in reader.iter_messages(log_time_order=False):
-            if ch.topic == SAMPLE_TOPIC:
-                raw.append(msg.data)
-            else:
-                extra.setdefault(ch.topic, []).append(orjson.loads(msg.data))
-        rows = orjson.loads(b"[" + b",".join(raw) + b"]")
-        if not rows or any(k not in rows[0] for k in SAMPLE_FIELDS):
-            raise ValueError("not a run log")
-    except Exception:
-        return read_log(path)
-    keys = [k for k in rows[0] if isinstance(rows[0][k], (int, float))]
-    sig = {k: np.array([r.get(k) for r in rows], dtype=float) for k in keys}
-    t = sig["t_s"]
-    if len(t) > 1 and np.any(np.diff(t) < 0):
-        order = np.argsort(t, kind="stable")
-        sig = {k: v[order] for k, v in sig.items()}
-    return RunLog(path, meta, sig, False, extra)
-
-
-def _log_info(log: RunLog) -> dict:
-    t = log.signals["t_s"]
-    return {"path": str(log.path), "source": log.source, "status": log.status, "recovered": bool(log.recovered),
-            "samples": len(log), "duration_s": float(t[-1] - t[0]) if len(t) > 1 else 0.0}
+    @classmethod
+    def of(cls, log: RunLog) -> "LogInfo":
+        t = log.signals["t_s"]
+        return cls(str(log.path), log.source, log.status, bool(log.recovered), len(log),
+                   float(t[-1] - t[0]) if len(t) > 1 else 0.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -286,7 +282,6 @@ def parse_tolerance(text: str) -> Tolerance:
                            f"{', '.join(SIGNALS)}, all)")
     name, spec = (s.strip() for s in text.split("=", 1))
     if name not in SIGNALS and name != "all":
-        from pamtwin.config import nearest
         raise CompareError(f"--tolerance {text!r}: unknown signal {name!r}{nearest(name, list(SIGNALS) + ['all'])}")
     try:
         return Tolerance(name, "rmse", "<", _pos(float(spec), text))
@@ -309,57 +304,103 @@ def _pos(v, text):
     return v
 
 
-def check(result: dict, tolerances) -> list[dict]:
+@dataclasses.dataclass(frozen=True)
+class ToleranceCheck:
+    """One tolerance on one signal: its value (None where the signal was not compared) and the verdict."""
+    signal: str
+    metric: str
+    op: str
+    limit: float
+    value: float | None
+    passed: bool
+    why: str | None = None  # why the signal was not compared
+
+    def to_json(self) -> dict:
+        out = {"signal": self.signal, "metric": self.metric, "op": self.op, "limit": self.limit,
+               "value": self.value, "pass": self.passed}
+        if self.why is not None:
+            out["why"] = self.why
+        return out
+
+
+_TOLERANCE_METRIC = {"rmse": "rmse", "max": "max_error", "fit": "fit_pct"}
+
+
+def check(result: Comparison, tolerances) -> list[ToleranceCheck]:
+    """Each tolerance against the comparison (``all`` expands to every compared signal)."""
     rows = []
     for tol in tolerances:
-        names = list(result["signals"]) if tol.signal == "all" else [tol.signal]
+        names = list(result.signals) if tol.signal == "all" else [tol.signal]
         for name in names:
-            s = result["signals"].get(name)
-            key = {"rmse": "rmse", "max": "max_error", "fit": "fit_pct"}[tol.metric]
-            val = s[key] if s else math.nan
+            s = result.signals.get(name)
+            val = getattr(s, _TOLERANCE_METRIC[tol.metric]) if s else math.nan
             if not math.isfinite(val):
                 ok = False
             else:
                 ok = val <= tol.limit if tol.op == "<" else val >= tol.limit
-            rows.append({"signal": name, "metric": tol.metric, "op": tol.op, "limit": tol.limit,
-                         "value": val if s else None, "pass": bool(ok),
-                         **({} if s else {"why": result["skipped"].get(name, "not compared")})})
+            rows.append(ToleranceCheck(name, tol.metric, tol.op, tol.limit, val if s else None, bool(ok),
+                                       None if s else result.skipped.get(name, "not compared")))
     return rows
 
 
-def compare_logs(a: RunLog, b: RunLog, lag: bool = False, max_lag_s: float = 1.0, tolerances=(),
-                 plot_dir=None) -> dict:
-    """Compare run logs ``a`` (measured) and ``b`` (model); see the module docstring for the result."""
+@dataclasses.dataclass
+class LogComparison:
+    """:func:`compare_logs`' result: both logs, the signal comparison, step metrics and tolerances."""
+    a: LogInfo
+    b: LogInfo
+    comparison: Comparison
+    metrics: dict[str, dict | None]     # {"a": ..., "b": ...}: step_response_summary of each log
+    tolerances: list[ToleranceCheck]
+    passed: bool
+    wall_s: float = math.nan
+    plots: list[str] | None = None
+
+    def to_json(self) -> dict:
+        out = {"a": dataclasses.asdict(self.a), "b": dataclasses.asdict(self.b), **self.comparison.to_json(),
+               "metrics": dict(self.metrics), "tolerances": [t.to_json() for t in self.tolerances],
+               "pass": self.passed}
+        if self.plots is not None:
+            out["plots"] = list(self.plots)
+        out["wall_s"] = self.wall_s
+        return out
+
+
+def compare_logs(a: RunLog | str | pathlib.Path, b: RunLog | str | pathlib.Path, lag: bool = False,
+                 max_lag_s: float = 1.0, tolerances=(), plot_dir=None) -> LogComparison:
+    """Compare run logs ``a`` (measured) and ``b`` (model), each a :class:`RunLog` or a path;
+    see the module docstring for the result."""
     w0 = time.perf_counter()
-    res = compare_signals(a.signals, b.signals, lag=lag, max_lag_s=max_lag_s)
-    grid = res.pop("_grid")
-    out = {"a": _log_info(a), "b": _log_info(b), **res}
-    out["metrics"] = {"a": step_metrics(a.signals), "b": step_metrics(b.signals)}
-    out["tolerances"] = check(out, tolerances)
-    out["pass"] = all(r["pass"] for r in out["tolerances"])
+    a = a if isinstance(a, RunLog) else read_log(a)
+    b = b if isinstance(b, RunLog) else read_log(b)
+    cmp = compare_signals(a.signals, b.signals, lag=lag, max_lag_s=max_lag_s)
+    checks = check(cmp, tolerances)
+    res = LogComparison(LogInfo.of(a), LogInfo.of(b), cmp,
+                        {"a": step_response_summary(a.signals), "b": step_response_summary(b.signals)},
+                        checks, all(r.passed for r in checks))
     if plot_dir is not None:
-        out["plots"] = [str(p) for p in plot_compare(a, b, out, grid, plot_dir)]
-    out["wall_s"] = time.perf_counter() - w0
-    return out
+        res.plots = [str(p) for p in plot_compare(a, b, cmp, plot_dir)]
+    res.wall_s = time.perf_counter() - w0
+    return res
 
 
 _DISPLAY = {"rad": (np.degrees, "deg"), "rad/s": (np.degrees, "deg/s"), "Pa": (lambda x: x / 1e5, "bar abs"),
             "m": (lambda x: x * 1e3, "mm")}
 
 
-def plot_compare(a: RunLog, b: RunLog, res: dict, grid, plot_dir, max_points: int = 4000) -> list[pathlib.Path]:
+def plot_compare(a: RunLog, b: RunLog, res: Comparison, plot_dir, max_points: int = 4000) -> list[pathlib.Path]:
     """One PNG per compared signal: both logs overlaid, the difference B - A underneath."""
-    from pamtwin.analysis.plots import _plt
-    plt = _plt()
+    from pamtwin.analysis.plots import pyplot  # matplotlib only where a plot is drawn
+    plt = pyplot()
     plot_dir = pathlib.Path(plot_dir)
     plot_dir.mkdir(parents=True, exist_ok=True)
-    t, ia, ib, mask = grid
+    al = res.alignment
+    t, mask = al.grid, al.mask
     stride = max(1, len(t) // max_points)
     paths = []
-    for name, s in res["signals"].items():
+    for name, s in res.signals.items():
         fld, unit = SIGNALS[name]
         conv, dunit = _DISPLAY.get(unit, (lambda x: x, unit))
-        ya, yb = conv(ia(a.signals[fld])), conv(ib(b.signals[fld]))
+        ya, yb = conv(al.on_a(a.signals[fld])), conv(al.on_b(b.signals[fld]))
         ya, yb = np.where(mask, ya, np.nan), np.where(mask, yb, np.nan)
         tt = t[::stride]
         fig, ax = plt.subplots(2, 1, figsize=(8, 4.6), sharex=True, constrained_layout=True,
@@ -368,7 +409,7 @@ def plot_compare(a: RunLog, b: RunLog, res: dict, grid, plot_dir, max_points: in
         ax[0].plot(tt, yb[::stride], lw=1.0, color="C1", label=f"B: {b.path.name}")
         ax[0].set_ylabel(f"{name} ({dunit})")
         ax[0].legend(loc="best", frameon=False, fontsize=8)
-        ax[0].set_title(f"{name}: fit {s['fit_pct']:.1f} %, RMSE {s['rmse']:.4g} {unit}", fontsize=10)
+        ax[0].set_title(f"{name}: fit {s.fit_pct:.1f} %, RMSE {s.rmse:.4g} {unit}", fontsize=10)
         ax[1].plot(tt, (yb - ya)[::stride], lw=0.8, color="C3")
         ax[1].axhline(0, color="0.6", lw=0.6)
         ax[1].set_ylabel(f"B - A ({dunit})")
@@ -380,32 +421,33 @@ def plot_compare(a: RunLog, b: RunLog, res: dict, grid, plot_dir, max_points: in
     return paths
 
 
-def format_result(res: dict) -> str:
-    lines = [f"A: {res['a']['path']} ({res['a']['source'] or '?'}, {res['a']['samples']} samples)",
-             f"B: {res['b']['path']} ({res['b']['source'] or '?'}, {res['b']['samples']} samples)",
-             f"overlap {res['overlap_s'][0]:.4f}-{res['overlap_s'][1]:.4f} s at dt {res['dt_s']:.4g} s, "
-             f"{res['samples']} samples ({res['excluded_samples']} left out: gap or NaN)"]
-    if res["lag_s"] is not None:
-        lines.append(f"lag of B behind A: {res['lag_s'] * 1e3:.2f} ms (applied)"
+def format_result(res: LogComparison) -> str:
+    c = res.comparison
+    lines = [f"A: {res.a.path} ({res.a.source or '?'}, {res.a.samples} samples)",
+             f"B: {res.b.path} ({res.b.source or '?'}, {res.b.samples} samples)",
+             f"overlap {c.overlap_s[0]:.4f}-{c.overlap_s[1]:.4f} s at dt {c.dt_s:.4g} s, "
+             f"{c.samples} samples ({c.excluded_samples} left out: gap or NaN)"]
+    if c.lag_s is not None:
+        lines.append(f"lag of B behind A: {c.lag_s * 1e3:.2f} ms (applied)"
                      + ("; at the search limit (--max-lag): the signals may not match at any lag"
-                        if res.get("lag_at_limit") else ""))
+                        if c.lag_at_limit else ""))
     lines.append(f"{'signal':9s} {'unit':6s} {'RMSE':>11s} {'max |err|':>11s} {'fit %':>8s}")
-    for name, s in res["signals"].items():
-        fit = "n/a" if not math.isfinite(s["fit_pct"]) else f"{s['fit_pct']:.2f}"
-        lines.append(f"{name:9s} {s['unit']:6s} {s['rmse']:11.4g} {s['max_error']:11.4g} {fit:>8s}")
-    for name, why in res["skipped"].items():
+    for name, s in c.signals.items():
+        fit = "n/a" if not math.isfinite(s.fit_pct) else f"{s.fit_pct:.2f}"
+        lines.append(f"{name:9s} {s.unit:6s} {s.rmse:11.4g} {s.max_error:11.4g} {fit:>8s}")
+    for name, why in c.skipped.items():
         lines.append(f"{name:9s} skipped: {why}")
-    ma, mb = res["metrics"]["a"], res["metrics"]["b"]
+    ma, mb = res.metrics["a"], res.metrics["b"]
     if ma and mb:
         lines.append(f"{'step metrics':24s} {'A':>12s} {'B':>12s}")
-        for k in _METRIC_KEYS[2:] + ("steps",):
+        for k in STEP_SUMMARY_KEYS[2:] + ("steps",):
             if k in ma or k in mb:
                 fa, fb = ma.get(k, math.nan), mb.get(k, math.nan)
                 lines.append(f"{k:24s} {fa:12.4g} {fb:12.4g}")
-    for r in res["tolerances"]:
-        v = "missing" if r["value"] is None else f"{r['value']:.4g}"
-        lines.append(f"tolerance {r['signal']}: {r['metric']} {r['op']} {r['limit']:g}: {v} -> "
-                     f"{'pass' if r['pass'] else 'FAIL'}")
-    if res["tolerances"]:
-        lines.append("PASS" if res["pass"] else "FAIL")
+    for r in res.tolerances:
+        v = "missing" if r.value is None else f"{r.value:.4g}"
+        lines.append(f"tolerance {r.signal}: {r.metric} {r.op} {r.limit:g}: {v} -> "
+                     f"{'pass' if r.passed else 'FAIL'}")
+    if res.tolerances:
+        lines.append("PASS" if res.passed else "FAIL")
     return "\n".join(lines)

@@ -45,15 +45,25 @@ YAML with the fitted leaves replaced by ``{value, unit, source: "fit to
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import pathlib
 import re
 import time
-from typing import Any, Mapping, Sequence
+import typing
+from typing import Any, ClassVar, Mapping, NamedTuple, Sequence
 
 import numpy as np
+import yaml
+from scipy.optimize import least_squares
 
+from pamtwin.analysis.compare import Comparison, compare_signals, fit_percent
+from pamtwin.analysis.replay import on_recording_times, prepare, replay_params, scenario_overrides, simulate
+from pamtwin.config import load_yaml, nearest, set_dotted
 from pamtwin.errors import ParameterError, PamtwinError, SimulationDiverged
+from pamtwin.log import RunLog, finite_signal, read_log
+from pamtwin.log.csvio import read_table
+from pamtwin.params import DEFAULT_PARAMS, TestbedParams, load_params, with_overrides
 
 GROUPS: dict[str, tuple[str, ...]] = {
     "force": ("muscle.force_coeffs",),
@@ -69,6 +79,81 @@ MAX_SAMPLES_PER_SIGNAL = 4000
 
 class FitError(PamtwinError, ValueError):
     """Bad fit request (unknown group, nothing to fit on)."""
+
+
+class _FitResult:
+    """JSON of a fit result: the keys of ``JSON_KEYS`` in order, then ``plots`` and ``output`` where set."""
+    JSON_KEYS: ClassVar[tuple[str, ...]] = ()
+
+    def to_json(self) -> dict:
+        out = {k: getattr(self, k) for k in self.JSON_KEYS}
+        for k in ("plots", "output"):
+            if getattr(self, k) is not None:
+                out[k] = getattr(self, k)
+        return out
+
+
+@dataclasses.dataclass
+class DynamicFit(_FitResult):
+    """:func:`fit_log`'s result: ``parameters`` rows (name, base, value, scale, scale_std, std, unit),
+    per-signal ``before``/``after`` (rmse, fit_pct, unit), the fitted ``params`` and its replay."""
+    input: str
+    mode: str
+    scenario_overrides: dict
+    samples: int
+    residuals: int
+    signals_fitted: list[str]
+    parameters: list[dict]
+    correlation: list | None
+    cost_before: float
+    cost_after: float
+    nfev: int
+    status: str
+    recovered: bool
+    before: dict
+    after: dict
+    wall_s: float
+    params: TestbedParams = dataclasses.field(repr=False)          # the fitted parameters
+    recording: dict = dataclasses.field(repr=False)                # the fitted slice of the recording
+    replay_after: dict = dataclasses.field(repr=False)             # the fitted twin on the recording's times
+    plots: list[str] | None = None
+    output: str | None = None
+    kind: ClassVar[str] = "dynamic"
+    JSON_KEYS: ClassVar[tuple[str, ...]] = (
+        "input", "kind", "mode", "scenario_overrides", "samples", "residuals", "signals_fitted", "parameters",
+        "correlation", "cost_before", "cost_after", "nfev", "status", "recovered", "before", "after", "wall_s")
+
+
+class ForceMap(NamedTuple):
+    """A static force map's points and the twin muscle's length at each (equal contraction)."""
+    length_m: np.ndarray
+    pressure_pa: np.ndarray   # gauge
+    force_n: np.ndarray
+    s_m: np.ndarray
+
+
+@dataclasses.dataclass
+class StaticFit(_FitResult):
+    """:func:`fit_forcemap`'s result: the force law's ``parameters`` row, ``before``/``after`` errors
+    (rms_n, max_error_n, fit_pct, censored_violations), the fitted ``params`` and the map."""
+    input: str
+    nominal_length_m: float
+    rest_length_m: float
+    points: int
+    nonzero_points: int
+    parameters: list[dict]
+    before: dict
+    after: dict
+    wall_s: float
+    params: TestbedParams = dataclasses.field(repr=False)
+    data: ForceMap = dataclasses.field(repr=False)
+    plots: list[str] | None = None
+    output: str | None = None
+    kind: ClassVar[str] = "static"
+    mode: ClassVar[None] = None
+    JSON_KEYS: ClassVar[tuple[str, ...]] = (
+        "input", "kind", "nominal_length_m", "rest_length_m", "points", "nonzero_points", "parameters", "before",
+        "after", "wall_s")
 
 
 def _get(d: dict, dotted: str):
@@ -101,7 +186,6 @@ def expand_groups(spec: str | Sequence[str], base_dict: dict, static: bool = Fal
         try:
             v = _get(base_dict, it)
         except KeyError:
-            from pamtwin.config import nearest
             raise FitError(f"--fit {it}: not a group or a parameter{nearest(it, list(GROUPS) + ['force_poly'])}") from None
         if isinstance(v, bool) or not (isinstance(v, (int, float)) or
                                        (isinstance(v, (list, tuple)) and all(isinstance(x, (int, float)) for x in v))):
@@ -132,27 +216,17 @@ def _scaled(base, s: float):
 
 # ---- dynamic ----------------------------------------------------------------------
 def fit_log(log, groups, params=None, mode: str | None = None, max_nfev: int = 60,
-            start_s: float | None = None, duration_s: float | None = None, progress=None) -> dict:
-    """Fit ``groups`` to a run log by least squares over replays; see the module docstring.
-
-    Returns a dict (see ``docs/hardware-data.md``): ``parameters`` (name, base, value, scale,
-    scale_std, std, unit), ``before``/``after`` (per-signal rmse and fit_pct), ``cost``, ``nfev``...
-    """
-    from scipy.optimize import least_squares
-
-    from pamtwin.analysis.compare import compare_signals
-    from pamtwin.log.runlog import read_log
-    from pamtwin.params import with_overrides
-    from pamtwin.analysis.replay import on_recording_times, prepare, simulate
+            start_s: float | None = None, duration_s: float | None = None) -> DynamicFit:
+    """Fit ``groups`` to a run log (a :class:`RunLog` or a path) by least squares over replays; see the
+    module docstring and :class:`DynamicFit` (its JSON: ``docs/hardware-data.md``)."""
     w0 = time.perf_counter()
-    if not hasattr(log, "signals"):
+    if not isinstance(log, RunLog):
         log = read_log(log)
-    from pamtwin.analysis.replay import replay_params
     base = replay_params(log, params)  # + the recording's scenario overrides (its physical setup)
     bdict = base.to_dict()
     names = expand_groups(groups, bdict)
     sig = _slice(log.signals, start_s, duration_s)
-    has_u = all(sig.get(k) is not None and np.isfinite(sig[k]).all() for k in ("u1_v", "u2_v"))
+    has_u = all(finite_signal(sig, k, complete=True) is not None for k in ("u1_v", "u2_v"))
     mode = mode or ("open" if has_u else "pressure")
     if mode not in ("open", "pressure"):
         raise FitError(f"--mode {mode!r}: a fit replays open loop ('open') or on recorded pressures ('pressure')")
@@ -165,8 +239,8 @@ def fit_log(log, groups, params=None, mode: str | None = None, max_nfev: int = 6
         usable &= ~(np.nan_to_num(sig["gap"]) > 0.5)
     targets = []
     for f in fields:
-        x = sig.get(f)
-        if x is None or not np.isfinite(x).any():
+        x = finite_signal(sig, f)
+        if x is None:
             continue
         ok = usable & np.isfinite(x)
         sd = float(np.std(x[ok]))
@@ -219,25 +293,20 @@ def fit_log(log, groups, params=None, mode: str | None = None, max_nfev: int = 6
     sig_rec = {"t_s": t_rec, **{k: v for k, v in sig.items() if k != "t_s"}}
     cmp_b = compare_signals(sig_rec, before)
     cmp_a = compare_signals(sig_rec, after)
-    cmp_b.pop("_grid"), cmp_a.pop("_grid")
     pars = []
     pmeta = _units(names)
     for nme, b, th, sd in zip(names, bases, theta, sd_theta):
         pars.append({"name": nme, "base": b, "value": _scaled(b, th), "scale": float(th), "scale_std": float(sd),
                      "std": _scaled(np.abs(np.asarray(b)).tolist() if isinstance(b, (list, tuple)) else abs(b), sd),
                      "unit": pmeta.get(nme, "")})
-    from pamtwin.analysis.replay import scenario_overrides
-    return {"input": str(log.path), "kind": "dynamic", "mode": mode, "scenario_overrides": scenario_overrides(log), "samples": int(len(t_rec)),
-            "residuals": int(m), "signals_fitted": [f for f, *_ in targets],
-            "parameters": pars, "correlation": corr.tolist() if corr is not None else None,
-            "cost_before": float(0.5 * np.sum(r0 ** 2)), "cost_after": float(sol.cost), "nfev": nfev[0],
-            "status": sol.message, "recovered": bool(getattr(log, "recovered", False)),
-            "before": _short(cmp_b), "after": _short(cmp_a), "wall_s": time.perf_counter() - w0,
-            "_params": params_at(theta), "_sim_after": after, "_sig": sig_rec}
+    return DynamicFit(str(log.path), mode, scenario_overrides(log), int(len(t_rec)), int(m), [f for f, *_ in targets],
+                      pars, corr.tolist() if corr is not None else None, float(0.5 * np.sum(r0 ** 2)),
+                      float(sol.cost), nfev[0], sol.message, bool(log.recovered), _short(cmp_b), _short(cmp_a),
+                      time.perf_counter() - w0, params=params_at(theta), recording=sig_rec, replay_after=after)
 
 
-def _short(c):
-    return {k: {"rmse": v["rmse"], "fit_pct": v["fit_pct"], "unit": v["unit"]} for k, v in c["signals"].items()
+def _short(c: Comparison) -> dict:
+    return {k: {"rmse": v.rmse, "fit_pct": v.fit_pct, "unit": v.unit} for k, v in c.signals.items()
             if k in ("angle", "velocity", "p1", "p2", "f1", "f2")}
 
 
@@ -256,10 +325,6 @@ def _slice(sig: dict, start_s, duration_s) -> dict:
 
 def _units(names) -> dict[str, str]:
     """Units of dotted parameter names, from the parameter dataclasses' field metadata."""
-    import dataclasses
-    import typing
-
-    from pamtwin.params import TestbedParams
     hints = typing.get_type_hints(TestbedParams)
     out = {}
     for n in names:
@@ -275,7 +340,6 @@ def _units(names) -> dict[str, str]:
 # ---- static force map ---------------------------------------------------------------
 def read_forcemap(path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(length_m, pressure_pa_gauge, force_n) from a long or wide force-map CSV."""
-    from pamtwin.log.csvio import read_table
     tab = read_table(path)
     if all(c in tab.names for c in ("length_m", "pressure_Pa", "force_N")):
         cols = [tab.numbers(tab.column(c)[0], c) for c in ("length_m", "pressure_Pa", "force_N")]
@@ -299,12 +363,8 @@ def _poly(c, s):
     return np.polynomial.polynomial.polyval(s, c)
 
 
-def fit_forcemap(path, groups="force", params=None, nominal_length_m: float | None = None) -> dict:
-    """Fit the force law to a static force map (see the module docstring)."""
-    from scipy.optimize import least_squares
-
-    from pamtwin.analysis.compare import fit_percent
-    from pamtwin.params import TestbedParams, load_params, with_overrides
+def fit_forcemap(path, groups="force", params=None, nominal_length_m: float | None = None) -> StaticFit:
+    """Fit the force law to a static force map (see the module docstring and :class:`StaticFit`)."""
     w0 = time.perf_counter()
     base = params if isinstance(params, TestbedParams) else load_params(params)
     names = expand_groups(groups, base.to_dict(), static=True)
@@ -370,19 +430,17 @@ def fit_forcemap(path, groups="force", params=None, nominal_length_m: float | No
                     "fit_pct": fit_percent(F[nz], fm[nz]),
                     "censored_violations": int(np.sum((~nz) & (fm > 0.05 * fmax)))}
     fitted = with_overrides(base, {"muscle.force_coeffs": list(map(float, c_fit))})
-    return {"input": str(path), "kind": "static", "nominal_length_m": nominal_length_m, "rest_length_m": rest,
-            "points": int(len(F)), "nonzero_points": int(nz.sum()), "parameters": [par],
-            "before": rep["before"], "after": rep["after"], "wall_s": time.perf_counter() - w0,
-            "_params": fitted, "_data": (L, pg, F, s)}
+    return StaticFit(str(path), nominal_length_m, rest, int(len(F)), int(nz.sum()), [par], rep["before"],
+                     rep["after"], time.perf_counter() - w0, params=fitted, data=ForceMap(L, pg, F, s))
 
 
-def plot_forcemap(res: dict, path) -> pathlib.Path:
+def plot_forcemap(res: StaticFit, path) -> pathlib.Path:
     """Force against pressure at each length: the map's points and the law before and after the fit."""
-    from pamtwin.analysis.plots import _plt
-    plt = _plt()
-    L, pg, F, s = res["_data"]
-    c0 = np.array(res["parameters"][0]["base"])
-    c1 = np.array(res["parameters"][0]["value"])
+    from pamtwin.analysis.plots import pyplot  # matplotlib only where a plot is drawn
+    plt = pyplot()
+    L, pg, F, s = res.data
+    c0 = np.array(res.parameters[0]["base"])
+    c1 = np.array(res.parameters[0]["value"])
     fig, ax = plt.subplots(figsize=(7, 4.4), constrained_layout=True)
     for i, length in enumerate(sorted(set(L.tolist()), reverse=True)):
         k = L == length
@@ -394,8 +452,8 @@ def plot_forcemap(res: dict, path) -> pathlib.Path:
         ax.plot(pp / 1e3, np.maximum(pp * _poly(c0, sv), 0), ":", lw=1.0, color=col)
     ax.set_xlabel("pressure (kPa, gauge)")
     ax.set_ylabel("force (N)")
-    a = res["after"]
-    ax.set_title(f"{pathlib.Path(res['input']).name}: fitted (solid) rms {a['rms_n']:.1f} N, fit {a['fit_pct']:.1f} %; "
+    a = res.after
+    ax.set_title(f"{pathlib.Path(res.input).name}: fitted (solid) rms {a['rms_n']:.1f} N, fit {a['fit_pct']:.1f} %; "
                  f"base (dotted)", fontsize=9)
     ax.legend(fontsize=7, frameon=False)
     path = pathlib.Path(path)
@@ -406,19 +464,16 @@ def plot_forcemap(res: dict, path) -> pathlib.Path:
 
 
 # ---- parameter file -------------------------------------------------------------------
-def write_params(res: dict, out, base_path=None, overrides: Mapping[str, Any] | None = None) -> pathlib.Path:
+def write_params(res: DynamicFit | StaticFit, out, base_path=None,
+                 overrides: Mapping[str, Any] | None = None) -> pathlib.Path:
     """The base parameter file's YAML (with ``overrides``) and the fitted leaves replaced by
     ``{value, unit, source: "fit to ..."}``; checked by loading it back."""
-    import yaml
-
-    from pamtwin.config import load_yaml, set_dotted
-    from pamtwin.params import DEFAULT_PARAMS, TestbedParams, load_params
     raw = load_yaml(base_path or DEFAULT_PARAMS, ParameterError)
     for k, v in (overrides or {}).items():
         set_dotted(raw, k, v, ParameterError, TestbedParams)
     note = f", base overrides {', '.join(f'{k}={v}' for k, v in overrides.items())}" if overrides else ""
-    src_name = pathlib.Path(res["input"]).name
-    for par in res["parameters"]:
+    src_name = pathlib.Path(res.input).name
+    for par in res.parameters:
         sec, key = par["name"].split(".", 1)
         leaf = raw.setdefault(sec, {}).get(key)
         unit = leaf.get("unit") if isinstance(leaf, dict) else par.get("unit") or None
@@ -426,7 +481,7 @@ def write_params(res: dict, out, base_path=None, overrides: Mapping[str, Any] | 
             how = f"scale {par['scale']:.5g} +/- {par['scale_std']:.2g} (1 sigma) on the base value"
         else:
             how = "all coefficients refitted (centred basis); 1 sigma " + ", ".join(f"{x:.3g}" for x in par["std"])
-        what = f"{res['kind']} fit" + (f", {res['mode']} replay" if res.get("mode") else "")
+        what = f"{res.kind} fit" + (f", {res.mode} replay" if res.mode else "")
         val = par["value"]
         new = {"value": [float(x) for x in val] if isinstance(val, (list, tuple)) else float(val)}
         if unit:
@@ -436,38 +491,33 @@ def write_params(res: dict, out, base_path=None, overrides: Mapping[str, Any] | 
     out = pathlib.Path(out)
     head = (f"# pamtwin parameters fitted by `pamtwin fit` to {src_name}\n"
             f"# base: {pathlib.Path(base_path or DEFAULT_PARAMS).name}; fitted: "
-            + ", ".join(p["name"] for p in res["parameters"]) + "\n")
+            + ", ".join(p["name"] for p in res.parameters) + "\n")
     out.write_text(head + yaml.safe_dump(raw, sort_keys=False, width=110))
     load_params(out)  # the twin loads it as it is
     return out
 
 
-def public(res: dict) -> dict:
-    """The result without its private (underscore) entries, for JSON."""
-    return {k: v for k, v in res.items() if not k.startswith("_")}
-
-
-def format_fit(res: dict) -> str:
-    lines = [f"{res['kind']} fit to {res['input']}" + (f" ({res['mode']} replay, {res['samples']} samples, "
-                                                       f"{res['nfev']} replays, {res['wall_s']:.1f} s)"
-                                                       if res["kind"] == "dynamic" else
-                                                       f" ({res['nonzero_points']} non-zero of {res['points']} points, "
-                                                       f"L0 = {res['nominal_length_m']} m)")]
-    for p in res["parameters"]:
+def format_fit(res: DynamicFit | StaticFit) -> str:
+    lines = [f"{res.kind} fit to {res.input}" + (f" ({res.mode} replay, {res.samples} samples, "
+                                                 f"{res.nfev} replays, {res.wall_s:.1f} s)"
+                                                 if isinstance(res, DynamicFit) else
+                                                 f" ({res.nonzero_points} non-zero of {res.points} points, "
+                                                 f"L0 = {res.nominal_length_m} m)")]
+    for p in res.parameters:
         if "scale" in p:
             v = p["value"]
             vs = f"[{', '.join(f'{x:.5g}' for x in v)}]" if isinstance(v, list) else f"{v:.6g}"
             lines.append(f"  {p['name']}: scale {p['scale']:.5f} +/- {p['scale_std']:.2g} -> {vs} {p['unit']}")
         else:
             lines.append(f"  {p['name']}: [{', '.join(f'{x:.6g}' for x in p['value'])}] {p['unit']}")
-    if res["kind"] == "dynamic":
+    if isinstance(res, DynamicFit):
         lines.append(f"  {'signal':8s} {'fit % before':>13s} {'after':>8s} {'RMSE before':>12s} {'after':>10s}")
-        for k in res["after"]:
-            b, a = res["before"].get(k, {}), res["after"][k]
+        for k in res.after:
+            b, a = res.before.get(k, {}), res.after[k]
             lines.append(f"  {k:8s} {b.get('fit_pct', math.nan):13.2f} {a['fit_pct']:8.2f} "
                          f"{b.get('rmse', math.nan):12.4g} {a['rmse']:10.4g} {a['unit']}")
     else:
-        b, a = res["before"], res["after"]
+        b, a = res.before, res.after
         lines.append(f"  rms {b['rms_n']:.1f} -> {a['rms_n']:.1f} N, max {b['max_error_n']:.1f} -> "
                      f"{a['max_error_n']:.1f} N, fit {b['fit_pct']:.2f} -> {a['fit_pct']:.2f} %, censored "
                      f"violations {b['censored_violations']} -> {a['censored_violations']}")

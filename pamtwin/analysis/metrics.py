@@ -39,15 +39,23 @@ Sine-type references (no steps)
 Aggregates over steps: rise and settling times and steady-state error are
 medians/means over all steps; positive (negative) overshoot is the mean over
 rising (falling) steps.
+
+One path from a log to its metrics: :func:`compute` on arrays in degrees;
+:func:`signal_metrics` on a log's signals (radians, as logged);
+:func:`log_metrics` on a :class:`~pamtwin.log.RunLog` (``pamtwin metrics``);
+:func:`step_response_summary`, the subset ``pamtwin compare`` shows side by
+side, or None for a log without a reference.
 """
 from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Mapping
 
 import numpy as np
 
-from pamtwin.log.runlog import RunLog
+from pamtwin.log import RunLog, finite_signal
+from pamtwin.log.contract import has_reference
 
 
 @dataclasses.dataclass(frozen=True)
@@ -145,11 +153,36 @@ def compute(t, r_deg, y_deg, settings: MetricSettings | None = None) -> dict:
     return out
 
 
+def signal_metrics(signals: Mapping[str, np.ndarray], settings: MetricSettings | None = None) -> dict:
+    """Metrics of a log's signals: ``angle_ref_rad`` against ``angle_rad`` over ``t_s`` (radians in, degrees out)."""
+    return compute(signals["t_s"], np.degrees(signals["angle_ref_rad"]), np.degrees(signals["angle_rad"]), settings)
+
+
 def log_metrics(log: RunLog, settings: MetricSettings | None = None) -> dict:
-    """Metrics of a run log (its ``angle_ref_rad`` against ``angle_rad``)."""
-    sig = log.signals
-    res = compute(sig["t_s"], np.degrees(sig["angle_ref_rad"]), np.degrees(sig["angle_rad"]), settings)
+    """Metrics of a run log (its ``angle_ref_rad`` against ``angle_rad``), with its ``source``."""
+    res = signal_metrics(log.signals, settings)
     res["source"] = log.source
+    return res
+
+
+#: The keys of :func:`step_response_summary` (besides ``steps``, the number of steps), in order.
+STEP_SUMMARY_KEYS = ("samples", "duration_s", "max_error_deg", "rms_error_deg", "rise_time_s", "settling_time_s",
+                     "steady_state_error_deg", "positive_overshoot_pct", "negative_overshoot_pct",
+                     "max_error_switching_deg", "max_error_tracking_deg")
+
+
+def step_response_summary(signals: Mapping[str, np.ndarray]) -> dict | None:
+    """The step-response metrics of a log that ``compare`` shows side by side (:data:`STEP_SUMMARY_KEYS`
+    and ``steps``, their number), over the samples with a finite angle; None where the log has no angle
+    or no reference (a reference with NaN, or equal to the angle by the contract's fill rule)."""
+    ang = finite_signal(signals, "angle_rad")
+    ref = signals.get("angle_ref_rad")
+    if ang is None or ref is None or not np.isfinite(ref).all() or not has_reference(ref, ang):
+        return None
+    ok = np.isfinite(ang)
+    m = signal_metrics({"t_s": signals["t_s"][ok], "angle_ref_rad": ref[ok], "angle_rad": ang[ok]})
+    res = {k: m[k] for k in STEP_SUMMARY_KEYS if k in m}
+    res["steps"] = len(m.get("steps", []))
     return res
 
 

@@ -6,16 +6,20 @@ import pathlib
 import numpy as np
 
 
-def _plt():
+def pyplot():
+    """``matplotlib.pyplot`` on the Agg backend (imported here, on first use: light imports stay free of it)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     return plt
 
 
+_plt = pyplot  # the name other modules still import
+
+
 def run_figure(signals: dict, path: str | pathlib.Path, title: str, atmospheric_pa: float = 101325.0) -> None:
     """Angle and reference, error, pressures and valve voltages, as the paper plots them."""
-    plt = _plt()
+    plt = pyplot()
     t = signals["t_s"]
     a, r = np.degrees(signals["angle_rad"]), np.degrees(signals["angle_ref_rad"])
     fig, ax = plt.subplots(4, 1, figsize=(9, 9), sharex=True, constrained_layout=True)
@@ -51,7 +55,7 @@ def run_figure(signals: dict, path: str | pathlib.Path, title: str, atmospheric_
 def xy_figure(path, title: str, xlabel: str, series: dict[str, tuple], ylabel: str, right: dict | None = None,
               ylabel_right: str = "") -> None:
     """A small line plot: ``series`` maps label -> (x, y); ``right`` on a second axis."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
     for i, (lab, (x, y)) in enumerate(series.items()):
         ax.plot(x, y, marker="o", color=f"C{i}", label=lab)

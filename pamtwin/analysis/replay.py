@@ -38,7 +38,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from pamtwin.errors import LogError, PamtwinError
-from pamtwin.log.runlog import RunLog, read_log
+from pamtwin.log import RunLog, finite_signal, read_log, resample_signals, write_log
 
 MODES = ("closed", "open", "pressure")
 #: a hardware recording's initial state is the intercept of a quadratic through its first 20 ms (noise)
@@ -48,16 +48,6 @@ _HOLD = ("u1_v", "u2_v", "angle_ref_rad", "p1_ref_pa", "p2_ref_pa", "tau_ref_nm"
 
 class ReplayError(PamtwinError, ValueError):
     """A recording cannot be replayed in the requested mode."""
-
-
-def _fin(sig, name):
-    x = sig.get(name)
-    return x if x is not None and np.isfinite(x).all() else None
-
-
-def _fin_any(sig, name):
-    x = sig.get(name)
-    return x if x is not None and np.isfinite(x).any() else None
 
 
 @dataclasses.dataclass
@@ -98,7 +88,7 @@ def prepare(log: RunLog | dict, mode: str, control_dt_s: float = 1e-3, name: str
     n = int(math.floor(tr[-1] / dt + 1e-9)) + 1
     grid = np.arange(n) * dt
     hold_idx = np.clip(np.searchsorted(tr, grid + 1e-9 * dt, side="right") - 1, 0, len(tr) - 1)
-    ang = _fin_any(sig, "angle_rad")
+    ang = finite_signal(sig, "angle_rad")
     if ang is None and mode != "pressure":
         raise ReplayError(f"{name}: no angle_rad samples: cannot start the twin from the recording's state")
     if smooth_initial is None:
@@ -112,7 +102,7 @@ def prepare(log: RunLog | dict, mode: str, control_dt_s: float = 1e-3, name: str
             return float(np.polyfit(tr[:k_init][ok], x[:k_init][ok], 2)[-1])
         return float(x[np.isfinite(x)][0])
     angle0 = first(ang) if ang is not None else 0.0
-    vel = _fin_any(sig, "velocity_rad_s")
+    vel = finite_signal(sig, "velocity_rad_s")
     if vel is not None:
         v0 = first(vel)
     elif ang is not None:
@@ -121,15 +111,15 @@ def prepare(log: RunLog | dict, mode: str, control_dt_s: float = 1e-3, name: str
         v0 = float(np.polyfit(tr[:k][ok], ang[:k][ok], 2)[-2]) if ok.sum() >= 3 else 0.0
     else:
         v0 = 0.0
-    p1, p2 = _fin_any(sig, "p1_pa"), _fin_any(sig, "p2_pa")
+    p1, p2 = finite_signal(sig, "p1_pa"), finite_signal(sig, "p2_pa")
     pres0 = None
     if p1 is not None and p2 is not None:
         pres0 = [first(p1), first(p2)]
-    pay = _fin_any(sig, "payload_kg")
+    pay = finite_signal(sig, "payload_kg")
     payload = float(pay[np.isfinite(pay)][0]) if pay is not None else None
     u = p = tau = ref = None
     if mode == "open":
-        u1, u2 = _fin(sig, "u1_v"), _fin(sig, "u2_v")
+        u1, u2 = finite_signal(sig, "u1_v", complete=True), finite_signal(sig, "u2_v", complete=True)
         if u1 is None or u2 is None:
             raise ReplayError(f"{name}: open-loop replay needs both valve voltages u1_v, u2_v in every sample "
                               f"(this recording lacks them: try --mode pressure)")
@@ -144,13 +134,13 @@ def prepare(log: RunLog | dict, mode: str, control_dt_s: float = 1e-3, name: str
             raise ReplayError(f"{name}: recorded pressures must be absolute (> 0 Pa); min {p.min():.4g} Pa "
                               f"(was a gauge column imported without a gauge unit?)")
     else:
-        r = _fin(sig, "angle_ref_rad")
+        r = finite_signal(sig, "angle_ref_rad", complete=True)
         if r is None:
             raise ReplayError(f"{name}: closed-loop replay needs the reference angle_ref_rad in every sample")
         ref = r[hold_idx]
         if pres0 is None:
             raise ReplayError(f"{name}: closed-loop replay needs both recorded pressures for the initial state")
-    te = _fin_any(sig, "tau_ext_nm")
+    te = finite_signal(sig, "tau_ext_nm")
     if te is not None:
         tau = _interp_finite(grid, tr, te)
     return ReplayInputs(mode, tr, t0, n, dt, angle0, v0, pres0, payload, u, p, tau, ref,
@@ -263,18 +253,7 @@ def _closed_driver(inp: ReplayInputs, tw, params):
 
 def on_recording_times(sim: dict, t_rec: np.ndarray) -> dict[str, np.ndarray]:
     """Twin arrays (grid from 0) onto the recording's times (from 0): linear, or hold for commands."""
-    g = sim["t_s"]
-    if len(g) == len(t_rec) and np.allclose(g, t_rec, rtol=0, atol=1e-9):
-        out = dict(sim)
-        out["t_s"] = t_rec.copy()
-        return out
-    idx = np.clip(np.searchsorted(g, t_rec + 1e-9, side="right") - 1, 0, len(g) - 1)
-    out = {"t_s": t_rec.copy()}
-    for k, x in sim.items():
-        if k == "t_s":
-            continue
-        out[k] = x[idx] if k in _HOLD else np.interp(t_rec, g, x)
-    return out
+    return resample_signals(sim, t_rec, _HOLD)
 
 
 def scenario_overrides(log) -> dict:
@@ -303,7 +282,6 @@ def replay(log: RunLog | str | pathlib.Path, mode: str, out=None, params=None,
     """
     import time
 
-    from pamtwin.log.csvio import write_log
     if not hasattr(log, "signals"):
         log = read_log(log)
     p = replay_params(log, params, overrides)

@@ -14,7 +14,7 @@ import time
 import numpy as np
 
 from pamtwin.errors import SimulationDiverged
-from pamtwin.analysis.metrics import MetricSettings, compute
+from pamtwin.analysis.metrics import MetricSettings, signal_metrics
 from pamtwin.analysis.plots import run_figure, xy_figure
 from pamtwin.progress import Progress
 from pamtwin.run.loop import run_scenario
@@ -67,7 +67,7 @@ def run_one(name: str, sets=(), duration_s: float | None = None) -> tuple[dict, 
     # the paper's errors are those of tracking, so the first second is left out
     settings = MetricSettings(t_start_s=TRACKING_START_S) if sc.reference and sc.reference.get("type") == "sine" \
         else MetricSettings()
-    m = compute(sig["t_s"], np.degrees(sig["angle_ref_rad"]), np.degrees(sig["angle_rad"]), settings)
+    m = signal_metrics(sig, settings)
     if name.startswith("mass-") and len(sig["t_s"]):
         t = sig["t_s"]
         e = np.abs(np.degrees(sig["angle_ref_rad"] - sig["angle_rad"]))

@@ -16,7 +16,7 @@ def _jsonable(x):
 
 
 def _cmd_metrics(args) -> int:
-    from pamtwin.log.runlog import read_log
+    from pamtwin.log import read_log
     from pamtwin.analysis.metrics import MetricSettings, format_metrics, log_metrics
     if not 0 < args.band < 1:
         from pamtwin.errors import ScenarioError

@@ -31,8 +31,8 @@ def _jsonable(x):
 
 def read_log_noted(path, label: str = ""):
     """``read_log`` with a one-line notice on stderr when the file had to be recovered."""
-    from pamtwin.analysis.compare import load_log
-    log = load_log(path)
+    from pamtwin.log import read_log
+    log = read_log(path)
     if log.recovered:
         t = log.signals["t_s"]
         sys.stderr.write(f"pamtwin: notice: {path}{label} was not finalized (no MCAP summary): recovered "
@@ -91,8 +91,8 @@ def _cmd_compare(args) -> int:
     a = read_log_noted(args.a)
     b = read_log_noted(args.b)
     res = compare_logs(a, b, lag=args.lag, max_lag_s=args.max_lag, tolerances=tols, plot_dir=args.plot)
-    print(json.dumps(_jsonable(res), indent=2) if args.json else format_result(res))
-    return 0 if res["pass"] else 1
+    print(json.dumps(_jsonable(res.to_json()), indent=2) if args.json else format_result(res))
+    return 0 if res.passed else 1
 
 
 def _overrides(sets):
@@ -126,7 +126,7 @@ def _cmd_replay(args) -> int:
 def _cmd_fit(args) -> int:
     import pathlib
 
-    from pamtwin.analysis.fit import fit_forcemap, fit_log, format_fit, plot_forcemap, public, write_params
+    from pamtwin.analysis.fit import fit_forcemap, fit_log, format_fit, plot_forcemap, write_params
     from pamtwin.params import load_params
     overrides = _overrides(args.set)
     base = load_params(args.params, overrides)
@@ -134,28 +134,26 @@ def _cmd_fit(args) -> int:
     if src.suffix.lower() in (".csv", ".txt"):
         res = fit_forcemap(src, args.fit, base, nominal_length_m=args.nominal_length)
         if args.plot:
-            res["plots"] = [str(plot_forcemap(res, pathlib.Path(args.plot) / f"fit_{src.stem}.png"))]
+            res.plots = [str(plot_forcemap(res, pathlib.Path(args.plot) / f"fit_{src.stem}.png"))]
     else:
         log = read_log_noted(src)
         res = fit_log(log, args.fit, base, mode=args.mode, max_nfev=args.max_nfev, start_s=args.start,
                       duration_s=args.duration)
         if args.plot:
             from pamtwin.analysis.compare import compare_logs
-            from pamtwin.log.csvio import write_log
-            from pamtwin.log.runlog import read_log
+            from pamtwin.log import write_log
             out_dir = pathlib.Path(args.plot)
             out_dir.mkdir(parents=True, exist_ok=True)
             twin_path = out_dir / f"fit_{src.stem}_replay.mcap"
-            sig = dict(res["_sim_after"])
-            sig["t_s"] = res["_sig"]["t_s"]
-            write_log(twin_path, sig, {"name": "fit replay", "kind": "replay"}, res["_params"].to_dict(), "twin")
-            c = compare_logs(log, read_log(twin_path), plot_dir=out_dir)
-            res["plots"] = c.get("plots", [])
-    overrides = {**res.get("scenario_overrides", {}), **overrides}
+            sig = dict(res.replay_after)
+            sig["t_s"] = res.recording["t_s"]
+            write_log(twin_path, sig, {"name": "fit replay", "kind": "replay"}, res.params.to_dict(), "twin")
+            res.plots = compare_logs(log, twin_path, plot_dir=out_dir).plots
+    overrides = {**getattr(res, "scenario_overrides", {}), **overrides}
     write_params(res, args.output, base_path=args.params, overrides=overrides)
-    res["output"] = args.output
+    res.output = args.output
     if args.json:
-        print(json.dumps(_jsonable(public(res)), indent=2))
+        print(json.dumps(_jsonable(res.to_json()), indent=2))
     else:
         print(format_fit(res))
         print(f"parameters: {args.output}")

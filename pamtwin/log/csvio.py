@@ -51,14 +51,17 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from pamtwin.config import nearest
 from pamtwin.errors import PamtwinError
-from pamtwin.log.runlog import OPTIONAL_FIELDS, SAMPLE_FIELDS, RunLogWriter, read_log
+from pamtwin.log.contract import ALL_FIELDS, HOLD_FIELDS, contract_order, field_unit, fill_references, fill_required
+from pamtwin.log.reader import RunLog, read_log
+from pamtwin.log.signals import resample
+from pamtwin.log.writer import write_log
+from pamtwin.params import TestbedParams, load_params
 
 
 class HardwareImportError(PamtwinError, ValueError):
     """A recording cannot be imported (one line naming the row and column)."""
-
-
 
 
 PSI_PA = 6894.757293168361
@@ -90,10 +93,7 @@ for _u, _f in _PRESSURE.items():
 #: units taking a radius: NAME@R (R in m): kind -> {name: factor of the numerator to SI}
 _AT_RADIUS = {"angle": {"m": 1.0, "mm": 1e-3}, "angular velocity": {"m/s": 1.0, "mm/s": 1e-3},
               "torque": {"N": 1.0, "kN": 1e3}}
-#: fields held (previous sample) when resampling; the others are interpolated linearly
-HOLD_FIELDS = ("u1_v", "u2_v", "angle_ref_rad", "p1_ref_pa", "p2_ref_pa", "tau_ref_nm", "payload_kg")
 REGULAR_TOLERANCE = 0.05
-ALL_FIELDS = tuple(SAMPLE_FIELDS) + tuple(k for k in OPTIONAL_FIELDS if k not in SAMPLE_FIELDS)
 
 
 def unit_factor(unit: str, field: str, atmospheric_pa: float, where: str) -> tuple[float, float]:
@@ -237,7 +237,6 @@ def _resolve_mapping(table: Table, mapping: Mapping[str, str] | None) -> dict[st
         if fld.startswith("-"):
             sign, fld = -1.0, fld[1:]
         if fld not in FIELD_KINDS:
-            from pamtwin.config import nearest
             raise HardwareImportError(f"--map {col}={fld}: unknown field {fld!r}{nearest(fld, FIELD_KINDS)}")
         if fld in out:
             raise HardwareImportError(f"--map {col}={fld}: field {fld} is already mapped from column {out[fld][0]!r}")
@@ -277,7 +276,6 @@ def import_csv(path, mapping: Mapping[str, str] | None = None, units: Mapping[st
         One line naming the row and the column (non-number, time not increasing), a missing
         required column, or an unknown unit.
     """
-    from pamtwin.params import TestbedParams, load_params
     if gap_policy not in ("interpolate", "nan"):
         raise HardwareImportError(f"gap_policy = {gap_policy!r}: must be 'interpolate' or 'nan'")
     if not (gap_factor > 1):
@@ -354,11 +352,7 @@ def import_csv(path, mapping: Mapping[str, str] | None = None, units: Mapping[st
         grid = np.arange(n) * period
         sig = {}
         for fld, x in raw.items():
-            if fld in HOLD_FIELDS:
-                idx = np.clip(np.searchsorted(t, grid + 1e-12 * period, side="right") - 1, 0, len(t) - 1)
-                sig[fld] = x[idx]
-            else:
-                sig[fld] = np.interp(grid, t, x)
+            sig[fld] = resample(t, x, grid, hold=fld in HOLD_FIELDS)
         gap = np.zeros(n, bool)
         for a, b in gaps:
             gap |= (grid > a) & (grid < b)
@@ -397,12 +391,8 @@ def import_csv(path, mapping: Mapping[str, str] | None = None, units: Mapping[st
             full[fld] = sig[fld]
         elif fld in constants:
             full[fld] = np.full(n, float(constants[fld]))
-    for ref, src in (("angle_ref_rad", "angle_rad"), ("p1_ref_pa", "p1_pa"), ("p2_ref_pa", "p2_pa")):
-        if ref not in full and src in full:
-            full[ref] = full[src].copy()
-    filled_nan = [f for f in SAMPLE_FIELDS if f not in full]
-    for f in filled_nan:
-        full[f] = np.full(n, np.nan)
+    fill_references(full)
+    filled_nan = fill_required(full, n)
     full["gap"] = gap.astype(float)
     info = {"file": str(table.path.resolve()), "mapping": {f: (("-" if s < 0 else "") + c) for f, (c, s) in fmap.items()},
             "units": units, "constants": constants, "t0_original": t0, "samples_in": len(t),
@@ -419,54 +409,20 @@ def import_csv(path, mapping: Mapping[str, str] | None = None, units: Mapping[st
 
 
 def _si_unit(fld: str) -> str:
-    u = (SAMPLE_FIELDS.get(fld) or OPTIONAL_FIELDS.get(fld) or ("1", ""))[0]
+    u = field_unit(fld)
     return {"N m": "Nm", "rad/s": "rad/s"}.get(u, u)
-
-
-def write_log(out, signals: Mapping[str, np.ndarray], scenario: Mapping, params: Mapping,
-              source: str = "hardware") -> pathlib.Path:
-    """Write arrays (one per field, equal length, NaN = absent: JSON null) as a run log.
-
-    Required fields that ``signals`` lacks are filled by the contract's rule (references =
-    the measured signal) or NaN."""
-    signals = dict(signals)
-    n0 = len(signals["t_s"])
-    for ref, src in (("angle_ref_rad", "angle_rad"), ("p1_ref_pa", "p1_pa"), ("p2_ref_pa", "p2_pa")):
-        if ref not in signals and src in signals:
-            signals[ref] = np.asarray(signals[src], float).copy()
-    for f in SAMPLE_FIELDS:
-        if f not in signals:
-            signals[f] = np.full(n0, np.nan)
-    keys = [k for k in ALL_FIELDS if k in signals] + [k for k in signals if k not in ALL_FIELDS]
-    cols = [np.asarray(signals[k], float) for k in keys]
-    n = len(cols[0])
-    with RunLogWriter(out, scenario, params, source=source) as w:
-        rows = np.column_stack(cols).tolist()
-        for r in rows:
-            w.write_sample({k: (v if v == v else None) for k, v in zip(keys, r)})
-        w.close(t_end_s=float(signals["t_s"][-1]) if n else 0.0)
-    return pathlib.Path(out)
 
 
 # ---- export -----------------------------------------------------------------------
 def export_csv(log, out) -> pathlib.Path:
     """Write a run log (path or :class:`RunLog`) as CSV: header = field names, SI units, ``%.17g``."""
-    if not hasattr(log, "signals"):
+    if not isinstance(log, RunLog):
         log = read_log(log)
-    keys = [k for k in ALL_FIELDS if k in log.signals] + [k for k in log.signals if k not in ALL_FIELDS]
+    keys = contract_order(log.signals)
     arr = np.column_stack([log.signals[k] for k in keys])
     out = pathlib.Path(out)
     np.savetxt(out, arr, delimiter=",", header=",".join(keys), comments="", fmt="%.17g")
     return out
-
-
-def finite_signal(log_or_signals, name: str) -> np.ndarray | None:
-    """A field's array, or None where the log lacks it or it is all NaN (absent)."""
-    sig = log_or_signals.signals if hasattr(log_or_signals, "signals") else log_or_signals
-    x = sig.get(name)
-    if x is None or not np.isfinite(x).any():
-        return None
-    return x
 
 
 def import_info(log) -> dict | None:
@@ -486,5 +442,4 @@ def parse_pairs(items: Sequence[str] | None, what: str) -> dict[str, str]:
     return out
 
 
-__all__ = ["import_csv", "export_csv", "read_table", "write_log", "UNITS", "HardwareImportError",
-           "finite_signal", "import_info"]
+__all__ = ["import_csv", "export_csv", "read_table", "UNITS", "HardwareImportError", "import_info", "parse_pairs"]

@@ -635,7 +635,7 @@ def _times_for(job: RenderJob, t0: float, t1: float, what: str) -> np.ndarray:
 
 
 def _render_scenario(job: RenderJob, backend: str) -> RenderResult:
-    from pamtwin.log.runlog import RunLogWriter
+    from pamtwin.log import RunLogWriter
     from pamtwin.progress import Progress
     from pamtwin.run.loop import apply_command, control_period, exit_status, prepare, scenario_params
     from pamtwin.run.scenario import load_scenario, resolved
@@ -712,7 +712,7 @@ class _LogTrack:
     """A run log resampled at the frame times."""
 
     def __init__(self, path: str):
-        from pamtwin.log.runlog import read_log
+        from pamtwin.log import read_log
         self.log = read_log(path)
         self.name = pathlib.Path(path).name
         s = self.log.signals
@@ -724,12 +724,12 @@ class _LogTrack:
         self.s = s
 
     def at(self, times: np.ndarray) -> dict[str, np.ndarray]:
+        from pamtwin.log import resample
         s, t = self.s, self.t
-        out = {k: np.interp(times, t, s[k]) for k in ("angle_rad", "angle_ref_rad", "p1_pa", "p2_pa")}
-        idx = np.clip(np.searchsorted(t, times + 1e-12, side="right") - 1, 0, len(t) - 1)
-        out["payload_kg"] = s["payload_kg"][idx]
+        out = {k: resample(t, s[k], times) for k in ("angle_rad", "angle_ref_rad", "p1_pa", "p2_pa")}
+        out["payload_kg"] = resample(t, s["payload_kg"], times, hold=True)
         # a reference is shown only where the log has one (the contract: equal to the angle otherwise)
-        out["has_ref"] = np.abs(s["angle_ref_rad"] - s["angle_rad"])[idx] > 1e-12
+        out["has_ref"] = resample(t, np.abs(s["angle_ref_rad"] - s["angle_rad"]), times, hold=True) > 1e-12
         return out
 
 

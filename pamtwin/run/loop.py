@@ -18,7 +18,7 @@ import time
 from typing import Callable
 
 from pamtwin.errors import ScenarioError, SimulationDiverged
-from pamtwin.log.runlog import RunLogWriter
+from pamtwin.log import RunLogWriter
 from pamtwin.params import TestbedParams, load_params, with_overrides
 from pamtwin.progress import Progress
 from pamtwin.run.scenario import Scenario, resolved
