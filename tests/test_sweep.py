@@ -12,8 +12,8 @@ import yaml
 
 from pamtwin import cli
 from pamtwin.analysis.report import run_one
-from pamtwin.campaigns.sweep import (ResultsTable, load_results, load_sweep, make_plan, points, resolve_point, run_id_of,
-                           run_sweep)
+from pamtwin.campaigns import (ResultsTable, load_results, load_sweep, make_plan, points, resolve_point, run_id_of,
+                               run_sweep)
 from pamtwin.run.scenario import resolved
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -192,8 +192,31 @@ def test_bundled_robustness_campaign_is_modest_and_densifies():
     plan = make_plan(spec)
     ids = {e.run_id for e in plan}
     assert 40 <= len(ids) <= 60 and spec.duration_s <= 8
-    assert {e.task["controller_type"] for e in plan} == {"cascade", "pid-cascade"}
+    assert {e.task.controller_type for e in plan} == {"cascade", "pid-cascade"}
     assert len(points(load_sweep("robustness", density=2))) > 1.8 * len(plan)
+
+
+def test_sweep_file_forms_and_yaml_number_strings():
+    """sets as a mapping or as 'key=value' strings; YAML 1.1 number strings ("1e-4") read as numbers."""
+    grid = {"params.valve.sonic_conductance_m3_s_pa": ["1e-4", 2.75e-8], "payload.mass_kg": "1.5"}
+    a = load_sweep({"base": "square-4bar", "sets": {"params.arm.coulomb_friction_nm": "5e-2"}, "grid": grid})
+    b = load_sweep({"base": "square-4bar", "sets": ["params.arm.coulomb_friction_nm=5e-2"], "grid": grid,
+                    "random": {"samples": 2, "keys": {"controller.pm_bar": {"uniform": ["2e0", 4]}}}})
+    assert a.sets == b.sets == {"params.arm.coulomb_friction_nm": 0.05}
+    assert a.grid[0].name == "grid" and a.grid[0].axes == {"params.valve.sonic_conductance_m3_s_pa": (1e-4, 2.75e-8),
+                                                           "payload.mass_kg": (1.5,)}
+    assert b.random.keys["controller.pm_bar"].uniform == (2.0, 4.0) and b.random.seed == 0
+    assert a.metrics.given() == {} and a.report is None and a.name == "sweep"
+    assert load_sweep("robustness").metrics.given() == {"t_start_s": 1.0}
+
+
+def test_metrics_section_names_every_metric_setting():
+    """The sweep file's ``metrics`` section is checked field by field: it must follow MetricSettings."""
+    import dataclasses
+
+    from pamtwin.analysis.metrics import MetricSettings
+    from pamtwin.campaigns.spec import Metrics
+    assert [f.name for f in dataclasses.fields(Metrics)] == [f.name for f in dataclasses.fields(MetricSettings)]
 
 
 # ------------------------------------------------------------------------------------------------ (d)
@@ -213,7 +236,30 @@ BAD = [
     ({"base": "square-4bar", "random": {"samples": 3, "keys": {"payload.mass_kg": {"uniform": [2, 1]}}}},
      "random.keys.payload.mass_kg.uniform = [2, 1]: must be [lo, hi]"),
     ({"base": "square-4bar", "random": {"samples": 0, "keys": {"payload.mass_kg": {"choice": [1]}}}},
-     "random.samples = 0: must be an integer >= 1"),
+     "random.samples = 0: must be >= 1"),
+    ({"base": "square-4bar", "random": {"samples": 2.5, "keys": {"payload.mass_kg": {"choice": [1]}}}},
+     "random.samples = 2.5: must be an integer"),
+    ({"base": "square-4bar", "random": {"samples": 2, "keys": {"payload.mass_kg": {"choice": [1], "uniform": [0, 1]}}}},
+     "random.keys.payload.mass_kg: must be {uniform: [lo, hi]} or {choice: [v1, v2, ...]}"),
+    ({"base": "square-4bar", "random": {"samples": 2, "keys": {"payload.mass_kg": {"normal": [0, 1]}}}},
+     "random.keys.payload.mass_kg.normal: unknown key"),
+    ({"base": "square-4bar", "duration_s": 0, "grid": {"payload.mass_kg": [1]}}, "duration_s = 0: must be > 0"),
+    ({"base": "square-4bar", "grid": {"payload.mass_kg": [1]}, "metrics": {"t_star_s": 1}},
+     "metrics.t_star_s: unknown key; did you mean 't_start_s'?"),
+    ({"base": "square-4bar", "grid": {"payload.mass_kg": [1]}, "metrics": {"settle_band": 1}},
+     "metrics.settle_band = 1: must be a fraction in (0, 1)"),
+    ({"base": "square-4bar", "grid": {"payload.mass_kg": [1]}, "report": {"metric": "max_err"}},
+     "report.metric = 'max_err': must be one of max_error_deg, "),
+    ({"base": "square-4bar", "grid": {"payload.mass_kg": [1]}, "report": {"ratio": 1}}, "report.ratio = 1: must be > 1"),
+    ({"base": "square-4bar", "grid": {"payload.mass_kg": {"linspace": [0, 1, 2.5]}}},
+     "grid.payload.mass_kg.linspace.count = 2.5: must be an integer"),
+    ({"base": "square-4bar", "grid": [{"study": "a", "payload.mass_kg": [1]}, {"study": "a", "payload.mass_kg": [2]}]},
+     "grid: study name 'a' is used twice"),
+    ({"base": "square-4bar", "grid": {"noise.angle_std": [1]}}, "noise.angle_std: unknown key; did you mean 'noise.angle_std_deg'?"),
+    ({"base": "square-4bar", "grid": {"mismatch.valve_pct": [-100]}},
+     "point 0 (mismatch.valve_pct=-100): mismatch.valve_pct = -100: must be > -100"),
+    ({"base": "square-4bar", "sets": ["payload.mass_kg"], "grid": {"payload.mass_kg": [1]}},
+     "sets: 'payload.mass_kg': must be 'key=value'"),
     ({"base": "square-4bar", "grid": {"payload.mass_kg": {"linspace": [0, 1]}}}, "must be [first, last, count]"),
     ("base: [unclosed\n", "malformed YAML"),
 ]

@@ -20,7 +20,7 @@ import tempfile
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
-from pamtwin.campaigns.sweep import load_sweep, run_sweep  # noqa: E402
+from pamtwin.campaigns import load_sweep, run_sweep  # noqa: E402
 
 
 def spec(runs: int, duration: float):

@@ -5,6 +5,8 @@ import math
 import pathlib
 import re
 
+from pamtwin.campaigns.spec import SweepSpec
+
 PLOT_METRICS = (("max_error_deg", "max |error| (deg)"), ("rms_error_deg", "RMS error (deg)"))
 
 
@@ -12,18 +14,25 @@ def _num(v):
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
-def _slug(key: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", key)
+def plot_name(key: str) -> str:
+    """The file name of the figure of swept key ``key`` (in ``DIR/plots/``)."""
+    return "max_error-vs-" + re.sub(r"[^A-Za-z0-9_.-]+", "_", key) + ".png"
 
 
-def summary_plots(rows: list[dict], spec, plan, outdir: pathlib.Path) -> list[pathlib.Path]:
-    """Write ``DIR/plots/<metric>-vs-<key>.png`` for every swept key with numbers; returns the paths."""
-    from pamtwin.analysis.plots import _plt
-    from pamtwin.campaigns.sweep import swept_keys
-    plt = _plt()
+def _pyplot():
+    """matplotlib's pyplot on the Agg backend, imported only when a figure is drawn."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def summary_plots(rows: list[dict], spec: SweepSpec, outdir: pathlib.Path) -> list[pathlib.Path]:
+    """Write ``DIR/plots/max_error-vs-<key>.png`` for every swept key with numbers; returns the paths."""
+    plt = _pyplot()
     out = []
     pdir = pathlib.Path(outdir) / "plots"
-    for key in swept_keys(spec):
+    for key in spec.swept_keys():
         sel = [r for r in rows if _num(r.get(key))]
         if len({r[key] for r in sel}) < 2:
             continue
@@ -50,13 +59,13 @@ def summary_plots(rows: list[dict], spec, plan, outdir: pathlib.Path) -> list[pa
             ax.set_xlabel(key)
             ax.set_ylabel(label)
             ax.grid(True, color="0.9")
-            thr = (spec.report or {}).get("threshold_deg")
+            thr = spec.report.threshold_deg if spec.report else None
             if thr and metric == "max_error_deg":
                 ax.axhline(thr, color="0.5", ls="--", lw=0.8, label=f"threshold {thr:g} deg")
             ax.legend(frameon=False, fontsize=8)
         fig.suptitle(f"{spec.name}: {spec.base if '/' not in spec.base else pathlib.Path(spec.base).name} "
                      f"against {key} (x: diverged, +: failed)", fontsize=10)
-        path = pdir / f"max_error-vs-{_slug(key)}.png"
+        path = pdir / plot_name(key)
         fig.savefig(path, dpi=100)
         plt.close(fig)
         out.append(path)

@@ -15,28 +15,8 @@ import math
 import pathlib
 import time
 
-from pamtwin.config import nearest
-
-DEFAULTS = {"type": "robustness", "threshold_deg": 3.0, "ratio": 2.0, "metric": "max_error_deg"}
-
-
-def check_report_settings(rep: dict, where: str) -> dict:
-    from pamtwin.campaigns.sweep import SweepError
-    from pamtwin.campaigns.worker import METRIC_KEYS
-    for k in rep:
-        if k not in DEFAULTS:
-            raise SweepError(f"{where}.{k}: unknown key{nearest(str(k), DEFAULTS)}")
-    out = dict(DEFAULTS, **rep)
-    if out["type"] != "robustness":
-        raise SweepError(f"{where}.type = {out['type']!r}: must be robustness")
-    for k, lo in (("threshold_deg", 0.0), ("ratio", 1.0)):
-        v = out[k]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= lo:
-            raise SweepError(f"{where}.{k} = {v!r}: must be a number > {lo:g}")
-        out[k] = float(v)
-    if out["metric"] not in METRIC_KEYS:
-        raise SweepError(f"{where}.metric = {out['metric']!r}: must be one of {', '.join(METRIC_KEYS)}")
-    return out
+from pamtwin.campaigns.plots import plot_name
+from pamtwin.campaigns.spec import ReportSettings, SweepSpec
 
 
 def _num(v):
@@ -51,18 +31,19 @@ def _g(v):
     return f"{v:g}" if _num(v) else str(v)
 
 
-def study_axes(spec) -> dict[str, str | None]:
+def study_axes(spec: SweepSpec) -> dict[str, str | None]:
     """Study name -> its axis key (the one numeric key with several values, other than controller.type)."""
     out = {}
-    for study, block in spec.grid:
-        cand = [k for k, vs in block.items() if k != "controller.type" and len(vs) > 1 and all(_num(v) for v in vs)]
-        out[study] = cand[0] if len(cand) == 1 else None
+    for study in spec.grid:
+        cand = [k for k, vs in study.axes.items()
+                if k != "controller.type" and len(vs) > 1 and all(_num(v) for v in vs)]
+        out[study.name] = cand[0] if len(cand) == 1 else None
     return out
 
 
-def analyse(rows: list[dict], axis: str, settings: dict) -> dict:
+def analyse(rows: list[dict], axis: str, settings: ReportSettings) -> dict:
     """Per controller type: nominal value and error, and the break points on each side."""
-    metric, thr, ratio = settings["metric"], settings["threshold_deg"], settings["ratio"]
+    metric, thr, ratio = settings.metric, settings.threshold_deg, settings.ratio
     res = {}
     for ct in sorted({r.get("controller_type") or "?" for r in rows}):
         pts = sorted((r[axis], r) for r in rows if (r.get("controller_type") or "?") == ct and _num(r.get(axis)))
@@ -94,8 +75,8 @@ def analyse(rows: list[dict], axis: str, settings: dict) -> dict:
     return res
 
 
-def _sentence(ct, axis, a, settings) -> str:
-    thr = settings["threshold_deg"]
+def _sentence(ct, axis, a, settings: ReportSettings) -> str:
+    thr = settings.threshold_deg
     if a["nominal_status"] != "complete":
         return f"- **{ct}**: the nominal run ({axis} = {_g(a['nominal'])}) itself {a['nominal_status']}."
     parts = []
@@ -120,24 +101,25 @@ def _sentence(ct, axis, a, settings) -> str:
         if s["stops"] is not None:
             bits.append(f"unstable: hits the mechanical stops from {_g(s['stops'])}")
         if s["ratio"] is not None:
-            bits.append(f"error above {settings['ratio']:g}x its nominal from {_g(s['ratio'])}")
+            bits.append(f"error above {settings.ratio:g}x its nominal from {_g(s['ratio'])}")
         parts.append(f"{word} `{axis}`: " + ", ".join(bits))
     return (f"- **{ct}** (nominal max error {_f(a['nominal_error'])} deg at {_g(a['nominal'])}): "
             + "; ".join(parts) + ".")
 
 
-def write_report(spec, plan, rows: list[dict], outdir: pathlib.Path) -> pathlib.Path:
+def write_report(spec: SweepSpec, rows: list[dict], outdir: pathlib.Path) -> pathlib.Path:
+    """Write ``DIR/<name>.md`` from the table's rows of this sweep; returns its path."""
     s = spec.report
-    metric, thr = s["metric"], s["threshold_deg"]
+    metric, thr = s.metric, s.threshold_deg
     axes = study_axes(spec)
     lines = [f"# {spec.name}: where each controller breaks", "",
              spec.description.strip() or "", "",
              f"Base scenario `{pathlib.Path(spec.base).name}`" + (f", {spec.duration_s:g} s" if spec.duration_s else "")
              + (", fixed " + ", ".join(f"`{k}={_g(v)}`" for k, v in spec.sets.items()) if spec.sets else "")
-             + (f"; metrics from t = {spec.metrics['t_start_s']:g} s" if spec.metrics.get("t_start_s") else "") + ".",
+             + (f"; metrics from t = {spec.metrics.t_start_s:g} s" if spec.metrics.t_start_s else "") + ".",
              f"A controller *breaks* where `{metric}` exceeds **{thr:g} deg** or the run diverges/fails "
              f"(walking away from the nominal point on each side); the report also gives where the error "
-             f"passes {s['ratio']:g}x the controller's own nominal error.  Table: `results.csv`; figures: `plots/`.",
+             f"passes {s.ratio:g}x the controller's own nominal error.  Table: `results.csv`; figures: `plots/`.",
              f"Generated {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} from {len(rows)} rows.", ""]
     n_bad = {st: sum(r["status"] == st for r in rows) for st in ("diverged", "failed")}
     lines += [f"Runs: {len(rows)} points, {sum(r['status'] == 'complete' for r in rows)} complete, "
@@ -169,7 +151,7 @@ def write_report(spec, plan, rows: list[dict], outdir: pathlib.Path) -> pathlib.
                 cells.append(f"**{c}**" if st != "complete" or (_num(m) and m > thr) else c)
             detail.append(f"| {_g(v)} | " + " | ".join(cells) + " |")
         detail.append("")
-        plot = pathlib.Path(outdir) / "plots" / f"max_error-vs-{axis}.png"
+        plot = pathlib.Path(outdir) / "plots" / plot_name(axis)
         if plot.exists():
             detail += [f"![](plots/{plot.name})", ""]
     bad = [r for r in rows if r["status"] != "complete"]

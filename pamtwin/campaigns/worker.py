@@ -6,52 +6,76 @@ MuJoCo's callbacks are process-global (``pamtwin.twin.callbacks``).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import time
 
-#: Metric keys copied from ``pamtwin.analysis.metrics.compute`` into the table (empty when absent).
-METRIC_KEYS = ("max_error_deg", "rms_error_deg", "rise_time_s", "settling_time_s", "steady_state_error_deg",
-               "positive_overshoot_pct", "negative_overshoot_pct", "max_error_switching_deg",
-               "max_error_tracking_deg")
+import numpy as np
+
+from pamtwin.analysis.metrics import MetricSettings, compute
+from pamtwin.campaigns.plan import PointTask
+from pamtwin.campaigns.spec import METRIC_KEYS
+from pamtwin.errors import SimulationDiverged
+from pamtwin.params import load_params
+from pamtwin.run.scenario import scenario_from_dict
+
+
+@dataclasses.dataclass(frozen=True)
+class PointResult:
+    """One run's outcome; ``None`` is an empty cell of the table (not applicable)."""
+    run_id: str
+    status: str                                   # complete, diverged or failed
+    error: str = ""
+    metrics: dict = dataclasses.field(default_factory=dict)   # METRIC_KEYS -> value or None
+    n_steps: int | None = None
+    samples: int | None = None
+    t_end_s: float | None = None
+    final_angle_deg: float | None = None
+    final_p1_bar_gauge: float | None = None
+    final_p2_bar_gauge: float | None = None
+    max_abs_angle_deg: float | None = None
+    hit_stop: bool | None = None
+    sim_wall_s: float | None = None
+    wall_s: float | None = None
+    real_time_factor: float | None = None
+    worker_pid: int | None = None
+    log: str = ""
+
+    def cells(self) -> dict:
+        """The table's columns of this result (the metrics flattened)."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "metrics"}
+        out.update({k: self.metrics.get(k) for k in METRIC_KEYS})
+        return out
 
 
 def warm() -> str:
     """Import what a run needs and solve the default pressure-loop synthesis once (cached per process)."""
-    import pamtwin.run.closed_loop as closed_loop
-    import pamtwin.analysis.metrics as metrics
-    import pamtwin.run.loop as runner
-    import pamtwin.run.scenario as scenario  # noqa: F401
     try:
-        closed_loop._hinf(-100.0, 15.0, 0.001)
+        # importing the run stage (MuJoCo) ahead of the first run is what warming is for
+        import pamtwin.run.loop  # noqa: F401
+        from pamtwin.run.closed_loop import ControllerSettings, make_controller, nominal_plant
+        p = load_params()
+        cs = ControllerSettings(type="pid-cascade")      # its H-infinity loops, without a GPC to build
+        make_controller(cs, nominal_plant(p, cs.nominal_payload_kg), p.sim.control_dt_s, p.gas.atmospheric_pa)
     except Exception:  # noqa: BLE001 - warming is an optimisation only
         pass
     return f"pid {os.getpid()}"
 
 
-def metrics_of(t, ref_rad, angle_rad, settings: dict | None = None) -> dict:
-    """The table's metric columns from time and angle arrays (radians), as ``pamtwin.analysis.report.run_one`` computes them."""
-    import numpy as np
-
-    from pamtwin.analysis.metrics import MetricSettings, compute
-    out = {k: None for k in METRIC_KEYS}
-    out["n_steps"] = None
+def metrics_of(t, ref_rad, angle_rad, settings: dict | None = None) -> tuple[dict, int | None]:
+    """The table's metrics (METRIC_KEYS -> value or None) and step count, as ``pamtwin.analysis.report.run_one`` computes them."""
     if len(t) < 2:
-        return out
+        return {k: None for k in METRIC_KEYS}, None
     m = compute(np.asarray(t), np.degrees(np.asarray(ref_rad)), np.degrees(np.asarray(angle_rad)),
                 MetricSettings(**(settings or {})))
-    for k in METRIC_KEYS:
-        if k in m:
-            out[k] = float(m[k])
-    out["n_steps"] = len(m.get("steps", []))
-    return out
+    return {k: float(m[k]) if k in m else None for k in METRIC_KEYS}, len(m.get("steps", []))
 
 
-def run_point(task: dict) -> dict:
+def run_point(task: PointTask) -> PointResult:
     """Run one resolved scenario; never raises for a run's own failure (the status says it)."""
-    from pamtwin.errors import SimulationDiverged
+    # the run stage imports MuJoCo: in the worker, when it runs a point (warm imports it ahead)
     from pamtwin.run.loop import run_scenario
-    from pamtwin.run.scenario import scenario_from_dict
 
     t0 = time.perf_counter()
     t, r, y = [], [], []
@@ -68,37 +92,33 @@ def run_point(task: dict) -> dict:
 
     status, error, sim_wall = "complete", "", math.nan
     try:
-        sc = scenario_from_dict(task["raw"], task["base_dir"])
-        log = task.get("log")
-        if log:
-            os.makedirs(os.path.dirname(log), exist_ok=True)
-        res = run_scenario(sc, log, progress=False, on_sample=on_sample)
+        sc = scenario_from_dict(task.raw, task.base_dir)
+        if task.log:
+            os.makedirs(os.path.dirname(task.log), exist_ok=True)
+        res = run_scenario(sc, task.log, progress=False, on_sample=on_sample)
         sim_wall = res.wall_s
     except SimulationDiverged as exc:
         status, error = "diverged", str(exc)
     except Exception as exc:  # noqa: BLE001 - recorded in the table, the sweep goes on
         status, error = "failed", f"{type(exc).__name__}: {exc}".splitlines()[0]
-    row = {"run_id": task["run_id"], "status": status, "error": error}
     try:
-        row.update(metrics_of(t, r, y, task.get("metrics")))
+        metrics, n_steps = metrics_of(t, r, y, task.metrics)
     except Exception as exc:  # noqa: BLE001
-        row.update({k: None for k in METRIC_KEYS})
+        metrics, n_steps = {}, None
         if status == "complete":
-            row["status"], row["error"] = "failed", f"metrics: {type(exc).__name__}: {exc}"
+            status, error = "failed", f"metrics: {type(exc).__name__}: {exc}"
     dt = (t[1] - t[0]) if len(t) > 1 else 0.0
-    row["samples"] = len(t)
-    row["t_end_s"] = (t[-1] + dt) if t else 0.0
+    t_end = (t[-1] + dt) if t else 0.0
+    final = {}
     if last:
-        atm = task.get("atmospheric_pa", 101325.0)
-        row["final_angle_deg"] = math.degrees(last["angle_rad"])
-        row["final_p1_bar_gauge"] = (last["p1_pa"] - atm) / 1e5
-        row["final_p2_bar_gauge"] = (last["p2_pa"] - atm) / 1e5
-    row["max_abs_angle_deg"] = math.degrees(peak[0]) if t else None
-    lim = task.get("angle_limit_rad")
-    row["hit_stop"] = (peak[0] >= 0.97 * lim) if (t and lim) else None
-    row["sim_wall_s"] = sim_wall
-    row["wall_s"] = time.perf_counter() - t0
-    row["real_time_factor"] = row["t_end_s"] / row["wall_s"] if row["wall_s"] > 0 else None
-    row["worker_pid"] = os.getpid()
-    row["log"] = task.get("log") or ""
-    return row
+        atm = task.atmospheric_pa
+        final = {"final_angle_deg": math.degrees(last["angle_rad"]),
+                 "final_p1_bar_gauge": (last["p1_pa"] - atm) / 1e5,
+                 "final_p2_bar_gauge": (last["p2_pa"] - atm) / 1e5}
+    lim = task.angle_limit_rad
+    wall = time.perf_counter() - t0
+    return PointResult(
+        run_id=task.run_id, status=status, error=error, metrics=metrics, n_steps=n_steps, samples=len(t),
+        t_end_s=t_end, **final, max_abs_angle_deg=math.degrees(peak[0]) if t else None,
+        hit_stop=(peak[0] >= 0.97 * lim) if (t and lim) else None, sim_wall_s=sim_wall, wall_s=wall,
+        real_time_factor=t_end / wall if wall > 0 else None, worker_pid=os.getpid(), log=task.log or "")

@@ -10,7 +10,7 @@ def _term_as_interrupt(signum, frame):
 
 
 def _cmd_sweep(args) -> int:
-    from pamtwin.campaigns.sweep import load_sweep, run_sweep
+    from pamtwin.campaigns import load_sweep, run_sweep   # numpy, Dask, MuJoCo: only when the command runs
     spec = load_sweep(args.sweep, density=args.density)
     old = signal.signal(signal.SIGTERM, _term_as_interrupt)   # SIGTERM, like Ctrl-C: close the cluster, keep the table
     try:
