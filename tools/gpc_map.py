@@ -10,14 +10,14 @@ import sys
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 from controllers.gpc_stability import first_stable_horizon, gpc_stability_map  # noqa: E402
-from pamtwin.analysis.plots import _plt  # noqa: E402
+from pamtwin.analysis.plots import pyplot  # noqa: E402
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("-o", "--output", default="docs/gpc-stability.png")
     args = ap.parse_args()
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 4.2), constrained_layout=True)
     horizons = range(5, 401, 5)
     for i, (units, preview) in enumerate([("rad", False), ("rad", True), ("deg", False), ("deg", True)]):

@@ -14,9 +14,6 @@ def pyplot():
     return plt
 
 
-_plt = pyplot  # the name other modules still import
-
-
 def run_figure(signals: dict, path: str | pathlib.Path, title: str, atmospheric_pa: float = 101325.0) -> None:
     """Angle and reference, error, pressures and valve voltages, as the paper plots them."""
     plt = pyplot()

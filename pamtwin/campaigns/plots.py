@@ -5,6 +5,7 @@ import math
 import pathlib
 import re
 
+from pamtwin.analysis.plots import pyplot
 from pamtwin.campaigns.spec import SweepSpec
 
 PLOT_METRICS = (("max_error_deg", "max |error| (deg)"), ("rms_error_deg", "RMS error (deg)"))
@@ -19,17 +20,10 @@ def plot_name(key: str) -> str:
     return "max_error-vs-" + re.sub(r"[^A-Za-z0-9_.-]+", "_", key) + ".png"
 
 
-def _pyplot():
-    """matplotlib's pyplot on the Agg backend, imported only when a figure is drawn."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
-
 
 def summary_plots(rows: list[dict], spec: SweepSpec, outdir: pathlib.Path) -> list[pathlib.Path]:
     """Write ``DIR/plots/max_error-vs-<key>.png`` for every swept key with numbers; returns the paths."""
-    plt = _pyplot()
+    plt = pyplot()
     out = []
     pdir = pathlib.Path(outdir) / "plots"
     for key in spec.swept_keys():
