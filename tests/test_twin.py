@@ -198,10 +198,10 @@ def test_control_hook_fallback_gives_the_same_trajectory():
     try:
         callbacks._ORDER = False
         Twin.__init__.__globals__["callbacks"]._install()
-        from pamtwin.twin.core import PamPhysics
+        from pamtwin.twin.kernels import PamPhysics
         PamPhysics.eval_in_dyn = False
         original = callbacks.dyn_runs_before_bias
-        callbacks.dyn_runs_before_bias = lambda model=None: False
+        callbacks.dyn_runs_before_bias = lambda: False
         slow = traj()
         assert Twin().model.actuator_biastype.tolist() == [int(mujoco.mjtBias.mjBIAS_USER)] * 2
     finally:

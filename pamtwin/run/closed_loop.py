@@ -23,7 +23,7 @@ from pamtwin.config import build, field
 from pamtwin.errors import ScenarioError
 from pamtwin.params import TestbedParams, load_params, with_overrides
 from pamtwin.run.signals import build_signal
-from pamtwin.twin.core import tube_volume_m3
+from pamtwin.physics.line import tube_volume_m3
 from pamtwin.units import BAR_PA, deg_to_rad
 
 

@@ -3,7 +3,7 @@
 MuJoCo's ``mjcb_*`` hooks are process-global, but each call receives the
 caller's own ``MjModel`` and ``MjData``.  One set of dispatchers is installed
 once; each looks the model up in a registry and forwards to that model's
-:class:`~pamtwin.twin.core.PamPhysics`, so two twins with different parameters
+:class:`~pamtwin.twin.kernels.PamPhysics`, so two twins with different parameters
 in one process never see each other's physics.  Models with no registered
 physics get zero from every hook.
 
@@ -76,12 +76,12 @@ _PROBE_XML = """<mujoco><worldbody><body><joint name="j" type="hinge"/><geom siz
 </mujoco>"""
 
 
-def dyn_runs_before_bias(model: mujoco.MjModel | None = None) -> bool:
+def dyn_runs_before_bias() -> bool:
     """Whether this MuJoCo runs every actuator's dyn callback before any bias callback.
 
     Probed once per process on a two-actuator model of its own (compiled
     with the hooks removed), with recording hooks; the dispatchers are put
-    back afterwards.  ``model`` is accepted for compatibility and unused.
+    back afterwards.
     """
     global _ORDER
     if _ORDER is None:

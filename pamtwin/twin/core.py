@@ -18,9 +18,13 @@ The muscle tension of eq. (6) is the actuator's bias, negative because a
 muscle pulls on its tendon.  The MJCF declares ``biastype="user"``; where
 MuJoCo runs all actuator dynamics before any force (probed once), the twin
 compiles the PAM actuators with an affine bias whose constant term the
-first PAM dyn callback sets to the force of the current evaluation (see
-``PamPhysics.control``), which spares one Python call per actuator and
-step.
+first PAM dyn callback sets to the force of the current evaluation, which
+spares one Python call per actuator and step.  Each twin therefore
+compiles its own model and its physics serves only its own MjData (see
+:mod:`pamtwin.twin.kernels`).
+
+Layout: the laws live in :mod:`pamtwin.physics`, their fast scalar kernels
+in :mod:`pamtwin.twin.kernels`, the MJCF edits in :mod:`pamtwin.twin.model`.
 """
 from __future__ import annotations
 
@@ -36,253 +40,16 @@ import numpy as np
 import pamtwin.twin.callbacks as callbacks
 from pamtwin.errors import ParameterError, SimulationDiverged
 from pamtwin.params import MODELS_DIR, TestbedParams, load_params, with_overrides
-from pamtwin.physics import LAMINAR_RATIO, RHO_ANR_KG_M3, T_ANR_K
+from pamtwin.physics import line, muscle
+from pamtwin.twin.kernels import PamPhysics
+from pamtwin.twin.model import PAM_CLASS, configure_pam_actuators, pam_actuators, testbed_mechanics
 
 DEFAULT_MODEL = MODELS_DIR / "pam_arm.xml"
-PAM_CLASS = "pam"
 _INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4,
                 "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
 _STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION  # includes act, ctrl and qfrc_applied
 _DSBL_SENSOR = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
-#: Time constant of the pressure source used when pressures are prescribed (valves bypassed).
-PRESSURE_SOURCE_TAU_S = 0.002
-#: Rim sites sit this fraction outside the pulley radius so the wrap is well defined.
-_RIM_EPS = 1e-4
-
-
-def tube_volume_m3(length_m: float, diameter_m: float) -> float:
-    """Volume of a tube, m^3."""
-    return math.pi * diameter_m ** 2 / 4.0 * length_m
-
-
-class PamPhysics:
-    """Per-model PAM physics evaluated inside MuJoCo's callbacks.
-
-    Everything is scalar Python on precomputed tuples: for one muscle per call
-    that is several times faster than numpy on length-1 arrays.
-    """
-
-    def __init__(self, model: mujoco.MjModel, params: TestbedParams, actuator_names: Sequence[str]):
-        g, mu, v = params.gas, params.muscle, params.valve
-        self.names = tuple(actuator_names)
-        # in model order, so slot 0 is the first PAM actuator MuJoCo visits
-        self.ids = tuple(sorted(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in self.names))
-        self.names = tuple(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in self.ids)
-        self.slot = {i: k for k, i in enumerate(self.ids)}
-        self.actadr = tuple(int(model.actuator_actadr[i]) for i in self.ids)
-        self.p0 = g.atmospheric_pa
-        self.ps = v.supply_pa
-        self.gamma = g.gamma
-        self.rt = g.gas_constant_j_kg_k * g.temperature_k
-        self.vc = tuple(mu.volume_coeffs)
-        self.fc = tuple(mu.force_coeffs)
-        self.iso = v.model == "iso6358"
-        self.cond = v.sonic_conductance_m3_s_pa
-        self.b = v.critical_pressure_ratio
-        self.u0 = v.closed_voltage_v
-        self.span = v.max_voltage_v - v.closed_voltage_v
-        self.umax = v.max_voltage_v
-        self.phi = tuple(v.phi_coeffs)
-        self.psi = tuple(v.psi_coeffs)
-        self.sqrt_t = math.sqrt(T_ANR_K / g.temperature_k)
-        self.kflow = self.cond * RHO_ANR_KG_M3 * self.sqrt_t
-        self.r_lam = LAMINAR_RATIO
-        x_lam = (LAMINAR_RATIO - self.b) / (1.0 - self.b)
-        self.f_lam = math.sqrt(1.0 - x_lam * x_lam)
-        self.offset = tuple(params.muscles[n].length_offset_m for n in self.names)
-        tubes = []
-        for n in self.names:
-            e = params.muscles[n]
-            length = params.line.tube_length_m if e.tube_length_m is None else e.tube_length_m
-            tubes.append(tube_volume_m3(length, params.line.tube_inner_diameter_m))
-        self.tube_length_m = tuple(params.line.tube_length_m if params.muscles[n].tube_length_m is None
-                                   else params.muscles[n].tube_length_m for n in self.names)
-        ln = params.line
-        self.two_node = tuple(ln.model == "two-node" and L > 0 for L in self.tube_length_m)
-        # lumped: the whole tube volume joins the muscle; two-node: half of it
-        # stays at the valve end (node A, own state), half joins the muscle (pi model)
-        self.vtube = tuple(vt / 2 if two else vt for vt, two in zip(tubes, self.two_node))
-        self.vnode = tuple(vt / 2 if two else 0.0 for vt, two in zip(tubes, self.two_node))
-        self.vref = tuple(self._vol(mu.rest_length_m) + vt for vt in self.vtube)
-        mu_air = ln.air_viscosity_pa_s
-        self.k_lam, self.k_turb = [], []
-        for L in self.tube_length_m:
-            dd = ln.tube_inner_diameter_m
-            area = math.pi * dd * dd / 4
-            self.k_lam.append(256.0 * mu_air * L * self.rt / (math.pi * dd ** 4) if L > 0 else 0.0)
-            self.k_turb.append(0.3164 * (math.pi * dd * mu_air / 4) ** 0.25 * L * self.rt / (dd * area * area) if L > 0 else 0.0)
-        self.ginv = 1.0 / self.gamma
-        # pressure source mode (valves bypassed): None = valve, else commanded Pa
-        self.p_cmd: list[float | None] = [None] * len(self.ids)
-        self._adot = [0.0] * len(self.ids)
-        self._ndot = [0.0] * len(self.ids)
-        # affine-bias mode: the force of this evaluation goes into biasprm[0] (see ``control``)
-        affine = [int(model.actuator_biastype[i]) == int(mujoco.mjtBias.mjBIAS_AFFINE) for i in self.ids]
-        if all(affine):
-            self._bp = model.actuator_biasprm.reshape(-1)     # a view on the model's memory
-            self._bp_idx = tuple(i * model.actuator_biasprm.shape[1] for i in self.ids)
-        else:
-            self._bp, self._bp_idx = None, ()
-        self._fneg = [0.0] * len(self.ids)
-        self.sensor_adr: list[tuple[int, int]] = []
-        for k in range(model.nsensor):
-            if model.sensor_type[k] == mujoco.mjtSensor.mjSENS_USER and \
-                    model.sensor_objtype[k] == mujoco.mjtObj.mjOBJ_ACTUATOR and int(model.sensor_objid[k]) in self.slot:
-                self.sensor_adr.append((int(model.sensor_adr[k]), self.slot[int(model.sensor_objid[k])]))
-
-    # ---- laws (scalar) -------------------------------------------------
-    def _vol(self, s):
-        c = self.vc
-        return ((c[3] * s + c[2]) * s + c[1]) * s + c[0]
-
-    def _dvol(self, s):
-        c = self.vc
-        return (3.0 * c[3] * s + 2.0 * c[2]) * s + c[1]
-
-    def _g(self, s):
-        c = self.fc
-        return ((((c[5] * s + c[4]) * s + c[3]) * s + c[2]) * s + c[1]) * s + c[0]
-
-    def _iso(self, p_up, p_down, frac):
-        """ISO 6358 flow with the laminar end, as :func:`pamtwin.physics.iso6358_mass_flow`."""
-        r = p_down / p_up
-        k = frac * self.kflow * p_up
-        if r <= self.b:
-            return k
-        if r >= self.r_lam:
-            return k * self.f_lam * (1.0 - r) / (1.0 - self.r_lam)
-        x = (r - self.b) / (1.0 - self.b)
-        return k * math.sqrt(1.0 - x * x)
-
-    def flow(self, u, p):
-        """Valve mass flow into the muscle, kg/s (ISO 6358 or eq. (5))."""
-        if u > self.umax:
-            u = self.umax
-        elif u < 0.0:
-            u = 0.0
-        if not self.iso:
-            pc, sc = self.phi, self.psi
-            ph = ((((pc[5] * p + pc[4]) * p + pc[3]) * p + pc[2]) * p + pc[1]) * p + pc[0]
-            ps = ((((sc[5] * p + sc[4]) * p + sc[3]) * p + sc[2]) * p + sc[1]) * p + sc[0]
-            return ph + ps * u
-        x = (u - self.u0) / self.span
-        if x > 1.0:
-            x = 1.0
-        elif x < -1.0:
-            x = -1.0
-        if x == 0.0:
-            return 0.0
-        port = self.ps if x > 0.0 else self.p0
-        frac = abs(x)
-        if p < port:
-            return self._iso(port, p, frac)
-        if p > port:
-            return -self._iso(p, port, frac)
-        return 0.0
-
-    def tube_flow(self, pa, pb, k):
-        """Mass flow through the tube from the valve end (pa) to the muscle (pb), kg/s.
-
-        Isothermal pipe flow, ``pa^2 - pb^2 = K q^n``: Hagen-Poiseuille
-        (laminar, ``n = 1``) or Blasius (turbulent, ``n = 7/4``), whichever
-        gives the smaller flow (they meet near Re = 1190).  Inertia of the gas
-        column and choking at the tube's end are neglected.
-        """
-        dp2 = pa * pa - pb * pb
-        if dp2 == 0.0:
-            return 0.0
-        x = abs(dp2)
-        q = min(x / self.k_lam[k], (x / self.k_turb[k]) ** (4.0 / 7.0))
-        return q if dp2 > 0 else -q
-
-    def length(self, d, k):
-        return d.actuator_length[self.ids[k]] - self.offset[k]
-
-    def pressure_k(self, d, k):
-        s = d.actuator_length[self.ids[k]] - self.offset[k]
-        v = self._vol(s) + self.vtube[k]
-        return d.act[self.actadr[k]] * (self.vref[k] / v) ** self.gamma
-
-    def theta_for(self, p, s, k):
-        v = self._vol(s) + self.vtube[k]
-        return p * (v / self.vref[k]) ** self.gamma
-
-    # ---- callbacks -----------------------------------------------------
-    # ``control`` evaluates the muscle laws for every muscle at once, in plain
-    # floats.  MuJoCo's actuation stage computes every actuator's dynamics
-    # before any actuator's force, so the dyn callback of the first PAM
-    # actuator runs ``control``, and hands each muscle's force of this very
-    # evaluation to MuJoCo through its actuator's affine bias term
-    # (``biasprm[0]``, with the length and velocity terms 0): the force law is
-    # still evaluated in Python at every evaluation, and MuJoCo adds it as an
-    # ordinary actuator force, without a Python call per actuator for it.
-    # ``callbacks.dyn_runs_before_bias`` probes that order once per process;
-    # where it does not hold, the actuators keep ``biastype="user"`` (the bias
-    # callback returns the cached force) and ``control`` runs from
-    # mjcb_control, which MuJoCo calls just before the actuation stage.
-    eval_in_dyn = True
-
-    def control(self, d):
-        act = d.act.tolist()
-        lengths = d.actuator_length.tolist()
-        vel = d.actuator_velocity.tolist()
-        ctrl = d.ctrl.tolist()
-        gamma, rt, p0 = self.gamma, self.rt, self.p0
-        adot, fneg = self._adot, self._fneg
-        for k, i in enumerate(self.ids):
-            theta = act[self.actadr[k]]
-            s = lengths[i] - self.offset[k]
-            v = self._vol(s) + self.vtube[k]
-            p = theta * (self.vref[k] / v) ** gamma
-            if not p > 0.0:
-                adot[k] = 0.0
-                fneg[k] = 0.0
-                continue
-            cmd = self.p_cmd[k]
-            if self.two_node[k]:
-                pa = act[self.actadr[k] + 1]
-                q_line = self.tube_flow(pa, p, k)
-                if cmd is None:
-                    qa = self.flow(ctrl[i], pa) - q_line
-                    self._ndot[k] = gamma * rt * qa / self.vnode[k]
-                else:
-                    self._ndot[k] = (cmd - pa) / PRESSURE_SOURCE_TAU_S
-                adot[k] = gamma * rt * q_line * theta / (p * v)
-            elif cmd is None:
-                adot[k] = gamma * rt * self.flow(ctrl[i], p) * theta / (p * v)
-            else:
-                dp = (cmd - p) / PRESSURE_SOURCE_TAU_S
-                adot[k] = theta / p * (dp + gamma * p * self._dvol(s) * vel[i] / v)
-            f = (p - p0) * self._g(s)
-            fneg[k] = -f if f > 0.0 else 0.0
-            if self._bp is not None:
-                self._bp[self._bp_idx[k]] = fneg[k]
-
-    def act_dot(self, d, i):
-        k = self.slot.get(i)
-        if k is None:
-            return 0.0
-        if k == 0 and self.eval_in_dyn:
-            self.control(d)
-        if self.two_node[k]:
-            # actdim 2: MuJoCo ignores the return value and reads act_dot
-            adr = self.actadr[k]
-            d.act_dot[adr] = self._adot[k]
-            d.act_dot[adr + 1] = self._ndot[k]
-        return self._adot[k]
-
-    def bias(self, d, i):
-        k = self.slot.get(i)
-        return self._fneg[k] if k is not None else 0.0
-
-    def sensor(self, d, stage):
-        if stage != mujoco.mjtStage.mjSTAGE_POS or not self.sensor_adr:
-            return
-        act = d.act.tolist()
-        lengths = d.actuator_length.tolist()
-        for adr, k in self.sensor_adr:
-            v = self._vol(lengths[self.ids[k]] - self.offset[k]) + self.vtube[k]
-            d.sensordata[adr] = act[self.actadr[k]] * (self.vref[k] / v) ** self.gamma
+__all__ = ["DEFAULT_MODEL", "Twin", "TwinState"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -294,52 +61,6 @@ class TwinState:
     payload_events: tuple
     delay: tuple
     p_cmd: tuple
-
-
-def _testbed_mechanics(spec: mujoco.MjSpec, p: TestbedParams) -> None:
-    """Write the parameter file's geometry and masses into the testbed's MJCF spec."""
-    a = p.arm
-    r = a.pulley_radius_m
-    arm = spec.body("arm")
-    hinge_z = arm.pos[2]
-    stub = r * math.sqrt((1 + _RIM_EPS) ** 2 - 1.0)
-    # tangent from the rim site (radius R(1+eps)) meets the pulley acos(1/(1+eps)) before it
-    straight = a.length_at_zero_m - r * math.pi / 2 - stub + r * math.acos(1.0 / (1 + _RIM_EPS))
-    if straight <= 0.01:
-        raise ParameterError(f"arm.length_at_zero_m = {a.length_at_zero_m}: must exceed the pulley wrap "
-                             f"pi/2 * R = {r * math.pi / 2:.4f} m by at least 0.01 m")
-    spec.geom("pulley").size[0] = r
-    for side, name in ((-1.0, "muscle_1"), (1.0, "muscle_2")):
-        y = spec.site(f"{name}_rim").pos[1]
-        spec.site(f"{name}_rim").pos = [0.0, y, r * (1 + _RIM_EPS)]
-        spec.site(f"{name}_anchor").pos = [side * r, y, hinge_z - straight]
-        spec.site(f"{name}_side").pos = [side * 1.4 * r * math.sqrt(0.5), y, hinge_z + 1.4 * r * math.sqrt(0.5)]
-    m_tot = a.arm_mass_kg + a.pulley_mass_kg
-    com = a.arm_mass_kg * a.arm_com_m / m_tot
-    i_hinge = a.arm_inertia_kg_m2 + 0.5 * a.pulley_mass_kg * r * r
-    i_com = i_hinge - m_tot * com * com
-    if i_com <= 0:
-        raise ParameterError(f"arm.arm_inertia_kg_m2 = {a.arm_inertia_kg_m2}: must be > arm_mass_kg * arm_com_m^2 "
-                             f"= {a.arm_mass_kg * a.arm_com_m ** 2:.4g} (inertia about the hinge)")
-    arm.explicitinertial = True
-    arm.mass = m_tot
-    arm.ipos = [com, 0.0, 0.0]
-    arm.inertia = [i_com, i_com, i_com]
-    link = spec.geom("link")
-    link.size[0] = a.arm_length_m / 2
-    link.pos[0] = a.arm_length_m / 2
-    spec.body("payload").pos[0] = a.payload_distance_m
-    spec.site("tip").pos[0] = a.arm_length_m
-    j = spec.joint("hinge")
-    j.damping[0] = a.viscous_friction_nm_s_rad
-    j.frictionloss = a.coulomb_friction_nm
-    j.range = [-a.angle_limit_rad, a.angle_limit_rad]
-    spec.option.gravity = [0.0, 0.0, -a.gravity_m_s2]
-
-
-def pam_actuators(spec: mujoco.MjSpec) -> list[str]:
-    """Names of the actuators of the PAM class, in model order."""
-    return [act.name for act in spec.actuators if act.classname.name == PAM_CLASS]
 
 
 class Twin:
@@ -394,23 +115,16 @@ class Twin:
                 raise ParameterError(f"muscles.{n}: no PAM actuator of that name in {model_path.name}{nearest(n, names)}")
         self.is_testbed = _has(spec.body, "arm") and _has(spec.joint, "hinge") and _has(spec.body, "payload")
         if self.is_testbed:
-            _testbed_mechanics(spec, params)
-        ln = params.line
+            testbed_mechanics(spec, params)
         dyn_first = callbacks.dyn_runs_before_bias()
-        for act in spec.actuators:
-            if act.name in names and dyn_first:
-                act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
-                act.biasprm = [0.0] * len(act.biasprm)
-            if act.name in names:
-                e = params.muscles[act.name]
-                length = ln.tube_length_m if e.tube_length_m is None else e.tube_length_m
-                act.actdim = 2 if (ln.model == "two-node" and length > 0) else 1
+        configure_pam_actuators(spec, names, params, affine_bias=dyn_first)
         spec.option.timestep = params.sim.physics_dt_s
         spec.option.integrator = _INTEGRATORS[params.sim.integrator]
+        # a private model per twin, and physics bound to this twin's MjData (see pamtwin.twin.kernels)
         self.model = callbacks.compile_spec(spec)
         self.data = mujoco.MjData(self.model)
-        self._scratch = mujoco.MjData(self.model)
-        self.physics = PamPhysics(self.model, params, names)
+        self._scratch = mujoco.MjData(self.model)   # for mj_setConst only, which evaluates no actuation
+        self.physics = PamPhysics(self.model, self.data, params, names)
         callbacks.register(self.model, self.physics)
         self.physics.eval_in_dyn = dyn_first
         self.n_muscles = len(names)
@@ -423,7 +137,7 @@ class Twin:
         self._payload_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "payload") if self.is_testbed else -1
         self._payload_rgba = m.geom_rgba[self._payload_geom].copy() if self.is_testbed else None
         # the lumped line delays the valve command by L/c; the two-node line has its own dynamics
-        self.delays_s = tuple(0.0 if two else L / params.line.sound_speed_m_s
+        self.delays_s = tuple(0.0 if two else line.transport_delay_s(L, params.line.sound_speed_m_s)
                               for L, two in zip(self.physics.tube_length_m, self.physics.two_node))
         self._closed = params.valve.closed_voltage_v
         self._umax = params.valve.max_voltage_v
@@ -486,7 +200,7 @@ class Twin:
         for k, p in enumerate(pressures_pa):
             if not (p > 0 and math.isfinite(p)):
                 raise ParameterError(f"pressure of {self.physics.names[k]} = {p!r}: must be a finite absolute pressure > 0 Pa")
-            d.act[self.physics.actadr[k]] = self.physics.theta_for(float(p), self.physics.length(d, k), k)
+            d.act[self.physics.actadr[k]] = self.physics.content(float(p), self.physics.length(d, k), k)
             if self.physics.two_node[k]:
                 d.act[self.physics.actadr[k] + 1] = float(p)
         mujoco.mj_forward(self.model, d)
@@ -539,7 +253,7 @@ class Twin:
 
         Voltages are clipped to the valve's range.  With ``pressures_pa`` the
         valves are bypassed and each muscle follows its pressure through a
-        first-order source of time constant ``PRESSURE_SOURCE_TAU_S``.
+        first-order source of time constant ``pamtwin.twin.kernels.PRESSURE_SOURCE_TAU_S``.
         With the lumped line model a tube delays the valve command by L/c, at
         physics-step resolution; the two-node model has its own dynamics.
         MuJoCo's sensor stage is skipped while stepping (nothing reads it
@@ -672,12 +386,12 @@ class Twin:
         exactly the ideal-gas mass ``pV/(rT)`` of eq. (2).
         """
         ph, d = self.physics, self.data
-        rho = ph.p0 / ph.rt
         out = []
         for k in range(self.n_muscles):
-            m = rho * ph.vref[k] * (d.act[ph.actadr[k]] / ph.p0) ** ph.ginv
+            m = muscle.gas_mass_kg(float(d.act[ph.actadr[k]]), ph.vref[k], ph.p0, ph.rt, ph.gamma)
             if ph.two_node[k]:
-                m += rho * ph.vnode[k] * (d.act[ph.actadr[k] + 1] / ph.p0) ** ph.ginv
+                # the valve-end node is rigid: its content is its pressure
+                m += muscle.gas_mass_kg(float(d.act[ph.actadr[k] + 1]), ph.vnode[k], ph.p0, ph.rt, ph.gamma)
             out.append(float(m))
         return out
 
@@ -711,16 +425,12 @@ class Twin:
         ps, ss, fs = [], [], []
         for k, i in enumerate(ph.ids):
             s = lengths[i] - ph.offset[k]
-            p = act[ph.actadr[k]] * (ph.vref[k] / (ph._vol(s) + ph.vtube[k])) ** ph.gamma
-            f = (p - ph.p0) * ph._g(s)
+            p = ph.pressure(act[ph.actadr[k]], s, k)
             ps.append(p)
             ss.append(s)
-            fs.append(f if f > 0.0 else 0.0)
+            fs.append(ph.tension(p, s))
         self._cache, self._cache_key = (ps, ss, fs), self.step_count
         return self._cache
-
-    def valve_commands_v(self) -> list[float]:
-        return list(self._last_u)
 
     # ---- state ---------------------------------------------------------------
     def get_state(self) -> TwinState:

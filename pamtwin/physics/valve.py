@@ -1,0 +1,103 @@
+"""The proportional valve: ISO 6358 flow with a laminar end, spool opening, and the paper's eq. (5).
+
+Symbols: ``u`` valve voltage (V), ``p`` absolute pressure (Pa), ``q`` mass
+flow into the muscle (kg/s).
+"""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from pamtwin.physics.poly import polyval_asc
+
+#: ISO 8778 standard reference atmosphere for ANR flow rates.
+RHO_ANR_KG_M3 = 1.185
+T_ANR_K = 293.15
+
+#: Pressure ratio above which the flow is taken as laminar (linear in the pressure
+#: difference), as in ISO 6358-3 and Simscape's pneumatic orifices.  The pure
+#: subsonic law has an infinite slope at zero pressure difference, which an
+#: explicit integrator turns into chatter around the port pressure.
+LAMINAR_RATIO = 0.999
+
+
+def sonic_flow_constant(conductance_m3_s_pa: float, temperature_k: float = T_ANR_K) -> float:
+    """Choked mass flow per Pa of upstream pressure, ``C rho0 sqrt(T0/T)``, kg/(s Pa) (ISO 6358)."""
+    return conductance_m3_s_pa * RHO_ANR_KG_M3 * math.sqrt(T_ANR_K / temperature_k)
+
+
+def laminar_end_factor(critical_ratio: float, laminar_ratio: float = LAMINAR_RATIO) -> float:
+    """The subsonic flow factor ``sqrt(1 - ((r - b)/(1 - b))^2)`` at ``r = laminar_ratio``."""
+    x_lam = (laminar_ratio - critical_ratio) / (1.0 - critical_ratio)
+    return math.sqrt(1.0 - x_lam * x_lam)
+
+
+def iso6358_mass_flow(p_up_pa, p_down_pa, conductance_m3_s_pa, critical_ratio, temperature_k=T_ANR_K,
+                      laminar_ratio=LAMINAR_RATIO):
+    """ISO 6358 mass flow through a restriction from ``p_up`` to ``p_down``, kg/s.
+
+    Parameters
+    ----------
+    p_up_pa, p_down_pa : float or array. Absolute upstream/downstream pressure, Pa.
+        Only ``p_up >= p_down`` is meaningful; the flow is 0 at equality.
+    conductance_m3_s_pa : float. Sonic conductance C, m^3/(s Pa).
+    critical_ratio : float. Critical pressure ratio b (0 < b < 1).
+    temperature_k : float. Upstream stagnation temperature, K.
+
+    Notes
+    -----
+    ``q = C rho0 p_up sqrt(T0/T_up)`` when choked (``p_down/p_up <= b``), times
+    ``sqrt(1 - ((r - b)/(1 - b))**2)`` when subsonic, with ``r = p_down/p_up``,
+    and linear in ``1 - r`` above ``laminar_ratio`` (continuous there).
+    """
+    ratio = np.clip(np.asarray(p_down_pa, float) / np.asarray(p_up_pa, float), 0.0, 1.0)
+    f_lam = laminar_end_factor(critical_ratio, laminar_ratio)
+    x = (ratio - critical_ratio) / (1.0 - critical_ratio)
+    sub = np.sqrt(np.clip(1.0 - x * x, 0.0, 1.0))
+    f = np.where(ratio <= critical_ratio, 1.0, np.where(ratio < laminar_ratio, sub, f_lam * (1.0 - ratio) / (1.0 - laminar_ratio)))
+    return sonic_flow_constant(conductance_m3_s_pa, temperature_k) * np.asarray(p_up_pa, float) * f
+
+
+def saturate_voltage(u_v: float, u_min_v: float, u_max_v: float) -> float:
+    """The valve's input range: ``u`` clipped to ``[u_min_v, u_max_v]``, V."""
+    return min(u_max_v, max(u_min_v, u_v))
+
+
+def spool_opening(u_v: float, closed_v: float = 5.0, span_v: float = 5.0) -> float:
+    """Spool opening of a 5/3 proportional valve, ``x = clip((u - closed_v) / span_v, -1, 1)``.
+
+    ``x > 0`` connects the muscle to supply, ``x < 0`` to exhaust, 0 is closed.
+    """
+    return min(1.0, max(-1.0, (u_v - closed_v) / span_v))
+
+
+def valve_flow_iso(u_v, p_pa, supply_pa, exhaust_pa, conductance_m3_s_pa, critical_ratio,
+                   temperature_k=T_ANR_K, closed_v=5.0, span_v=5.0):
+    """Mass flow into a muscle through a 5/3 proportional valve (ISO 6358 model), kg/s.
+
+    The spool opening :func:`spool_opening` scales the sonic conductance
+    linearly.  Flow reverses when the muscle pressure is beyond the port it
+    is connected to, so the pressure cannot be driven past either port.
+    """
+    x = spool_opening(u_v, closed_v, span_v)
+    if x == 0.0:
+        return 0.0
+    port = supply_pa if x > 0.0 else exhaust_pa
+    c = abs(x) * conductance_m3_s_pa
+    if p_pa < port:
+        return float(iso6358_mass_flow(port, p_pa, c, critical_ratio, temperature_k))
+    if p_pa > port:
+        return -float(iso6358_mass_flow(p_pa, port, c, critical_ratio, temperature_k))
+    return 0.0
+
+
+def valve_flow_poly(u_v, p_pa, phi_coeffs: Sequence[float], psi_coeffs: Sequence[float], u_min_v=0.0, u_max_v=10.0):
+    """Mass flow of the paper's identified valve model, eq. (5): ``q = phi(p) + psi(p) u``, kg/s.
+
+    ``u`` is first saturated to ``[u_min_v, u_max_v]``; ``phi`` and ``psi`` are
+    polynomials in ``p`` with ascending coefficients.
+    """
+    u = saturate_voltage(u_v, u_min_v, u_max_v)
+    return polyval_asc(phi_coeffs, p_pa) + polyval_asc(psi_coeffs, p_pa) * u

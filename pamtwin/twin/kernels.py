@@ -1,0 +1,307 @@
+"""The twin's per-model fast scalar kernels: the laws of :mod:`pamtwin.physics` inside MuJoCo's callbacks.
+
+They run at every physics evaluation, so they are scalar Python on
+precomputed tuples, with the polynomials unrolled: for one muscle per call
+that is several times faster than numpy on length-1 arrays, and faster than
+calling the generic law functions.  Each method names the law it
+implements; its constants are computed by the law functions at
+construction; ``tests/test_kernels.py`` evaluates every kernel against its
+law at random states (to 1e-12), so a kernel cannot drift from the physics.
+
+Force through the affine bias, and why the model may be written
+-------------------------------------------------------------------
+Where MuJoCo computes every actuator's dynamics before any actuator's force
+(probed once per process, :func:`pamtwin.twin.callbacks.dyn_runs_before_bias`),
+the PAM actuators are compiled with an affine bias and the dyn callback of
+the first PAM actuator evaluates all muscles (:meth:`PamPhysics.control`)
+and writes each force into its actuator's ``biasprm[0]``; MuJoCo adds it as
+an ordinary actuator force, without a Python bias call per actuator.  That
+writes the *model* at every evaluation, which is safe only while one MjData
+at a time is evaluated on it: the write and MuJoCo's read of it happen in
+the same evaluation, with nothing of another evaluation in between.  So:
+
+* every :class:`~pamtwin.twin.core.Twin` compiles its own private MjModel
+  (two twins never share one, whatever threads they run in), and
+* the kernel is bound to its twin's own MjData: evaluated with any other
+  MjData (a second MjData on the twin's model, ``mujoco.rollout`` threads),
+  it raises :class:`ForeignDataError` instead of computing a force that
+  another evaluation could overwrite before MuJoCo reads it.  The same
+  holds on the fallback path (bias callbacks), whose per-evaluation cache
+  lives in this object too.
+
+Alternatives measured against: a second, gain-only actuator per muscle whose
+``ctrl`` the dyn callback sets does not work, because MuJoCo copies (and
+clamps) ``ctrl`` before it calls the dyn callbacks; setting it from
+``mjcb_control`` instead costs one more Python call per evaluation, changes
+the actuator count and moves the force off the PAM actuators' own
+``actuator_force`` (and its sensors).
+"""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import mujoco
+
+from pamtwin.params import TestbedParams
+from pamtwin.physics import line, muscle, valve
+
+#: Time constant of the pressure source used when pressures are prescribed (valves bypassed).
+PRESSURE_SOURCE_TAU_S = 0.002
+
+
+class ForeignDataError(RuntimeError):
+    """The twin's physics was evaluated with an MjData that is not its twin's own."""
+
+
+class PamPhysics:
+    """Per-model PAM physics evaluated inside MuJoCo's callbacks.
+
+    ``data`` is the twin's own MjData, the only one it evaluates (see the
+    module docstring).  ``k`` indexes the PAM actuators in model order.
+    """
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, params: TestbedParams,
+                 actuator_names: Sequence[str]):
+        g, mu, v, ln = params.gas, params.muscle, params.valve, params.line
+        self.data = data
+        # in model order, so slot 0 is the first PAM actuator MuJoCo visits
+        self.ids = tuple(sorted(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in actuator_names))
+        self.names = tuple(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in self.ids)
+        self.slot = {i: k for k, i in enumerate(self.ids)}
+        self.actadr = tuple(int(model.actuator_actadr[i]) for i in self.ids)
+        self.p0 = g.atmospheric_pa
+        self.ps = v.supply_pa
+        self.gamma = g.gamma
+        self.ginv = 1.0 / self.gamma
+        self.rt = g.gas_constant_j_kg_k * g.temperature_k
+        self.vc = tuple(mu.volume_coeffs)
+        self.fc = tuple(mu.force_coeffs)
+        self.iso = v.model == "iso6358"
+        self.b = v.critical_pressure_ratio
+        self.u0 = v.closed_voltage_v
+        self.span = v.max_voltage_v - v.closed_voltage_v
+        self.umax = v.max_voltage_v
+        self.phi = tuple(v.phi_coeffs)
+        self.psi = tuple(v.psi_coeffs)
+        self.kflow = valve.sonic_flow_constant(v.sonic_conductance_m3_s_pa, g.temperature_k)
+        self.r_lam = valve.LAMINAR_RATIO
+        self.f_lam = valve.laminar_end_factor(self.b, self.r_lam)
+        self.offset = tuple(params.muscles[n].length_offset_m for n in self.names)
+        self.tube_length_m = tuple(ln.tube_length_m if params.muscles[n].tube_length_m is None
+                                   else params.muscles[n].tube_length_m for n in self.names)
+        self.two_node = tuple(ln.model == "two-node" and L > 0 for L in self.tube_length_m)
+        # lumped: the whole tube volume joins the muscle; two-node: half of it
+        # stays at the valve end (node A, own state), half joins the muscle (pi model)
+        vtube, vnode = [], []
+        for L, two in zip(self.tube_length_m, self.two_node):
+            vt = line.tube_volume_m3(L, ln.tube_inner_diameter_m)
+            joined, node = line.two_node_volumes(vt) if two else (vt, 0.0)
+            vtube.append(joined)
+            vnode.append(node)
+        self.vtube, self.vnode = tuple(vtube), tuple(vnode)
+        self.vref = tuple(muscle.volume_m3(mu.rest_length_m, self.vc, vt) for vt in self.vtube)
+        self.k_lam = tuple(line.laminar_flow_coefficient(L, ln.tube_inner_diameter_m, ln.air_viscosity_pa_s, self.rt)
+                           for L in self.tube_length_m)
+        self.k_turb = tuple(line.turbulent_flow_coefficient(L, ln.tube_inner_diameter_m, ln.air_viscosity_pa_s, self.rt)
+                            for L in self.tube_length_m)
+        # pressure source mode (valves bypassed): None = valve, else commanded Pa
+        self.p_cmd: list[float | None] = [None] * len(self.ids)
+        self._adot = [0.0] * len(self.ids)
+        self._ndot = [0.0] * len(self.ids)
+        # affine-bias mode: the force of this evaluation goes into biasprm[0] (see ``control``)
+        affine = [int(model.actuator_biastype[i]) == int(mujoco.mjtBias.mjBIAS_AFFINE) for i in self.ids]
+        if all(affine):
+            self._bp = model.actuator_biasprm.reshape(-1)     # a view on the model's memory
+            self._bp_idx = tuple(i * model.actuator_biasprm.shape[1] for i in self.ids)
+        else:
+            self._bp, self._bp_idx = None, ()
+        self._fneg = [0.0] * len(self.ids)
+        self.sensor_adr: list[tuple[int, int]] = []
+        for k in range(model.nsensor):
+            if model.sensor_type[k] == mujoco.mjtSensor.mjSENS_USER and \
+                    model.sensor_objtype[k] == mujoco.mjtObj.mjOBJ_ACTUATOR and int(model.sensor_objid[k]) in self.slot:
+                self.sensor_adr.append((int(model.sensor_adr[k]), self.slot[int(model.sensor_objid[k])]))
+
+    # ---- laws (scalar) -------------------------------------------------
+    def volume(self, s):
+        """Muscle volume, eq. (4): :func:`pamtwin.physics.muscle.volume_m3` (cubic unrolled), m^3."""
+        c = self.vc
+        return ((c[3] * s + c[2]) * s + c[1]) * s + c[0]
+
+    def volume_slope(self, s):
+        """``dV/ds`` of eq. (4): :func:`pamtwin.physics.muscle.volume_slope_m2`, m^2."""
+        c = self.vc
+        return (3.0 * c[3] * s + 2.0 * c[2]) * s + c[1]
+
+    def force_gain(self, s):
+        """``g(s)`` of eq. (6): :func:`pamtwin.physics.muscle.force_gain_m2` (quintic unrolled), N/Pa."""
+        c = self.fc
+        return ((((c[5] * s + c[4]) * s + c[3]) * s + c[2]) * s + c[1]) * s + c[0]
+
+    def tension(self, p, s):
+        """Muscle tension, eq. (6) with ``F >= 0``: :func:`pamtwin.physics.muscle.tension_n`, N."""
+        f = (p - self.p0) * self.force_gain(s)
+        return f if f > 0.0 else 0.0
+
+    def pressure(self, theta, s, k):
+        """Pressure of muscle ``k`` from its content: :func:`pamtwin.physics.muscle.pressure_pa`
+        with ``V = V(s) + V_tube``, Pa."""
+        return theta * (self.vref[k] / (self.volume(s) + self.vtube[k])) ** self.gamma
+
+    def content(self, p, s, k):
+        """Content of muscle ``k`` at pressure ``p``: :func:`pamtwin.physics.muscle.content_pa`, Pa."""
+        v = self.volume(s) + self.vtube[k]
+        return p * (v / self.vref[k]) ** self.gamma
+
+    def iso_flow(self, p_up, p_down, frac):
+        """ISO 6358 flow with the laminar end at the opening ``frac`` of the conductance:
+        :func:`pamtwin.physics.valve.iso6358_mass_flow`, kg/s (``p_up > p_down``)."""
+        r = p_down / p_up
+        k = frac * self.kflow * p_up
+        if r <= self.b:
+            return k
+        if r >= self.r_lam:
+            return k * self.f_lam * (1.0 - r) / (1.0 - self.r_lam)
+        x = (r - self.b) / (1.0 - self.b)
+        return k * math.sqrt(1.0 - x * x)
+
+    def flow(self, u, p):
+        """Valve mass flow into the muscle, kg/s, with ``u`` saturated to the valve's range
+        (:func:`pamtwin.physics.valve.saturate_voltage`): :func:`pamtwin.physics.valve.valve_flow_iso`
+        (ISO 6358) or :func:`pamtwin.physics.valve.valve_flow_poly` (eq. (5), quintics unrolled)."""
+        if u > self.umax:
+            u = self.umax
+        elif u < 0.0:
+            u = 0.0
+        if not self.iso:
+            pc, sc = self.phi, self.psi
+            ph = ((((pc[5] * p + pc[4]) * p + pc[3]) * p + pc[2]) * p + pc[1]) * p + pc[0]
+            ps = ((((sc[5] * p + sc[4]) * p + sc[3]) * p + sc[2]) * p + sc[1]) * p + sc[0]
+            return ph + ps * u
+        x = (u - self.u0) / self.span
+        if x > 1.0:
+            x = 1.0
+        elif x < -1.0:
+            x = -1.0
+        if x == 0.0:
+            return 0.0
+        port = self.ps if x > 0.0 else self.p0
+        frac = abs(x)
+        if p < port:
+            return self.iso_flow(port, p, frac)
+        if p > port:
+            return -self.iso_flow(p, port, frac)
+        return 0.0
+
+    def tube_flow(self, pa, pb, k):
+        """Mass flow through tube ``k`` from the valve end (pa) to the muscle (pb):
+        :func:`pamtwin.physics.line.tube_mass_flow`, kg/s."""
+        dp2 = pa * pa - pb * pb
+        if dp2 == 0.0:
+            return 0.0
+        x = abs(dp2)
+        q = min(x / self.k_lam[k], (x / self.k_turb[k]) ** (4.0 / 7.0))
+        return q if dp2 > 0 else -q
+
+    def length(self, d, k):
+        """Length of muscle ``k``: its actuator's length less the offset, m."""
+        return d.actuator_length[self.ids[k]] - self.offset[k]
+
+    def pressure_k(self, d, k):
+        """Pressure of muscle ``k`` in ``d``, Pa (see :meth:`pressure`)."""
+        return self.pressure(d.act[self.actadr[k]], self.length(d, k), k)
+
+    # ---- callbacks -----------------------------------------------------
+    # ``control`` evaluates the muscle laws for every muscle at once, in plain
+    # floats (inlined: it runs at every physics evaluation).  MuJoCo's
+    # actuation stage computes every actuator's dynamics before any
+    # actuator's force, so the dyn callback of the first PAM actuator runs
+    # ``control``, and hands each muscle's force of this very evaluation to
+    # MuJoCo through its actuator's affine bias term (``biasprm[0]``, with the
+    # length and velocity terms 0; see the module docstring for why that
+    # write is safe).  ``callbacks.dyn_runs_before_bias`` probes that order
+    # once per process; where it does not hold, the actuators keep
+    # ``biastype="user"`` (the bias callback returns the cached force) and
+    # ``control`` runs from mjcb_control, which MuJoCo calls just before the
+    # actuation stage.
+    eval_in_dyn = True
+
+    def control(self, d):
+        """Evaluate every muscle in ``d`` (the twin's own MjData): content rates, valve-end
+        pressure rates and forces.
+
+        Per muscle: the pressure (:meth:`pressure`); with the valve, the content rate of
+        eq. (3) (:func:`pamtwin.physics.gas.content_rate`) from the valve flow (:meth:`flow`),
+        or, on a two-node line, from the tube flow (:meth:`tube_flow`) with the valve end a
+        rigid volume (:func:`pamtwin.physics.gas.fixed_volume_pressure_rate`); with prescribed
+        pressures, the first-order source (:func:`pamtwin.physics.gas.pressure_source_rate`,
+        :func:`pamtwin.physics.gas.content_rate_for_pressure_rate`); the tension (:meth:`tension`).
+        """
+        if d is not self.data:
+            raise ForeignDataError(
+                f"the PAM physics of this twin's model was evaluated with an MjData other than the twin's own "
+                f"(the force goes through the model's biasprm, so one model serves one MjData); "
+                f"build one Twin per simulation instead")
+        act = d.act.tolist()
+        lengths = d.actuator_length.tolist()
+        vel = d.actuator_velocity.tolist()
+        ctrl = d.ctrl.tolist()
+        gamma, rt, p0 = self.gamma, self.rt, self.p0
+        adot, fneg = self._adot, self._fneg
+        for k, i in enumerate(self.ids):
+            theta = act[self.actadr[k]]
+            s = lengths[i] - self.offset[k]
+            v = self.volume(s) + self.vtube[k]
+            p = theta * (self.vref[k] / v) ** gamma
+            if not p > 0.0:
+                adot[k] = 0.0
+                fneg[k] = 0.0
+                continue
+            cmd = self.p_cmd[k]
+            if self.two_node[k]:
+                pa = act[self.actadr[k] + 1]
+                q_line = self.tube_flow(pa, p, k)
+                if cmd is None:
+                    qa = self.flow(ctrl[i], pa) - q_line
+                    self._ndot[k] = gamma * rt * qa / self.vnode[k]
+                else:
+                    self._ndot[k] = (cmd - pa) / PRESSURE_SOURCE_TAU_S
+                adot[k] = gamma * rt * q_line * theta / (p * v)
+            elif cmd is None:
+                adot[k] = gamma * rt * self.flow(ctrl[i], p) * theta / (p * v)
+            else:
+                dp = (cmd - p) / PRESSURE_SOURCE_TAU_S
+                adot[k] = theta / p * (dp + gamma * p * self.volume_slope(s) * vel[i] / v)
+            f = (p - p0) * self.force_gain(s)
+            fneg[k] = -f if f > 0.0 else 0.0
+            if self._bp is not None:
+                self._bp[self._bp_idx[k]] = fneg[k]
+
+    def act_dot(self, d, i):
+        """mjcb_act_dyn: the content rate of actuator ``i`` (and its valve-end node's pressure rate)."""
+        k = self.slot.get(i)
+        if k is None:
+            return 0.0
+        if k == 0 and self.eval_in_dyn:
+            self.control(d)
+        if self.two_node[k]:
+            # actdim 2: MuJoCo ignores the return value and reads act_dot
+            adr = self.actadr[k]
+            d.act_dot[adr] = self._adot[k]
+            d.act_dot[adr + 1] = self._ndot[k]
+        return self._adot[k]
+
+    def bias(self, d, i):
+        """mjcb_act_bias (fallback path): the force of actuator ``i`` from this evaluation, N (negative: pulls)."""
+        k = self.slot.get(i)
+        return self._fneg[k] if k is not None else 0.0
+
+    def sensor(self, d, stage):
+        """mjcb_sensor: the pressure sensors (:meth:`pressure`) at the position stage."""
+        if stage != mujoco.mjtStage.mjSTAGE_POS or not self.sensor_adr:
+            return
+        act = d.act.tolist()
+        lengths = d.actuator_length.tolist()
+        for adr, k in self.sensor_adr:
+            d.sensordata[adr] = self.pressure(act[self.actadr[k]], lengths[self.ids[k]] - self.offset[k], k)

@@ -1,0 +1,81 @@
+"""Edits of the testbed's MJCF spec: geometry and masses from the parameters, the PAM actuators."""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import mujoco
+
+from pamtwin.errors import ParameterError
+from pamtwin.params import TestbedParams
+from pamtwin.physics import mechanics
+
+PAM_CLASS = "pam"
+#: Rim sites sit this fraction outside the pulley radius so the wrap is well defined.
+_RIM_EPS = 1e-4
+
+
+def pam_actuators(spec: mujoco.MjSpec) -> list[str]:
+    """Names of the actuators of the PAM class, in model order."""
+    return [act.name for act in spec.actuators if act.classname.name == PAM_CLASS]
+
+
+def testbed_mechanics(spec: mujoco.MjSpec, p: TestbedParams) -> None:
+    """Write the parameter file's geometry and masses into the testbed's MJCF spec.
+
+    The arm body carries arm and pulley lumped by :func:`pamtwin.physics.mechanics.lumped_arm`
+    (the payload is a body of its own, see ``Twin.set_payload``).
+    """
+    a = p.arm
+    r = a.pulley_radius_m
+    arm = spec.body("arm")
+    hinge_z = arm.pos[2]
+    stub = r * math.sqrt((1 + _RIM_EPS) ** 2 - 1.0)
+    # tangent from the rim site (radius R(1+eps)) meets the pulley acos(1/(1+eps)) before it
+    straight = a.length_at_zero_m - r * math.pi / 2 - stub + r * math.acos(1.0 / (1 + _RIM_EPS))
+    if straight <= 0.01:
+        raise ParameterError(f"arm.length_at_zero_m = {a.length_at_zero_m}: must exceed the pulley wrap "
+                             f"pi/2 * R = {r * math.pi / 2:.4f} m by at least 0.01 m")
+    spec.geom("pulley").size[0] = r
+    for side, name in ((-1.0, "muscle_1"), (1.0, "muscle_2")):
+        y = spec.site(f"{name}_rim").pos[1]
+        spec.site(f"{name}_rim").pos = [0.0, y, r * (1 + _RIM_EPS)]
+        spec.site(f"{name}_anchor").pos = [side * r, y, hinge_z - straight]
+        spec.site(f"{name}_side").pos = [side * 1.4 * r * math.sqrt(0.5), y, hinge_z + 1.4 * r * math.sqrt(0.5)]
+    lump = mechanics.lumped_arm(a.arm_mass_kg, a.arm_com_m, a.arm_inertia_kg_m2, a.pulley_mass_kg, r)
+    i_com = mechanics.inertia_about_com(lump.hinge_inertia_kg_m2, lump.mass_kg, lump.com_distance_m)
+    if i_com <= 0:
+        raise ParameterError(f"arm.arm_inertia_kg_m2 = {a.arm_inertia_kg_m2}: must be > arm_mass_kg * arm_com_m^2 "
+                             f"= {a.arm_mass_kg * a.arm_com_m ** 2:.4g} (inertia about the hinge)")
+    arm.explicitinertial = True
+    arm.mass = lump.mass_kg
+    arm.ipos = [lump.com_distance_m, 0.0, 0.0]
+    arm.inertia = [i_com, i_com, i_com]
+    link = spec.geom("link")
+    link.size[0] = a.arm_length_m / 2
+    link.pos[0] = a.arm_length_m / 2
+    spec.body("payload").pos[0] = a.payload_distance_m
+    spec.site("tip").pos[0] = a.arm_length_m
+    j = spec.joint("hinge")
+    j.damping[0] = a.viscous_friction_nm_s_rad
+    j.frictionloss = a.coulomb_friction_nm
+    j.range = [-a.angle_limit_rad, a.angle_limit_rad]
+    spec.option.gravity = [0.0, 0.0, -a.gravity_m_s2]
+
+
+def configure_pam_actuators(spec: mujoco.MjSpec, names: Sequence[str], p: TestbedParams, affine_bias: bool) -> None:
+    """Give the PAM actuators their state size and, with ``affine_bias``, the affine bias the kernels write.
+
+    One state (the polytropic content) per muscle, two where a two-node line
+    adds the valve-end pressure; see :mod:`pamtwin.twin.kernels` for the bias.
+    """
+    ln = p.line
+    for act in spec.actuators:
+        if act.name not in names:
+            continue
+        if affine_bias:
+            act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+            act.biasprm = [0.0] * len(act.biasprm)
+        e = p.muscles[act.name]
+        length = ln.tube_length_m if e.tube_length_m is None else e.tube_length_m
+        act.actdim = 2 if (ln.model == "two-node" and length > 0) else 1
