@@ -150,7 +150,7 @@ class FeedbackLinearization:
         self.u_max_v = float(u_max_v)
         self.psi_floor_kg_s_v = float(psi_floor_kg_s_v)
         self._vc = tuple(reversed(nominal.volume_coeffs))
-        self._dvc = tuple(reversed(nominal._dvolume_coeffs))
+        self._dvc = tuple(reversed(nominal.dvolume_coeffs))
         self._phi = tuple(reversed(nominal.valve_phi_coeffs))
         self._psi = tuple(reversed(nominal.valve_psi_coeffs))
         self._extra = nominal.extra_volume_m3

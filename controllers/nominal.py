@@ -23,21 +23,16 @@ angle) and gravity contributes ``-M g d cos(angle)``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+
+from pamtwin.physics import gas, muscle, valve
+from pamtwin.physics.poly import polyder_asc, polyval_asc
 
 from .errors import config_error
 
 __all__ = ["NominalPlant"]
-
-
-def _horner(coeffs: tuple, x):
-    """``sum coeffs[i] x**i`` by Horner's rule; plain arithmetic, so floats stay floats and arrays work."""
-    acc = 0.0
-    for c in reversed(coeffs):
-        acc = acc * x + c
-    return acc
 
 
 def _num(x):
@@ -92,22 +87,27 @@ class NominalPlant:
         Mass of the moving link, kg.
     com_distance_m : float
         Distance joint -> centre of mass ``d``, m.
-    atmospheric_pa : float, optional
-        Atmospheric pressure ``p0``, Pa (101325).
-    gas_constant_j_kg_k : float, optional
-        Specific gas constant ``r`` of air, J/(kg K) (287).
-    temperature_k : float, optional
-        Air temperature ``T``, K (293.15).
-    gamma : float, optional
-        Polytropic constant (1.4).
-    gravity_m_s2 : float, optional
-        Gravity, m/s^2 (9.81).
+    atmospheric_pa : float
+        Atmospheric pressure ``p0``, Pa.
+    gas_constant_j_kg_k : float
+        Specific gas constant ``r`` of air, J/(kg K).
+    temperature_k : float
+        Air temperature ``T``, K.
+    gamma : float
+        Polytropic constant.
+    gravity_m_s2 : float
+        Gravity, m/s^2.
     extra_volume_m3 : float, optional
         Dead volume (tube, fittings) added to ``V(s)``, m^3 (0).
 
     Notes
     -----
-    Equations (3)-(6) of the paper; see the module docstring.
+    Equations (3)-(6) of the paper, evaluated by the laws of
+    :mod:`pamtwin.physics` with this plant's own parameter values.  The gas
+    and gravity constants have no defaults here: they come from a parameter
+    set (``pamtwin.run.closed_loop.nominal_plant``) or, for tests,
+    :meth:`example`, so there is no second set of default numbers.
+    ``dvolume_coeffs`` (derived) holds the coefficients of ``dV/ds``.
     """
 
     volume_coeffs: tuple[float, ...]
@@ -120,12 +120,13 @@ class NominalPlant:
     inertia_kg_m2: float
     mass_kg: float
     com_distance_m: float
-    atmospheric_pa: float = 101325.0
-    gas_constant_j_kg_k: float = 287.0
-    temperature_k: float = 293.15
-    gamma: float = 1.4
-    gravity_m_s2: float = 9.81
+    atmospheric_pa: float
+    gas_constant_j_kg_k: float
+    temperature_k: float
+    gamma: float
+    gravity_m_s2: float
     extra_volume_m3: float = 0.0
+    dvolume_coeffs: tuple[float, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "volume_coeffs", _check_coeffs("volume_coeffs", self.volume_coeffs))
@@ -157,9 +158,7 @@ class NominalPlant:
                 "supply_pa", self.supply_pa, f"an absolute pressure > atmospheric_pa={self.atmospheric_pa}"
             )
         # derived once: the runtime laws run at 1 kHz and must not rebuild them
-        dv = tuple(i * c for i, c in enumerate(self.volume_coeffs))[1:] or (0.0,)
-        object.__setattr__(self, "_dvolume_coeffs", dv)
-        object.__setattr__(self, "_rt", self.gas_constant_j_kg_k * self.temperature_k)
+        object.__setattr__(self, "dvolume_coeffs", polyder_asc(self.volume_coeffs))
 
     # ------------------------------------------------------------------ factory
     @classmethod
@@ -174,7 +173,10 @@ class NominalPlant:
             m^3), ``F = 0.85 (p - p0) (-dV/ds)``, a valve with
             ``psi(p) ~ 2e-4`` kg/s/V and ``phi = -5 psi`` (closed at 5 V),
             7e5 Pa abs supply, ``R = 0.06`` m, rest length 0.405 m,
-            ``I = 0.05`` kg m^2, ``M = 1`` kg, ``d = 0.2`` m.
+            ``I = 0.05`` kg m^2, ``M = 1`` kg, ``d = 0.2`` m; round textbook
+            air (``p0 = 101325`` Pa, ``r = 287`` J/(kg K), ``T = 293.15`` K,
+            adiabatic ``gamma = 1.4``) and ``g = 9.81`` m/s^2.  An example
+            for tests, not the testbed (that is ``models/testbed.yaml``).
         """
         b = 0.4929
         k = 130.15
@@ -196,6 +198,11 @@ class NominalPlant:
             inertia_kg_m2=0.05,
             mass_kg=1.0,
             com_distance_m=0.2,
+            atmospheric_pa=101325.0,
+            gas_constant_j_kg_k=287.0,
+            temperature_k=293.15,
+            gamma=1.4,
+            gravity_m_s2=9.81,
         )
 
     # ------------------------------------------------------------------ geometry
@@ -211,33 +218,35 @@ class NominalPlant:
 
     # ------------------------------------------------------------------ eq. (4)
     def volume_m3(self, s_m):
-        """Chamber volume ``V(s) + extra_volume_m3`` in m^3 (eq. 4), ``s`` in m."""
-        return _horner(self.volume_coeffs, _num(s_m)) + self.extra_volume_m3
+        """Chamber volume ``V(s) + extra_volume_m3`` in m^3 (eq. 4, :func:`pamtwin.physics.muscle.volume_m3`)."""
+        return muscle.volume_m3(_num(s_m), self.volume_coeffs, self.extra_volume_m3)
 
     def dvolume_ds_m2(self, s_m):
-        """Volume derivative ``dV/ds`` in m^2 (eq. 4), ``s`` in m."""
-        return _horner(self._dvolume_coeffs, _num(s_m))
+        """Volume derivative ``dV/ds`` in m^2 (eq. 4), ``s`` in m: the derivative polynomial
+        ``dvolume_coeffs`` by :func:`pamtwin.physics.poly.polyval_asc`."""
+        return polyval_asc(self.dvolume_coeffs, _num(s_m))
 
     # ------------------------------------------------------------------ eq. (6)
     def force_per_pa(self, s_m):
-        """Force gain ``g(s) = sum c_i s^i`` in N/Pa (= m^2) of eq. (6)."""
-        return _horner(self.force_coeffs, _num(s_m))
+        """Force gain ``g(s) = sum c_i s^i`` in N/Pa (= m^2) of eq. (6) (:func:`pamtwin.physics.muscle.force_gain_m2`)."""
+        return muscle.force_gain_m2(_num(s_m), self.force_coeffs)
 
     def force_n(self, p_pa, s_m):
-        """Muscle force ``F = (p - p0) g(s)`` in N (eq. 6); ``p`` absolute Pa, ``s`` m."""
-        return (_num(p_pa) - self.atmospheric_pa) * self.force_per_pa(s_m)
+        """Muscle force ``F = (p - p0) g(s)`` in N (eq. 6, :func:`pamtwin.physics.muscle.force_n`), unclipped."""
+        return muscle.force_n(_num(p_pa), _num(s_m), self.atmospheric_pa, self.force_coeffs)
 
     # ------------------------------------------------------------------ eq. (5)
     def valve_phi_kg_s(self, p_pa):
         """Valve offset flow ``phi(p)`` in kg/s (eq. 5), ``p`` absolute Pa."""
-        return _horner(self.valve_phi_coeffs, _num(p_pa))
+        return polyval_asc(self.valve_phi_coeffs, _num(p_pa))
 
     def valve_psi_kg_s_v(self, p_pa):
         """Valve flow gain ``psi(p)`` in kg/s/V (eq. 5), ``p`` absolute Pa."""
-        return _horner(self.valve_psi_coeffs, _num(p_pa))
+        return polyval_asc(self.valve_psi_coeffs, _num(p_pa))
 
     def valve_flow_kg_s(self, u_v, p_pa):
-        """Valve mass flow ``q = phi(p) + psi(p) u`` in kg/s (eq. 5).
+        """Valve mass flow ``q = phi(p) + psi(p) u`` in kg/s (eq. 5, :func:`pamtwin.physics.valve.valve_flow_eq5`),
+        ``u`` not saturated.
 
         Parameters
         ----------
@@ -246,11 +255,11 @@ class NominalPlant:
         p_pa : float or array
             Absolute chamber pressure, Pa.
         """
-        return self.valve_phi_kg_s(p_pa) + self.valve_psi_kg_s_v(p_pa) * _num(u_v)
+        return valve.valve_flow_eq5(_num(u_v), _num(p_pa), self.valve_phi_coeffs, self.valve_psi_coeffs)
 
     # ------------------------------------------------------------------ eq. (3)
     def pressure_rate_pa_s(self, q_kg_s, p_pa, s_m, sdot_m_s):
-        """Pressure derivative of eq. (3) / (7) in Pa/s.
+        """Pressure derivative of eq. (3) / (7) in Pa/s (:func:`pamtwin.physics.gas.pressure_rate`).
 
         Parameters
         ----------
@@ -263,9 +272,8 @@ class NominalPlant:
         sdot_m_s : float
             Muscle length rate, m/s.
         """
-        v = self.volume_m3(s_m)
-        rt = self.gas_constant_j_kg_k * self.temperature_k
-        return self.gamma / v * (rt * q_kg_s - p_pa * self.dvolume_ds_m2(s_m) * sdot_m_s)
+        return gas.pressure_rate(p_pa, q_kg_s, self.volume_m3(s_m), self.dvolume_ds_m2(s_m), sdot_m_s,
+                                 self.gas_constant_j_kg_k, self.temperature_k, self.gamma)
 
     # ------------------------------------------------------------------ eq. (38)
     def gravity_torque_nm(self, angle_rad):

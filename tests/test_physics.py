@@ -187,3 +187,75 @@ def test_pressure_rate_matches_finite_difference_of_ideal_gas():
     v2 = v + dv * sd * h
     p2 = (m + q * h) * rt / v2
     assert pressure_rate(p, q, v, dv, sd, 287.05, 293.15, 1.0) == pytest.approx((p2 - p) / h, rel=1e-5)
+
+
+def test_polynomial_derivative_matches_finite_difference():
+    from pamtwin.physics.poly import polyder_asc
+    c = P.muscle.force_coeffs
+    for s in (0.34, 0.4, 0.45):
+        h = 1e-6
+        fd = (polyval_asc(c, s + h) - polyval_asc(c, s - h)) / (2 * h)
+        assert polyval_asc(polyder_asc(c), s) == pytest.approx(fd, rel=1e-7)
+    assert polyder_asc((3.0,)) == (0.0,)
+
+
+def test_content_is_the_polytropic_invariant_and_its_rate_is_eq3():
+    """theta = p (V/V_ref)^gamma inverts to p; its rate, from eq. (3) written in p, is content_rate."""
+    from pamtwin.physics import gas, muscle
+    g = P.gas
+    gamma, rt = g.gamma, g.gas_constant_j_kg_k * g.temperature_k
+    vc = P.muscle.volume_coeffs
+    vref = muscle.volume_m3(P.muscle.rest_length_m, vc)
+    for p, s, sdot, q in ((3e5, 0.40, 0.1, 2e-3), (5e5, 0.36, -0.3, -1e-3), (1.5e5, 0.44, 0.0, 0.0)):
+        v, dv = muscle.volume_m3(s, vc), muscle.volume_slope_m2(s, vc)
+        theta = muscle.content_pa(p, v, vref, gamma)
+        assert muscle.pressure_pa(theta, v, vref, gamma) == pytest.approx(p, rel=1e-14)
+        dp = pressure_rate(p, q, v, dv, sdot, g.gas_constant_j_kg_k, g.temperature_k, gamma)
+        # d/dt [p (V/V_ref)^gamma] by the chain rule, written out
+        dtheta = (v / vref) ** gamma * (dp + gamma * p * dv * sdot / v)
+        assert gas.content_rate(theta, p, v, q, rt, gamma) == pytest.approx(dtheta, rel=1e-9, abs=1e-9)
+        assert gas.content_rate_for_pressure_rate(theta, p, dp, v, dv, sdot, gamma) == pytest.approx(dtheta, rel=1e-12,
+                                                                                                    abs=1e-9)
+    # a rigid volume: eq. (3) with dV/ds = 0
+    assert gas.fixed_volume_pressure_rate(1e-3, 2e-4, rt, gamma) == pytest.approx(
+        pressure_rate(3e5, 1e-3, 2e-4, 0.0, 0.0, g.gas_constant_j_kg_k, g.temperature_k, gamma), rel=1e-14)
+    assert gas.pressure_source_rate(4e5, 3e5, 0.002) == pytest.approx(5e7)
+
+
+def test_gas_mass_is_the_ideal_gas_mass_when_isothermal():
+    from pamtwin.physics import muscle
+    rt = 287.05 * 293.15
+    # gamma = 1: m = p V / (r T) whatever the reference state
+    assert muscle.gas_mass_kg(3e5, 2e-4, 101325.0, rt, 1.0) == pytest.approx(3e5 * 2e-4 / rt, rel=1e-14)
+    # polytropic: compressing to V/2 at constant mass raises theta by nothing and p by 2^gamma
+    m = muscle.gas_mass_kg(3e5, 2e-4, 101325.0, rt, 1.2)
+    assert m == pytest.approx(101325.0 / rt * 2e-4 * (3e5 / 101325.0) ** (1 / 1.2), rel=1e-14)
+
+
+def test_force_law_and_tension():
+    from pamtwin.physics import muscle
+    fc = P.muscle.force_coeffs
+    s = 0.42
+    assert muscle.force_n(4e5, s, P0, fc) == pytest.approx((4e5 - P0) * polyval_asc(fc, s), rel=1e-14)
+    assert muscle.tension_n(4e5, s, P0, fc) == muscle.force_n(4e5, s, P0, fc) > 0
+    assert muscle.tension_n(P0 - 1e4, s, P0, fc) == 0.0          # below atmosphere: a muscle does not push
+    np.testing.assert_array_equal(muscle.tension_n(np.array([P0 - 1e4, 4e5]), s, P0, fc),
+                                  [0.0, muscle.force_n(4e5, s, P0, fc)])
+
+
+def test_spool_opening_and_saturation():
+    from pamtwin.physics import valve
+    assert [valve.spool_opening(u) for u in (0.0, 2.5, 5.0, 7.5, 10.0, 12.0, -3.0)] == [-1.0, -0.5, 0.0, 0.5, 1.0, 1.0, -1.0]
+    assert valve.saturate_voltage(12.0, 0.0, 10.0) == 10.0 and valve.saturate_voltage(-1.0, 0.0, 10.0) == 0.0
+    c, b = P.valve.sonic_conductance_m3_s_pa, P.valve.critical_pressure_ratio
+    assert valve.sonic_flow_constant(c) == pytest.approx(c * 1.185, rel=1e-15)   # at the reference temperature
+    assert valve.laminar_end_factor(b) == pytest.approx(math.sqrt(1 - ((0.999 - b) / (1 - b)) ** 2), rel=1e-15)
+
+
+def test_lumped_arm_is_the_sum_of_its_parts():
+    from pamtwin.physics import mechanics
+    lump = mechanics.lumped_arm(0.8, 0.175, 0.0327, 5.3, 0.06, 2.0, 0.35)
+    assert lump.mass_kg == pytest.approx(8.1)
+    assert lump.com_distance_m == pytest.approx((0.8 * 0.175 + 2.0 * 0.35) / 8.1)
+    assert lump.hinge_inertia_kg_m2 == pytest.approx(0.0327 + 0.5 * 5.3 * 0.06 ** 2 + 2.0 * 0.35 ** 2)
+    assert mechanics.inertia_about_com(1.0, 2.0, 0.5) == pytest.approx(0.5)

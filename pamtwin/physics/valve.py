@@ -93,11 +93,16 @@ def valve_flow_iso(u_v, p_pa, supply_pa, exhaust_pa, conductance_m3_s_pa, critic
     return 0.0
 
 
-def valve_flow_poly(u_v, p_pa, phi_coeffs: Sequence[float], psi_coeffs: Sequence[float], u_min_v=0.0, u_max_v=10.0):
-    """Mass flow of the paper's identified valve model, eq. (5): ``q = phi(p) + psi(p) u``, kg/s.
+def valve_flow_eq5(u_v, p_pa, phi_coeffs: Sequence[float], psi_coeffs: Sequence[float]):
+    """The paper's identified valve model, eq. (5): ``q = phi(p) + psi(p) u``, kg/s (floats or arrays).
 
-    ``u`` is first saturated to ``[u_min_v, u_max_v]``; ``phi`` and ``psi`` are
-    polynomials in ``p`` with ascending coefficients.
+    ``phi`` and ``psi`` are polynomials in ``p`` with ascending coefficients;
+    ``u`` is taken as given (see :func:`valve_flow_poly` for the valve's range).
     """
-    u = saturate_voltage(u_v, u_min_v, u_max_v)
-    return polyval_asc(phi_coeffs, p_pa) + polyval_asc(psi_coeffs, p_pa) * u
+    return polyval_asc(phi_coeffs, p_pa) + polyval_asc(psi_coeffs, p_pa) * u_v
+
+
+def valve_flow_poly(u_v, p_pa, phi_coeffs: Sequence[float], psi_coeffs: Sequence[float], u_min_v=0.0, u_max_v=10.0):
+    """Mass flow through the valve of eq. (5), kg/s: :func:`valve_flow_eq5` at ``u`` saturated to
+    ``[u_min_v, u_max_v]``."""
+    return valve_flow_eq5(saturate_voltage(u_v, u_min_v, u_max_v), p_pa, phi_coeffs, psi_coeffs)

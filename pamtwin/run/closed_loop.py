@@ -22,8 +22,9 @@ import numpy as np
 from pamtwin.config import build, field
 from pamtwin.errors import ScenarioError
 from pamtwin.params import TestbedParams, load_params, with_overrides
-from pamtwin.run.signals import build_signal
+from pamtwin.physics import mechanics
 from pamtwin.physics.line import tube_volume_m3
+from pamtwin.run.signals import build_signal
 from pamtwin.units import BAR_PA, deg_to_rad
 
 
@@ -62,15 +63,14 @@ def nominal_plant(p: TestbedParams, payload_kg: float = 0.0, include_tube: bool 
     """The controller's nominal model from a parameter set (eq. (5) polynomial valve)."""
     from controllers import NominalPlant
     a = p.arm
-    m_link = a.arm_mass_kg + a.pulley_mass_kg + payload_kg
-    moment = a.arm_mass_kg * a.arm_com_m + payload_kg * a.payload_distance_m
-    inertia = a.arm_inertia_kg_m2 + 0.5 * a.pulley_mass_kg * a.pulley_radius_m ** 2 + payload_kg * a.payload_distance_m ** 2
+    lump = mechanics.lumped_arm(a.arm_mass_kg, a.arm_com_m, a.arm_inertia_kg_m2, a.pulley_mass_kg, a.pulley_radius_m,
+                                payload_kg, a.payload_distance_m)
     tube = tube_volume_m3(p.line.tube_length_m, p.line.tube_inner_diameter_m) if include_tube else 0.0
     return NominalPlant(volume_coeffs=p.muscle.volume_coeffs, force_coeffs=p.muscle.force_coeffs,
                         valve_phi_coeffs=p.valve.phi_coeffs, valve_psi_coeffs=p.valve.psi_coeffs,
                         supply_pa=p.valve.supply_pa, pulley_radius_m=a.pulley_radius_m,
-                        length_at_zero_m=a.length_at_zero_m, inertia_kg_m2=inertia, mass_kg=m_link,
-                        com_distance_m=moment / m_link, atmospheric_pa=p.gas.atmospheric_pa,
+                        length_at_zero_m=a.length_at_zero_m, inertia_kg_m2=lump.hinge_inertia_kg_m2,
+                        mass_kg=lump.mass_kg, com_distance_m=lump.com_distance_m, atmospheric_pa=p.gas.atmospheric_pa,
                         gas_constant_j_kg_k=p.gas.gas_constant_j_kg_k, temperature_k=p.gas.temperature_k,
                         gamma=p.gas.gamma, gravity_m_s2=a.gravity_m_s2, extra_volume_m3=tube)
 
