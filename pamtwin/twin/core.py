@@ -423,12 +423,16 @@ class Twin:
         act = d.act.tolist()
         lengths = d.actuator_length.tolist()
         ps, ss, fs = [], [], []
+        # PamPhysics.pressure and PamPhysics.tension, inlined: the two extra method calls per
+        # muscle cost about as much as the rest of the readout (measured 1.7 -> 3.6 us per
+        # control period); tests/test_kernels.py pins the readout to the laws
         for k, i in enumerate(ph.ids):
             s = lengths[i] - ph.offset[k]
-            p = ph.pressure(act[ph.actadr[k]], s, k)
+            p = act[ph.actadr[k]] * (ph.vref[k] / (ph.volume(s) + ph.vtube[k])) ** ph.gamma
+            f = (p - ph.p0) * ph.force_gain(s)
             ps.append(p)
             ss.append(s)
-            fs.append(ph.tension(p, s))
+            fs.append(f if f > 0.0 else 0.0)
         self._cache, self._cache_key = (ps, ss, fs), self.step_count
         return self._cache
 
