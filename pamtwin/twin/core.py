@@ -38,6 +38,7 @@ import mujoco
 import numpy as np
 
 import pamtwin.twin.callbacks as callbacks
+from pamtwin.config import nearest
 from pamtwin.errors import ParameterError, SimulationDiverged
 from pamtwin.params import MODELS_DIR, TestbedParams, load_params, with_overrides
 from pamtwin.physics import line, muscle
@@ -111,7 +112,6 @@ class Twin:
                                      f"entries: {', '.join(params.muscles)}")
         for n in params.muscles:
             if n not in names:
-                from pamtwin.config import nearest
                 raise ParameterError(f"muscles.{n}: no PAM actuator of that name in {model_path.name}{nearest(n, names)}")
         self.is_testbed = _has(spec.body, "arm") and _has(spec.joint, "hinge") and _has(spec.body, "payload")
         if self.is_testbed:
