@@ -43,6 +43,7 @@ import numpy as np
 
 from .errors import config_error
 from .interop import python_control
+from .threads import single_threaded
 
 __all__ = ["diophantine", "GPCDesign", "RST", "GPCTransferFunctions", "design_gpc", "GPC",
            "closed_loop_characteristic"]
@@ -171,6 +172,7 @@ def _tf_zinv(control, num, den, dt: float):
     return control.tf(np.pad(num, (0, n - num.size)), np.pad(den, (0, n - den.size)), dt)
 
 
+@single_threaded
 def design_gpc(a=(1.0, -2.0, 1.0), b=(5e-7, 5e-7), horizon: int = 100, lam: float = 0.09,
                error_units: str = "rad") -> GPCDesign:
     """Compute the GPC matrices (eqs. 27-36).

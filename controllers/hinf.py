@@ -78,6 +78,7 @@ from scipy.signal import cont2discrete
 
 from .errors import SynthesisInfeasible, config_error
 from .interop import python_control
+from .threads import single_threaded
 
 __all__ = [
     "LMIRegion",
@@ -487,6 +488,7 @@ def _extract(plant: HinfPlant, v: dict):
     return AK, BK, CK, DK, float(np.linalg.cond(np.eye(n) - R @ S))
 
 
+@single_threaded
 def synthesize_hinf(
     plant: HinfPlant | None = None,
     region: LMIRegion | None = None,
