@@ -4,12 +4,24 @@ The settings are those of a scenario's ``controller:`` section (same
 defaults and bounds, :class:`pamtwin.run.closed_loop.ControllerSettings`),
 the parameters those of the twin (``--params``, ``--set``): the sampling
 period and the supply pressure come from them.
+
+``--export DIR`` also writes the cascade built on that design (with the
+nominal plant the twin's closed loop gives its controller) as a deployable
+controller: ``cascade.json`` and its schema, and C99 sources of one step
+(:mod:`controllers.deploy`).
+
+``controllers`` (cvxpy, scipy) is imported inside the functions, so that
+building the command line parser stays light.
 """
 from __future__ import annotations
 
 import json
 import math
+import os
+import pathlib
+import sys
 import time
+from typing import NamedTuple
 
 from pamtwin.errors import ScenarioError
 
@@ -74,10 +86,19 @@ def _settings(args):
     return cs, params
 
 
-def synthesize(args) -> dict:
-    """Run both syntheses; the JSON document of ``pamtwin synth --json``."""
+class Synthesis(NamedTuple):
+    """Both designs of one ``pamtwin synth`` call and what they were made from."""
+    settings: object        # pamtwin.run.closed_loop.ControllerSettings
+    params: object          # pamtwin.params.TestbedParams
+    plant: object           # controllers.HinfPlant
+    hinf: object            # controllers.HinfResult
+    gpc: object             # controllers.gpc.GPCDesign
+    seconds: dict           # synthesis wall times: {"hinf": s, "gpc": s}
+
+
+def design(args) -> Synthesis:
+    """Run both syntheses for the command line's settings."""
     from controllers import HinfPlant, LMIRegion, SynthesisInfeasible, design_gpc, synthesize_hinf
-    from controllers.export import first_stable_horizon_bisect, gpc_to_dict, hinf_to_dict
     from pamtwin.units import BAR_PA
     cs, params = _settings(args)
     supply_bar = (params.valve.supply_pa - params.gas.atmospheric_pa) / BAR_PA
@@ -96,15 +117,70 @@ def synthesize(args) -> dict:
     t_hinf = time.perf_counter() - t0
     t0 = time.perf_counter()
     # the GPC as the cascade builds it at run time (controllers.CascadeController)
-    design = design_gpc(horizon=cs.gpc_horizon, lam=cs.gpc_lambda, error_units=cs.gpc_error_units)
+    gpc = design_gpc(horizon=cs.gpc_horizon, lam=cs.gpc_lambda, error_units=cs.gpc_error_units)
     t_gpc = time.perf_counter() - t0
-    gpc = gpc_to_dict(design, ts, cs.gpc_error_units, cs.preview)
+    return Synthesis(cs, params, plant, hinf, gpc, {"hinf": t_hinf, "gpc": t_gpc})
+
+
+def synthesize(args, syn: Synthesis | None = None) -> dict:
+    """The JSON document of ``pamtwin synth --json`` (of ``syn``, or of a new :func:`design`)."""
+    from controllers.export import first_stable_horizon_bisect, gpc_to_dict, hinf_to_dict
+    from pamtwin.units import BAR_PA
+    syn = design(args) if syn is None else syn
+    cs, params = syn.settings, syn.params
+    gpc = gpc_to_dict(syn.gpc, params.sim.control_dt_s, cs.gpc_error_units, cs.preview)
     n_max = max(2 * cs.gpc_horizon, 400)
     gpc["stable_from_horizon"] = first_stable_horizon_bisect(cs.gpc_lambda, cs.gpc_error_units, n_max)
     gpc["stable_checked_up_to"] = n_max
-    return {"hinf": hinf_to_dict(hinf, plant), "gpc": gpc,
+    return {"hinf": hinf_to_dict(syn.hinf, syn.plant), "gpc": gpc,
             "pm_bar": cs.pm_bar, "pm_pa": params.gas.atmospheric_pa + cs.pm_bar * BAR_PA,
-            "synthesis_s": {"hinf": t_hinf, "gpc": t_gpc}}
+            "synthesis_s": dict(syn.seconds)}
+
+
+def cascade_controller(syn: Synthesis):
+    """The cascade the twin's closed loop would build for these settings, on this H-infinity design.
+
+    The configuration is that of :func:`pamtwin.run.closed_loop.make_controller`
+    (the tests compare the two), the nominal plant that of
+    :class:`pamtwin.run.closed_loop.ClosedLoopDriver`; the GPC is designed
+    again by the controller, from the same settings, as at run time.
+    """
+    from controllers import CascadeConfig, CascadeController, ControllerConfigError
+    from pamtwin.params import load_params
+    from pamtwin.run.closed_loop import nominal_plant
+    from pamtwin.units import BAR_PA
+    cs, params = syn.settings, syn.params
+    if cs.type != "cascade":
+        raise ScenarioError(f"controller.type = {cs.type!r}: --export writes the GPC cascade; allowed: 'cascade'")
+    if cs.nominal:
+        raise ScenarioError(f"controller.nominal = {cs.nominal!r}: --export takes the nominal plant from the "
+                            f"parameters (--params, --set) or controller.nominal_params_file")
+    nom_p = load_params(cs.nominal_params_file) if cs.nominal_params_file else params
+    nominal = nominal_plant(nom_p, cs.nominal_payload_kg, cs.nominal_tube)
+    dt = params.sim.control_dt_s
+    try:
+        return CascadeController(nominal, CascadeConfig(
+            sample_time_s=dt, pm_pa=params.gas.atmospheric_pa + cs.pm_bar * BAR_PA, gpc_horizon=cs.gpc_horizon,
+            gpc_lambda=cs.gpc_lambda, gpc_error_units=cs.gpc_error_units, gpc_preview=cs.preview,
+            v_limit_rad_s2=cs.v_limit_rad_s2, hinf_result=syn.hinf, pressure_feedforward=cs.pressure_feedforward))
+    except ControllerConfigError as exc:
+        raise ScenarioError(f"--export: {exc}") from None
+
+
+def export_folder(text: str) -> pathlib.Path:
+    """Check the ``--export`` folder before any work: an existing writable folder, or one that can be made."""
+    allowed = "a folder that exists or can be created, and can be written"
+    if not text.strip():
+        raise ScenarioError(f"--export {text!r}: empty folder name; allowed: {allowed}")
+    path = pathlib.Path(text)
+    if path.exists() and not path.is_dir():
+        raise ScenarioError(f"--export {text}: is a file; allowed: {allowed}")
+    existing = next(p for p in (path, *path.absolute().parents) if p.exists())
+    if not existing.is_dir():
+        raise ScenarioError(f"--export {text}: {existing} is a file, not a folder; allowed: {allowed}")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise ScenarioError(f"--export {text}: folder {existing} is not writable; allowed: {allowed}")
+    return path
 
 
 def summary(doc: dict) -> str:
@@ -125,8 +201,22 @@ def summary(doc: dict) -> str:
 
 
 def _cmd_synth(args) -> int:
-    doc = synthesize(args)
+    folder = export_folder(args.export) if args.export is not None else None
+    syn = design(args)
+    ctrl = cascade_controller(syn) if folder is not None else None
+    doc = synthesize(args, syn)
     print(json.dumps(doc, indent=2) if args.json else summary(doc))
+    if folder is not None:
+        from controllers.deploy import export_cascade
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            written = export_cascade(ctrl, folder)
+        except OSError as exc:
+            raise ScenarioError(f"--export {args.export}: cannot write ({exc.strerror or exc}: "
+                                f"{exc.filename or folder})") from None
+        out = sys.stderr if args.json else sys.stdout   # --json keeps stdout one JSON document
+        for path in written:
+            print(f"wrote {path}", file=out)
     return 0
 
 
@@ -136,6 +226,9 @@ def add_parsers(sub) -> None:
                        description="Synthesize the LMI H-infinity pressure controller (eq. 37 plant, pole region) "
                                    "and the GPC position controller (eqs. 25-36) as the cascade uses them.")
     s.add_argument("--json", action="store_true", help="print every matrix and polynomial as JSON")
+    s.add_argument("--export", metavar="DIR",
+                   help="also write the cascade as a deployable controller into DIR (created if missing): "
+                        "cascade.json with its schema, and C99 sources of one step (pam_cascade.[ch])")
     s.add_argument("--region", action="append", metavar="KIND:VALUES",
                    help="pole region of the pressure loop, repeat to intersect: disk:-100,15 (default), "
                         "halfplane:-50 (Re s < -50), sector:45 (degrees)")
