@@ -44,7 +44,8 @@ import numpy as np
 from .cascade import CascadeController
 from .errors import config_error
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "TEMPLATE_FILES", "cascade_document", "c_data_header", "export_cascade"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "TEMPLATE_FILES", "cascade_document", "c_data_header", "template_text",
+           "export_cascade"]
 
 FORMAT = "pamtwin-cascade"
 FORMAT_VERSION = 1

@@ -408,6 +408,25 @@ def test_c_step_with_other_settings(run, tmp_path):
 
 
 @needs_cc
+def test_c_step_with_a_second_order_pressure_controller(run, twin_controller, tmp_path):
+    """The C pressure loop's general state-space form (the paper's plant gives a first-order controller)."""
+    from controllers import CascadeController, HinfPlant, LMIRegion, synthesize_hinf
+    from controllers.deploy import export_cascade
+    lagged = HinfPlant(A=[[0, 0], [200, -200]], B1=[[1, 0], [0, 0]], B2=[[1], [0]], C1=[[-1, 0], [0, 0]],
+                       C2=[[0, 1]], D11=[[1, 0], [0, 0]], D12=[[0], [1]], D21=[[0, 1]])   # (37) with a sensor lag
+    hinf = synthesize_hinf(lagged, LMIRegion.half_plane(20.0))
+    ctrl = CascadeController(twin_controller.nominal, dataclasses.replace(twin_controller.config, hinf_result=hinf))
+    export_cascade(ctrl, tmp_path)
+    assert "#define PAM_HINF_NX 2\n" in (tmp_path / "pam_cascade_data.h").read_text()
+    exe = build_replay(tmp_path)
+    n = 1500
+    rows, ref = run["rows"][:n], run["ref"][:n + 301]
+    py = python_outputs(ctrl, dict(run, rows=rows), ref)
+    c = c_outputs(exe, run["reset"], rows, ref, tmp_path)
+    assert_same_outputs(c, py)
+
+
+@needs_cc
 def test_c_step_in_every_allocation_mode(replay, run, tmp_path):
     """A held arm under a reference step of 40 deg: the torque demand grows until the allocation saturates."""
     from pamtwin.cli.synth import cascade_controller, design
