@@ -16,7 +16,10 @@ call it from its controller loop instead.
 
 Compiling a model while user-actuator callbacks are installed fails (MuJoCo
 issue #1014), so every compile in pamtwin goes through :func:`compile_spec`,
-which removes the hooks for the duration of the compile.
+which removes the hooks for the duration of the compile.  Every call that
+may enter the hooks (``mj_step``, ``mj_forward`` on a twin) holds
+:data:`LOCK`, and so does the compile: twins can be created and closed in
+one thread while others step.
 """
 from __future__ import annotations
 
@@ -26,7 +29,13 @@ import threading
 import mujoco
 
 _REGISTRY: dict[int, object] = {}
-_LOCK = threading.RLock()
+#: Held while MuJoCo may call the hooks (stepping or a forward pass of a twin) and
+#: while the hooks are taken off to compile: a compile in one thread then waits
+#: for a step in flight in another, instead of unhooking it halfway (which gave
+#: wrong trajectories and "py_mjcb_act_dyn is null").  One uncontended
+#: acquire per control period; stepping is serialized across threads, which
+#: costs little since the physics runs in Python callbacks under the GIL anyway.
+LOCK = threading.RLock()
 _installed = False
 
 
@@ -86,7 +95,7 @@ def dyn_runs_before_bias() -> bool:
     global _ORDER
     if _ORDER is None:
         calls: list[str] = []
-        with _LOCK:
+        with LOCK:
             probe = model_from_xml(_PROBE_XML)
             was = _installed
             mujoco.set_mjcb_act_dyn(lambda m, d, i: calls.append("dyn") or 0.0)
@@ -109,7 +118,7 @@ _ORDER: bool | None = None
 
 def register(model: mujoco.MjModel, physics) -> None:
     """Attach ``physics`` to ``model`` and make sure the dispatchers are installed."""
-    with _LOCK:
+    with LOCK:
         _REGISTRY[id(model)] = physics
         if not _installed:
             _install()
@@ -117,7 +126,7 @@ def register(model: mujoco.MjModel, physics) -> None:
 
 def unregister(model: mujoco.MjModel) -> None:
     """Detach a model's physics; the hooks are removed when no model is left."""
-    with _LOCK:
+    with LOCK:
         _REGISTRY.pop(id(model), None)
         if not _REGISTRY and _installed:
             _remove()
@@ -126,7 +135,7 @@ def unregister(model: mujoco.MjModel) -> None:
 @contextlib.contextmanager
 def hooks_removed():
     """Temporarily remove the hooks (needed around any model compile)."""
-    with _LOCK:
+    with LOCK:
         was = _installed
         if was:
             _remove()

@@ -203,7 +203,8 @@ class Twin:
             d.act[self.physics.actadr[k]] = self.physics.content(float(p), self.physics.length(d, k), k)
             if self.physics.two_node[k]:
                 d.act[self.physics.actadr[k] + 1] = float(p)
-        mujoco.mj_forward(self.model, d)
+        with callbacks.LOCK:
+            mujoco.mj_forward(self.model, d)
         self._dirty = False
         self._cache = None
 
@@ -283,19 +284,20 @@ class Twin:
         flags = opt.disableflags
         opt.disableflags = flags | _DSBL_SENSOR
         try:
-            if self._any_delay:
-                t0 = self.time_s
-                self._delay.append((t0, u))
-                dt = m.opt.timestep
-                for sub in range(self.substeps):
-                    t = t0 + sub * dt
+            with callbacks.LOCK:   # no compile may unhook the callbacks mid-step (see callbacks.LOCK)
+                if self._any_delay:
+                    t0 = self.time_s
+                    self._delay.append((t0, u))
+                    dt = m.opt.timestep
+                    for sub in range(self.substeps):
+                        t = t0 + sub * dt
+                        for k, i in enumerate(ids):
+                            ctrl[i] = self._delayed(t - self.delays_s[k], k)
+                        mujoco.mj_step(m, d)
+                else:
                     for k, i in enumerate(ids):
-                        ctrl[i] = self._delayed(t - self.delays_s[k], k)
-                    mujoco.mj_step(m, d)
-            else:
-                for k, i in enumerate(ids):
-                    ctrl[i] = u[k]
-                mujoco.mj_step(m, d, self.substeps)
+                        ctrl[i] = u[k]
+                    mujoco.mj_step(m, d, self.substeps)
         finally:
             opt.disableflags = flags
         self.step_count += 1
@@ -405,7 +407,8 @@ class Twin:
     def sensors(self) -> dict:
         """Named sensor readings at the current state, SI (pressures absolute, forces as MuJoCo signs them)."""
         m, d = self.model, self.data
-        mujoco.mj_forward(m, d)
+        with callbacks.LOCK:
+            mujoco.mj_forward(m, d)
         return {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SENSOR, k): float(d.sensordata[m.sensor_adr[k]])
                 for k in range(m.nsensor)}
 
@@ -455,7 +458,8 @@ class Twin:
         self._events = list(st.payload_events)
         self._delay = deque((t, list(u)) for t, u in st.delay)
         self.physics.p_cmd = list(st.p_cmd)
-        mujoco.mj_forward(m, d)
+        with callbacks.LOCK:
+            mujoco.mj_forward(m, d)
 
 
 def _has(find, name) -> bool:
