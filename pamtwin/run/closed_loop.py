@@ -108,9 +108,9 @@ class ClosedLoopDriver:
             raise ScenarioError(f"controller: the cascade drives two antagonistic muscles; the model has {twin.n_muscles}")
         self.cs = build(ControllerSettings, sc.controller, "controller", ScenarioError)
         base = pathlib.Path(sc.base_dir)
-        from pamtwin.run.scenario import _flatten
+        from pamtwin.run.scenario import flatten_overrides
         overrides: dict[str, Any] = {}
-        _flatten(self.cs.nominal, "", overrides)   # nested mappings from --set become dotted keys
+        flatten_overrides(self.cs.nominal, "", overrides)   # nested mappings from --set become dotted keys
         if self.cs.nominal_params_file:
             nom_p = load_params(base / self.cs.nominal_params_file, overrides)
         else:

@@ -106,7 +106,7 @@ def _validate(raw: Any, base_dir: pathlib.Path) -> Scenario:
     if not isinstance(params, dict):
         raise ScenarioError(f"params = {params!r}: must be a mapping of dotted parameter names to values")
     flat: dict[str, Any] = {}
-    _flatten(params, "", flat)
+    flatten_overrides(params, "", flat)
     return Scenario(name=head.name, kind=head.kind, duration_s=head.duration_s, description=head.description,
                     initial=initial, payload=payload, valves=tuple(valves), reference=reference,
                     controller=controller, params=flat, params_file=head.params_file, raw=raw,
@@ -122,11 +122,12 @@ class _Head:
     params_file: str | None = field(default=None)
 
 
-def _flatten(d: Mapping, prefix: str, out: dict) -> None:
+def flatten_overrides(d: Mapping, prefix: str, out: dict) -> None:
+    """Nested override mappings into ``out`` as dotted keys (``{"arm": {"payload_kg": 1}}`` -> ``arm.payload_kg``)."""
     for k, v in d.items():
         key = f"{prefix}{k}"
         if isinstance(v, dict) and "value" not in v:
-            _flatten(v, key + ".", out)
+            flatten_overrides(v, key + ".", out)
         else:
             out[key] = v
 
