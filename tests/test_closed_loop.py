@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from pamtwin import ScenarioError
-from pamtwin.run.closed_loop import ClosedLoopDriver, nominal_plant
+from pamtwin.run.closed_loop import nominal_plant
+from pamtwin.run.drivers import ClosedLoopDriver
 from pamtwin.params import load_params
 from pamtwin.run.loop import run_scenario, scenario_params
 from pamtwin.run.scenario import load_scenario

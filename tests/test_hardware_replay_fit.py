@@ -53,6 +53,9 @@ def test_closed_replay_runs_the_recorded_controller(cli, tmp_path):
     assert cli("run", "square-no-load", "--duration", "0.8", "-o", src).returncode == 0
     proc = cli("replay", src, "--mode", "closed", "-o", tmp_path / "r.mcap")
     assert proc.returncode == 0, proc.stderr
+    # the controller tracked the recorded reference, and the replay logs it
+    np.testing.assert_array_equal(read_log(tmp_path / "r.mcap").signals["angle_ref_rad"],
+                                  read_log(src).signals["angle_ref_rad"])
     proc = cli("compare", src, tmp_path / "r.mcap", "--tolerance", "angle=fit>99.9", "--tolerance", "p1=fit>99.9")
     assert proc.returncode == 0, proc.stdout
 

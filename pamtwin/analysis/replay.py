@@ -39,6 +39,10 @@ import numpy as np
 
 from pamtwin.errors import LogError, PamtwinError
 from pamtwin.log.runlog import RunLog, read_log
+from pamtwin.run.drivers import ClosedLoopDriver, Driver, ExternalTorque, RecordedInputs
+from pamtwin.run.loop import ArrayCollector, run_loop
+from pamtwin.run.scenario import scenario_from_dict
+from pamtwin.twin.core import Twin
 
 MODES = ("closed", "open", "pressure")
 #: a hardware recording's initial state is the intercept of a quadratic through its first 20 ms (noise)
@@ -162,9 +166,13 @@ def _interp_finite(grid, t, x):
     return np.interp(grid, t[ok], x[ok])
 
 
-def simulate(inp: ReplayInputs, params, keep_state: bool = True) -> dict[str, np.ndarray]:
+#: The fields a replay keeps of each sample (plus ``tau_ext_nm`` where the recording has it).
+SIGNALS = ("angle_rad", "velocity_rad_s", "p1_pa", "p2_pa", "u1_v", "u2_v", "f1_n", "f2_n", "s1_m", "s2_m",
+           "angle_ref_rad", "p1_ref_pa", "p2_ref_pa", "payload_kg")
+
+
+def simulate(inp: ReplayInputs, params) -> dict[str, np.ndarray]:
     """Run the twin on ``inp``; returns arrays on the twin's grid (``t_s`` from 0)."""
-    from pamtwin.twin.core import Twin
     tw = Twin(params)
     try:
         return _simulate(inp, tw, params)
@@ -172,73 +180,36 @@ def simulate(inp: ReplayInputs, params, keep_state: bool = True) -> dict[str, np
         tw.close()
 
 
-def _simulate(inp: ReplayInputs, tw, params) -> dict[str, np.ndarray]:
+def _simulate(inp: ReplayInputs, tw: Twin, params) -> dict[str, np.ndarray]:
     if abs(tw.control_dt_s - inp.dt) > 1e-12:
         raise ReplayError(f"sim.control_dt_s = {tw.control_dt_s}: the replay inputs were prepared for {inp.dt} s")
-    n = inp.n_steps
     atm = params.gas.atmospheric_pa
     p0 = inp.pressures0 if inp.pressures0 is not None else (
         [float(inp.p[0, 0]), float(inp.p[0, 1])] if inp.p is not None else [atm, atm])
     tw.reset(angle_rad=inp.angle0, velocity_rad_s=inp.velocity0, pressures_pa=p0,
              payload_kg=inp.payload_kg if inp.payload_kg is not None else None)
-    out = np.empty((n, 13))
-    driver = None
-    if inp.mode == "closed":
-        driver = _closed_driver(inp, tw, params)
-        driver.reset(tw)
-    u_rows = inp.u.tolist() if inp.u is not None else None
-    p_rows = inp.p.tolist() if inp.p is not None else None
-    tau = inp.tau.tolist() if inp.tau is not None else None
-    nan = math.nan
-    cmd: dict = {}
-    for k in range(n):
-        t = k * inp.dt
-        if tau is not None:
-            tw.set_external_torque(tau[k])
-        ps, ss, fs = tw.readout()
-        d = tw.data
-        pref = (nan, nan)
-        ref = nan
-        if driver is not None:
-            cmd = driver(t, tw)
-            u = cmd["u_v"]
-            ref = cmd["angle_ref_rad"]
-            pref = cmd.get("p_ref_pa", (nan, nan))
-        elif u_rows is not None:
-            u = u_rows[k]
-        else:
-            u = (nan, nan)
-        out[k] = (d.qpos.item(0), d.qvel.item(0), ps[0], ps[1], u[0], u[1], fs[0], fs[1], ss[0], ss[1],
-                  ref, pref[0], pref[1])
-        if "p_cmd_pa" in cmd:
-            tw.step(pressures_pa=cmd["p_cmd_pa"])
-        elif p_rows is not None:
-            tw.step(pressures_pa=p_rows[k])
-        else:
-            tw.step(u)
-    keys = ("angle_rad", "velocity_rad_s", "p1_pa", "p2_pa", "u1_v", "u2_v", "f1_n", "f2_n", "s1_m", "s2_m",
-            "angle_ref_rad", "p1_ref_pa", "p2_ref_pa")
-    res = {k: out[:, i].copy() for i, k in enumerate(keys)}
-    res["t_s"] = np.arange(n) * inp.dt
-    if driver is None:
-        res["angle_ref_rad"] = res["angle_rad"].copy()
-        if inp.p is not None:  # the prescribed pressures are the twin's pressure references
-            res["p1_ref_pa"], res["p2_ref_pa"] = inp.p[:, 0].copy(), inp.p[:, 1].copy()
-        else:
-            res["p1_ref_pa"], res["p2_ref_pa"] = res["p1_pa"].copy(), res["p2_pa"].copy()
-    else:
-        for i in (1, 2):
-            bad = ~np.isfinite(res[f"p{i}_ref_pa"])
-            res[f"p{i}_ref_pa"][bad] = res[f"p{i}_pa"][bad]
-    res["payload_kg"] = np.full(n, tw.payload_kg)
-    if inp.tau is not None:
-        res["tau_ext_nm"] = inp.tau.copy()
+    driver = replay_driver(inp, tw, params)
+    keys = SIGNALS + (("tau_ext_nm",) if inp.tau is not None else ())
+    rows = ArrayCollector(keys)
+    run_loop(tw, driver, inp.n_steps, [rows])
+    res = rows.arrays()
+    res["t_s"] = np.arange(inp.n_steps) * inp.dt
     return res
 
 
-def _closed_driver(inp: ReplayInputs, tw, params):
-    from pamtwin.run.closed_loop import ClosedLoopDriver
-    from pamtwin.run.scenario import scenario_from_dict
+def replay_driver(inp: ReplayInputs, tw: Twin, params) -> Driver:
+    """The driver of ``inp.mode``: recorded valve voltages, recorded pressures, or the recorded controller;
+    with the recorded external torque, if any."""
+    if inp.mode == "closed":
+        driver: Driver = _closed_driver(inp, tw, params)
+    elif inp.u is not None:
+        driver = RecordedInputs(u_v=inp.u)
+    else:
+        driver = RecordedInputs(p_pa=inp.p)
+    return ExternalTorque(driver, inp.tau) if inp.tau is not None else driver
+
+
+def _closed_driver(inp: ReplayInputs, tw: Twin, params) -> ClosedLoopDriver:
     duration = max(inp.n_steps * inp.dt, inp.dt)
     sc_raw = None
     if inp.scenario and inp.scenario.get("kind") == "closed-loop":
@@ -246,7 +217,7 @@ def _closed_driver(inp: ReplayInputs, tw, params):
         sc_raw["duration_s"] = duration
         sc_raw["params"] = {}
         sc_raw.pop("params_file", None)
-        sc_raw["reference"] = {"type": "constant", "value": 0.0}
+        sc_raw["reference"] = {"type": "constant", "value": 0.0}   # validation only: the recorded one is used
     if sc_raw is None:
         sc_raw = {"name": "replay", "kind": "closed-loop", "duration_s": duration,
                   "reference": {"type": "constant", "value": 0.0}, "controller": {}}
@@ -254,11 +225,7 @@ def _closed_driver(inp: ReplayInputs, tw, params):
         sc = scenario_from_dict(sc_raw)
     except PamtwinError as exc:
         raise ReplayError(f"{inp.name}: the scenario in the recording's metadata is not usable: {exc}") from None
-    drv = ClosedLoopDriver(sc, tw, params)
-    need = len(drv.ref_rad)
-    ref = np.concatenate([inp.ref, np.full(max(0, need - len(inp.ref)), inp.ref[-1])])[:need]
-    drv.ref_rad = ref
-    return drv
+    return ClosedLoopDriver(sc, tw, params, reference_rad=inp.ref)
 
 
 def on_recording_times(sim: dict, t_rec: np.ndarray) -> dict[str, np.ndarray]:

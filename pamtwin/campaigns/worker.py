@@ -18,12 +18,12 @@ METRIC_KEYS = ("max_error_deg", "rms_error_deg", "rise_time_s", "settling_time_s
 
 def warm() -> str:
     """Import what a run needs and solve the default pressure-loop synthesis once (cached per process)."""
-    import pamtwin.run.closed_loop as closed_loop
-    import pamtwin.analysis.metrics as metrics
-    import pamtwin.run.loop as runner
-    import pamtwin.run.scenario as scenario  # noqa: F401
+    import pamtwin.analysis.metrics  # noqa: F401
+    import pamtwin.run.loop  # noqa: F401
+    from pamtwin.run.closed_loop import ControllerSettings, pressure_loop_synthesis
+    cs = ControllerSettings()
     try:
-        closed_loop._hinf(-100.0, 15.0, 0.001)
+        pressure_loop_synthesis(cs.disk_center, cs.disk_radius, 0.001)
     except Exception:  # noqa: BLE001 - warming is an optimisation only
         pass
     return f"pid {os.getpid()}"

@@ -24,7 +24,8 @@ frames.  While a scenario runs (1 kHz control periods ``t_j = j dt``), frame
 ``k`` is the state of the first control instant with ``t_j >= t_k``
 (``t_j = ceil(t_k / dt) dt``): the state at the moment the control-period
 clock crosses the frame time, less than one control period (1 ms) after
-``t_k``.  The caption prints ``t_j``.  A recorded log (twin or hardware) is
+``t_k``.  The caption prints ``t_j``.  The scenario runs through the one
+run loop (:func:`pamtwin.run.loop.run_loop`), the frames taken by a sink.  A recorded log (twin or hardware) is
 re-rendered at exactly ``t_k``: angle, reference and pressures are linearly
 interpolated between samples, the payload is held from the last sample at
 or before ``t_k``.
@@ -55,7 +56,6 @@ ffmpeg of ``imageio-ffmpeg`` (libx264, yuv420p, ``-preset veryfast -crf
 """
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import json
 import math
@@ -599,13 +599,6 @@ _ORANGE = (255, 170, 70)
 
 
 # ---- jobs ------------------------------------------------------------------------
-def _signals_raise():
-    """SIGTERM/SIGINT -> ``Interrupted`` while rendering, as ``pamtwin run`` does (if the runner offers it)."""
-    import pamtwin.run.loop as runner
-    f = getattr(runner, "_signals_raise", None)
-    return f() if f is not None else contextlib.nullcontext()
-
-
 def run_job(job: RenderJob, backend: str | None = None) -> RenderResult:
     """Carry out ``job`` in this process (its GL backend must work: see :func:`render`)."""
     backend = backend or process_backend()
@@ -634,10 +627,50 @@ def _times_for(job: RenderJob, t0: float, t1: float, what: str) -> np.ndarray:
     return times
 
 
-def _render_scenario(job: RenderJob, backend: str) -> RenderResult:
-    from pamtwin.log.runlog import RunLogWriter
+class FrameGrabber:
+    """A sink of the run loop: draws the twin at the first control instant ``t_j >= t_k`` of each frame time.
+
+    ``take`` holds the control step ``j`` of each frame.  ``busy_s`` is the
+    wall time spent drawing and handing frames to ``frames`` (the rest of
+    the loop is simulation).
+    """
+
+    def __init__(self, twin, view: ArmView, frames: _Sink, take: Sequence[int], head: str,
+                 atmospheric_pa: float, show_ref: bool, bar):
+        self.twin, self.view, self.frames, self.bar = twin, view, frames, bar
+        self.take = [int(j) for j in take]
+        self.head, self.atm, self.show_ref = head, atmospheric_pa, show_ref
+        self.k = 0      # the control step of the next sample
+        self.fi = 0     # the next frame
+        self.next_take = self.take[0] if self.take else math.inf
+        self.draw_s = self.busy_s = self.encode_s = 0.0
+
+    def write(self, smp: dict) -> None:
+        k = self.k
+        self.k = k + 1
+        nf = len(self.take)
+        while self.fi < nf and k >= self.next_take:
+            t_draw = time.perf_counter()
+            ps = (smp["p1_pa"], smp["p2_pa"])
+            ref = smp["angle_ref_rad"]
+            lines = ((self.head, _GREY), (_values_line("", smp["t_s"], smp["angle_rad"], ref if self.show_ref else None,
+                                                     ps, self.atm), _WHITE))
+            rgb = self.view.draw(self.twin.data, ps, ref, (), lines)
+            t_enc = time.perf_counter()
+            self.draw_s += t_enc - t_draw
+            self.frames.write(rgb)
+            self.fi += 1
+            self.next_take = self.take[self.fi] if self.fi < nf else math.inf
+            self.bar.update(self.fi, f"{self.fi}/{nf} frames")
+            self.busy_s += time.perf_counter() - t_draw
+
+    def close(self, status: str, reason: str, t_end_s: float) -> None:
+        self.encode_s = self.frames.close(status == "complete")
+
+
+def _render_scenario(job: RenderJob, gl: str) -> RenderResult:
     from pamtwin.progress import Progress
-    from pamtwin.run.loop import apply_command, control_period, exit_status, prepare, scenario_params
+    from pamtwin.run.loop import LogSink, prepare, run_loop, scenario_params, steps_of
     from pamtwin.run.scenario import load_scenario, resolved
     from pamtwin.twin.core import Twin
 
@@ -645,7 +678,7 @@ def _render_scenario(job: RenderJob, backend: str) -> RenderResult:
     sc = load_scenario(job.source, job.sets, duration_s=job.duration)
     p = scenario_params(sc, job.params)
     dt = p.sim.control_dt_s
-    n = int(math.floor(sc.duration_s / dt + 1e-9))
+    n = steps_of(sc.duration_s, dt)
     times = _times_for(job, 0.0, n * dt, f"scenario {sc.name} (duration_s; --duration changes it)")
     # frame k is taken at the first control instant t_j = j dt >= t_k
     take = np.ceil(times / dt - 1e-6).astype(np.int64)
@@ -654,57 +687,32 @@ def _render_scenario(job: RenderJob, backend: str) -> RenderResult:
     n_run = n if job.log_out else int(take[-1]) + 1
     atm = p.gas.atmospheric_pa
     twin = Twin(p)
-    view = sink = writer = None
-    ok = False
-    status, reason = "complete", ""
-    k = 0
-    sim_s = draw_s = 0.0
+    view = None
     try:
         widest = _values_line("", 100.0, -1.0, -1.0, [p.valve.supply_pa] * 2, atm)
         view = ArmView(twin.model, job.width, job.height, job.camera, atm, p.valve.supply_pa - atm,
                        caption_lines=2 if job.caption else 0, widest_caption=widest)
         driver = prepare(sc, twin, p)
-        sink = _Sink(job)
-        writer = RunLogWriter(job.log_out, resolved(sc), p.to_dict()) if job.log_out else None
-        head = f"{sc.name}  (twin, {sc.kind})"
+        frames = _Sink(job)
+        try:
+            sinks: list = [LogSink(job.log_out, resolved(sc), p.to_dict())] if job.log_out else []
+        except BaseException:
+            frames.close(False)
+            raise
         bar = Progress(len(times), f"render {sc.name}", enabled=job.progress)
-        fi, nf = 0, len(times)
-        next_take = int(take[0])
-        with _signals_raise(), bar:
-            t_sim = time.perf_counter()
-            for k in range(n_run):
-                t = k * dt
-                smp, cmd = control_period(driver, twin, t, writer)
-                while fi < nf and k >= next_take:
-                    t_draw = time.perf_counter()
-                    sim_s += t_draw - t_sim
-                    ps = (smp["p1_pa"], smp["p2_pa"])
-                    lines = ((head, _GREY), (_values_line("", t, smp["angle_rad"], smp["angle_ref_rad"]
-                                                          if sc.kind == "closed-loop" else None, ps, atm), _WHITE))
-                    rgb = view.draw(twin.data, ps, smp["angle_ref_rad"], (), lines)
-                    t_enc = time.perf_counter()
-                    draw_s += t_enc - t_draw
-                    sink.write(rgb)
-                    fi += 1
-                    next_take = int(take[fi]) if fi < nf else n_run + 1
-                    bar.update(fi, f"{fi}/{nf} frames")
-                    t_sim = time.perf_counter()
-                apply_command(twin, cmd)
-            k = n_run
-            sim_s += time.perf_counter() - t_sim
-        ok = True
-    except BaseException as exc:
-        status, reason = exit_status(exc)
-        raise
+        grab = FrameGrabber(twin, view, frames, take, f"{sc.name}  (twin, {sc.kind})", atm,
+                            sc.kind == "closed-loop", bar)
+        sinks.append(grab)
+        t_loop = time.perf_counter()
+        with bar:
+            run_loop(twin, driver, n_run, sinks)
+        sim_s = time.perf_counter() - t_loop - grab.busy_s
     finally:
-        enc_s = sink.close(ok) if sink is not None else 0.0
-        if writer is not None:
-            writer.close(status=status, reason=reason, t_end_s=k * dt)
         if view is not None:
             view.close()
         twin.close()
-    return RenderResult(job.out, sink.n, job.width, job.height, job.fps, backend, time.perf_counter() - wall0,
-                        draw_s=draw_s, sim_s=sim_s, encode_s=enc_s, first_t_s=float(take[0] * dt),
+    return RenderResult(job.out, frames.n, job.width, job.height, job.fps, gl, time.perf_counter() - wall0,
+                        draw_s=grab.draw_s, sim_s=sim_s, encode_s=grab.encode_s, first_t_s=float(take[0] * dt),
                         last_t_s=float(take[-1] * dt))
 
 
@@ -741,6 +749,7 @@ def _log_params(log):
 
 def _render_logs(job: RenderJob, path_a: str, path_b: str | None, backend: str) -> RenderResult:
     from pamtwin.progress import Progress
+    from pamtwin.run.loop import catch_signals
     from pamtwin.twin.core import Twin
     import mujoco
 
@@ -773,8 +782,9 @@ def _render_logs(job: RenderJob, path_a: str, path_b: str | None, backend: str) 
             head = f"A {a.name} ({a.log.source or 'log'}, solid)  vs  B {b.name} ({b.log.source or 'log'}, ghost)"
         bar = Progress(len(times), f"render {a.name}", enabled=job.progress)
         payload = None
-        with _signals_raise(), bar:
+        with catch_signals() as caught, bar:
             for i, t in enumerate(times):
+                caught.check()
                 t_draw = time.perf_counter()
                 kg = float(A["payload_kg"][i])
                 if kg != payload:

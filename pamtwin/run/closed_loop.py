@@ -7,24 +7,19 @@ built from a parameter file and overrides of its own, so that robustness
 studies can mismatch it against the twin's "true" parameters.
 
 Scenario ``controller:`` keys (all optional): see :class:`ControllerSettings`.
+The driver that runs the controller on the twin is
+:class:`pamtwin.run.drivers.ClosedLoopDriver`.
 """
 from __future__ import annotations
 
 import dataclasses
 import functools
-import math
-import pathlib
-import time
 from typing import Any
 
-import numpy as np
-
-from pamtwin.config import build, field
-from pamtwin.errors import ScenarioError
-from pamtwin.params import TestbedParams, load_params, with_overrides
-from pamtwin.run.signals import build_signal
+from pamtwin.config import field
+from pamtwin.params import TestbedParams
 from pamtwin.twin.core import tube_volume_m3
-from pamtwin.units import BAR_PA, deg_to_rad
+from pamtwin.units import BAR_PA
 
 
 @dataclasses.dataclass(frozen=True)
@@ -76,7 +71,7 @@ def nominal_plant(p: TestbedParams, payload_kg: float = 0.0, include_tube: bool 
 
 
 @functools.lru_cache(maxsize=16)
-def _hinf(center: float, radius: float, dt: float):
+def pressure_loop_synthesis(center: float, radius: float, dt: float):
     """The pressure-loop synthesis depends only on the region and the period: solve it once per process."""
     from controllers import LMIRegion, synthesize_hinf
     return synthesize_hinf(region=LMIRegion.disk(center, radius), sample_time_s=dt)
@@ -89,7 +84,7 @@ def make_controller(cs: ControllerSettings, nominal, dt: float, atmospheric_pa: 
     if cs.type == "valve-pid":
         gains = {k: v for k, v in (("kp_v_rad", cs.kp), ("ki_v_rad_s", cs.ki), ("kd_v_s_rad", cs.kd)) if v is not None}
         return ValvePID(nominal, ValvePIDLaw(sample_time_s=dt, **gains))
-    hinf = _hinf(cs.disk_center, cs.disk_radius, dt)
+    hinf = pressure_loop_synthesis(cs.disk_center, cs.disk_radius, dt)
     if cs.type == "pid-cascade":
         gains = {k: v for k, v in (("kp_nm_rad", cs.kp), ("ki_nm_rad_s", cs.ki), ("kd_nm_s_rad", cs.kd)) if v is not None}
         return PIDCascade(nominal, PIDCascadeConfig(sample_time_s=dt, pm_pa=pm, hinf_result=hinf,
@@ -98,81 +93,3 @@ def make_controller(cs: ControllerSettings, nominal, dt: float, atmospheric_pa: 
         sample_time_s=dt, pm_pa=pm, gpc_horizon=cs.gpc_horizon, gpc_lambda=cs.gpc_lambda,
         gpc_error_units=cs.gpc_error_units, gpc_preview=cs.preview, v_limit_rad_s2=cs.v_limit_rad_s2,
         hinf_result=hinf, pressure_feedforward=cs.pressure_feedforward))
-
-
-class ClosedLoopDriver:
-    """Runs a controller from the twin's sensors; returns commands for the runner."""
-
-    def __init__(self, sc, twin, params: TestbedParams):
-        if twin.n_muscles != 2:
-            raise ScenarioError(f"controller: the cascade drives two antagonistic muscles; the model has {twin.n_muscles}")
-        self.cs = build(ControllerSettings, sc.controller, "controller", ScenarioError)
-        base = pathlib.Path(sc.base_dir)
-        from pamtwin.run.scenario import flatten_overrides
-        overrides: dict[str, Any] = {}
-        flatten_overrides(self.cs.nominal, "", overrides)   # nested mappings from --set become dotted keys
-        if self.cs.nominal_params_file:
-            nom_p = load_params(base / self.cs.nominal_params_file, overrides)
-        else:
-            nom_p = with_overrides(params, overrides) if overrides else params
-        self.nominal = nominal_plant(nom_p, self.cs.nominal_payload_kg, self.cs.nominal_tube)
-        self.dt = params.sim.control_dt_s
-        supply_bar = (params.valve.supply_pa - params.gas.atmospheric_pa) / BAR_PA
-        if not 0.2 <= self.cs.pm_bar <= supply_bar - 0.2:
-            raise ScenarioError(f"controller.pm_bar = {self.cs.pm_bar}: must lie between 0.2 bar and the supply less "
-                                f"0.2 bar ({supply_bar - 0.2:.2f} bar gauge), so both muscles can move around it")
-        from controllers import ControllerConfigError, SynthesisInfeasible
-        try:
-            self.ctrl = make_controller(self.cs, self.nominal, self.dt, params.gas.atmospheric_pa)
-        except (ControllerConfigError, SynthesisInfeasible) as exc:
-            raise ScenarioError(f"controller: {exc}") from None
-        ref = build_signal(sc.reference, "reference", base)
-        if isinstance(ref, tuple):
-            raise ScenarioError("reference.type = 'mirror': not allowed for a reference")
-        self.horizon = self.cs.gpc_horizon if (self.cs.type == "cascade" and self.cs.preview) else 0
-        n = int(math.floor(sc.duration_s / self.dt + 1e-9)) + self.horizon + 2
-        # the whole reference, precomputed: preview is a slice, not N function calls per step
-        self.ref_rad = np.array([deg_to_rad(ref(k * self.dt)) for k in range(n)])
-        self.ref_list = self.ref_rad.tolist()   # floats for the per-step lookup, the array for preview slices
-        nz = self.cs.noise
-        self.rng = np.random.default_rng(nz.seed)
-        self.angle_std = deg_to_rad(nz.angle_std_deg)
-        self.p_std = nz.pressure_std_bar * BAR_PA
-        self.quantum = 2 * math.pi / nz.encoder_counts_per_rev if nz.encoder_counts_per_rev else 0.0
-        self.k = 0
-        self.ctrl_time_s = 0.0   # wall time spent in the controller's step, for the run summary
-        self.ctrl_steps = 0
-        self.sensor_at_valve = params.line.pressure_sensor == "valve"
-
-    def measure(self, twin) -> tuple[float, float, float]:
-        angle = twin.angle_rad
-        p1, p2 = twin.valve_end_pressures_pa() if self.sensor_at_valve else twin.pressures_pa()
-        if self.angle_std:
-            angle += self.angle_std * self.rng.standard_normal()
-        if self.quantum:
-            angle = self.quantum * math.floor(angle / self.quantum + 0.5)
-        if self.p_std:
-            p1 += self.p_std * self.rng.standard_normal()
-            p2 += self.p_std * self.rng.standard_normal()
-        return angle, p1, p2
-
-    def reset(self, twin) -> None:
-        angle, p1, p2 = self.measure(twin)
-        self.ctrl.reset(angle, p1, p2)
-        self.k = 0
-
-    def __call__(self, t: float, twin) -> dict:
-        k = int(round(t / self.dt))
-        angle, p1, p2 = self.measure(twin)
-        ref = self.ref_list[k]
-        future = self.ref_rad[k + 1:k + 1 + self.horizon] if self.horizon else None
-        t0 = time.perf_counter()
-        out = self.ctrl.step(t, ref, angle, p1, p2, future)
-        self.ctrl_time_s += time.perf_counter() - t0
-        self.ctrl_steps += 1
-        cmd = {"u_v": [out.u1_v, out.u2_v], "angle_ref_rad": ref}
-        if math.isfinite(out.p1_ref_pa):
-            cmd["p_ref_pa"] = [out.p1_ref_pa, out.p2_ref_pa]
-        if math.isfinite(out.tau_ref_nm):
-            cmd["tau_ref_nm"] = out.tau_ref_nm
-        return cmd

@@ -1,30 +1,46 @@
-"""Run a scenario on the twin and stream it into a run log.
+"""The run loop: a driver steps the twin, sinks take the samples.
 
-The loop, once per control period ``k`` (``t = k * dt``): read the twin,
-let the driver (open-loop signals, or a controller) choose the valve
-commands, write the sample of time ``t`` (state at ``t``, commands held
-over ``[t, t + dt)``), then step the twin.  A failure or an interrupt
-(Ctrl-C, SIGTERM) finalizes the log with a ``pamtwin.status`` record, so
-what was recorded stays readable.
+:func:`run_loop` is the one loop of the project: runs (:func:`run_scenario`,
+``pamtwin run``, sweep workers), renders and replays all step the twin
+through it.  Once per control period ``k`` (``t = k dt``) it
+
+1. reads the twin (state at ``t``),
+2. lets the driver decide the command held over ``[t, t + dt)``,
+3. builds the sample of time ``t`` (the run-log contract's record),
+4. hands it to the sinks (the MCAP log, a frame grabber, a collector...),
+5. steps the twin with the command.
+
+When the loop ends, for whatever reason, every sink is closed with the
+run's exit status: a failure or an interrupt (Ctrl-C, SIGTERM: caught by
+:func:`catch_signals`, raised as :class:`Interrupted` between two control
+periods) finalizes the log with a ``pamtwin.status`` record, so what was
+recorded stays readable.
 """
 from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import math
+import operator
 import pathlib
 import signal
 import time
-from typing import Callable
+from typing import Any, Callable, Iterator, Mapping, Protocol, Sequence
+
+import numpy as np
 
 from pamtwin.errors import ScenarioError, SimulationDiverged
 from pamtwin.log.runlog import RunLogWriter
 from pamtwin.params import TestbedParams, load_params, with_overrides
 from pamtwin.progress import Progress
+from pamtwin.run.drivers import Command, Driver, make_driver
 from pamtwin.run.scenario import Scenario, resolved
-from pamtwin.run.signals import build_signal
 from pamtwin.twin.core import Twin
 from pamtwin.units import bar_gauge_to_pa_abs, deg_to_rad
+
+#: Steps between two progress-bar updates of :func:`run_loop`.
+PROGRESS_EVERY = 250
 
 
 class Interrupted(KeyboardInterrupt):
@@ -55,11 +71,32 @@ def exit_status(exc: BaseException) -> tuple[str, str]:
     return "failed", f"{type(exc).__name__}: {exc}"
 
 
+class CaughtSignals:
+    """The SIGTERM/SIGINT caught by :func:`catch_signals`; :meth:`check` raises :class:`Interrupted` for it."""
+
+    def __init__(self):
+        self.signum = 0
+
+    def check(self) -> None:
+        if self.signum:
+            raise Interrupted(self.signum)
+
+
 @contextlib.contextmanager
-def _signals_raise():
-    """Turn SIGTERM (and SIGINT) into ``Interrupted`` while a run is in progress."""
+def catch_signals() -> Iterator[CaughtSignals]:
+    """Catch SIGTERM and SIGINT inside the block (main thread only); a loop calls ``check()`` between steps.
+
+    The first signal is only recorded, so that it never lands in the middle
+    of a sample being written (which would leave an MCAP chunk half
+    indexed); ``check()``, or leaving the block, raises :class:`Interrupted`.
+    A second signal raises at once, for a loop stuck inside one step.
+    """
+    caught = CaughtSignals()
+
     def handler(signum, frame):
-        raise Interrupted(signum)
+        if caught.signum:
+            raise Interrupted(signum)
+        caught.signum = signum
     old = {}
     for s in (signal.SIGTERM, signal.SIGINT):
         try:
@@ -67,45 +104,181 @@ def _signals_raise():
         except ValueError:  # not the main thread
             pass
     try:
-        yield
+        yield caught
+        caught.check()
     finally:
         for s, h in old.items():
             signal.signal(s, h)
 
 
-class OpenLoopDriver:
-    """Valve voltages from the scenario's signals (V)."""
+# ---- the sample -------------------------------------------------------------------
+@functools.lru_cache(maxsize=None)
+def sample_builder(n_muscles: int) -> Callable[..., dict]:
+    """``sample(t, angle, velocity, pressures, lengths, forces, payload_kg, cmd) -> dict``, the log record.
 
-    def __init__(self, sc: Scenario, twin: Twin):
-        base = pathlib.Path(sc.base_dir)
-        if len(sc.valves) != twin.n_muscles:
-            raise ScenarioError(f"valves: {len(sc.valves)} signal(s) for a model with {twin.n_muscles} PAM actuator(s)")
-        self.sigs = [build_signal(v, f"valves[{i}]", base) for i, v in enumerate(sc.valves)]
-        for i, s in enumerate(self.sigs):
-            if isinstance(s, tuple) and (s[1] >= len(self.sigs) or isinstance(self.sigs[s[1]], tuple)):
-                raise ScenarioError(f"valves[{i}].of = {s[1]}: must name a non-mirror valve")
+    Muscle ``k`` (0-based) goes to the contract's fields ``p{k+1}_pa``,
+    ``u{k+1}_v``, ``f{k+1}_n``, ``s{k+1}_m``; a one-muscle model fills the
+    second muscle's fields with the first's.  References the command does
+    not give are the measured values (the contract's rule); without valve
+    voltages (prescribed pressures) ``u`` is NaN.  The function is generated
+    once per muscle count: a dict display is about twice as fast as
+    ``dict(zip(...))``, and it runs every control period.
+    """
+    if n_muscles < 1:
+        raise ValueError(f"n_muscles = {n_muscles}: must be >= 1")
+    slots = [(j + 1, min(j, n_muscles - 1)) for j in range(max(n_muscles, 2))]   # (field number, muscle)
 
-    def reset(self, twin: Twin) -> None:
+    def group(fmt: str, src: str) -> str:
+        return "".join(f'"{fmt.format(i)}": {src}[{k}], ' for i, k in slots)
+    src = ("def sample(t, angle, velocity, p, s, f, payload_kg, cmd):\n"
+           "    ref = cmd.angle_ref_rad\n"
+           "    pref = cmd.p_ref_pa\n"
+           "    if pref is None:\n"
+           "        pref = p\n"
+           "    u = cmd.u_v\n"
+           "    if u is None:\n"
+           "        u = NO_VALVES\n"
+           '    out = {"t_s": t, "angle_rad": angle, "velocity_rad_s": velocity, '
+           '"angle_ref_rad": angle if ref is None else ref, '
+           + group("p{}_pa", "p") + group("p{}_ref_pa", "pref") + group("u{}_v", "u") + group("f{}_n", "f")
+           + '"payload_kg": payload_kg, ' + group("s{}_m", "s") + "}\n"
+           "    if cmd.tau_ref_nm is not None:\n"
+           '        out["tau_ref_nm"] = cmd.tau_ref_nm\n'
+           "    if cmd.tau_ext_nm is not None:\n"
+           '        out["tau_ext_nm"] = cmd.tau_ext_nm\n'
+           "    return out\n")
+    namespace: dict[str, Any] = {"NO_VALVES": (math.nan,) * n_muscles}
+    exec(compile(src, f"<pamtwin sample of {n_muscles} muscle(s)>", "exec"), namespace)
+    return namespace["sample"]
+
+
+# ---- sinks --------------------------------------------------------------------------
+class Sink(Protocol):
+    """Where the loop's samples go: ``write`` once per control period, ``close`` once at the end."""
+
+    def write(self, sample: dict) -> None: ...
+
+    def close(self, status: str, reason: str, t_end_s: float) -> None:
+        """The loop ended with ``status`` (complete, failed, diverged, interrupted) after ``t_end_s``."""
+
+
+class LogSink:
+    """Streams the samples into an MCAP run log, finalized with the run's exit status."""
+
+    def __init__(self, path: str | pathlib.Path, scenario: Mapping[str, Any], params: Mapping[str, Any]):
+        self.writer = RunLogWriter(path, scenario, params)
+        self.write = self.writer.write_sample   # bound once: no wrapper call per sample
+
+    def close(self, status: str, reason: str, t_end_s: float) -> None:
+        self.writer.close(status=status, reason=reason, t_end_s=t_end_s)
+
+
+class CallbackSink:
+    """Calls ``fn(sample)`` for each sample."""
+
+    def __init__(self, fn: Callable[[dict], None]):
+        self.write = fn
+
+    def close(self, status: str, reason: str, t_end_s: float) -> None:
         pass
 
-    def __call__(self, t: float, twin: Twin) -> dict:
-        u = [0.0] * len(self.sigs)
-        for i, s in enumerate(self.sigs):
-            if not isinstance(s, tuple):
-                u[i] = s(t)
-        for i, s in enumerate(self.sigs):
-            if isinstance(s, tuple):
-                u[i] = 2 * s[2] - u[s[1]]
-        return {"u_v": u}
+
+class ArrayCollector:
+    """Collects the fields ``keys`` of every sample; :meth:`arrays` gives one array per field."""
+
+    def __init__(self, keys: Sequence[str]):
+        self.keys = tuple(keys)
+        self.rows: list[tuple] = []
+        get = operator.itemgetter(*self.keys)
+        append = self.rows.append
+        self.write = lambda smp: append(get(smp))
+
+    def close(self, status: str, reason: str, t_end_s: float) -> None:
+        pass
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        table = np.array(self.rows, dtype=float).reshape(len(self.rows), len(self.keys))
+        return {k: table[:, i].copy() for i, k in enumerate(self.keys)}
 
 
-def make_driver(sc: Scenario, twin: Twin, params: TestbedParams):
-    if sc.kind == "open-loop":
-        return OpenLoopDriver(sc, twin)
-    from pamtwin.run.closed_loop import ClosedLoopDriver  # the cascade and its baselines
-    return ClosedLoopDriver(sc, twin, params)
+class ErrorPeak:
+    """The largest ``|angle_ref_rad - angle_rad|`` so far (memory stays flat however long the run)."""
+
+    def __init__(self):
+        self.max_abs_rad = 0.0
+
+    def write(self, smp: dict) -> None:
+        e = abs(smp["angle_ref_rad"] - smp["angle_rad"])
+        if e > self.max_abs_rad:
+            self.max_abs_rad = e
+
+    def close(self, status: str, reason: str, t_end_s: float) -> None:
+        pass
 
 
+def _close_all(sinks: Sequence[Sink], status: str, reason: str, t_end_s: float) -> None:
+    """Close every sink, even when one fails to; the first failure is raised after."""
+    first = None
+    for s in sinks:
+        try:
+            s.close(status, reason, t_end_s)
+        except BaseException as exc:  # noqa: BLE001 - re-raised below, after the other sinks are closed
+            first = first or exc
+    if first is not None:
+        raise first
+
+
+# ---- the loop -------------------------------------------------------------------------
+def run_loop(twin: Twin, driver: Driver, n_steps: int, sinks: Sequence[Sink] = (),
+             progress: Progress | None = None) -> int:
+    """Step ``twin`` ``n_steps`` control periods with ``driver``'s commands; each sample to every sink.
+
+    The driver is reset first on the twin's current state.  Returns the
+    number of samples written.  Whatever ends the loop (completion, an
+    exception from the twin, the driver or a sink, an interrupt), the sinks
+    are closed with its exit status (:func:`exit_status`) and the time
+    reached, then the exception propagates.
+    """
+    dt = twin.control_dt_s
+    sample = sample_builder(twin.n_muscles)
+    writes = [s.write for s in sinks]
+    step = twin.step
+    status, reason, k = "complete", "", 0
+    try:
+        with catch_signals() as caught:
+            driver.reset(twin)
+            for k in range(n_steps):
+                if caught.signum:                              # an interrupt: stop between two steps
+                    caught.check()
+                t = k * dt
+                p, s, f = twin.readout()                       # 1. the twin at t
+                cmd: Command = driver(t, twin)                 # 2. the command over [t, t + dt)
+                smp = sample(t, twin.angle_rad, twin.velocity_rad_s, p, s, f, twin.payload_kg, cmd)   # 3.
+                for write in writes:                           # 4.
+                    write(smp)
+                if cmd.tau_ext_nm is not None:                 # 5. step with the command
+                    twin.set_external_torque(cmd.tau_ext_nm)
+                if cmd.p_cmd_pa is not None:
+                    step(pressures_pa=cmd.p_cmd_pa)
+                else:
+                    step(cmd.u_v)
+                if progress is not None and k % PROGRESS_EVERY == 0:
+                    progress.update(t)
+            k = n_steps
+    except BaseException as exc:
+        status, reason = exit_status(exc)
+        raise
+    finally:
+        _close_all(sinks, status, reason, k * dt)
+    return k
+
+
+def steps_of(duration_s: float, dt: float) -> int:
+    """Control periods in a run of ``duration_s``."""
+    return int(math.floor(duration_s / dt + 1e-9))
+
+
+# ---- scenarios ---------------------------------------------------------------------------
 def scenario_params(sc: Scenario, params: TestbedParams | str | pathlib.Path | None = None) -> TestbedParams:
     if params is None or isinstance(params, (str, pathlib.Path)):
         path = params or (pathlib.Path(sc.base_dir) / sc.params_file if sc.params_file else None)
@@ -113,60 +286,8 @@ def scenario_params(sc: Scenario, params: TestbedParams | str | pathlib.Path | N
     return with_overrides(params, sc.params) if sc.params else params
 
 
-def sample_of(twin: Twin, t: float, u: list[float], cmd: dict) -> dict:
-    p, s, f = twin._read()   # the cached readout of this state; the lists are not kept
-    angle = twin.data.qpos.item(0)
-    out = {"t_s": t, "angle_rad": angle, "velocity_rad_s": twin.data.qvel.item(0),
-           "angle_ref_rad": cmd.get("angle_ref_rad", angle),
-           "p1_pa": p[0], "p2_pa": p[1] if len(p) > 1 else p[0]}
-    pref = cmd.get("p_ref_pa")
-    out["p1_ref_pa"] = pref[0] if pref else out["p1_pa"]
-    out["p2_ref_pa"] = pref[1] if pref else out["p2_pa"]
-    out["u1_v"] = u[0]
-    out["u2_v"] = u[1] if len(u) > 1 else u[0]
-    out["f1_n"] = f[0]
-    out["f2_n"] = f[1] if len(f) > 1 else f[0]
-    out["payload_kg"] = twin.payload_kg
-    out["s1_m"] = s[0]
-    out["s2_m"] = s[1] if len(s) > 1 else s[0]
-    if "tau_ref_nm" in cmd:
-        out["tau_ref_nm"] = cmd["tau_ref_nm"]
-    return out
-
-
-def control_period(driver, twin: Twin, t: float, writer: RunLogWriter | None) -> tuple[dict, dict]:
-    """Read the twin, let the driver decide, log: the sample of time ``t`` and the command for ``[t, t + dt)``."""
-    cmd = driver(t, twin)
-    smp = sample_of(twin, t, cmd["u_v"], cmd)
-    if writer is not None:
-        writer.write_sample(smp)
-    return smp, cmd
-
-
-def apply_command(twin: Twin, cmd: dict) -> None:
-    """Step the twin one control period with the driver's command (valve voltages or pressures)."""
-    if "p_cmd_pa" in cmd:
-        twin.step(pressures_pa=cmd["p_cmd_pa"])
-    else:
-        twin.step(cmd["u_v"])
-
-
-def run_scenario(sc: Scenario, out: str | pathlib.Path | None, params: TestbedParams | str | pathlib.Path | None = None,
-                 progress: bool | None = None, on_sample: Callable[[dict], None] | None = None) -> RunResult:
-    """Run ``sc`` and log it to ``out`` (MCAP); returns a :class:`RunResult`.
-
-    ``SimulationDiverged`` and interrupts propagate after the log is finalized.
-    """
-    p = scenario_params(sc, params)
-    twin = Twin(p)
-    try:
-        return _run(sc, twin, p, out, progress, on_sample)
-    finally:
-        twin.close()
-
-
-def prepare(sc: Scenario, twin: Twin, p: TestbedParams):
-    """Put ``twin`` in the scenario's initial state and payload schedule; return its driver, reset."""
+def prepare(sc: Scenario, twin: Twin, p: TestbedParams) -> Driver:
+    """Put ``twin`` in the scenario's initial state and payload schedule; return its driver."""
     atm = p.gas.atmospheric_pa
     pres = list(sc.initial.pressures_bar_gauge)
     if len(pres) != twin.n_muscles:
@@ -176,51 +297,44 @@ def prepare(sc: Scenario, twin: Twin, p: TestbedParams):
                pressures_pa=[bar_gauge_to_pa_abs(x, atm) for x in pres], payload_kg=payload0)
     for c in sc.payload.changes:
         twin.schedule_payload(c.t_s, c.mass_kg)
-    driver = make_driver(sc, twin, p)
-    driver.reset(twin)
-    return driver
+    return make_driver(sc, twin, p)
 
 
-def _run(sc, twin: Twin, p: TestbedParams, out, progress, on_sample) -> RunResult:
-    atm = p.gas.atmospheric_pa
-    driver = prepare(sc, twin, p)
-    dt = p.sim.control_dt_s
-    n = int(math.floor(sc.duration_s / dt + 1e-9))
-    writer = RunLogWriter(out, resolved(sc), p.to_dict()) if out is not None else None
-    status, reason, k, t = "complete", "", 0, 0.0
-    wall0 = time.perf_counter()
-    max_err = 0.0   # running max: memory stays flat however long the run
-    bar = Progress(sc.duration_s, f"{sc.name}", enabled=progress if progress is not None else None)
-    if n < 3000:
-        bar.enabled = False if progress is None else bar.enabled
+def run_scenario(sc: Scenario, out: str | pathlib.Path | None, params: TestbedParams | str | pathlib.Path | None = None,
+                 progress: bool | None = None, on_sample: Callable[[dict], None] | None = None) -> RunResult:
+    """Run ``sc`` and log it to ``out`` (MCAP); returns a :class:`RunResult`.
+
+    ``on_sample(sample)`` is called with every sample.  ``SimulationDiverged``
+    and interrupts propagate after the log is finalized.
+    """
+    p = scenario_params(sc, params)
+    twin = Twin(p)
     try:
-        with _signals_raise(), bar:
-            for k in range(n):
-                t = k * dt
-                smp, cmd = control_period(driver, twin, t, writer)
-                if on_sample is not None:
-                    on_sample(smp)
-                e = abs(smp["angle_ref_rad"] - smp["angle_rad"])
-                if e > max_err:
-                    max_err = e
-                apply_command(twin, cmd)
-                if k % 250 == 0:
-                    bar.update(t)
-            k = n
-            t = n * dt
-    except BaseException as exc:
-        status, reason = exit_status(exc)
-        raise
+        driver = prepare(sc, twin, p)   # a bad scenario fails here, before any file exists
+        dt = p.sim.control_dt_s
+        n = steps_of(sc.duration_s, dt)
+        sinks: list[Sink] = [LogSink(out, resolved(sc), p.to_dict())] if out is not None else []
+        if on_sample is not None:
+            sinks.append(CallbackSink(on_sample))
+        peak = ErrorPeak() if sc.kind == "closed-loop" else None
+        if peak is not None:
+            sinks.append(peak)
+        bar = Progress(sc.duration_s, f"{sc.name}", enabled=progress if progress is not None else None)
+        if n < 3000:
+            bar.enabled = False if progress is None else bar.enabled
+        wall0 = time.perf_counter()
+        with bar:
+            run_loop(twin, driver, n, sinks, bar)
+        wall = time.perf_counter() - wall0
+        atm = p.gas.atmospheric_pa
+        summary = {"scenario": sc.name, "samples": n, "duration_s": n * dt, "wall_s": wall,
+                   "real_time_factor": (n * dt / wall) if wall > 0 else math.inf,
+                   "final_angle_deg": math.degrees(twin.angle_rad),
+                   "final_pressures_bar_gauge": [(x - atm) / 1e5 for x in twin.pressures_pa()]}
+        if peak is not None and n:
+            summary["max_abs_error_deg"] = math.degrees(peak.max_abs_rad)
+            if getattr(driver, "ctrl_steps", 0):
+                summary["controller_us_per_step"] = 1e6 * driver.ctrl_time_s / driver.ctrl_steps
+        return RunResult(pathlib.Path(out) if out else None, "complete", n, n * dt, wall, "", summary)
     finally:
-        if writer is not None:
-            writer.close(status=status, reason=reason, t_end_s=k * dt)
-    wall = time.perf_counter() - wall0
-    summary = {"scenario": sc.name, "samples": n, "duration_s": n * dt, "wall_s": wall,
-               "real_time_factor": (n * dt / wall) if wall > 0 else math.inf,
-               "final_angle_deg": math.degrees(twin.angle_rad),
-               "final_pressures_bar_gauge": [(x - atm) / 1e5 for x in twin.pressures_pa()]}
-    if sc.kind == "closed-loop" and n:
-        summary["max_abs_error_deg"] = math.degrees(max_err)
-        if getattr(driver, "ctrl_steps", 0):
-            summary["controller_us_per_step"] = 1e6 * driver.ctrl_time_s / driver.ctrl_steps
-    return RunResult(pathlib.Path(out) if out else None, status, n, n * dt, wall, reason, summary)
+        twin.close()

@@ -1,0 +1,209 @@
+"""Drivers: what decides the twin's inputs, one control period at a time.
+
+A driver is reset once on the twin's initial state, then called once per
+control period ``t = k dt`` (after the twin was read, before it is
+stepped) and returns the :class:`Command` held over ``[t, t + dt)``:
+
+- :class:`OpenLoopDriver`: valve voltages from a scenario's signals;
+- :class:`ClosedLoopDriver`: the cascade (or a baseline) on the twin's
+  sensors, tracking an angle reference;
+- :class:`RecordedInputs`: a recording's valve voltages or pressures
+  replayed (``pamtwin replay --mode open|pressure``), with
+  :class:`ExternalTorque` adding a recorded external torque to any driver.
+
+:func:`pamtwin.run.loop.run_loop` is the one loop that calls them.
+"""
+from __future__ import annotations
+
+import math
+import pathlib
+import time
+from typing import Any, NamedTuple, Protocol, Sequence
+
+import numpy as np
+
+from pamtwin.config import build
+from pamtwin.errors import ScenarioError
+from pamtwin.params import TestbedParams, load_params, with_overrides
+from pamtwin.run.closed_loop import ControllerSettings, make_controller, nominal_plant
+from pamtwin.run.scenario import Scenario, flatten_overrides
+from pamtwin.run.signals import build_signal
+from pamtwin.twin.core import Twin
+from pamtwin.units import BAR_PA, deg_to_rad
+
+
+class Command(NamedTuple):
+    """The twin's input over one control period, and what the driver aimed at (for the log).
+
+    Exactly one of ``u_v`` (valve voltages, V) and ``p_cmd_pa`` (prescribed
+    absolute pressures, Pa; the valves are bypassed) is set.  The references
+    are logged where given; where absent the log contract's rule applies
+    (reference = measured value).  ``tau_ext_nm`` is an external torque on
+    the joint (N m) applied from this period on.
+    """
+    u_v: Sequence[float] | None = None
+    p_cmd_pa: Sequence[float] | None = None
+    angle_ref_rad: float | None = None
+    p_ref_pa: Sequence[float] | None = None
+    tau_ref_nm: float | None = None
+    tau_ext_nm: float | None = None
+
+
+class Driver(Protocol):
+    def reset(self, twin: Twin) -> None:
+        """Start from the twin's current (initial) state."""
+
+    def __call__(self, t: float, twin: Twin) -> Command:
+        """The command for ``[t, t + dt)``, from the twin's state at ``t``."""
+
+
+class OpenLoopDriver:
+    """Valve voltages from the scenario's signals (V)."""
+
+    def __init__(self, sc: Scenario, twin: Twin):
+        base = pathlib.Path(sc.base_dir)
+        if len(sc.valves) != twin.n_muscles:
+            raise ScenarioError(f"valves: {len(sc.valves)} signal(s) for a model with {twin.n_muscles} PAM actuator(s)")
+        self.sigs = [build_signal(v, f"valves[{i}]", base) for i, v in enumerate(sc.valves)]
+        for i, s in enumerate(self.sigs):
+            if isinstance(s, tuple) and (s[1] >= len(self.sigs) or isinstance(self.sigs[s[1]], tuple)):
+                raise ScenarioError(f"valves[{i}].of = {s[1]}: must name a non-mirror valve")
+
+    def reset(self, twin: Twin) -> None:
+        pass
+
+    def __call__(self, t: float, twin: Twin) -> Command:
+        u = [0.0] * len(self.sigs)
+        for i, s in enumerate(self.sigs):
+            if not isinstance(s, tuple):
+                u[i] = s(t)
+        for i, s in enumerate(self.sigs):
+            if isinstance(s, tuple):
+                u[i] = 2 * s[2] - u[s[1]]
+        return Command(u)
+
+
+class ClosedLoopDriver:
+    """Runs a controller from the twin's sensors (see :mod:`pamtwin.run.closed_loop`).
+
+    ``reference_rad``: the angle reference per control period (a replay's
+    recorded one), held at its last value to the end of the preview;
+    default: the scenario's ``reference`` signal.
+    """
+
+    def __init__(self, sc: Scenario, twin: Twin, params: TestbedParams, reference_rad: Sequence[float] | None = None):
+        if twin.n_muscles != 2:
+            raise ScenarioError(f"controller: the cascade drives two antagonistic muscles; the model has {twin.n_muscles}")
+        self.cs = build(ControllerSettings, sc.controller, "controller", ScenarioError)
+        base = pathlib.Path(sc.base_dir)
+        overrides: dict[str, Any] = {}
+        flatten_overrides(self.cs.nominal, "", overrides)   # nested mappings from --set become dotted keys
+        if self.cs.nominal_params_file:
+            nom_p = load_params(base / self.cs.nominal_params_file, overrides)
+        else:
+            nom_p = with_overrides(params, overrides) if overrides else params
+        self.nominal = nominal_plant(nom_p, self.cs.nominal_payload_kg, self.cs.nominal_tube)
+        self.dt = params.sim.control_dt_s
+        supply_bar = (params.valve.supply_pa - params.gas.atmospheric_pa) / BAR_PA
+        if not 0.2 <= self.cs.pm_bar <= supply_bar - 0.2:
+            raise ScenarioError(f"controller.pm_bar = {self.cs.pm_bar}: must lie between 0.2 bar and the supply less "
+                                f"0.2 bar ({supply_bar - 0.2:.2f} bar gauge), so both muscles can move around it")
+        from controllers import ControllerConfigError, SynthesisInfeasible  # controllers load with the first closed loop
+        try:
+            self.ctrl = make_controller(self.cs, self.nominal, self.dt, params.gas.atmospheric_pa)
+        except (ControllerConfigError, SynthesisInfeasible) as exc:
+            raise ScenarioError(f"controller: {exc}") from None
+        ref = build_signal(sc.reference, "reference", base)
+        if isinstance(ref, tuple):
+            raise ScenarioError("reference.type = 'mirror': not allowed for a reference")
+        self.horizon = self.cs.gpc_horizon if (self.cs.type == "cascade" and self.cs.preview) else 0
+        n = int(math.floor(sc.duration_s / self.dt + 1e-9)) + self.horizon + 2
+        # the whole reference, precomputed: preview is a slice, not N function calls per step
+        if reference_rad is None:
+            self.ref_rad = np.array([deg_to_rad(ref(k * self.dt)) for k in range(n)])
+        else:
+            r = np.asarray(reference_rad, dtype=float)
+            self.ref_rad = np.concatenate([r, np.full(max(0, n - len(r)), r[-1])])[:n]
+        self.ref_list = self.ref_rad.tolist()   # floats for the per-step lookup, the array for preview slices
+        nz = self.cs.noise
+        self.rng = np.random.default_rng(nz.seed)
+        self.angle_std = deg_to_rad(nz.angle_std_deg)
+        self.p_std = nz.pressure_std_bar * BAR_PA
+        self.quantum = 2 * math.pi / nz.encoder_counts_per_rev if nz.encoder_counts_per_rev else 0.0
+        self.ctrl_time_s = 0.0   # wall time spent in the controller's step, for the run summary
+        self.ctrl_steps = 0
+        self.sensor_at_valve = params.line.pressure_sensor == "valve"
+
+    def measure(self, twin: Twin) -> tuple[float, float, float]:
+        angle = twin.angle_rad
+        p1, p2 = twin.valve_end_pressures_pa() if self.sensor_at_valve else twin.pressures_pa()
+        if self.angle_std:
+            angle += self.angle_std * self.rng.standard_normal()
+        if self.quantum:
+            angle = self.quantum * math.floor(angle / self.quantum + 0.5)
+        if self.p_std:
+            p1 += self.p_std * self.rng.standard_normal()
+            p2 += self.p_std * self.rng.standard_normal()
+        return angle, p1, p2
+
+    def reset(self, twin: Twin) -> None:
+        angle, p1, p2 = self.measure(twin)
+        self.ctrl.reset(angle, p1, p2)
+
+    def __call__(self, t: float, twin: Twin) -> Command:
+        k = int(round(t / self.dt))
+        angle, p1, p2 = self.measure(twin)
+        ref = self.ref_list[k]
+        future = self.ref_rad[k + 1:k + 1 + self.horizon] if self.horizon else None
+        t0 = time.perf_counter()
+        out = self.ctrl.step(t, ref, angle, p1, p2, future)
+        self.ctrl_time_s += time.perf_counter() - t0
+        self.ctrl_steps += 1
+        p_ref = [out.p1_ref_pa, out.p2_ref_pa] if math.isfinite(out.p1_ref_pa) else None
+        tau_ref = out.tau_ref_nm if math.isfinite(out.tau_ref_nm) else None
+        return Command([out.u1_v, out.u2_v], None, ref, p_ref, tau_ref)
+
+
+class RecordedInputs:
+    """Replays recorded inputs, one row per control period: valve voltages ``u_v`` or pressures ``p_pa``.
+
+    Prescribed pressures are also the logged pressure references (the twin
+    was told to follow them).
+    """
+
+    def __init__(self, u_v: np.ndarray | None = None, p_pa: np.ndarray | None = None):
+        if (u_v is None) == (p_pa is None):
+            raise ValueError("RecordedInputs: give either valve voltages or pressures")
+        self.rows = (u_v if u_v is not None else p_pa).tolist()
+        self.pressures = p_pa is not None
+        self.dt = 1.0
+
+    def reset(self, twin: Twin) -> None:
+        self.dt = twin.control_dt_s
+
+    def __call__(self, t: float, twin: Twin) -> Command:
+        row = self.rows[int(round(t / self.dt))]
+        return Command(None, row, None, row) if self.pressures else Command(row)
+
+
+class ExternalTorque:
+    """Another driver's commands with a recorded external torque (N m, one value per control period)."""
+
+    def __init__(self, driver: Driver, torque_nm: np.ndarray):
+        self.driver = driver
+        self.torque = np.asarray(torque_nm, dtype=float).tolist()
+        self.dt = 1.0
+
+    def reset(self, twin: Twin) -> None:
+        self.dt = twin.control_dt_s
+        self.driver.reset(twin)
+
+    def __call__(self, t: float, twin: Twin) -> Command:
+        return self.driver(t, twin)._replace(tau_ext_nm=self.torque[int(round(t / self.dt))])
+
+
+def make_driver(sc: Scenario, twin: Twin, params: TestbedParams) -> Driver:
+    """The driver of a scenario: its valve signals (open loop) or its controller (closed loop)."""
+    if sc.kind == "open-loop":
+        return OpenLoopDriver(sc, twin)
+    return ClosedLoopDriver(sc, twin, params)
