@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-import pamtwin.render.core as jobs
+import pamtwin.render.jobs as jobs
 import pamtwin.run.loop as loop
 from pamtwin.analysis.replay import replay
 from pamtwin.campaigns.worker import run_point
@@ -77,7 +77,7 @@ def test_a_scenario_render_steps_the_twin_only_in_the_loop(steps_from, monkeypat
     monkeypatch.setattr(jobs, "ArmView", lambda *a, **kw: views.append(_NoGLView(*a, **kw)) or views[-1])
     job = RenderJob(out=str(tmp_path / "x.png"), source="open-loop-steps", frame=0.0505, width=64, height=48,
                     log_out=str(tmp_path / "x.mcap"), duration=0.1, progress=False)
-    res = jobs.run_job(job, "none")
+    res = jobs.run_job(job, gl="none")
     assert res.frames == 1 and (tmp_path / "x.png").is_file()
     assert steps_from == {LOOP: 100}     # --log: the whole duration
     log = read_log(tmp_path / "x.mcap")

@@ -133,10 +133,10 @@ def test_bad_options_are_one_line_exit_2(tmp_path):
 
 def test_no_backend_error_when_every_probe_fails(tmp_path, monkeypatch, capsys):
     """The same error, reached in process with every backend's probe failing: runs on any machine."""
-    import pamtwin.render.core as render_mod
+    import pamtwin.render.backend as backend
     from pamtwin.cli import main
-    monkeypatch.setattr(render_mod, "process_backend", lambda: "none")
-    monkeypatch.setattr(render_mod, "probe_backend", lambda b, timeout_s=60.0: (False, f"no {b} library"))
+    monkeypatch.setattr(backend, "process_backend", lambda: "none")
+    monkeypatch.setattr(backend, "probe_backend", lambda b, timeout_s=60.0: (False, f"no {b} library"))
     out = tmp_path / "x.png"
     assert main(["render", "open-loop-steps", "-o", str(out), "--frame", "0.1", "--size", "64x48"]) == 2
     line = capsys.readouterr().err.strip()

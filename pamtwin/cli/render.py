@@ -23,7 +23,7 @@ child process; PAMTWIN_RENDER_BACKENDS=osmesa,egl changes the order.
 
 
 def _cmd_render(args) -> int:
-    from pamtwin.render.core import RenderJob, parse_size, render
+    from pamtwin.render import RenderJob, parse_size, render
     width, height = parse_size(args.size)
     job = RenderJob(out=args.output, source=args.source, compare=tuple(args.compare) if args.compare else None,
                     fps=args.fps, width=width, height=height, camera=args.camera, start=args.start, end=args.end,
