@@ -64,22 +64,23 @@ class OpenLoopDriver:
         base = pathlib.Path(sc.base_dir)
         if len(sc.valves) != twin.n_muscles:
             raise ScenarioError(f"valves: {len(sc.valves)} signal(s) for a model with {twin.n_muscles} PAM actuator(s)")
-        self.sigs = [build_signal(v, f"valves[{i}]", base) for i, v in enumerate(sc.valves)]
-        for i, s in enumerate(self.sigs):
-            if isinstance(s, tuple) and (s[1] >= len(self.sigs) or isinstance(self.sigs[s[1]], tuple)):
+        sigs = [build_signal(v, f"valves[{i}]", base) for i, v in enumerate(sc.valves)]
+        for i, s in enumerate(sigs):
+            if isinstance(s, tuple) and (s[1] >= len(sigs) or isinstance(sigs[s[1]], tuple)):
                 raise ScenarioError(f"valves[{i}].of = {s[1]}: must name a non-mirror valve")
+        self.n = len(sigs)
+        self.signals = [(i, s) for i, s in enumerate(sigs) if not isinstance(s, tuple)]   # (valve, f(t))
+        self.mirrors = [(i, s[1], s[2]) for i, s in enumerate(sigs) if isinstance(s, tuple)]   # (valve, of, about)
 
     def reset(self, twin: Twin) -> None:
         pass
 
     def __call__(self, t: float, twin: Twin) -> Command:
-        u = [0.0] * len(self.sigs)
-        for i, s in enumerate(self.sigs):
-            if not isinstance(s, tuple):
-                u[i] = s(t)
-        for i, s in enumerate(self.sigs):
-            if isinstance(s, tuple):
-                u[i] = 2 * s[2] - u[s[1]]
+        u = [0.0] * self.n
+        for i, f in self.signals:
+            u[i] = f(t)
+        for i, of, about in self.mirrors:
+            u[i] = 2 * about - u[of]
         return Command(u)
 
 

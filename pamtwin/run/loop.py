@@ -34,7 +34,7 @@ from pamtwin.errors import ScenarioError, SimulationDiverged
 from pamtwin.log.runlog import RunLogWriter
 from pamtwin.params import TestbedParams, load_params, with_overrides
 from pamtwin.progress import Progress
-from pamtwin.run.drivers import Command, Driver, make_driver
+from pamtwin.run.drivers import ClosedLoopDriver, Command, Driver, make_driver
 from pamtwin.run.scenario import Scenario, resolved
 from pamtwin.twin.core import Twin
 from pamtwin.units import bar_gauge_to_pa_abs, deg_to_rad
@@ -333,7 +333,7 @@ def run_scenario(sc: Scenario, out: str | pathlib.Path | None, params: TestbedPa
                    "final_pressures_bar_gauge": [(x - atm) / 1e5 for x in twin.pressures_pa()]}
         if peak is not None and n:
             summary["max_abs_error_deg"] = math.degrees(peak.max_abs_rad)
-            if getattr(driver, "ctrl_steps", 0):
+            if isinstance(driver, ClosedLoopDriver) and driver.ctrl_steps:
                 summary["controller_us_per_step"] = 1e6 * driver.ctrl_time_s / driver.ctrl_steps
         return RunResult(pathlib.Path(out) if out else None, "complete", n, n * dt, wall, "", summary)
     finally:
