@@ -177,13 +177,14 @@ class RecordedInputs:
             raise ValueError("RecordedInputs: give either valve voltages or pressures")
         self.rows = (u_v if u_v is not None else p_pa).tolist()
         self.pressures = p_pa is not None
-        self.dt = 1.0
+        self.k = 0   # the next row: the loop asks once per control period, in order
 
     def reset(self, twin: Twin) -> None:
-        self.dt = twin.control_dt_s
+        self.k = 0
 
     def __call__(self, t: float, twin: Twin) -> Command:
-        row = self.rows[int(round(t / self.dt))]
+        row = self.rows[self.k]
+        self.k += 1
         return Command(None, row, None, row) if self.pressures else Command(row)
 
 
@@ -193,14 +194,16 @@ class ExternalTorque:
     def __init__(self, driver: Driver, torque_nm: np.ndarray):
         self.driver = driver
         self.torque = np.asarray(torque_nm, dtype=float).tolist()
-        self.dt = 1.0
+        self.k = 0
 
     def reset(self, twin: Twin) -> None:
-        self.dt = twin.control_dt_s
+        self.k = 0
         self.driver.reset(twin)
 
     def __call__(self, t: float, twin: Twin) -> Command:
-        return self.driver(t, twin)._replace(tau_ext_nm=self.torque[int(round(t / self.dt))])
+        tau = self.torque[self.k]
+        self.k += 1
+        return self.driver(t, twin)._replace(tau_ext_nm=tau)
 
 
 def make_driver(sc: Scenario, twin: Twin, params: TestbedParams) -> Driver:
