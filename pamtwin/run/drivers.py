@@ -109,7 +109,7 @@ class ClosedLoopDriver:
         if not 0.2 <= self.cs.pm_bar <= supply_bar - 0.2:
             raise ScenarioError(f"controller.pm_bar = {self.cs.pm_bar}: must lie between 0.2 bar and the supply less "
                                 f"0.2 bar ({supply_bar - 0.2:.2f} bar gauge), so both muscles can move around it")
-        from controllers import ControllerConfigError, SynthesisInfeasible  # controllers load with the first closed loop
+        from controllers import ControllerConfigError, SynthesisInfeasible  # cvxpy and scipy: not for open-loop runs
         try:
             self.ctrl = make_controller(self.cs, self.nominal, self.dt, params.gas.atmospheric_pa)
         except (ControllerConfigError, SynthesisInfeasible) as exc:
