@@ -81,28 +81,36 @@ def run():
 
 def record_run(name: str = "square-4bar") -> dict:
     """Sensor samples and valve commands of a whole run, as the controller saw and gave them."""
-    from pamtwin.run.loop import apply_command, control_period, prepare, scenario_params
+    from pamtwin.run.loop import prepare, run_loop, scenario_params, steps_of
     from pamtwin.run.scenario import load_scenario
     from pamtwin.twin.core import Twin
+
+    class Recording:
+        """The scenario's own driver, with what it measured and commanded at each step written down."""
+
+        def __init__(self, inner):
+            self.inner, self.rows, self.u = inner, [], []
+
+        def reset(self, twin):
+            self.reset_measure = self.inner.measure(twin)   # what the controller is reset on
+            self.inner.reset(twin)
+
+        def __call__(self, t, twin):
+            self.rows.append((t, *self.inner.measure(twin)))
+            cmd = self.inner(t, twin)
+            self.u.append(cmd.u_v)
+            return cmd
+
     sc = load_scenario(name)
     p = scenario_params(sc)
     twin = Twin(p)
     try:
-        driver = prepare(sc, twin, p)        # the driver is reset on this state, measured as below
-        reset = driver.measure(twin)
-        dt = p.sim.control_dt_s
-        n = int(math.floor(sc.duration_s / dt + 1e-9))
-        rows, u = [], []
-        for k in range(n):                   # the loop of pamtwin.run.loop.run_scenario
-            t = k * dt
-            rows.append((t, *driver.measure(twin)))
-            _, cmd = control_period(driver, twin, t, None)
-            u.append(cmd["u_v"])
-            apply_command(twin, cmd)
+        rec = Recording(prepare(sc, twin, p))
+        run_loop(twin, rec, steps_of(sc.duration_s, p.sim.control_dt_s))   # the loop of every run
     finally:
         twin.close()
-    return {"reset": reset, "rows": np.array(rows), "u": np.array(u), "ref": driver.ref_rad.copy(),
-            "horizon": driver.horizon}
+    return {"reset": rec.reset_measure, "rows": np.array(rec.rows), "u": np.array(rec.u),
+            "ref": rec.inner.ref_rad.copy(), "horizon": rec.inner.horizon}
 
 
 def python_outputs(ctrl, run, ref):

@@ -54,10 +54,9 @@ def warm() -> str:
     try:
         # importing the run stage (MuJoCo) ahead of the first run is what warming is for
         import pamtwin.run.loop  # noqa: F401
-        from pamtwin.run.closed_loop import ControllerSettings, make_controller, nominal_plant
-        p = load_params()
-        cs = ControllerSettings(type="pid-cascade")      # its H-infinity loops, without a GPC to build
-        make_controller(cs, nominal_plant(p, cs.nominal_payload_kg), p.sim.control_dt_s, p.gas.atmospheric_pa)
+        from pamtwin.run.closed_loop import ControllerSettings, pressure_loop_synthesis
+        cs = ControllerSettings()
+        pressure_loop_synthesis(cs.disk_center, cs.disk_radius, load_params().sim.control_dt_s)
     except Exception:  # noqa: BLE001 - warming is an optimisation only
         pass
     return f"pid {os.getpid()}"
