@@ -1,6 +1,6 @@
 """Typed, immutable testbed parameters, loaded and validated from YAML.
 
-The file ``models/testbed.yaml`` holds every physical number with its unit
+The file ``models/testbed.yaml`` (installed as ``pamtwin/models/testbed.yaml``) holds every physical number with its unit
 and source.  ``load_params`` reads it (or another file of the same shape),
 applies dotted overrides (``{"arm.payload_kg": 2.0}``) and returns a
 :class:`TestbedParams`.  All values are SI; pressures are absolute.
@@ -13,8 +13,9 @@ from typing import Any, Mapping
 
 from pamtwin.config import build, field, load_yaml, set_dotted, to_plain
 from pamtwin.errors import ParameterError
+from pamtwin.resources import data_path
 
-MODELS_DIR = pathlib.Path(__file__).resolve().parent.parent / "models"
+MODELS_DIR = data_path("models")
 DEFAULT_PARAMS = MODELS_DIR / "testbed.yaml"
 
 

@@ -30,8 +30,9 @@ from typing import Any, Iterable, Sequence
 
 from pamtwin.config import load_yaml, nearest, parse_scalar
 from pamtwin.errors import PamtwinError, ParameterError, ScenarioError
+from pamtwin.resources import data_path
 
-CAMPAIGNS_DIR = pathlib.Path(__file__).resolve().parent
+CAMPAIGNS_DIR = data_path("campaigns")
 STATUSES = ("complete", "diverged", "failed")
 TABLE = "results.csv"
 

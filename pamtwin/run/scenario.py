@@ -14,8 +14,9 @@ from typing import Any, Mapping, Sequence
 
 from pamtwin.config import build, field, load_yaml, nearest, parse_scalar, set_dotted, to_plain
 from pamtwin.errors import ScenarioError
+from pamtwin.resources import data_path
 
-BUNDLED_DIR = pathlib.Path(__file__).resolve().parents[1] / "scenarios"
+BUNDLED_DIR = data_path("scenarios")
 
 
 @dataclasses.dataclass(frozen=True)
