@@ -38,7 +38,7 @@ from pamtwin.errors import ParameterError, SimulationDiverged
 from pamtwin.params import MODELS_DIR, TestbedParams, load_params, with_overrides
 from pamtwin.physics import LAMINAR_RATIO, RHO_ANR_KG_M3, T_ANR_K
 
-DEFAULT_MODEL = MODELS_DIR / "pam_arm.xml"
+DEFAULT_MODEL = MODELS_DIR / "scene.xml"
 PAM_CLASS = "pam"
 _INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4,
                 "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}

@@ -1,0 +1,39 @@
+"""The fitted entries of models/testbed.yaml are what tools/derive_params.py derives (its docstring gives each)."""
+import importlib.util
+import pathlib
+
+import pytest
+
+from pamtwin.params import load_params
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+_spec = importlib.util.spec_from_file_location("derive_params", ROOT / "tools" / "derive_params.py")
+derive = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(derive)
+
+P = load_params()
+PRINTED = 1e-9   # the file holds the printed values (10 to 12 significant digits)
+
+
+def test_volume_law_is_the_ideal_braid_through_fig3_end_points():
+    coeffs, b, n = derive.volume_law()
+    assert P.muscle.volume_coeffs == pytest.approx(coeffs, rel=PRINTED, abs=1e-18)
+    assert P.muscle.volume_coeffs[0] == 0.0 and P.muscle.volume_coeffs[2] == 0.0
+    v = lambda s: sum(c * s ** i for i, c in enumerate(P.muscle.volume_coeffs))  # noqa: E731
+    assert v(0.45) == pytest.approx(1.4e-4, rel=1e-8) and v(0.33) == pytest.approx(3.4e-4, rel=1e-8)
+    assert (b, n) == (pytest.approx(0.49294, abs=1e-5), pytest.approx(3.2182, abs=1e-4))
+
+
+def test_sonic_conductance_and_polynomial_valve_are_the_datasheet_fit():
+    c = derive.sonic_conductance()
+    assert P.valve.sonic_conductance_m3_s_pa == pytest.approx(c, rel=1e-5)    # printed with 6 digits
+    phi, psi, _rms, _qmax = derive.valve_fit(c, P.valve.critical_pressure_ratio)   # as main() does
+    assert P.valve.psi_coeffs == pytest.approx(psi, rel=PRINTED)
+    assert P.valve.phi_coeffs == pytest.approx(phi, rel=PRINTED)
+
+
+@pytest.mark.skipif(not derive.DATA.exists(), reason=f"force map folder {derive.DATA} is absent (public "
+                                                     f"recordings are not shipped with the project)")
+def test_force_law_is_the_constrained_fit_of_the_dmsp20_map():
+    coeffs, _rms, _n = derive.force_law(derive.volume_law()[0])   # as main() does
+    assert P.muscle.force_coeffs == pytest.approx(coeffs, rel=1e-6)
