@@ -1,9 +1,13 @@
-"""Safe YAML reading and dataclass validation shared by parameters and scenarios.
+"""Safe YAML reading, dataclass validation and ``KEY=VALUE`` options: the one style for every file format.
 
-Every leaf of a config dataclass declares its unit and range in the field's
-metadata; ``build`` checks a plain mapping against it once, at the boundary,
-and raises the given error type with the dotted field name, the value and
-what is allowed.
+Every leaf of a config dataclass declares its unit and range (or choices) in
+the field's metadata; ``build`` checks a plain mapping against it once, at
+the boundary, and raises the given error type with one line naming the
+dotted field, the value and what is allowed.  Parameter files, scenarios,
+their signals and controller settings are all dataclasses built this way;
+rules that tie several fields together are checked after ``build``, with
+messages of the same shape.  ``parse_key_value`` splits every command-line
+``KEY=VALUE`` option (``--set``, ``--map``, ``--units``, ``--tolerance``).
 """
 from __future__ import annotations
 
@@ -20,9 +24,14 @@ import yaml
 
 def field(unit: str | None = None, *, lo: float | None = None, hi: float | None = None,
           lo_open: bool = False, choices: tuple | None = None, default=dataclasses.MISSING,
-          doc: str = ""):
-    """A dataclass field with a unit, a range and a doc string for validation."""
-    md = {"unit": unit, "lo": lo, "hi": hi, "lo_open": lo_open, "choices": choices, "doc": doc}
+          doc: str = "", internal: bool = False):
+    """A dataclass field with a unit, a range and a doc string for validation.
+
+    ``internal`` fields are set by the program, never read from a file:
+    ``build`` treats them as unknown keys and leaves them at their default.
+    """
+    md = {"unit": unit, "lo": lo, "hi": hi, "lo_open": lo_open, "choices": choices, "doc": doc,
+          "internal": internal}
     if default is dataclasses.MISSING:
         return dataclasses.field(metadata=md)
     if isinstance(default, (list, dict, tuple)) and not isinstance(default, tuple):
@@ -42,6 +51,25 @@ def load_yaml(path: str | pathlib.Path, error: type[Exception]) -> Any:
         where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
         raise error(f"{p}: malformed YAML{where}: {problem}") from None
+
+
+def parse_key_value(text: str, what: str, error: type[Exception], form: str = "KEY=VALUE",
+                    hint: str = "") -> tuple[str, str]:
+    """Split a command-line ``KEY=VALUE`` option at its first ``=``; both sides stripped.
+
+    ``what`` names the option in the one-line error (``--set``), ``form``
+    says what is allowed (``COLUMN=UNIT``) and ``hint`` may add an example.
+
+    >>> parse_key_value(" arm.payload_kg = 1", "--set", ValueError)
+    ('arm.payload_kg', '1')
+    >>> parse_key_value("angle", "--tolerance", ValueError, "SIGNAL=LIMIT")
+    Traceback (most recent call last):
+    ValueError: --tolerance 'angle': must be SIGNAL=LIMIT
+    """
+    key, eq, value = text.partition("=")
+    if not eq or not key.strip():
+        raise error(f"{what} {text!r}: must be {form}{hint}")
+    return key.strip(), value.strip()
 
 
 def parse_scalar(text: str) -> Any:
@@ -101,7 +129,7 @@ def build(cls, raw: Any, where: str, error: type[Exception]):
         raw = {}
     if not isinstance(raw, dict):
         raise error(f"{where or 'file'} = {raw!r}: must be a mapping of keys to values")
-    fields = {f.name: f for f in dataclasses.fields(cls)}
+    fields = _fields(cls)
     for k in raw:
         if k not in fields:
             raise error(f"{where + '.' if where else ''}{k}: unknown key{nearest(str(k), fields)}")
@@ -117,7 +145,14 @@ def build(cls, raw: Any, where: str, error: type[Exception]):
     return cls(**out)
 
 
+def _fields(cls) -> dict[str, dataclasses.Field]:
+    """The fields of ``cls`` that a file may set."""
+    return {f.name: f for f in dataclasses.fields(cls) if not f.metadata.get("internal")}
+
+
 def _convert(tp, raw, path, md, error):
+    if tp is Any:           # free-form (controller settings, signals): checked by their own build
+        return raw
     origin = typing.get_origin(tp)
     if dataclasses.is_dataclass(tp):
         return build(tp, raw, path, error)
@@ -129,12 +164,17 @@ def _convert(tp, raw, path, md, error):
         return _convert(args[0], v, path, md, error)
     if origin is tuple:
         args = typing.get_args(tp)
+        var = args[-1] is Ellipsis
+        if v is None and var:
+            return ()
         if not isinstance(v, (list, tuple)):
-            raise error(f"{path} = {v!r}: must be a list of numbers")
-        if args and args[-1] is not Ellipsis and len(v) != len(args):
+            el = args[0]
+            of = (" of mappings with " + ", ".join(_fields(el)) if dataclasses.is_dataclass(el)
+                  else {float: " of numbers", int: " of integers"}.get(el, ""))
+            raise error(f"{path} = {v!r}: must be a list{of}")
+        if not var and len(v) != len(args):
             raise error(f"{path} = {v!r}: must have {len(args)} entries, got {len(v)}")
-        sub = {"unit": None, "lo": None, "hi": None}
-        return tuple(_check_number(x, f"{path}[{i}]", sub, error) for i, x in enumerate(v))
+        return tuple(_convert(args[0] if var else args[i], x, f"{path}[{i}]", {}, error) for i, x in enumerate(v))
     if origin is dict:
         vt = typing.get_args(tp)[1]
         if v is None:
@@ -165,7 +205,7 @@ def set_dotted(raw: dict, key: str, value: Any, error, root_cls=None) -> None:
     cur, cls = raw, root_cls
     for i, part in enumerate(parts):
         if cls is not None and dataclasses.is_dataclass(cls):
-            names = {f.name: f for f in dataclasses.fields(cls)}
+            names = _fields(cls)
             if part not in names:
                 raise error(f"--set {key}: unknown key '{'.'.join(parts[:i + 1])}'{nearest(part, names)}")
             nxt = typing.get_type_hints(cls)[part]

@@ -78,3 +78,51 @@ def test_set_values_are_yaml_scalars_never_evaluated():
     assert sc.description == "__import__('os').getcwd()"
     sc = load_scenario("open-loop-steps", ["params.valve.sonic_conductance_m3_s_pa=3e-8"])
     assert sc.params["valve.sonic_conductance_m3_s_pa"] == 3e-8
+
+
+@pytest.mark.parametrize("change,match", [
+    ({"payload": {"changes": [{"t_s": 1.0, "mass_kg": 60}]}}, r"^payload.changes\[0\].mass_kg = 60: must be <= 50"),
+    ({"payload": {"changes": {"t_s": 1.0}}}, r"^payload.changes = .*: must be a list of mappings with t_s, mass_kg$"),
+    ({"payload": {"mas_kg": 1}}, r"^payload.mas_kg: unknown key; did you mean 'mass_kg'"),
+    ({"initial": {"pressures_bar_gauge": [1, "x"]}}, r"^initial.pressures_bar_gauge\[1\] = 'x': must be a number"),
+    ({"valves": 3}, r"^valves = 3: must be a list$"),
+    ({"valves": []}, r"^valves: an open-loop scenario needs one valve signal per muscle"),
+    ({"valves": [{"type": "constant", "value": 5}, {"type": "mirror", "of": -1}]}, r"^valves\[1\].of = -1: must be >= 0"),
+    ({"kind": "closed-loop"}, r"^reference: a closed-loop scenario needs"),
+    ({"controller": [1]}, r"^controller = \[1\]: must be a mapping"),
+    ({"raw": {}}, r"^raw: unknown key"),          # set by the program, not by a file
+    ({"base_dir": "/"}, r"^base_dir: unknown key"),
+])
+def test_scenario_fields_are_checked_by_the_one_builder(change, match):
+    from pamtwin.run.scenario import scenario_from_dict
+    base = {"name": "x", "kind": "open-loop", "duration_s": 1.0, "valves": [5.0, 5.0]}
+    with pytest.raises(ScenarioError, match=match) as ei:
+        scenario_from_dict({**base, **change})
+    assert "\n" not in str(ei.value)
+
+
+def test_scenario_builds_typed_payload_changes_and_flat_params():
+    from pamtwin.run.scenario import PayloadChange, scenario_from_dict
+    sc = scenario_from_dict({"name": "x", "kind": "open-loop", "duration_s": 1.0, "valves": [5, 5],
+                             "payload": {"changes": [{"t_s": 0.5, "mass_kg": 1}]},
+                             "params": {"arm": {"payload_kg": 1.0}}})
+    assert sc.payload.changes == (PayloadChange(0.5, 1.0),) and sc.payload.mass_kg is None
+    assert sc.params == {"arm.payload_kg": 1.0} and sc.raw["valves"] == [5, 5]
+
+
+@pytest.mark.parametrize("text,match", [
+    ("noequals", r"^--set 'noequals': must be key=value$"),
+    ("=1", r"^--set '=1': must be key=value$"),
+    ("initial.angle_dg=1", r"^--set initial.angle_dg: unknown key 'initial.angle_dg'; did you mean 'angle_deg'"),
+])
+def test_scenario_set_options(text, match):
+    with pytest.raises(ScenarioError, match=match):
+        load_scenario("open-loop-steps", [text])
+
+
+def test_parse_key_value_is_the_one_splitter():
+    from pamtwin.config import parse_key_value
+    assert parse_key_value("a.b = c=d ", "--set", ScenarioError) == ("a.b", "c=d")
+    assert parse_key_value("x=", "--map", ScenarioError) == ("x", "")
+    with pytest.raises(ParameterError, match=r"^--units 'deg': must be COLUMN=UNIT, e.g. angle=deg$"):
+        parse_key_value("deg", "--units", ParameterError, "COLUMN=UNIT", ", e.g. angle=deg")

@@ -42,9 +42,25 @@ def test_table_from_csv_interpolates(tmp_path):
     ({"type": "stepz"}, r"v.type = 'stepz': must be one of"),
     ({"type": "ramp", "t0_s": 1, "t1_s": 0, "v0": 0, "v1": 1}, r"v.t1_s = 0.0: must be > t0_s"),
     ({"type": "sine", "offset": 0, "amplitude": 1}, r"v.period_s: required key"),
-    ({"type": "constant", "value": math.nan}, r"v.value = nan: must be a finite number"),
+    ({"type": "constant", "value": math.nan}, r"v.value = nan: must be finite"),
     ({"type": "constant", "value": 1, "extra": 2}, r"v.extra: unknown key"),
+    ({"type": "chirp", "offset": 5, "amplitude": 1, "f0_hz": 0, "f1_hz": 3, "t1_s": 2}, r"v.f0_hz = 0: must be > 0"),
+    ({"type": "steps", "times_s": [0, "a"], "values": [1, 2]}, r"v.times_s\[1\] = 'a': must be a number"),
+    ({"type": "steps", "times_s": [0, 1], "values": [1]}, r"v: times_s and values must be lists of equal"),
+    ({"type": "steps", "times_s": [0, 0], "values": [1, 2]}, r"v.times_s = \[0.0, 0.0\]: must be strictly increasing"),
+    ({"type": "mirror", "of": True}, r"v.of = True: must be an integer"),
+    ({"type": "table", "path": "none.csv", "value_column": "u"}, r"v.path = 'none.csv': file not found"),
 ])
 def test_bad_signals(spec, match):
-    with pytest.raises(ScenarioError, match=match):
+    with pytest.raises(ScenarioError, match=match) as ei:
         build_signal(spec, "v")
+    assert "\n" not in str(ei.value)
+
+
+def test_defaults_and_mirror_marker():
+    sq = build_signal({"type": "square", "offset": 1, "amplitude": 2, "period_s": 1}, "q")
+    assert [sq(t) for t in (0.0, 0.6)] == [3, -1]                      # t0_s defaults to 0
+    sn = build_signal({"type": "sine", "offset": 0, "amplitude": 1, "period_s": 4, "phase_deg": 90}, "s")
+    assert sn(0.0) == pytest.approx(1.0, abs=1e-15)                     # 90 deg = quarter period
+    assert build_signal({"type": "mirror", "of": 0}, "m") == ("mirror", 0, 5.0)
+    assert build_signal(6, "c")(3.0) == 6.0

@@ -96,14 +96,12 @@ def _cmd_compare(args) -> int:
 
 
 def _overrides(sets):
-    from pamtwin.config import parse_scalar
+    from pamtwin.config import parse_key_value, parse_scalar
     from pamtwin.errors import ParameterError
     out = {}
     for item in sets or ():
-        if "=" not in item:
-            raise ParameterError(f"--set {item!r}: must be key=value (a dotted parameter, e.g. arm.payload_kg=1)")
-        k, v = item.split("=", 1)
-        out[k.strip()] = parse_scalar(v)
+        k, v = parse_key_value(item, "--set", ParameterError, "key=value", " (a dotted parameter, e.g. arm.payload_kg=1)")
+        out[k] = parse_scalar(v)
     return out
 
 

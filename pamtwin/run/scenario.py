@@ -12,9 +12,10 @@ import dataclasses
 import pathlib
 from typing import Any, Mapping, Sequence
 
-from pamtwin.config import build, field, load_yaml, nearest, parse_scalar, set_dotted, to_plain
+from pamtwin.config import build, field, load_yaml, nearest, parse_key_value, parse_scalar, set_dotted, to_plain
 from pamtwin.errors import ScenarioError
 from pamtwin.resources import data_path
+from pamtwin.run.signals import build_signal
 
 BUNDLED_DIR = data_path("scenarios")
 
@@ -35,7 +36,7 @@ class PayloadChange:
 @dataclasses.dataclass(frozen=True)
 class Payload:
     mass_kg: float | None = field("kg", lo=0, hi=50, default=None, doc="default: the parameter file's")
-    changes: tuple = field(default=())
+    changes: tuple[PayloadChange, ...] = field(default=(), doc="mass changes during the run")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,13 +48,13 @@ class Scenario:
     description: str = field(default="")
     initial: Initial = field(default=Initial())
     payload: Payload = field(default=Payload())
-    valves: tuple = field(default=(), doc="open loop: one signal (V) per muscle")
+    valves: tuple[Any, ...] = field(default=(), doc="open loop: one signal (V) per muscle")
     reference: Any = field(default=None, doc="closed loop: angle reference signal, deg")
     controller: dict[str, Any] = field(default={}, doc="closed loop: controller settings")
     params: dict[str, Any] = field(default={}, doc="dotted parameter overrides")
     params_file: str | None = field(default=None)
-    raw: dict = dataclasses.field(default_factory=dict, compare=False, repr=False)
-    base_dir: str = field(default=".")
+    raw: dict = dataclasses.field(default_factory=dict, compare=False, repr=False, metadata={"internal": True})
+    base_dir: str = field(default=".", internal=True)
 
 
 def bundled() -> dict[str, pathlib.Path]:
@@ -62,65 +63,22 @@ def bundled() -> dict[str, pathlib.Path]:
 
 
 def _validate(raw: Any, base_dir: pathlib.Path) -> Scenario:
+    """``build`` checks every field; then the rules that tie fields together and the signals."""
     if not isinstance(raw, dict):
         raise ScenarioError(f"scenario: must be a mapping, got {type(raw).__name__}")
     raw = copy.deepcopy(raw)
-    fields = {f.name for f in dataclasses.fields(Scenario)} - {"raw", "base_dir"}
-    for k in raw:
-        if k not in fields:
-            raise ScenarioError(f"{k}: unknown key{nearest(str(k), fields)}")
-    simple = {k: v for k, v in raw.items() if k in ("name", "kind", "duration_s", "description", "params_file")}
-    for req in ("name", "kind", "duration_s"):
-        if req not in raw:
-            raise ScenarioError(f"{req}: required key is missing")
-    head = build(_Head, simple, "", ScenarioError)
-    initial = build(Initial, raw.get("initial"), "initial", ScenarioError)
-    pay_raw = raw.get("payload") or {}
-    if not isinstance(pay_raw, dict):
-        raise ScenarioError(f"payload = {pay_raw!r}: must be a mapping with mass_kg and changes")
-    for k in pay_raw:
-        if k not in ("mass_kg", "changes"):
-            raise ScenarioError(f"payload.{k}: unknown key{nearest(k, ['mass_kg', 'changes'])}")
-    changes = pay_raw.get("changes") or []
-    if not isinstance(changes, list):
-        raise ScenarioError(f"payload.changes = {changes!r}: must be a list of {{t_s, mass_kg}}")
-    ch = tuple(build(PayloadChange, c, f"payload.changes[{i}]", ScenarioError) for i, c in enumerate(changes))
-    mass = build(Payload, {"mass_kg": pay_raw["mass_kg"]} if "mass_kg" in pay_raw else {}, "payload", ScenarioError).mass_kg
-    payload = Payload(mass, ch)
-    valves = raw.get("valves") or []
-    if not isinstance(valves, list):
-        raise ScenarioError(f"valves = {valves!r}: must be a list of signals, one per muscle")
-    from pamtwin.run.signals import build_signal
-    for i, v in enumerate(valves):
+    sc = build(Scenario, raw, "", ScenarioError)
+    for i, v in enumerate(sc.valves):
         build_signal(v, f"valves[{i}]", base_dir)
-    if head.kind == "open-loop" and not valves:
+    if sc.kind == "open-loop" and not sc.valves:
         raise ScenarioError("valves: an open-loop scenario needs one valve signal per muscle")
-    reference = raw.get("reference")
-    if head.kind == "closed-loop":
-        if reference is None:
+    if sc.kind == "closed-loop":
+        if sc.reference is None:
             raise ScenarioError("reference: a closed-loop scenario needs an angle reference signal (deg)")
-        build_signal(reference, "reference", base_dir)
-    controller = raw.get("controller") or {}
-    if not isinstance(controller, dict):
-        raise ScenarioError(f"controller = {controller!r}: must be a mapping")
-    params = raw.get("params") or {}
-    if not isinstance(params, dict):
-        raise ScenarioError(f"params = {params!r}: must be a mapping of dotted parameter names to values")
+        build_signal(sc.reference, "reference", base_dir)
     flat: dict[str, Any] = {}
-    _flatten(params, "", flat)
-    return Scenario(name=head.name, kind=head.kind, duration_s=head.duration_s, description=head.description,
-                    initial=initial, payload=payload, valves=tuple(valves), reference=reference,
-                    controller=controller, params=flat, params_file=head.params_file, raw=raw,
-                    base_dir=str(base_dir))
-
-
-@dataclasses.dataclass(frozen=True)
-class _Head:
-    name: str = field()
-    kind: str = field(choices=("open-loop", "closed-loop"))
-    duration_s: float = field("s", lo=0, lo_open=True, hi=36000)
-    description: str = field(default="")
-    params_file: str | None = field(default=None)
+    _flatten(sc.params, "", flat)
+    return dataclasses.replace(sc, params=flat, raw=raw, base_dir=str(base_dir))
 
 
 def _flatten(d: Mapping, prefix: str, out: dict) -> None:
@@ -152,10 +110,7 @@ def load_scenario(name_or_path: str | pathlib.Path, sets: Sequence[str] = (),
     if not isinstance(raw, dict):
         raise ScenarioError(f"{path}: must hold a mapping of scenario keys")
     for item in sets:
-        if "=" not in item:
-            raise ScenarioError(f"--set {item!r}: must be key=value")
-        key, value = item.split("=", 1)
-        key = key.strip()
+        key, value = parse_key_value(item, "--set", ScenarioError, "key=value")
         val = parse_scalar(value)
         if key.startswith("params."):
             from pamtwin.params import TestbedParams
@@ -166,11 +121,7 @@ def load_scenario(name_or_path: str | pathlib.Path, sets: Sequence[str] = (),
                 raw["params"] = {}
             raw["params"][key[len("params."):]] = val
         else:
-            top = key.split(".")[0]
-            allowed = {f.name for f in dataclasses.fields(Scenario)} - {"raw", "base_dir"}
-            if top not in allowed:
-                raise ScenarioError(f"--set {key}: unknown key '{top}'{nearest(top, allowed)}")
-            set_dotted(raw, key, val, ScenarioError)
+            set_dotted(raw, key, val, ScenarioError, Scenario)
     if duration_s is not None:
         raw["duration_s"] = duration_s
     return _validate(raw, path.resolve().parent)
@@ -188,5 +139,5 @@ def scenario_from_dict(raw: Mapping[str, Any], base_dir: str | pathlib.Path = ".
 
 def resolved(sc: Scenario) -> dict:
     """The scenario as logged: every field with its value after overrides."""
-    d = {f.name: to_plain(getattr(sc, f.name)) for f in dataclasses.fields(sc) if f.name not in ("raw", "base_dir")}
+    d = {f.name: to_plain(getattr(sc, f.name)) for f in dataclasses.fields(sc) if not f.metadata.get("internal")}
     return d

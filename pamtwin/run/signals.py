@@ -7,43 +7,87 @@ degrees for angle references at the config edge).
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 import pathlib
 from typing import Any, Callable
 
 import numpy as np
 
+from pamtwin.config import build, field
 from pamtwin.errors import ScenarioError
+from pamtwin.units import deg_to_rad
 
-KINDS = ("constant", "steps", "ramp", "chirp", "sine", "square", "table", "mirror")
-_KEYS = {
-    "constant": {"value"},
-    "steps": {"times_s", "values"},
-    "ramp": {"t0_s", "t1_s", "v0", "v1"},
-    "chirp": {"offset", "amplitude", "f0_hz", "f1_hz", "t0_s", "t1_s"},
-    "sine": {"offset", "amplitude", "period_s", "phase_deg"},
-    "square": {"offset", "amplitude", "period_s", "t0_s"},
-    "table": {"path", "time_column", "value_column"},
-    "mirror": {"of", "about"},
-}
-_OPTIONAL = {"chirp": {"t0_s"}, "sine": {"phase_deg"}, "square": {"t0_s"}, "mirror": {"about"},
-             "table": {"time_column"}}
+@dataclasses.dataclass(frozen=True)
+class Constant:
+    value: float = field()
 
 
-def _num(spec, key, where, lo=None, positive=False):
-    v = spec[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise ScenarioError(f"{where}.{key} = {v!r}: must be a finite number")
-    if positive and v <= 0:
-        raise ScenarioError(f"{where}.{key} = {v!r}: must be > 0")
-    if lo is not None and v < lo:
-        raise ScenarioError(f"{where}.{key} = {v!r}: must be >= {lo}")
-    return float(v)
+@dataclasses.dataclass(frozen=True)
+class Steps:
+    times_s: tuple[float, ...] = field("s", doc="strictly increasing; the value holds from each time on")
+    values: tuple[float, ...] = field(doc="one per time")
+
+
+@dataclasses.dataclass(frozen=True)
+class Ramp:
+    t0_s: float = field("s")
+    t1_s: float = field("s", doc="> t0_s")
+    v0: float = field()
+    v1: float = field()
+
+
+@dataclasses.dataclass(frozen=True)
+class Chirp:
+    offset: float = field()
+    amplitude: float = field()
+    f0_hz: float = field("Hz", lo=0, lo_open=True)
+    f1_hz: float = field("Hz", lo=0, lo_open=True)
+    t1_s: float = field("s", doc="> t0_s; the offset before t0_s and after t1_s")
+    t0_s: float = field("s", default=0.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class Sine:
+    offset: float = field()
+    amplitude: float = field()
+    period_s: float = field("s", lo=0, lo_open=True)
+    phase_deg: float = field("deg", default=0.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class Square:
+    offset: float = field()
+    amplitude: float = field()
+    period_s: float = field("s", lo=0, lo_open=True)
+    t0_s: float = field("s", default=0.0, doc="first rising edge; the offset before it")
+
+
+@dataclasses.dataclass(frozen=True)
+class Table:
+    path: str = field(doc="CSV file, relative to the scenario's folder")
+    value_column: str = field()
+    time_column: str = field(default="t_s")
+
+
+@dataclasses.dataclass(frozen=True)
+class Mirror:
+    of: int = field("-", lo=0, doc="index (0-based) of another valve")
+    about: float = field("V", default=5.0)
+
+
+#: signal ``type`` -> its fields
+KINDS = {"constant": Constant, "steps": Steps, "ramp": Ramp, "chirp": Chirp, "sine": Sine, "square": Square,
+         "table": Table, "mirror": Mirror}
+
+
+def _after(t1: float, t0: float, where: str) -> None:
+    if t1 <= t0:
+        raise ScenarioError(f"{where}.t1_s = {t1}: must be > t0_s = {t0}")
 
 
 def build_signal(spec: Any, where: str, base_dir: pathlib.Path | None = None) -> Callable[[float], float] | tuple:
     """A function ``f(t_s) -> value`` from a signal mapping (``mirror`` returns a marker tuple)."""
-    from pamtwin.config import nearest
     if isinstance(spec, (int, float)) and not isinstance(spec, bool):
         spec = {"type": "constant", "value": spec}
     if not isinstance(spec, dict) or "type" not in spec:
@@ -51,41 +95,29 @@ def build_signal(spec: Any, where: str, base_dir: pathlib.Path | None = None) ->
     kind = spec["type"]
     if kind not in KINDS:
         raise ScenarioError(f"{where}.type = {kind!r}: must be one of {', '.join(KINDS)}")
-    allowed = _KEYS[kind] | {"type"}
-    for k in spec:
-        if k not in allowed:
-            raise ScenarioError(f"{where}.{k}: unknown key for a {kind} signal{nearest(k, allowed)}")
-    for k in _KEYS[kind] - _OPTIONAL.get(kind, set()):
-        if k not in spec:
-            raise ScenarioError(f"{where}.{k}: required key of a {kind} signal is missing")
-    if kind == "constant":
-        c = _num(spec, "value", where)
+    sig = build(KINDS[kind], {k: v for k, v in spec.items() if k != "type"}, where, ScenarioError)
+    if isinstance(sig, Constant):
+        c = sig.value
         return lambda t: c
-    if kind == "steps":
-        ts, vs = spec["times_s"], spec["values"]
-        if not isinstance(ts, list) or not isinstance(vs, list) or len(ts) != len(vs) or not ts:
+    if isinstance(sig, Steps):
+        if len(sig.times_s) != len(sig.values) or not sig.times_s:
             raise ScenarioError(f"{where}: times_s and values must be lists of equal, non-zero length")
-        ts_a = np.array([_num({"t": x}, "t", f"{where}.times_s") for x in ts])
-        vs_a = [_num({"v": x}, "v", f"{where}.values") for x in vs]
+        ts_a = np.array(sig.times_s)
+        vs_a = list(sig.values)
         if np.any(np.diff(ts_a) <= 0):
-            raise ScenarioError(f"{where}.times_s = {ts}: must be strictly increasing")
+            raise ScenarioError(f"{where}.times_s = {list(sig.times_s)}: must be strictly increasing")
 
         def steps(t):
             i = int(np.searchsorted(ts_a, t + 1e-12, side="right")) - 1
             return vs_a[max(i, 0)]
         return steps
-    if kind == "ramp":
-        t0, t1, v0, v1 = (_num(spec, k, where) for k in ("t0_s", "t1_s", "v0", "v1"))
-        if t1 <= t0:
-            raise ScenarioError(f"{where}.t1_s = {t1}: must be > t0_s = {t0}")
+    if isinstance(sig, Ramp):
+        t0, t1, v0, v1 = sig.t0_s, sig.t1_s, sig.v0, sig.v1
+        _after(t1, t0, where)
         return lambda t: v0 if t <= t0 else (v1 if t >= t1 else v0 + (v1 - v0) * (t - t0) / (t1 - t0))
-    if kind == "chirp":
-        off, amp = _num(spec, "offset", where), _num(spec, "amplitude", where)
-        f0, f1 = _num(spec, "f0_hz", where, positive=True), _num(spec, "f1_hz", where, positive=True)
-        t0 = _num(spec, "t0_s", where) if "t0_s" in spec else 0.0
-        t1 = _num(spec, "t1_s", where)
-        if t1 <= t0:
-            raise ScenarioError(f"{where}.t1_s = {t1}: must be > t0_s = {t0}")
+    if isinstance(sig, Chirp):
+        off, amp, f0, f1, t0, t1 = sig.offset, sig.amplitude, sig.f0_hz, sig.f1_hz, sig.t0_s, sig.t1_s
+        _after(t1, t0, where)
         k = (f1 - f0) / (t1 - t0)
 
         def chirp(t):
@@ -94,29 +126,25 @@ def build_signal(spec: Any, where: str, base_dir: pathlib.Path | None = None) ->
             tau = t - t0
             return off + amp * math.sin(2 * math.pi * (f0 * tau + 0.5 * k * tau * tau))
         return chirp
-    if kind == "sine":
-        off, amp = _num(spec, "offset", where), _num(spec, "amplitude", where)
-        per = _num(spec, "period_s", where, positive=True)
-        ph = math.radians(_num(spec, "phase_deg", where)) if "phase_deg" in spec else 0.0
+    if isinstance(sig, Sine):
+        off, amp, per = sig.offset, sig.amplitude, sig.period_s
+        ph = deg_to_rad(sig.phase_deg)
         return lambda t: off + amp * math.sin(2 * math.pi * t / per + ph)
-    if kind == "square":
-        off, amp = _num(spec, "offset", where), _num(spec, "amplitude", where)
-        per = _num(spec, "period_s", where, positive=True)
-        t0 = _num(spec, "t0_s", where) if "t0_s" in spec else 0.0
+    if isinstance(sig, Square):
+        off, amp, per, t0 = sig.offset, sig.amplitude, sig.period_s, sig.t0_s
 
         def square(t):
             if t < t0:
                 return off
             return off + (amp if ((t - t0) % per) < per / 2 else -amp)
         return square
-    if kind == "table":
-        path = pathlib.Path(str(spec["path"]))
+    if isinstance(sig, Table):
+        path = pathlib.Path(sig.path)
         if not path.is_absolute() and base_dir is not None:
             path = base_dir / path
         if not path.is_file():
-            raise ScenarioError(f"{where}.path = {str(spec['path'])!r}: file not found")
-        tcol = spec.get("time_column", "t_s")
-        vcol = spec["value_column"]
+            raise ScenarioError(f"{where}.path = {sig.path!r}: file not found")
+        tcol, vcol = sig.time_column, sig.value_column
         with open(path, newline="") as fh:
             rd = csv.DictReader(fh)
             for col in (tcol, vcol):
@@ -133,10 +161,5 @@ def build_signal(spec: Any, where: str, base_dir: pathlib.Path | None = None) ->
             raise ScenarioError(f"{path.name}: column {tcol!r} must hold at least 2 strictly increasing times")
         ta, va = np.array(ts), np.array(vs)
         return lambda t: float(np.interp(t, ta, va))
-    if kind == "mirror":
-        of = spec["of"]
-        if isinstance(of, bool) or not isinstance(of, int) or of < 0:
-            raise ScenarioError(f"{where}.of = {of!r}: must be the index (0-based) of another valve")
-        about = _num(spec, "about", where) if "about" in spec else 5.0
-        return ("mirror", of, about)
-    raise ScenarioError(f"{where}.type = {kind!r}: not handled")  # pragma: no cover
+    assert isinstance(sig, Mirror)
+    return ("mirror", sig.of, sig.about)
