@@ -48,6 +48,7 @@ import math
 import numpy as np
 
 from pamtwin.log.runlog import RunLog
+from pamtwin.units import rad_to_deg
 
 
 @dataclasses.dataclass(frozen=True)
@@ -148,7 +149,7 @@ def compute(t, r_deg, y_deg, settings: MetricSettings | None = None) -> dict:
 def log_metrics(log: RunLog, settings: MetricSettings | None = None) -> dict:
     """Metrics of a run log (its ``angle_ref_rad`` against ``angle_rad``)."""
     sig = log.signals
-    res = compute(sig["t_s"], np.degrees(sig["angle_ref_rad"]), np.degrees(sig["angle_rad"]), settings)
+    res = compute(sig["t_s"], rad_to_deg(sig["angle_ref_rad"]), rad_to_deg(sig["angle_rad"]), settings)
     res["source"] = log.source
     return res
 

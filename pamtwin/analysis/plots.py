@@ -5,6 +5,8 @@ import pathlib
 
 import numpy as np
 
+from pamtwin.units import pa_abs_to_bar_gauge, rad_to_deg
+
 
 def _plt():
     import matplotlib
@@ -17,7 +19,7 @@ def run_figure(signals: dict, path: str | pathlib.Path, title: str, atmospheric_
     """Angle and reference, error, pressures and valve voltages, as the paper plots them."""
     plt = _plt()
     t = signals["t_s"]
-    a, r = np.degrees(signals["angle_rad"]), np.degrees(signals["angle_ref_rad"])
+    a, r = rad_to_deg(signals["angle_rad"]), rad_to_deg(signals["angle_ref_rad"])
     fig, ax = plt.subplots(4, 1, figsize=(9, 9), sharex=True, constrained_layout=True)
     ax[0].plot(t, r, color="0.4", lw=1.2, ls="--", label="reference")
     ax[0].plot(t, a, color="C0", lw=1.4, label="angle")
@@ -28,7 +30,7 @@ def run_figure(signals: dict, path: str | pathlib.Path, title: str, atmospheric_
     ax[1].plot(t, r - a, color="C3", lw=1.0)
     ax[1].axhline(0, color="0.6", lw=0.6)
     ax[1].set_ylabel("error (deg)")
-    to_bar = lambda p: (p - atmospheric_pa) / 1e5  # noqa: E731
+    to_bar = lambda p: pa_abs_to_bar_gauge(p, atmospheric_pa)  # noqa: E731
     ax[2].plot(t, to_bar(signals["p1_pa"]), color="C0", lw=1.2, label="p1")
     ax[2].plot(t, to_bar(signals["p2_pa"]), color="C1", lw=1.2, label="p2")
     if "p1_ref_pa" in signals and not np.allclose(signals["p1_ref_pa"], signals["p1_pa"]):

@@ -19,6 +19,7 @@ from pamtwin.analysis.plots import run_figure, xy_figure
 from pamtwin.progress import Progress
 from pamtwin.run.loop import run_scenario
 from pamtwin.run.scenario import load_scenario
+from pamtwin.units import rad_to_deg
 
 #: (scenario, metric key, paper value, kind, note). kind: "rel25" = within 25 % of the paper,
 #: "max" = at most the paper's bound, "info" = shown, no target.
@@ -67,10 +68,10 @@ def run_one(name: str, sets=(), duration_s: float | None = None) -> tuple[dict, 
     # the paper's errors are those of tracking, so the first second is left out
     settings = MetricSettings(t_start_s=TRACKING_START_S) if sc.reference and sc.reference.get("type") == "sine" \
         else MetricSettings()
-    m = compute(sig["t_s"], np.degrees(sig["angle_ref_rad"]), np.degrees(sig["angle_rad"]), settings)
+    m = compute(sig["t_s"], rad_to_deg(sig["angle_ref_rad"]), rad_to_deg(sig["angle_rad"]), settings)
     if name.startswith("mass-") and len(sig["t_s"]):
         t = sig["t_s"]
-        e = np.abs(np.degrees(sig["angle_ref_rad"] - sig["angle_rad"]))
+        e = np.abs(rad_to_deg(sig["angle_ref_rad"] - sig["angle_rad"]))
         m["max_error_before_load_deg"] = float(e[(t >= 2) & (t < 10)].max())
         m["max_error_after_load_deg"] = float(e[t >= 10].max())
         m["max_error_last_4s_deg"] = float(e[t >= t[-1] - 4].max())

@@ -10,6 +10,8 @@ import math
 import os
 import time
 
+from pamtwin.units import pa_abs_to_bar_gauge, rad_to_deg
+
 #: Metric keys copied from ``pamtwin.analysis.metrics.compute`` into the table (empty when absent).
 METRIC_KEYS = ("max_error_deg", "rms_error_deg", "rise_time_s", "settling_time_s", "steady_state_error_deg",
                "positive_overshoot_pct", "negative_overshoot_pct", "max_error_switching_deg",
@@ -38,7 +40,7 @@ def metrics_of(t, ref_rad, angle_rad, settings: dict | None = None) -> dict:
     out["n_steps"] = None
     if len(t) < 2:
         return out
-    m = compute(np.asarray(t), np.degrees(np.asarray(ref_rad)), np.degrees(np.asarray(angle_rad)),
+    m = compute(np.asarray(t), rad_to_deg(np.asarray(ref_rad)), rad_to_deg(np.asarray(angle_rad)),
                 MetricSettings(**(settings or {})))
     for k in METRIC_KEYS:
         if k in m:
@@ -90,10 +92,10 @@ def run_point(task: dict) -> dict:
     row["t_end_s"] = (t[-1] + dt) if t else 0.0
     if last:
         atm = task.get("atmospheric_pa", 101325.0)
-        row["final_angle_deg"] = math.degrees(last["angle_rad"])
-        row["final_p1_bar_gauge"] = (last["p1_pa"] - atm) / 1e5
-        row["final_p2_bar_gauge"] = (last["p2_pa"] - atm) / 1e5
-    row["max_abs_angle_deg"] = math.degrees(peak[0]) if t else None
+        row["final_angle_deg"] = rad_to_deg(last["angle_rad"])
+        row["final_p1_bar_gauge"] = pa_abs_to_bar_gauge(last["p1_pa"], atm)
+        row["final_p2_bar_gauge"] = pa_abs_to_bar_gauge(last["p2_pa"], atm)
+    row["max_abs_angle_deg"] = rad_to_deg(peak[0]) if t else None
     lim = task.get("angle_limit_rad")
     row["hit_stop"] = (peak[0] >= 0.97 * lim) if (t and lim) else None
     row["sim_wall_s"] = sim_wall

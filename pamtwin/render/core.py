@@ -71,6 +71,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from pamtwin.errors import PamtwinError, SimulationDiverged
+from pamtwin.units import pa_abs_to_bar_gauge, rad_to_deg
 
 BACKENDS = ("egl", "osmesa")
 BACKENDS_ENV = "PAMTWIN_RENDER_BACKENDS"
@@ -588,9 +589,9 @@ class _Sink:
 
 
 def _values_line(label: str, t: float, angle: float, ref: float | None, p: Sequence[float], atm: float) -> str:
-    ref_txt = f"ref {math.degrees(ref):+7.2f}" if ref is not None else "ref    n/a"
-    return (f"{label}t {t:6.3f} s  angle {math.degrees(angle):+7.2f}  {ref_txt} deg  "
-            f"p1 {(p[0] - atm) / 1e5:5.2f}  p2 {(p[1] - atm) / 1e5:5.2f} bar g")
+    ref_txt = f"ref {rad_to_deg(ref):+7.2f}" if ref is not None else "ref    n/a"
+    return (f"{label}t {t:6.3f} s  angle {rad_to_deg(angle):+7.2f}  {ref_txt} deg  "
+            f"p1 {pa_abs_to_bar_gauge(p[0], atm):5.2f}  p2 {pa_abs_to_bar_gauge(p[1], atm):5.2f} bar g")
 
 
 _WHITE = (255, 255, 255)

@@ -24,7 +24,7 @@ from pamtwin.errors import ScenarioError
 from pamtwin.params import TestbedParams, load_params, with_overrides
 from pamtwin.run.signals import build_signal
 from pamtwin.twin.core import tube_volume_m3
-from pamtwin.units import BAR_PA, deg_to_rad
+from pamtwin.units import bar_gauge_to_pa_abs, bar_to_pa, deg_to_rad, pa_abs_to_bar_gauge
 
 
 @dataclasses.dataclass(frozen=True)
@@ -85,7 +85,7 @@ def _hinf(center: float, radius: float, dt: float):
 def make_controller(cs: ControllerSettings, nominal, dt: float, atmospheric_pa: float):
     """Build the controller named by ``cs.type`` on ``nominal``."""
     from controllers import CascadeConfig, CascadeController, PIDCascade, PIDCascadeConfig, ValvePID, ValvePIDLaw
-    pm = atmospheric_pa + cs.pm_bar * BAR_PA
+    pm = bar_gauge_to_pa_abs(cs.pm_bar, atmospheric_pa)
     if cs.type == "valve-pid":
         gains = {k: v for k, v in (("kp_v_rad", cs.kp), ("ki_v_rad_s", cs.ki), ("kd_v_s_rad", cs.kd)) if v is not None}
         return ValvePID(nominal, ValvePIDLaw(sample_time_s=dt, **gains))
@@ -117,7 +117,7 @@ class ClosedLoopDriver:
             nom_p = with_overrides(params, overrides) if overrides else params
         self.nominal = nominal_plant(nom_p, self.cs.nominal_payload_kg, self.cs.nominal_tube)
         self.dt = params.sim.control_dt_s
-        supply_bar = (params.valve.supply_pa - params.gas.atmospheric_pa) / BAR_PA
+        supply_bar = pa_abs_to_bar_gauge(params.valve.supply_pa, params.gas.atmospheric_pa)
         if not 0.2 <= self.cs.pm_bar <= supply_bar - 0.2:
             raise ScenarioError(f"controller.pm_bar = {self.cs.pm_bar}: must lie between 0.2 bar and the supply less "
                                 f"0.2 bar ({supply_bar - 0.2:.2f} bar gauge), so both muscles can move around it")
@@ -137,7 +137,7 @@ class ClosedLoopDriver:
         nz = self.cs.noise
         self.rng = np.random.default_rng(nz.seed)
         self.angle_std = deg_to_rad(nz.angle_std_deg)
-        self.p_std = nz.pressure_std_bar * BAR_PA
+        self.p_std = bar_to_pa(nz.pressure_std_bar)
         self.quantum = 2 * math.pi / nz.encoder_counts_per_rev if nz.encoder_counts_per_rev else 0.0
         self.k = 0
         self.ctrl_time_s = 0.0   # wall time spent in the controller's step, for the run summary

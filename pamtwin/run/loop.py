@@ -24,7 +24,7 @@ from pamtwin.progress import Progress
 from pamtwin.run.scenario import Scenario, resolved
 from pamtwin.run.signals import build_signal
 from pamtwin.twin.core import Twin
-from pamtwin.units import bar_gauge_to_pa_abs, deg_to_rad
+from pamtwin.units import bar_gauge_to_pa_abs, deg_to_rad, pa_abs_to_bar_gauge, rad_to_deg
 
 
 class Interrupted(KeyboardInterrupt):
@@ -217,10 +217,10 @@ def _run(sc, twin: Twin, p: TestbedParams, out, progress, on_sample) -> RunResul
     wall = time.perf_counter() - wall0
     summary = {"scenario": sc.name, "samples": n, "duration_s": n * dt, "wall_s": wall,
                "real_time_factor": (n * dt / wall) if wall > 0 else math.inf,
-               "final_angle_deg": math.degrees(twin.angle_rad),
-               "final_pressures_bar_gauge": [(x - atm) / 1e5 for x in twin.pressures_pa()]}
+               "final_angle_deg": rad_to_deg(twin.angle_rad),
+               "final_pressures_bar_gauge": [pa_abs_to_bar_gauge(x, atm) for x in twin.pressures_pa()]}
     if sc.kind == "closed-loop" and n:
-        summary["max_abs_error_deg"] = math.degrees(max_err)
+        summary["max_abs_error_deg"] = rad_to_deg(max_err)
         if getattr(driver, "ctrl_steps", 0):
             summary["controller_us_per_step"] = 1e6 * driver.ctrl_time_s / driver.ctrl_steps
     return RunResult(pathlib.Path(out) if out else None, status, n, n * dt, wall, reason, summary)
