@@ -59,8 +59,10 @@ import time
 
 import numpy as np
 
+from pamtwin.config import parse_key_value
 from pamtwin.errors import PamtwinError
 from pamtwin.log.runlog import RunLog
+from pamtwin.units import pa_to_bar, rad_to_deg
 
 SIGNALS: dict[str, tuple[str, str]] = {
     "angle": ("angle_rad", "rad"), "velocity": ("velocity_rad_s", "rad/s"),
@@ -212,7 +214,7 @@ def step_metrics(sig: dict) -> dict | None:
     if ang is None or ref is None or not np.isfinite(ref).all() or np.array_equal(ref, ang):
         return None
     ok = np.isfinite(ang)
-    m = compute(sig["t_s"][ok], np.degrees(ref[ok]), np.degrees(ang[ok]))
+    m = compute(sig["t_s"][ok], rad_to_deg(ref[ok]), rad_to_deg(ang[ok]))
     res = {k: m[k] for k in _METRIC_KEYS if k in m}
     res["steps"] = len(m.get("steps", []))
     return res
@@ -281,10 +283,8 @@ _TOL = re.compile(r"^\s*(rmse|max|fit)\s*(<=|<|>=|>|:)\s*([-+0-9.eE]+)\s*%?\s*$"
 
 def parse_tolerance(text: str) -> Tolerance:
     """``angle=0.01`` (RMSE <= 0.01 rad), ``p1=rmse<5000``, ``angle=max<0.05``, ``angle=fit>95``, ``all=fit>95``."""
-    if "=" not in text:
-        raise CompareError(f"--tolerance {text!r}: must be SIGNAL=VALUE or SIGNAL=fit>PCT (signals: "
-                           f"{', '.join(SIGNALS)}, all)")
-    name, spec = (s.strip() for s in text.split("=", 1))
+    name, spec = parse_key_value(text, "--tolerance", CompareError, "SIGNAL=VALUE or SIGNAL=fit>PCT",
+                                 f" (signals: {', '.join(SIGNALS)}, all)")
     if name not in SIGNALS and name != "all":
         from pamtwin.config import nearest
         raise CompareError(f"--tolerance {text!r}: unknown signal {name!r}{nearest(name, list(SIGNALS) + ['all'])}")
@@ -343,7 +343,7 @@ def compare_logs(a: RunLog, b: RunLog, lag: bool = False, max_lag_s: float = 1.0
     return out
 
 
-_DISPLAY = {"rad": (np.degrees, "deg"), "rad/s": (np.degrees, "deg/s"), "Pa": (lambda x: x / 1e5, "bar abs"),
+_DISPLAY = {"rad": (rad_to_deg, "deg"), "rad/s": (rad_to_deg, "deg/s"), "Pa": (pa_to_bar, "bar abs"),
             "m": (lambda x: x * 1e3, "mm")}
 
 

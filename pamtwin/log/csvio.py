@@ -51,8 +51,10 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from pamtwin.config import parse_key_value
 from pamtwin.errors import PamtwinError
 from pamtwin.log.runlog import OPTIONAL_FIELDS, SAMPLE_FIELDS, RunLogWriter, read_log
+from pamtwin.units import BAR_PA
 
 
 class HardwareImportError(PamtwinError, ValueError):
@@ -70,7 +72,7 @@ FIELD_KINDS: dict[str, str] = {
     "s1_m": "length", "s2_m": "length", "tau_ref_nm": "torque", "tau_ext_nm": "torque", "gap": "flag",
 }
 #: unit name -> (kind, factor to SI, absolute?) ; pressures: absolute? False = gauge
-_PRESSURE = {"Pa": 1.0, "kPa": 1e3, "MPa": 1e6, "bar": 1e5, "mbar": 1e2, "psi": PSI_PA}
+_PRESSURE = {"Pa": 1.0, "kPa": 1e3, "MPa": 1e6, "bar": BAR_PA, "mbar": 1e2, "psi": PSI_PA}
 UNITS: dict[str, tuple[str, float]] = {
     "s": ("time", 1.0), "ms": ("time", 1e-3), "us": ("time", 1e-6), "ns": ("time", 1e-9), "min": ("time", 60.0),
     "rad": ("angle", 1.0), "deg": ("angle", math.pi / 180), "mrad": ("angle", 1e-3),
@@ -479,10 +481,8 @@ def parse_pairs(items: Sequence[str] | None, what: str) -> dict[str, str]:
     out: dict[str, str] = {}
     for it in items or ():
         for part in [it] if what != "--map" else re.split(r"\s*,\s*(?=[^=,]+=)", it):
-            if "=" not in part:
-                raise HardwareImportError(f"{what} {part!r}: must be COLUMN=VALUE")
-            k, v = part.split("=", 1)
-            out[k.strip()] = v.strip()
+            k, v = parse_key_value(part, what, HardwareImportError, "COLUMN=VALUE")
+            out[k] = v
     return out
 
 
