@@ -129,7 +129,7 @@ def build(cls, raw: Any, where: str, error: type[Exception]):
         raw = {}
     if not isinstance(raw, dict):
         raise error(f"{where or 'file'} = {raw!r}: must be a mapping of keys to values")
-    fields = _fields(cls)
+    fields = file_fields(cls)
     for k in raw:
         if k not in fields:
             raise error(f"{where + '.' if where else ''}{k}: unknown key{nearest(str(k), fields)}")
@@ -145,8 +145,8 @@ def build(cls, raw: Any, where: str, error: type[Exception]):
     return cls(**out)
 
 
-def _fields(cls) -> dict[str, dataclasses.Field]:
-    """The fields of ``cls`` that a file may set."""
+def file_fields(cls) -> dict[str, dataclasses.Field]:
+    """The fields of the config dataclass ``cls`` that a file may set (all but the internal ones)."""
     return {f.name: f for f in dataclasses.fields(cls) if not f.metadata.get("internal")}
 
 
@@ -169,7 +169,7 @@ def _convert(tp, raw, path, md, error):
             return ()
         if not isinstance(v, (list, tuple)):
             el = args[0]
-            of = (" of mappings with " + ", ".join(_fields(el)) if dataclasses.is_dataclass(el)
+            of = (" of mappings with " + ", ".join(file_fields(el)) if dataclasses.is_dataclass(el)
                   else {float: " of numbers", int: " of integers"}.get(el, ""))
             raise error(f"{path} = {v!r}: must be a list{of}")
         if not var and len(v) != len(args):
@@ -205,7 +205,7 @@ def set_dotted(raw: dict, key: str, value: Any, error, root_cls=None) -> None:
     cur, cls = raw, root_cls
     for i, part in enumerate(parts):
         if cls is not None and dataclasses.is_dataclass(cls):
-            names = _fields(cls)
+            names = file_fields(cls)
             if part not in names:
                 raise error(f"--set {key}: unknown key '{'.'.join(parts[:i + 1])}'{nearest(part, names)}")
             nxt = typing.get_type_hints(cls)[part]

@@ -113,7 +113,7 @@ def test_scenario_builds_typed_payload_changes_and_flat_params():
 @pytest.mark.parametrize("text,match", [
     ("noequals", r"^--set 'noequals': must be key=value$"),
     ("=1", r"^--set '=1': must be key=value$"),
-    ("initial.angle_dg=1", r"^--set initial.angle_dg: unknown key 'initial.angle_dg'; did you mean 'angle_deg'"),
+    ("initial.angle_dg=1", r"^initial.angle_dg: unknown key; did you mean 'angle_deg'"),
 ])
 def test_scenario_set_options(text, match):
     with pytest.raises(ScenarioError, match=match):

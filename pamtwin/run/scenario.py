@@ -12,7 +12,8 @@ import dataclasses
 import pathlib
 from typing import Any, Mapping, Sequence
 
-from pamtwin.config import build, field, load_yaml, nearest, parse_key_value, parse_scalar, set_dotted, to_plain
+from pamtwin.config import (build, field, file_fields, load_yaml, nearest, parse_key_value, parse_scalar, set_dotted,
+                            to_plain)
 from pamtwin.errors import ScenarioError
 from pamtwin.resources import data_path
 from pamtwin.run.signals import build_signal
@@ -121,7 +122,12 @@ def load_scenario(name_or_path: str | pathlib.Path, sets: Sequence[str] = (),
                 raw["params"] = {}
             raw["params"][key[len("params."):]] = val
         else:
-            set_dotted(raw, key, val, ScenarioError, Scenario)
+            # the top key here; deeper ones are checked by build, with the messages a file gets
+            top = key.split(".")[0]
+            allowed = file_fields(Scenario)
+            if top not in allowed:
+                raise ScenarioError(f"--set {key}: unknown key '{top}'{nearest(top, allowed)}")
+            set_dotted(raw, key, val, ScenarioError)
     if duration_s is not None:
         raw["duration_s"] = duration_s
     return _validate(raw, path.resolve().parent)
@@ -139,5 +145,5 @@ def scenario_from_dict(raw: Mapping[str, Any], base_dir: str | pathlib.Path = ".
 
 def resolved(sc: Scenario) -> dict:
     """The scenario as logged: every field with its value after overrides."""
-    d = {f.name: to_plain(getattr(sc, f.name)) for f in dataclasses.fields(sc) if not f.metadata.get("internal")}
+    d = {name: to_plain(getattr(sc, name)) for name in file_fields(Scenario)}
     return d
