@@ -14,7 +14,8 @@ from typing import Any, Mapping, Sequence
 
 from pamtwin.config import (build, field, file_fields, load_yaml, nearest, parse_key_value, parse_scalar, set_dotted,
                             to_plain)
-from pamtwin.errors import ScenarioError
+from pamtwin.errors import ParameterError, ScenarioError
+from pamtwin.params import TestbedParams
 from pamtwin.resources import data_path
 from pamtwin.run.signals import build_signal
 
@@ -114,9 +115,8 @@ def load_scenario(name_or_path: str | pathlib.Path, sets: Sequence[str] = (),
         key, value = parse_key_value(item, "--set", ScenarioError, "key=value")
         val = parse_scalar(value)
         if key.startswith("params."):
-            from pamtwin.params import TestbedParams
             sub = {}
-            set_dotted(sub, key[len("params."):], val, _param_error_as_scenario, TestbedParams)
+            set_dotted(sub, key[len("params."):], val, ParameterError, TestbedParams)
             raw.setdefault("params", {})
             if not isinstance(raw["params"], dict):
                 raw["params"] = {}
@@ -131,11 +131,6 @@ def load_scenario(name_or_path: str | pathlib.Path, sets: Sequence[str] = (),
     if duration_s is not None:
         raw["duration_s"] = duration_s
     return _validate(raw, path.resolve().parent)
-
-
-def _param_error_as_scenario(msg):
-    from pamtwin.errors import ParameterError
-    return ParameterError(msg)
 
 
 def scenario_from_dict(raw: Mapping[str, Any], base_dir: str | pathlib.Path = ".") -> Scenario:
