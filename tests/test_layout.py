@@ -207,11 +207,12 @@ def test_no_private_cross_module_import():
 
 
 CAMPAIGNS = sorted(m for m in MODULES if m.split(".")[:2] == ["pamtwin", "campaigns"])
-#: what each campaigns module must not import (its function-level imports keep these out)
-HEAVY = {"campaigns": ("mujoco", "distributed", "matplotlib", "numpy"),
-         "spec": ("mujoco", "distributed", "matplotlib", "numpy"),
-         "plan": ("mujoco", "distributed", "matplotlib", "numpy"),
-         "table": ("mujoco", "distributed", "matplotlib", "numpy"),
+#: what each campaigns module must not import (its function-level imports keep these out).
+#: numpy is allowed: the scenario's signals, which a plan resolves, are numpy code.
+HEAVY = {"campaigns": ("mujoco", "distributed", "matplotlib"),
+         "spec": ("mujoco", "distributed", "matplotlib"),
+         "plan": ("mujoco", "distributed", "matplotlib"),
+         "table": ("mujoco", "distributed", "matplotlib"),
          "worker": ("mujoco", "distributed", "matplotlib"),
          "runner": ("mujoco", "distributed", "matplotlib"),
          "plots": ("mujoco", "distributed", "matplotlib"),

@@ -66,9 +66,10 @@ from typing import Mapping
 import numpy as np
 
 from pamtwin.analysis.metrics import STEP_SUMMARY_KEYS, step_response_summary
-from pamtwin.config import nearest
+from pamtwin.config import nearest, parse_key_value
 from pamtwin.errors import PamtwinError
 from pamtwin.log import RunLog, finite_signal, gap_mask, read_log, resample, same_times
+from pamtwin.units import pa_to_bar, rad_to_deg
 
 SIGNALS: dict[str, tuple[str, str]] = {
     "angle": ("angle_rad", "rad"), "velocity": ("velocity_rad_s", "rad/s"),
@@ -277,10 +278,8 @@ _TOL = re.compile(r"^\s*(rmse|max|fit)\s*(<=|<|>=|>|:)\s*([-+0-9.eE]+)\s*%?\s*$"
 
 def parse_tolerance(text: str) -> Tolerance:
     """``angle=0.01`` (RMSE <= 0.01 rad), ``p1=rmse<5000``, ``angle=max<0.05``, ``angle=fit>95``, ``all=fit>95``."""
-    if "=" not in text:
-        raise CompareError(f"--tolerance {text!r}: must be SIGNAL=VALUE or SIGNAL=fit>PCT (signals: "
-                           f"{', '.join(SIGNALS)}, all)")
-    name, spec = (s.strip() for s in text.split("=", 1))
+    name, spec = parse_key_value(text, "--tolerance", CompareError, "SIGNAL=VALUE or SIGNAL=fit>PCT",
+                                 f" (signals: {', '.join(SIGNALS)}, all)")
     if name not in SIGNALS and name != "all":
         raise CompareError(f"--tolerance {text!r}: unknown signal {name!r}{nearest(name, list(SIGNALS) + ['all'])}")
     try:
@@ -383,7 +382,7 @@ def compare_logs(a: RunLog | str | pathlib.Path, b: RunLog | str | pathlib.Path,
     return res
 
 
-_DISPLAY = {"rad": (np.degrees, "deg"), "rad/s": (np.degrees, "deg/s"), "Pa": (lambda x: x / 1e5, "bar abs"),
+_DISPLAY = {"rad": (rad_to_deg, "deg"), "rad/s": (rad_to_deg, "deg/s"), "Pa": (pa_to_bar, "bar abs"),
             "m": (lambda x: x * 1e3, "mm")}
 
 

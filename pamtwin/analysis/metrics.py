@@ -56,6 +56,7 @@ import numpy as np
 
 from pamtwin.log import RunLog, finite_signal
 from pamtwin.log.contract import has_reference
+from pamtwin.units import rad_to_deg
 
 
 @dataclasses.dataclass(frozen=True)

@@ -22,8 +22,9 @@ from typing import Any
 from pamtwin.config import build, field, load_yaml, nearest, parse_scalar
 from pamtwin.errors import PamtwinError
 from pamtwin.run.scenario import Scenario, bundled
+from pamtwin.resources import data_path
 
-CAMPAIGNS_DIR = pathlib.Path(__file__).resolve().parent
+CAMPAIGNS_DIR = data_path("campaigns")
 
 #: Metric keys of ``pamtwin.analysis.metrics.compute`` that the results table has a column for.
 METRIC_KEYS = ("max_error_deg", "rms_error_deg", "rise_time_s", "settling_time_s", "steady_state_error_deg",

@@ -19,6 +19,7 @@ from pamtwin.campaigns.spec import METRIC_KEYS
 from pamtwin.errors import SimulationDiverged
 from pamtwin.params import load_params
 from pamtwin.run.scenario import scenario_from_dict
+from pamtwin.units import pa_abs_to_bar_gauge, rad_to_deg
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,7 +67,7 @@ def metrics_of(t, ref_rad, angle_rad, settings: dict | None = None) -> tuple[dic
     """The table's metrics (METRIC_KEYS -> value or None) and step count, as ``pamtwin.analysis.report.run_one`` computes them."""
     if len(t) < 2:
         return {k: None for k in METRIC_KEYS}, None
-    m = compute(np.asarray(t), np.degrees(np.asarray(ref_rad)), np.degrees(np.asarray(angle_rad)),
+    m = compute(np.asarray(t), rad_to_deg(np.asarray(ref_rad)), rad_to_deg(np.asarray(angle_rad)),
                 MetricSettings(**(settings or {})))
     return {k: float(m[k]) if k in m else None for k in METRIC_KEYS}, len(m.get("steps", []))
 
@@ -111,13 +112,13 @@ def run_point(task: PointTask) -> PointResult:
     final = {}
     if last:
         atm = task.atmospheric_pa
-        final = {"final_angle_deg": math.degrees(last["angle_rad"]),
-                 "final_p1_bar_gauge": (last["p1_pa"] - atm) / 1e5,
-                 "final_p2_bar_gauge": (last["p2_pa"] - atm) / 1e5}
+        final = {"final_angle_deg": rad_to_deg(last["angle_rad"]),
+                 "final_p1_bar_gauge": pa_abs_to_bar_gauge(last["p1_pa"], atm),
+                 "final_p2_bar_gauge": pa_abs_to_bar_gauge(last["p2_pa"], atm)}
     lim = task.angle_limit_rad
     wall = time.perf_counter() - t0
     return PointResult(
         run_id=task.run_id, status=status, error=error, metrics=metrics, n_steps=n_steps, samples=len(t),
-        t_end_s=t_end, **final, max_abs_angle_deg=math.degrees(peak[0]) if t else None,
+        t_end_s=t_end, **final, max_abs_angle_deg=rad_to_deg(peak[0]) if t else None,
         hit_stop=(peak[0] >= 0.97 * lim) if (t and lim) else None, sim_wall_s=sim_wall, wall_s=wall,
         real_time_factor=t_end / wall if wall > 0 else None, worker_pid=os.getpid(), log=task.log or "")

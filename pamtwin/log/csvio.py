@@ -51,13 +51,14 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from pamtwin.config import nearest
+from pamtwin.config import nearest, parse_key_value
 from pamtwin.errors import PamtwinError
 from pamtwin.log.contract import ALL_FIELDS, HOLD_FIELDS, contract_order, field_unit, fill_references, fill_required
 from pamtwin.log.reader import RunLog, read_log
 from pamtwin.log.signals import resample
 from pamtwin.log.writer import write_log
 from pamtwin.params import TestbedParams, load_params
+from pamtwin.units import BAR_PA
 
 
 class HardwareImportError(PamtwinError, ValueError):
@@ -73,7 +74,7 @@ FIELD_KINDS: dict[str, str] = {
     "s1_m": "length", "s2_m": "length", "tau_ref_nm": "torque", "tau_ext_nm": "torque", "gap": "flag",
 }
 #: unit name -> (kind, factor to SI, absolute?) ; pressures: absolute? False = gauge
-_PRESSURE = {"Pa": 1.0, "kPa": 1e3, "MPa": 1e6, "bar": 1e5, "mbar": 1e2, "psi": PSI_PA}
+_PRESSURE = {"Pa": 1.0, "kPa": 1e3, "MPa": 1e6, "bar": BAR_PA, "mbar": 1e2, "psi": PSI_PA}
 UNITS: dict[str, tuple[str, float]] = {
     "s": ("time", 1.0), "ms": ("time", 1e-3), "us": ("time", 1e-6), "ns": ("time", 1e-9), "min": ("time", 60.0),
     "rad": ("angle", 1.0), "deg": ("angle", math.pi / 180), "mrad": ("angle", 1e-3),
@@ -435,10 +436,8 @@ def parse_pairs(items: Sequence[str] | None, what: str) -> dict[str, str]:
     out: dict[str, str] = {}
     for it in items or ():
         for part in [it] if what != "--map" else re.split(r"\s*,\s*(?=[^=,]+=)", it):
-            if "=" not in part:
-                raise HardwareImportError(f"{what} {part!r}: must be COLUMN=VALUE")
-            k, v = part.split("=", 1)
-            out[k.strip()] = v.strip()
+            k, v = parse_key_value(part, what, HardwareImportError, "COLUMN=VALUE")
+            out[k] = v
     return out
 
 

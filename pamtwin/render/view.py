@@ -2,7 +2,6 @@
 and :class:`Caption` (text lines on top of a frame)."""
 from __future__ import annotations
 
-import math
 import os
 from typing import Sequence
 
@@ -11,6 +10,7 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from pamtwin.render.backend import GLUnavailable, RenderError, process_backend
+from pamtwin.units import pa_abs_to_bar_gauge, rad_to_deg
 
 #: Muscle colour (a cool-warm map): blue at 0 bar gauge, violet at half, red at the supply pressure.
 LOW_RGBA = np.array([0.15, 0.30, 0.95, 1.0], dtype=np.float32)
@@ -173,9 +173,9 @@ class ArmView:
 
 
 def values_line(label: str, t: float, angle: float, ref: float | None, p: Sequence[float], atm: float) -> str:
-    ref_txt = f"ref {math.degrees(ref):+7.2f}" if ref is not None else "ref    n/a"
-    return (f"{label}t {t:6.3f} s  angle {math.degrees(angle):+7.2f}  {ref_txt} deg  "
-            f"p1 {(p[0] - atm) / 1e5:5.2f}  p2 {(p[1] - atm) / 1e5:5.2f} bar g")
+    ref_txt = f"ref {rad_to_deg(ref):+7.2f}" if ref is not None else "ref    n/a"
+    return (f"{label}t {t:6.3f} s  angle {rad_to_deg(angle):+7.2f}  {ref_txt} deg  "
+            f"p1 {pa_abs_to_bar_gauge(p[0], atm):5.2f}  p2 {pa_abs_to_bar_gauge(p[1], atm):5.2f} bar g")
 
 
 WHITE = (255, 255, 255)

@@ -20,7 +20,7 @@ from pamtwin.config import field
 from pamtwin.params import TestbedParams
 from pamtwin.physics import mechanics
 from pamtwin.physics.line import tube_volume_m3
-from pamtwin.units import BAR_PA
+from pamtwin.units import bar_gauge_to_pa_abs
 
 
 @dataclasses.dataclass(frozen=True)
@@ -80,7 +80,7 @@ def pressure_loop_synthesis(center: float, radius: float, dt: float):
 def make_controller(cs: ControllerSettings, nominal, dt: float, atmospheric_pa: float):
     """Build the controller named by ``cs.type`` on ``nominal``."""
     from controllers import CascadeConfig, CascadeController, PIDCascade, PIDCascadeConfig, ValvePID, ValvePIDLaw
-    pm = atmospheric_pa + cs.pm_bar * BAR_PA
+    pm = bar_gauge_to_pa_abs(cs.pm_bar, atmospheric_pa)
     if cs.type == "valve-pid":
         gains = {k: v for k, v in (("kp_v_rad", cs.kp), ("ki_v_rad_s", cs.ki), ("kd_v_s_rad", cs.kd)) if v is not None}
         return ValvePID(nominal, ValvePIDLaw(sample_time_s=dt, **gains))

@@ -37,7 +37,7 @@ from pamtwin.progress import Progress
 from pamtwin.run.drivers import ClosedLoopDriver, Command, Driver, make_driver
 from pamtwin.run.scenario import Scenario, resolved
 from pamtwin.twin.core import Twin
-from pamtwin.units import bar_gauge_to_pa_abs, deg_to_rad
+from pamtwin.units import bar_gauge_to_pa_abs, deg_to_rad, pa_abs_to_bar_gauge, rad_to_deg
 
 #: Steps between two progress-bar updates of :func:`run_loop`.
 PROGRESS_EVERY = 250
@@ -329,10 +329,10 @@ def run_scenario(sc: Scenario, out: str | pathlib.Path | None, params: TestbedPa
         atm = p.gas.atmospheric_pa
         summary = {"scenario": sc.name, "samples": n, "duration_s": n * dt, "wall_s": wall,
                    "real_time_factor": (n * dt / wall) if wall > 0 else math.inf,
-                   "final_angle_deg": math.degrees(twin.angle_rad),
-                   "final_pressures_bar_gauge": [(x - atm) / 1e5 for x in twin.pressures_pa()]}
+                   "final_angle_deg": rad_to_deg(twin.angle_rad),
+                   "final_pressures_bar_gauge": [pa_abs_to_bar_gauge(x, atm) for x in twin.pressures_pa()]}
         if peak is not None and n:
-            summary["max_abs_error_deg"] = math.degrees(peak.max_abs_rad)
+            summary["max_abs_error_deg"] = rad_to_deg(peak.max_abs_rad)
             if isinstance(driver, ClosedLoopDriver) and driver.ctrl_steps:
                 summary["controller_us_per_step"] = 1e6 * driver.ctrl_time_s / driver.ctrl_steps
         return RunResult(pathlib.Path(out) if out else None, "complete", n, n * dt, wall, "", summary)

@@ -45,7 +45,7 @@ from pamtwin.physics import line, muscle
 from pamtwin.twin.kernels import PamPhysics
 from pamtwin.twin.model import PAM_CLASS, configure_pam_actuators, pam_actuators, testbed_mechanics
 
-DEFAULT_MODEL = MODELS_DIR / "pam_arm.xml"
+DEFAULT_MODEL = MODELS_DIR / "scene.xml"
 _INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4,
                 "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
 _STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION  # includes act, ctrl and qfrc_applied
