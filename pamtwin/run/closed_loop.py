@@ -17,6 +17,7 @@ import functools
 from typing import Any
 
 from pamtwin.config import field
+from pamtwin.errors import ScenarioError
 from pamtwin.params import TestbedParams
 from pamtwin.physics import mechanics
 from pamtwin.physics.line import tube_volume_m3
@@ -34,12 +35,13 @@ class Noise:
 @dataclasses.dataclass(frozen=True)
 class ControllerSettings:
     """Scenario ``controller:`` section (edge units: bar gauge, degrees)."""
-    type: str = field(choices=("cascade", "pid-cascade", "valve-pid"), default="cascade")
+    type: str = field(choices=("cascade", "pid-cascade", "valve-pid", "python"), default="cascade",
+                      doc="python: a plug-in named by entry (pamtwin.run.plugins)")
     pm_bar: float = field("bar", lo=0.1, hi=9, default=4.0, doc="average pressure, gauge")
-    gpc_horizon: int = field("-", lo=1, hi=2000, default=300)
+    gpc_horizon: int = field("-", lo=1, hi=2000, default=300, doc="also the preview length given to a python plug-in")
     gpc_lambda: float = field("-", lo=0, lo_open=True, default=0.09)
     gpc_error_units: str = field(choices=("deg", "rad"), default="rad")
-    preview: bool = field(default=True, doc="GPC sees the future reference")
+    preview: bool = field(default=True, doc="GPC (or a python plug-in) sees the future reference")
     pressure_feedforward: bool = field(default=True, doc="feed dp_ref/dt forward in the pressure loops")
     v_limit_rad_s2: float | None = field("rad/s^2", lo=0, lo_open=True, default=None)
     disk_center: float = field("rad/s", hi=0, default=-100.0)
@@ -52,6 +54,8 @@ class ControllerSettings:
     nominal_payload_kg: float = field("kg", lo=0, default=2.0, doc="design payload of the computed torque")
     nominal_tube: bool = field(default=False, doc="the nominal volume includes the tube")
     noise: Noise = field(default=Noise())
+    entry: Any = field(default=None, doc="python: 'package.module:Factory' (or module.py next to the scenario)")
+    settings: dict[str, Any] = field(default={}, doc="python: keyword arguments of the factory")
 
 
 def nominal_plant(p: TestbedParams, payload_kg: float = 0.0, include_tube: bool = False):
@@ -77,10 +81,15 @@ def pressure_loop_synthesis(center: float, radius: float, dt: float):
     return synthesize_hinf(region=LMIRegion.disk(center, radius), sample_time_s=dt)
 
 
-def make_controller(cs: ControllerSettings, nominal, dt: float, atmospheric_pa: float):
-    """Build the controller named by ``cs.type`` on ``nominal``."""
+def make_controller(cs: ControllerSettings, nominal, dt: float, atmospheric_pa: float, base_dir: str = "."):
+    """Build the controller named by ``cs.type`` on ``nominal`` (a plug-in's module is looked for in ``base_dir``)."""
     from controllers import CascadeConfig, CascadeController, PIDCascade, PIDCascadeConfig, ValvePID, ValvePIDLaw
     pm = bar_gauge_to_pa_abs(cs.pm_bar, atmospheric_pa)
+    if cs.type == "python":
+        return python_controller(cs, nominal, dt, atmospheric_pa, base_dir)
+    if cs.entry is not None or cs.settings:
+        raise ScenarioError(f"controller.{'entry' if cs.entry is not None else 'settings'}: "
+                            f"only for type 'python' (type is {cs.type!r})")
     if cs.type == "valve-pid":
         gains = {k: v for k, v in (("kp_v_rad", cs.kp), ("ki_v_rad_s", cs.ki), ("kd_v_s_rad", cs.kd)) if v is not None}
         return ValvePID(nominal, ValvePIDLaw(sample_time_s=dt, **gains))
@@ -93,3 +102,18 @@ def make_controller(cs: ControllerSettings, nominal, dt: float, atmospheric_pa: 
         sample_time_s=dt, pm_pa=pm, gpc_horizon=cs.gpc_horizon, gpc_lambda=cs.gpc_lambda,
         gpc_error_units=cs.gpc_error_units, gpc_preview=cs.preview, v_limit_rad_s2=cs.v_limit_rad_s2,
         hinf_result=hinf, pressure_feedforward=cs.pressure_feedforward))
+
+
+def python_controller(cs: ControllerSettings, nominal, dt: float, atmospheric_pa: float, base_dir: str = "."):
+    """The plug-in named by ``cs.entry``, wrapped to run like a built-in controller."""
+    from pamtwin.run.plugins import PluginContext, make_plugin
+    if cs.entry is None:
+        raise ScenarioError("controller.entry: required for type 'python' ('package.module:Factory')")
+    pm = bar_gauge_to_pa_abs(cs.pm_bar, atmospheric_pa)
+
+    def torque_loop():
+        from controllers.cascade import TorqueLoop
+        return TorqueLoop(nominal, pressure_loop_synthesis(cs.disk_center, cs.disk_radius, dt), pm, dt,
+                          cs.pressure_feedforward)
+    ctx = PluginContext(dt_s=dt, nominal=nominal, pm_pa=pm, atmospheric_pa=atmospheric_pa, supply_pa=nominal.supply_pa)
+    return make_plugin(cs.entry, cs.settings, base_dir, ctx, torque_loop)

@@ -111,13 +111,13 @@ class ClosedLoopDriver:
                                 f"0.2 bar ({supply_bar - 0.2:.2f} bar gauge), so both muscles can move around it")
         from controllers import ControllerConfigError, SynthesisInfeasible  # cvxpy and scipy: not for open-loop runs
         try:
-            self.ctrl = make_controller(self.cs, self.nominal, self.dt, params.gas.atmospheric_pa)
+            self.ctrl = make_controller(self.cs, self.nominal, self.dt, params.gas.atmospheric_pa, str(base))
         except (ControllerConfigError, SynthesisInfeasible) as exc:
             raise ScenarioError(f"controller: {exc}") from None
         ref = build_signal(sc.reference, "reference", base)
         if isinstance(ref, tuple):
             raise ScenarioError("reference.type = 'mirror': not allowed for a reference")
-        self.horizon = self.cs.gpc_horizon if (self.cs.type == "cascade" and self.cs.preview) else 0
+        self.horizon = self.cs.gpc_horizon if (self.cs.type in ("cascade", "python") and self.cs.preview) else 0
         n = int(math.floor(sc.duration_s / self.dt + 1e-9)) + self.horizon + 2
         # the whole reference, precomputed: preview is a slice, not N function calls per step
         if reference_rad is None:

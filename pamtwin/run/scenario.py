@@ -17,6 +17,7 @@ from pamtwin.config import (build, field, file_fields, load_yaml, nearest, parse
 from pamtwin.errors import ParameterError, ScenarioError
 from pamtwin.params import TestbedParams
 from pamtwin.resources import data_path
+from pamtwin.run.plugins import entry_name
 from pamtwin.run.signals import build_signal
 
 BUNDLED_DIR = data_path("scenarios")
@@ -142,4 +143,6 @@ def scenario_from_dict(raw: Mapping[str, Any], base_dir: str | pathlib.Path = ".
 def resolved(sc: Scenario) -> dict:
     """The scenario as logged: every field with its value after overrides."""
     d = {name: to_plain(getattr(sc, name)) for name in file_fields(Scenario)}
+    if callable(d["controller"].get("entry")):   # a plug-in factory given from Python: logged by its name
+        d["controller"] = dict(d["controller"], entry=entry_name(d["controller"]["entry"]))
     return d
