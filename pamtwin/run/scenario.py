@@ -25,15 +25,15 @@ BUNDLED_DIR = data_path("scenarios")
 
 @dataclasses.dataclass(frozen=True)
 class Initial:
-    angle_deg: float = field("deg", lo=-90, hi=90, default=0.0)
+    angle_deg: float = field("deg", lo=-90, hi=90, default=0.0, doc="positive lifts the tip")
     velocity_deg_s: float = field("deg/s", lo=-1e4, hi=1e4, default=0.0)
     pressures_bar_gauge: tuple[float, ...] = field("bar", default=(0.0, 0.0), doc="one per muscle, gauge")
 
 
 @dataclasses.dataclass(frozen=True)
 class PayloadChange:
-    t_s: float = field("s", lo=0)
-    mass_kg: float = field("kg", lo=0, hi=50)
+    t_s: float = field("s", lo=0, doc="when the mass changes")
+    mass_kg: float = field("kg", lo=0, hi=50, doc="the new payload mass")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -45,17 +45,17 @@ class Payload:
 @dataclasses.dataclass(frozen=True)
 class Scenario:
     """A validated scenario; ``raw`` keeps the resolved mapping for the log."""
-    name: str = field()
-    kind: str = field(choices=("open-loop", "closed-loop"))
-    duration_s: float = field("s", lo=0, lo_open=True, hi=36000)
-    description: str = field(default="")
+    name: str = field(doc="names the run and its default log file")
+    kind: str = field(choices=("open-loop", "closed-loop"), doc="valve programs, or a controller tracking a reference")
+    duration_s: float = field("s", lo=0, lo_open=True, hi=36000, doc="simulated time (--duration overrides)")
+    description: str = field(default="", doc="one line, shown by pamtwin scenarios")
     initial: Initial = field(default=Initial())
     payload: Payload = field(default=Payload())
     valves: tuple[Any, ...] = field(default=(), doc="open loop: one signal (V) per muscle")
     reference: Any = field(default=None, doc="closed loop: angle reference signal, deg")
     controller: dict[str, Any] = field(default={}, doc="closed loop: controller settings")
     params: dict[str, Any] = field(default={}, doc="dotted parameter overrides")
-    params_file: str | None = field(default=None)
+    params_file: str | None = field(default=None, doc="parameter file, relative to the scenario; default: models/testbed.yaml")
     raw: dict = dataclasses.field(default_factory=dict, compare=False, repr=False, metadata={"internal": True})
     base_dir: str = field(default=".", internal=True)
 

@@ -1,0 +1,257 @@
+"""The docs run as written, and the generated references match the code.
+
+Every fenced code block of ``README.md``, ``models/README.md`` and
+``docs/*.md`` is run (``bash``: line by line, each line's exit status
+checked; ``python``: as a script; ``yaml``: parsed, and written to a file
+where the doc says so), in order, in one empty folder per document, so a
+later block may use the files an earlier one made.  Blocks without a
+language are diagrams, not code.  An HTML comment on the line before a
+fence says how to treat the block (it does not show when rendered):
+
+- ``<!-- doc-test: skip: REASON -->``: not run, with the reason (reported);
+- ``<!-- doc-test: file NAME -->``: the block is the content of ``NAME``;
+- ``<!-- doc-test: gl (...) -->``: needs an OpenGL backend (else skipped, with the reason);
+- ``<!-- doc-test: data SUB -->``: needs the public recordings in ``../shared/data/SUB``
+  (linked into the folder; else skipped, with the reason).
+
+A bash line whose comment says ``exits N`` must exit with status N;
+every other line must exit 0.  ``pamtwin`` runs this checkout's package.
+"""
+import dataclasses
+import importlib.util
+import os
+import pathlib
+import re
+import stat
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+DOC_FILES = [ROOT / "README.md", ROOT / "models" / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+SHARED_DATA = ROOT.parent / "shared" / "data"
+FENCE = re.compile(r"^```\s*([\w-]*)\s*$")
+MARK = re.compile(r"^<!--\s*doc-test:\s*(.*?)\s*-->\s*$")
+EXITS = re.compile(r"#.*\bexits (\d+)\b")
+CODE = {"bash", "sh", "python", "yaml"}
+#: Marks for blocks of documents kept by others, by (document, the block's first line); a mark written in
+#: the document itself (the HTML comment) is the better home.
+MARKS = {("docs/campaigns.md", "pamtwin sweep SWEEP.yaml -o DIR                 # local cluster, one worker process per core"):
+         "skip: a synopsis (SWEEP.yaml, DIR and the cluster address are placeholders); tests/test_sweep.py runs sweeps"}
+
+_spec = importlib.util.spec_from_file_location("reference", ROOT / "tools" / "reference.py")
+reference = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(reference)
+
+
+@dataclasses.dataclass
+class Block:
+    doc: pathlib.Path
+    line: int
+    lang: str
+    text: str
+    mark: str
+
+    @property
+    def where(self) -> str:
+        return f"{self.doc.relative_to(ROOT)}:{self.line}"
+
+
+def blocks(doc: pathlib.Path) -> list[Block]:
+    out, lines = [], doc.read_text().splitlines()
+    i = 0
+    while i < len(lines):
+        m = FENCE.match(lines[i])
+        if not m:
+            i += 1
+            continue
+        j = i + 1
+        while j < len(lines) and not lines[j].startswith("```"):
+            j += 1
+        k = i - 1
+        while k >= 0 and not lines[k].strip():
+            k -= 1
+        mark = MARK.match(lines[k]) if k >= 0 else None
+        first = lines[i + 1] if i + 1 < j else ""
+        given = MARKS.get((str(doc.relative_to(ROOT)), first), "")
+        out.append(Block(doc, i + 1, m.group(1), "\n".join(lines[i + 1:j]) + "\n", mark.group(1) if mark else given))
+        i = j + 1
+    return out
+
+
+def commands(text: str) -> list[str]:
+    """The logical lines of a bash block (``\\`` continuations joined), comments and blank lines left out."""
+    out, cur = [], ""
+    for raw in text.splitlines():
+        if raw.rstrip().endswith("\\"):
+            cur += raw.rstrip()[:-1] + " "
+            continue
+        line = (cur + raw).strip()
+        cur = ""
+        if line and not line.startswith("#"):
+            out.append(line)
+    return out
+
+
+def gl_backend() -> str | None:
+    from pamtwin.render import BACKENDS, probe_backend
+    for b in BACKENDS:
+        if probe_backend(b)[0]:
+            return b
+    return None
+
+
+def run_doc(doc: pathlib.Path, work: pathlib.Path) -> tuple[list[str], list[str]]:
+    """Run the blocks of ``doc`` in ``work``; returns (blocks run, blocks skipped with the reason)."""
+    bin_dir = work / ".bin"
+    bin_dir.mkdir()
+    wrapper = bin_dir / "pamtwin"
+    wrapper.write_text(f'#!/bin/sh\nexec "{sys.executable}" -m pamtwin "$@"\n')
+    wrapper.chmod(wrapper.stat().st_mode | stat.S_IEXEC)
+    env = dict(os.environ, PATH=f"{bin_dir}{os.pathsep}{os.environ.get('PATH', '')}",
+               PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep))
+    env.setdefault("MUJOCO_GL", "egl")
+    ran, skipped = [], []
+    gl = "unprobed"
+    for b in blocks(doc):
+        if b.lang not in CODE:
+            continue
+        if b.mark.startswith("skip:"):
+            skipped.append(f"{b.where}: {b.mark[5:].strip()}")
+            continue
+        if b.mark.startswith("gl"):
+            if gl == "unprobed":
+                gl = gl_backend()
+            if gl is None:
+                skipped.append(f"{b.where}: no OpenGL backend can render off-screen here")
+                continue
+            env["MUJOCO_GL"] = gl
+        if b.mark.startswith("data "):
+            sub = b.mark.split(None, 1)[1]
+            if not (SHARED_DATA / sub).is_dir():
+                skipped.append(f"{b.where}: needs the public recordings in {SHARED_DATA / sub}")
+                continue
+            for f in (SHARED_DATA / sub).iterdir():
+                if not (work / f.name).exists():
+                    (work / f.name).symlink_to(f)
+        if b.mark.startswith("file "):
+            (work / b.mark.split(None, 1)[1]).write_text(b.text)
+        if b.lang == "yaml":
+            yaml.safe_load(b.text)
+        elif b.lang == "python":
+            script = work / f".block_{b.line}.py"
+            script.write_text(b.text)
+            r = subprocess.run([sys.executable, str(script)], cwd=work, env=env, capture_output=True, text=True,
+                               timeout=600)
+            assert r.returncode == 0, f"{b.where}: the Python block failed:\n{r.stderr[-3000:]}"
+        else:
+            for cmd in commands(b.text):
+                want = int(EXITS.search(cmd).group(1)) if EXITS.search(cmd) else 0
+                r = subprocess.run(["bash", "-c", cmd], cwd=work, env=env, capture_output=True, text=True,
+                                   timeout=600)
+                assert r.returncode == want, (f"{b.where}: `{cmd}` exited {r.returncode} (expected {want}):\n"
+                                              f"{(r.stdout + r.stderr)[-3000:]}")
+        ran.append(b.where)
+    return ran, skipped
+
+
+@pytest.mark.parametrize("doc", DOC_FILES, ids=[str(d.relative_to(ROOT)) for d in DOC_FILES])
+def test_doc_blocks_run_as_written(doc, tmp_path, record_property):
+    ran, skipped = run_doc(doc, tmp_path)
+    record_property("ran", ran)
+    record_property("skipped", skipped)
+    print(f"{doc.relative_to(ROOT)}: {len(ran)} block(s) run, {len(skipped)} skipped")
+    for s in skipped:
+        print("  skipped " + s)
+    for s in skipped:
+        assert s.split(": ", 1)[1].strip(), f"{s}: a skip needs its reason"
+
+
+def test_every_code_block_has_a_known_language_or_is_a_diagram():
+    for doc in DOC_FILES:
+        for b in blocks(doc):
+            assert b.lang in CODE or b.lang in ("", "text", "console", "json"), f"{b.where}: language {b.lang!r}"
+            assert not b.mark or re.match(r"(skip: \S|file \S|gl\b|data \S)", b.mark), f"{b.where}: {b.mark!r}"
+
+
+def test_bash_commands_split_at_continuations_and_expect_exit_codes():
+    text = "# a comment\npamtwin a \\\n  --b c\n\npamtwin d   # exits 2: why\n"
+    assert commands(text) == ["pamtwin a    --b c", "pamtwin d   # exits 2: why"]
+    assert EXITS.search(commands(text)[1]).group(1) == "2"
+
+
+# ---- the generated references ----------------------------------------------------------
+def test_reference_and_schemas_are_up_to_date_with_the_code():
+    stale = [str(p.relative_to(ROOT)) for p, text in reference.outputs().items()
+             if not p.exists() or p.read_text() != text]
+    assert not stale, f"out of date with the code: {stale}; run python tools/reference.py"
+
+
+def bundled_files():
+    from pamtwin.resources import data_path
+    out = [("scenario", p) for p in sorted(data_path("scenarios").glob("*.yaml"))]
+    out += [("scenario", p) for p in sorted((ROOT / "docs" / "examples").glob("*.yaml"))]
+    out += [("params", ROOT / "models" / "testbed.yaml")]
+    out += [("sweep", p) for p in sorted(data_path("campaigns").glob("*.yaml"))]
+    return out
+
+
+@pytest.mark.parametrize("schema, path", bundled_files(), ids=lambda x: getattr(x, "name", x))
+def test_schemas_accept_every_bundled_file(schema, path):
+    assert reference.validate(yaml.safe_load(path.read_text()), reference.schemas()[schema]) == []
+
+
+def test_schemas_are_valid_json_schema_and_agree_with_the_validator():
+    jsonschema = pytest.importorskip("jsonschema", reason="jsonschema is not installed: the schemas are checked "
+                                                          "by tools/reference.py's own validator only")
+    for name, sch in reference.schemas().items():
+        jsonschema.Draft202012Validator.check_schema(sch)
+    for schema, path in bundled_files():
+        jsonschema.validate(yaml.safe_load(path.read_text()), reference.schemas()[schema])
+
+
+BAD = [
+    ("scenario", {"controller": {"noise": {"seed": -1}}}, "controller.noise.seed"),
+    ("scenario", {"initial": {"angle_deg": 120}}, "initial.angle_deg"),
+    ("scenario", {"reference": {"type": "sine", "offset": 0, "amplitude": 5, "period_s": -1}}, "reference.period_s"),
+    ("scenario", {"payload": {"changes": [{"t_s": 1.0, "mass_kg": 99}]}}, "payload.changes[0].mass_kg"),
+    ("scenario", {"controller": {"typo_key": 1}}, "controller.typo_key"),
+    ("params", {"valve": {"model": "magic"}}, "valve.model"),
+    ("params", {"arm": {"payload_kg": {"value": 1.0, "unit": "g"}}}, "arm.payload_kg"),
+]
+
+
+def deep_update(d, u):
+    for k, v in u.items():
+        merge = isinstance(v, dict) and isinstance(d.get(k), dict) and "type" not in v   # a signal replaces
+        d[k] = deep_update(dict(d[k]), v) if merge else v
+    return d
+
+
+@pytest.mark.parametrize("schema, change, key", BAD, ids=[b[2] for b in BAD])
+def test_an_invalid_file_is_named_by_its_key_path_by_the_schema_and_by_the_loader(schema, change, key, tmp_path):
+    from pamtwin.errors import ParameterError, ScenarioError
+    from pamtwin.params import params_from_dict
+    from pamtwin.run.loop import prepare, scenario_params
+    from pamtwin.run.scenario import load_scenario
+    from pamtwin.twin.core import Twin
+    base = ROOT / "pamtwin" / "scenarios" / "square-4bar.yaml" if schema == "scenario" else ROOT / "models" / "testbed.yaml"
+    raw = deep_update(yaml.safe_load(base.read_text()), change)
+    errs = reference.validate(raw, reference.schemas()[schema])
+    assert errs and all(e.startswith(key) for e in errs), errs
+    if schema == "params":
+        with pytest.raises(ParameterError, match=re.escape(key)):
+            params_from_dict(raw)
+        return
+    f = tmp_path / "bad.yaml"
+    f.write_text(yaml.safe_dump(raw))
+    with pytest.raises(ScenarioError, match=re.escape(key)):
+        sc = load_scenario(f)
+        p = scenario_params(sc)
+        twin = Twin(p)
+        try:
+            prepare(sc, twin, p)     # the controller section is built with the driver
+        finally:
+            twin.close()
