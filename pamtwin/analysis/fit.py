@@ -4,7 +4,9 @@ Dynamic fits (an MCAP run log, e.g. an imported hardware recording)
     ``scipy.optimize.least_squares`` (trust-region reflective, finite-
     difference Jacobian) over replays of the recording (``pamtwin.analysis.replay``):
     ``open`` mode where the recording has valve voltages, else ``pressure``
-    mode.  Residuals: the recorded angle and, in open mode, both pressures,
+    mode; open needs angle_rad, p1_pa, p2_pa, u1_v, u2_v, pressure needs
+    p1_pa, p2_pa (and fits on angle_rad when recorded: a recording of time
+    and angle only cannot be fitted).  Residuals: the recorded angle and, in open mode, both pressures,
     each divided by its standard deviation over the recording (so every
     signal weighs like its NRMSE fit), on at most 4000 samples per signal
     (evenly strided), samples flagged ``gap`` left out.
@@ -58,7 +60,9 @@ import yaml
 from scipy.optimize import least_squares
 
 from pamtwin.analysis.compare import Comparison, compare_signals, fit_percent
-from pamtwin.analysis.replay import on_recording_times, prepare, replay_params, scenario_overrides, simulate
+from pamtwin.analysis.modes import FIT_MODES
+from pamtwin.analysis.replay import (mode_check, on_recording_times, prepare, replay_params, scenario_overrides,
+                                     simulate)
 from pamtwin.config import load_yaml, nearest, set_dotted
 from pamtwin.errors import ParameterError, PamtwinError, SimulationDiverged
 from pamtwin.log import RunLog, finite_signal, read_log
@@ -228,8 +232,9 @@ def fit_log(log, groups, params=None, mode: str | None = None, max_nfev: int = 6
     sig = _slice(log.signals, start_s, duration_s)
     has_u = all(finite_signal(sig, k, complete=True) is not None for k in ("u1_v", "u2_v"))
     mode = mode or ("open" if has_u else "pressure")
-    if mode not in ("open", "pressure"):
+    if mode not in FIT_MODES:
         raise FitError(f"--mode {mode!r}: a fit replays open loop ('open') or on recorded pressures ('pressure')")
+    mode_check(sig, mode, pathlib.Path(str(log.path)).name, modes=FIT_MODES, error=FitError)
     inp = prepare(sig, mode, base.sim.control_dt_s, name=pathlib.Path(str(log.path)).name,
                   smooth_initial=log.source == "hardware")
     fields = ["angle_rad"] + (["p1_pa", "p2_pa"] if mode == "open" else [])

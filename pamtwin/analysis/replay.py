@@ -11,6 +11,8 @@ Modes
     ``closed``: the twin runs the controller of the recording's scenario
     metadata (when it is a closed-loop scenario; else the default cascade)
     on the recorded reference ``angle_ref_rad``.
+    The fields each mode needs are :data:`NEEDS` (a recording of time and
+    angle only fits none: it can be compared, not replayed).
 Time base
     The twin steps at its own control period (``sim.control_dt_s``) from the
     recording's first time to its last; its samples are interpolated onto the
@@ -37,6 +39,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from pamtwin.analysis.modes import COMPLETE_FIELDS, MODES, NEEDS
 from pamtwin.errors import LogError, PamtwinError
 from pamtwin.log import RunLog, finite_signal, read_log, resample_signals, write_log
 from pamtwin.run.drivers import ClosedLoopDriver, Driver, ExternalTorque, RecordedInputs
@@ -44,7 +47,23 @@ from pamtwin.run.loop import ArrayCollector, run_loop
 from pamtwin.run.scenario import scenario_from_dict
 from pamtwin.twin.core import Twin
 
-MODES = ("closed", "open", "pressure")
+#: (The modes, the fields each needs and their one-line help live in :mod:`pamtwin.analysis.modes`.)
+def missing_fields(sig, mode: str) -> list[str]:
+    """The fields ``mode`` needs that the recording ``sig`` (a mapping of arrays) lacks."""
+    return [f for f in NEEDS[mode] if finite_signal(sig, f, complete=f in COMPLETE_FIELDS) is None]
+
+
+def mode_check(sig, mode: str, name: str, modes=MODES, error=None) -> None:
+    """Raise one line naming what ``mode`` needs, what the recording lacks and the modes it does allow."""
+    missing = missing_fields(sig, mode)
+    if not missing:
+        return
+    fits = [m for m in modes if m != mode and not missing_fields(sig, m)]
+    hint = (f"it has what --mode {' or '.join(fits)} needs" if fits else
+            f"no {'/'.join(modes)} mode fits it (import those columns with --map, or compare it with pamtwin compare)")
+    every = " in every sample" if any(f in COMPLETE_FIELDS for f in missing) else ""
+    raise (error or ReplayError)(f"{name}: --mode {mode} needs {', '.join(NEEDS[mode])}; the recording lacks "
+                                 f"{', '.join(missing)}{every}: {hint}")
 #: a hardware recording's initial state is the intercept of a quadratic through its first 20 ms (noise)
 INITIAL_WINDOW_S = 0.02
 _HOLD = ("u1_v", "u2_v", "angle_ref_rad", "p1_ref_pa", "p2_ref_pa", "tau_ref_nm", "payload_kg", "tau_ext_nm")
@@ -92,9 +111,8 @@ def prepare(log: RunLog | dict, mode: str, control_dt_s: float = 1e-3, name: str
     n = int(math.floor(tr[-1] / dt + 1e-9)) + 1
     grid = np.arange(n) * dt
     hold_idx = np.clip(np.searchsorted(tr, grid + 1e-9 * dt, side="right") - 1, 0, len(tr) - 1)
+    mode_check(sig, mode, name)
     ang = finite_signal(sig, "angle_rad")
-    if ang is None and mode != "pressure":
-        raise ReplayError(f"{name}: no angle_rad samples: cannot start the twin from the recording's state")
     if smooth_initial is None:
         smooth_initial = getattr(log, "source", "") == "hardware"
     k_init = int(np.searchsorted(tr, INITIAL_WINDOW_S, side="right"))
@@ -124,26 +142,14 @@ def prepare(log: RunLog | dict, mode: str, control_dt_s: float = 1e-3, name: str
     u = p = tau = ref = None
     if mode == "open":
         u1, u2 = finite_signal(sig, "u1_v", complete=True), finite_signal(sig, "u2_v", complete=True)
-        if u1 is None or u2 is None:
-            raise ReplayError(f"{name}: open-loop replay needs both valve voltages u1_v, u2_v in every sample "
-                              f"(this recording lacks them: try --mode pressure)")
-        if pres0 is None:
-            raise ReplayError(f"{name}: open-loop replay needs both recorded pressures for the initial state")
         u = np.column_stack([u1[hold_idx], u2[hold_idx]])
     elif mode == "pressure":
-        if p1 is None or p2 is None:
-            raise ReplayError(f"{name}: pressure replay needs both recorded pressures p1_pa, p2_pa")
         p = np.column_stack([_interp_finite(grid, tr, p1), _interp_finite(grid, tr, p2)])
         if np.any(p <= 0):
             raise ReplayError(f"{name}: recorded pressures must be absolute (> 0 Pa); min {p.min():.4g} Pa "
                               f"(was a gauge column imported without a gauge unit?)")
     else:
-        r = finite_signal(sig, "angle_ref_rad", complete=True)
-        if r is None:
-            raise ReplayError(f"{name}: closed-loop replay needs the reference angle_ref_rad in every sample")
-        ref = r[hold_idx]
-        if pres0 is None:
-            raise ReplayError(f"{name}: closed-loop replay needs both recorded pressures for the initial state")
+        ref = finite_signal(sig, "angle_ref_rad", complete=True)[hold_idx]
     te = finite_signal(sig, "tau_ext_nm")
     if te is not None:
         tau = _interp_finite(grid, tr, te)

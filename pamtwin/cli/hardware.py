@@ -160,6 +160,7 @@ def _cmd_fit(args) -> int:
 
 def add_parsers(sub) -> None:
     """Add `import`, `export`, `compare`, `replay` and `fit`."""
+    from pamtwin.analysis.modes import FIT_MODES, mode_help
     i = sub.add_parser("import", help="import a CSV recording into a run log (source = hardware)")
     i.add_argument("csv", help="CSV file (header row optional; , ; tab or space separated)")
     i.add_argument("--map", action="append", metavar="COLUMN=FIELD",
@@ -202,8 +203,7 @@ def add_parsers(sub) -> None:
     r.add_argument("recording", help="MCAP run log (hardware or twin)")
     r.add_argument("-o", "--output", required=True, help="output twin run log")
     r.add_argument("--mode", choices=("closed", "open", "pressure"), required=True,
-                   help="closed: same controller on the recorded reference; open: recorded valve voltages; "
-                        "pressure: recorded pressures (and tau_ext_nm)")
+                   help=mode_help())
     r.add_argument("--params", help="parameter file (default models/testbed.yaml)")
     r.add_argument("--set", action="append", metavar="KEY=VALUE", help="parameter override, e.g. arm.payload_kg=1")
     r.add_argument("--json", action="store_true")
@@ -217,10 +217,12 @@ def add_parsers(sub) -> None:
     f.add_argument("-o", "--output", required=True, help="output parameter file (YAML, loads as models/testbed.yaml)")
     f.add_argument("--params", help="base parameter file (default models/testbed.yaml)")
     f.add_argument("--set", action="append", metavar="KEY=VALUE", help="override of the base parameters")
-    f.add_argument("--mode", choices=("open", "pressure"), help="replay mode (default: open if valves recorded)")
+    f.add_argument("--mode", choices=FIT_MODES, help="replay mode (default: open if valves recorded); "
+                   + mode_help(FIT_MODES))
     f.add_argument("--start", type=float, help="fit from this time on, s")
     f.add_argument("--duration", type=float, help="fit this many seconds")
-    f.add_argument("--max-nfev", type=int, default=60, help="most replays (default 60)")
+    f.add_argument("--max-nfev", type=int, default=60, help="most least-squares evaluations (default 60); each Jacobian adds one "
+                   "replay per fitted parameter, and the before/after replays two more")
     f.add_argument("--nominal-length", type=float, help="force map: the muscle's nominal length, m")
     f.add_argument("--plot", metavar="DIR", help="write before/after plots to DIR")
     f.add_argument("--json", action="store_true", help="print the result as JSON")
