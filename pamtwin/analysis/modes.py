@@ -11,6 +11,9 @@ NEEDS = {"closed": ("angle_rad", "angle_ref_rad", "p1_pa", "p2_pa"),
          "open": ("angle_rad", "p1_pa", "p2_pa", "u1_v", "u2_v"),
          "pressure": ("p1_pa", "p2_pa")}
 COMPLETE_FIELDS = ("u1_v", "u2_v", "angle_ref_rad")
+#: What the fields are, for the messages.
+WORDS = {"angle_rad": "the angle", "angle_ref_rad": "the reference", "p1_pa": "the pressures", "p2_pa": "the pressures",
+         "u1_v": "the valve voltages", "u2_v": "the valve voltages"}
 
 
 def mode_help(modes=MODES) -> str:

@@ -39,7 +39,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from pamtwin.analysis.modes import COMPLETE_FIELDS, MODES, NEEDS
+from pamtwin.analysis.modes import COMPLETE_FIELDS, MODES, NEEDS, WORDS
 from pamtwin.errors import LogError, PamtwinError
 from pamtwin.log import RunLog, finite_signal, read_log, resample_signals, write_log
 from pamtwin.run.drivers import ClosedLoopDriver, Driver, ExternalTorque, RecordedInputs
@@ -62,8 +62,9 @@ def mode_check(sig, mode: str, name: str, modes=MODES, error=None) -> None:
     hint = (f"it has what --mode {' or '.join(fits)} needs" if fits else
             f"no {'/'.join(modes)} mode fits it (import those columns with --map, or compare it with pamtwin compare)")
     every = " in every sample" if any(f in COMPLETE_FIELDS for f in missing) else ""
+    words = " and ".join(dict.fromkeys(WORDS[f] for f in missing))
     raise (error or ReplayError)(f"{name}: --mode {mode} needs {', '.join(NEEDS[mode])}; the recording lacks "
-                                 f"{', '.join(missing)}{every}: {hint}")
+                                 f"{', '.join(missing)} ({words}){every}: {hint}")
 #: a hardware recording's initial state is the intercept of a quadratic through its first 20 ms (noise)
 INITIAL_WINDOW_S = 0.02
 _HOLD = ("u1_v", "u2_v", "angle_ref_rad", "p1_ref_pa", "p2_ref_pa", "tau_ref_nm", "payload_kg", "tau_ext_nm")
