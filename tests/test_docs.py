@@ -14,8 +14,10 @@ fence says how to treat the block (it does not show when rendered):
 - ``<!-- doc-test: data SUB -->``: needs the public recordings in ``../shared/data/SUB``
   (linked into the folder; else skipped, with the reason).
 
-A bash line whose comment says ``exits N`` must exit with status N;
-every other line must exit 0.  ``pamtwin`` runs this checkout's package.
+A bash line whose comment says ``exits N`` must exit with status N (and
+``exits N: names A, B`` must name A and B on stderr);
+every other line must exit 0.  ``pamtwin`` runs this checkout's package and
+``python`` is the suite's interpreter (as with the project's venv active).
 """
 import dataclasses
 import importlib.util
@@ -35,6 +37,7 @@ SHARED_DATA = ROOT.parent / "shared" / "data"
 FENCE = re.compile(r"^```\s*([\w-]*)\s*$")
 MARK = re.compile(r"^<!--\s*doc-test:\s*(.*?)\s*-->\s*$")
 EXITS = re.compile(r"#.*\bexits (\d+)\b")
+NAMES = re.compile(r"#.*\bexits \d+: names ([\w.\[\]]+(?:, [\w.\[\]]+)*)")
 CODE = {"bash", "sh", "python", "yaml"}
 #: Marks for blocks of documents kept by others, by (document, the block's first line); a mark written in
 #: the document itself (the HTML comment) is the better home.
@@ -110,6 +113,7 @@ def run_doc(doc: pathlib.Path, work: pathlib.Path) -> tuple[list[str], list[str]
     wrapper = bin_dir / "pamtwin"
     wrapper.write_text(f'#!/bin/sh\nexec "{sys.executable}" -m pamtwin "$@"\n')
     wrapper.chmod(wrapper.stat().st_mode | stat.S_IEXEC)
+    (bin_dir / "python").symlink_to(sys.executable)     # the environment's python, as with the venv active
     env = dict(os.environ, PATH=f"{bin_dir}{os.pathsep}{os.environ.get('PATH', '')}",
                PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep))
     env.setdefault("MUJOCO_GL", "egl")
@@ -153,6 +157,9 @@ def run_doc(doc: pathlib.Path, work: pathlib.Path) -> tuple[list[str], list[str]
                                    timeout=600)
                 assert r.returncode == want, (f"{b.where}: `{cmd}` exited {r.returncode} (expected {want}):\n"
                                               f"{(r.stdout + r.stderr)[-3000:]}")
+                names = NAMES.search(cmd)
+                for name in names.group(1).split(", ") if names else ():
+                    assert name in r.stderr, f"{b.where}: `{cmd}`: the message does not name {name}: {r.stderr}"
         ran.append(b.where)
     return ran, skipped
 
@@ -177,9 +184,10 @@ def test_every_code_block_has_a_known_language_or_is_a_diagram():
 
 
 def test_bash_commands_split_at_continuations_and_expect_exit_codes():
-    text = "# a comment\npamtwin a \\\n  --b c\n\npamtwin d   # exits 2: why\n"
-    assert commands(text) == ["pamtwin a    --b c", "pamtwin d   # exits 2: why"]
+    text = "# a comment\npamtwin a \\\n  --b c\n\npamtwin d   # exits 2: names x.y, z[0]\n"
+    assert commands(text) == ["pamtwin a    --b c", "pamtwin d   # exits 2: names x.y, z[0]"]
     assert EXITS.search(commands(text)[1]).group(1) == "2"
+    assert NAMES.search(commands(text)[1]).group(1).split(", ") == ["x.y", "z[0]"]
 
 
 # ---- the generated references ----------------------------------------------------------
