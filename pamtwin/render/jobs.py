@@ -349,6 +349,8 @@ class _LogTrack:
             raise RenderError(f"{path}: t_s is not strictly increasing")
         step = float(np.median(np.diff(self.t))) if len(self.t) > 1 else 1e-3
         self.t0, self.t1 = float(self.t[0]), float(self.t[-1]) + step
+        if "payload_kg" not in s:   # a log without the field (a hand-written loop's): the parameters' payload
+            s = dict(s, payload_kg=np.full(len(self.t), _log_params(self.log).arm.payload_kg))
         self.s = s
 
     def at(self, times: np.ndarray) -> dict[str, np.ndarray]:
