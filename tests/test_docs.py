@@ -12,7 +12,8 @@ fence says how to treat the block (it does not show when rendered):
 - ``<!-- doc-test: file NAME -->``: the block is the content of ``NAME``;
 - ``<!-- doc-test: gl (...) -->``: needs an OpenGL backend (else skipped, with the reason);
 - ``<!-- doc-test: data SUB -->``: needs the public recordings in ``../shared/data/SUB``
-  (linked into the folder; else skipped, with the reason).
+  (linked into the folder; else skipped, with the reason);
+- ``<!-- doc-test: checkout -->``: runs as from a checkout (``tools/``, ``docs/``, ``models/`` linked in).
 
 A bash line whose comment says ``exits N`` must exit with status N (and
 ``exits N: names A, B`` must name A and B on stderr);
@@ -140,6 +141,10 @@ def run_doc(doc: pathlib.Path, work: pathlib.Path) -> tuple[list[str], list[str]
             for f in (SHARED_DATA / sub).iterdir():
                 if not (work / f.name).exists():
                     (work / f.name).symlink_to(f)
+        if b.mark.startswith("checkout"):      # run as from a checkout: its tools/, docs/ and models/ are there
+            for name in ("tools", "docs", "models"):
+                if not (work / name).exists():
+                    (work / name).symlink_to(ROOT / name)
         if b.mark.startswith("file "):
             (work / b.mark.split(None, 1)[1]).write_text(b.text)
         if b.lang == "yaml":
@@ -180,7 +185,7 @@ def test_every_code_block_has_a_known_language_or_is_a_diagram():
     for doc in DOC_FILES:
         for b in blocks(doc):
             assert b.lang in CODE or b.lang in ("", "text", "console", "json"), f"{b.where}: language {b.lang!r}"
-            assert not b.mark or re.match(r"(skip: \S|file \S|gl\b|data \S)", b.mark), f"{b.where}: {b.mark!r}"
+            assert not b.mark or re.match(r"(skip: \S|file \S|gl\b|data \S|checkout\b)", b.mark), f"{b.where}: {b.mark!r}"
 
 
 def test_bash_commands_split_at_continuations_and_expect_exit_codes():
