@@ -205,7 +205,8 @@ def test_reference_and_schemas_are_up_to_date_with_the_code():
 def bundled_files():
     from pamtwin.resources import data_path
     out = [("scenario", p) for p in sorted(data_path("scenarios").glob("*.yaml"))]
-    out += [("scenario", p) for p in sorted((ROOT / "docs" / "examples").glob("*.yaml"))]
+    out += [("scenario", p) for p in sorted((ROOT / "docs" / "examples").glob("*.yaml"))
+            if "kind" in yaml.safe_load(p.read_text())]     # the example scenarios (not the datasheet)
     out += [("params", ROOT / "models" / "testbed.yaml")]
     out += [("sweep", p) for p in sorted(data_path("campaigns").glob("*.yaml"))]
     return out
