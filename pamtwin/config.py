@@ -39,13 +39,34 @@ def field(unit: str | None = None, *, lo: float | None = None, hi: float | None 
     return dataclasses.field(default=default, metadata=md)
 
 
+#: scenario, parameter and sweep files are small; anything larger is not one of them
+MAX_YAML_BYTES = 16 * 1024 * 1024
+
+
 def load_yaml(path: str | pathlib.Path, error: type[Exception]) -> Any:
     """Read a YAML file with the safe loader; any problem becomes ``error`` with one line."""
     p = pathlib.Path(path)
+    if p.is_dir():
+        raise error(f"{p}: is a folder; a YAML file is expected")
     if not p.is_file():
         raise error(f"{p}: file not found")
     try:
-        return yaml.safe_load(p.read_text())
+        data = p.read_bytes()
+    except OSError as exc:
+        raise error(f"{p}: cannot be read ({exc.strerror})") from None
+    if data[:8] == b"\x89MCAP0\r\n":
+        raise error(f"{p}: is an MCAP log; a YAML file is expected")
+    if MAX_YAML_BYTES < len(data):
+        raise error(f"{p}: {len(data)} bytes; a YAML file of this kind is at most {MAX_YAML_BYTES} bytes")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{p}: not a UTF-8 text file (byte {exc.start} is 0x{data[exc.start]:02x}); "
+                    f"a YAML file is expected") from None
+    if "\x00" in text:
+        raise error(f"{p}: a binary file (NUL byte at {text.index(chr(0))}); a YAML file is expected")
+    try:
+        return yaml.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""

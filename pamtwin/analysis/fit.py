@@ -215,10 +215,20 @@ def _scaled(base, s: float):
 
 
 # ---- dynamic ----------------------------------------------------------------------
+def expected_replays(groups, params, max_nfev: int) -> int:
+    """The most replays a dynamic fit of ``groups`` runs: each residual evaluation, and one per
+    fitted parameter for each finite-difference Jacobian (at most one per evaluation)."""
+    n = len(expand_groups(groups, params.to_dict()))
+    return 1 + max(1, max_nfev) * (n + 1)
+
+
 def fit_log(log, groups, params=None, mode: str | None = None, max_nfev: int = 60,
-            start_s: float | None = None, duration_s: float | None = None) -> DynamicFit:
+            start_s: float | None = None, duration_s: float | None = None, progress=None) -> DynamicFit:
     """Fit ``groups`` to a run log (a :class:`RunLog` or a path) by least squares over replays; see the
-    module docstring and :class:`DynamicFit` (its JSON: ``docs/hardware-data.md``)."""
+    module docstring and :class:`DynamicFit` (its JSON: ``docs/hardware-data.md``).
+
+    ``progress``: a :class:`pamtwin.progress.Progress` whose total is the expected number of
+    replays (updated after each), or None."""
     w0 = time.perf_counter()
     if not isinstance(log, RunLog):
         log = read_log(log)
@@ -265,6 +275,8 @@ def fit_log(log, groups, params=None, mode: str | None = None, max_nfev: int = 6
 
     def residuals(theta):
         nfev[0] += 1
+        if progress is not None:
+            progress.update(nfev[0], f"{nfev[0]} replays")
         try:
             out = sim_at(theta)
         except (SimulationDiverged, ParameterError):

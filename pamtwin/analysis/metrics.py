@@ -156,7 +156,7 @@ def compute(t, r_deg, y_deg, settings: MetricSettings | None = None) -> dict:
 
 def signal_metrics(signals: Mapping[str, np.ndarray], settings: MetricSettings | None = None) -> dict:
     """Metrics of a log's signals: ``angle_ref_rad`` against ``angle_rad`` over ``t_s`` (radians in, degrees out)."""
-    return compute(signals["t_s"], np.degrees(signals["angle_ref_rad"]), np.degrees(signals["angle_rad"]), settings)
+    return compute(signals["t_s"], rad_to_deg(signals["angle_ref_rad"]), rad_to_deg(signals["angle_rad"]), settings)
 
 
 def log_metrics(log: RunLog, settings: MetricSettings | None = None) -> dict:

@@ -45,6 +45,8 @@ from pamtwin.run.scenario import scenario_from_dict
 from pamtwin.twin.core import Twin
 
 MODES = ("closed", "open", "pressure")
+#: replays of more simulated seconds than this show a progress bar on a terminal
+LONG_REPLAY_S = 3.0
 #: a hardware recording's initial state is the intercept of a quadratic through its first 20 ms (noise)
 INITIAL_WINDOW_S = 0.02
 _HOLD = ("u1_v", "u2_v", "angle_ref_rad", "p1_ref_pa", "p2_ref_pa", "tau_ref_nm", "payload_kg", "tau_ext_nm")
@@ -161,16 +163,19 @@ SIGNALS = ("angle_rad", "velocity_rad_s", "p1_pa", "p2_pa", "u1_v", "u2_v", "f1_
            "angle_ref_rad", "p1_ref_pa", "p2_ref_pa", "payload_kg")
 
 
-def simulate(inp: ReplayInputs, params) -> dict[str, np.ndarray]:
-    """Run the twin on ``inp``; returns arrays on the twin's grid (``t_s`` from 0)."""
+def simulate(inp: ReplayInputs, params, progress=None) -> dict[str, np.ndarray]:
+    """Run the twin on ``inp``; returns arrays on the twin's grid (``t_s`` from 0).
+
+    ``progress``: a :class:`pamtwin.progress.Progress` over simulated seconds, or None.
+    """
     tw = Twin(params)
     try:
-        return _simulate(inp, tw, params)
+        return _simulate(inp, tw, params, progress)
     finally:
         tw.close()
 
 
-def _simulate(inp: ReplayInputs, tw: Twin, params) -> dict[str, np.ndarray]:
+def _simulate(inp: ReplayInputs, tw: Twin, params, progress=None) -> dict[str, np.ndarray]:
     if abs(tw.control_dt_s - inp.dt) > 1e-12:
         raise ReplayError(f"sim.control_dt_s = {tw.control_dt_s}: the replay inputs were prepared for {inp.dt} s")
     atm = params.gas.atmospheric_pa
@@ -181,7 +186,7 @@ def _simulate(inp: ReplayInputs, tw: Twin, params) -> dict[str, np.ndarray]:
     driver = replay_driver(inp, tw, params)
     keys = SIGNALS + (("tau_ext_nm",) if inp.tau is not None else ())
     rows = ArrayCollector(keys)
-    run_loop(tw, driver, inp.n_steps, [rows])
+    run_loop(tw, driver, inp.n_steps, [rows], progress)
     res = rows.arrays()
     res["t_s"] = np.arange(inp.n_steps) * inp.dt
     return res
@@ -241,20 +246,26 @@ def replay_params(log, params=None, overrides: Mapping[str, Any] | None = None):
 
 
 def replay(log: RunLog | str | pathlib.Path, mode: str, out=None, params=None,
-           overrides: Mapping[str, Any] | None = None) -> dict:
+           overrides: Mapping[str, Any] | None = None, progress: bool | None = None) -> dict:
     """Replay ``log`` on the twin in ``mode``; writes a twin run log to ``out`` (if given).
 
     Returns ``{"signals": arrays on the recording's times (absolute, as the recording's t_s),
-    "wall_s", "samples", "mode"}``.
+    "wall_s", "samples", "mode"}``.  ``progress``: a bar on stderr (None: on a terminal, for
+    replays longer than a few seconds of simulated time).
     """
     import time
+
+    from pamtwin.progress import Progress
 
     if not hasattr(log, "signals"):
         log = read_log(log)
     p = replay_params(log, params, overrides)
     inp = prepare(log, mode, p.sim.control_dt_s)
     w0 = time.perf_counter()
-    sim = simulate(inp, p)
+    duration = inp.n_steps * inp.dt
+    with Progress(duration, f"replay {mode}", enabled=progress if progress is not None
+                  else (None if duration > LONG_REPLAY_S else False)) as bar:
+        sim = simulate(inp, p, bar)
     wall = time.perf_counter() - w0
     sig = on_recording_times(sim, inp.t_rec)
     sig["t_s"] = sig["t_s"] + inp.t0

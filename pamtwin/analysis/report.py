@@ -7,6 +7,7 @@ settling time over the GPC horizon, and tracking against tube length.
 """
 from __future__ import annotations
 
+import json
 import math
 import pathlib
 import time
@@ -146,7 +147,25 @@ def write_report(outdir: str | pathlib.Path, only=None, progress: bool | None = 
     wall = time.perf_counter() - t0
     path = outdir / "report.md"
     path.write_text(_markdown(results, hz, tubes, wall))
+    (outdir / "report.json").write_text(json.dumps(_finite_or_null({
+        "report": str(path), "wall_s": wall,
+        "scenarios": {n: {"metrics": m, "status": st} for n, (m, st) in results.items()},
+        "horizon_tradeoff": hz, "tube_tradeoff": tubes,
+        "figures": sorted(str(f) for f in outdir.glob("*.png"))}), indent=2))
     return path
+
+
+def _finite_or_null(x):
+    """JSON has no NaN: non-finite floats become null."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {str(k): _finite_or_null(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite_or_null(v) for v in x]
+    if hasattr(x, "item") and callable(x.item):   # numpy scalars
+        return _finite_or_null(x.item())
+    return x
 
 
 def _markdown(results, hz, tubes, wall) -> str:
@@ -204,5 +223,8 @@ and does not reproduce, and where the paper's own numbers disagree."""
 
 def main(args) -> int:
     path = write_report(args.output, only=args.only, progress=False if args.no_progress else None)
-    print(f"report: {path}")
+    if getattr(args, "json", False):
+        print((path.parent / "report.json").read_text())
+    else:
+        print(f"report: {path}")
     return 0

@@ -42,5 +42,6 @@ def add_parsers(sub) -> None:
     r = sub.add_parser("report", help="run the paper's experiments and write DIR/report.md with figures")
     r.add_argument("-o", "--output", required=True, help="output directory")
     r.add_argument("--only", action="append", help="run only these scenarios")
-    r.add_argument("--no-progress", action="store_true")
+    r.add_argument("--json", action="store_true", help="print DIR/report.json (every metric, status and figure)")
+    r.add_argument("-q", "--quiet", "--no-progress", dest="no_progress", action="store_true", help="no progress bar")
     r.set_defaults(func=_cmd_report)

@@ -78,7 +78,11 @@ def _cmd_export(args) -> int:
     from pamtwin.log.csvio import export_csv
     log = read_log_noted(args.log)
     export_csv(log, args.output)
-    print(f"{args.log}: {len(log)} samples, {len(log.signals)} columns -> {args.output}")
+    if args.json:
+        print(json.dumps({"log": args.log, "samples": len(log), "columns": sorted(log.signals),
+                          "output": args.output}, indent=2))
+    else:
+        print(f"{args.log}: {len(log)} samples, {len(log.signals)} columns -> {args.output}")
     return 0
 
 
@@ -108,7 +112,8 @@ def _overrides(sets):
 def _cmd_replay(args) -> int:
     from pamtwin.analysis.replay import replay
     log = read_log_noted(args.recording)
-    res = replay(log, args.mode, out=args.output, params=args.params, overrides=_overrides(args.set))
+    res = replay(log, args.mode, out=args.output, params=args.params, overrides=_overrides(args.set),
+                 progress=False if args.no_progress else None)
     rate = res["simulated_s"] / res["wall_s"] if res["wall_s"] > 0 else math.inf
     line = (f"{args.recording}: {args.mode} replay, {res['samples']} samples, {res['simulated_s']:.3f} s simulated "
             f"in {res['wall_s']:.2f} s ({rate:.1f}x real time)")
@@ -134,9 +139,13 @@ def _cmd_fit(args) -> int:
         if args.plot:
             res.plots = [str(plot_forcemap(res, pathlib.Path(args.plot) / f"fit_{src.stem}.png"))]
     else:
+        from pamtwin.analysis.fit import expected_replays
+        from pamtwin.progress import Progress
         log = read_log_noted(src)
-        res = fit_log(log, args.fit, base, mode=args.mode, max_nfev=args.max_nfev, start_s=args.start,
-                      duration_s=args.duration)
+        with Progress(expected_replays(args.fit, base, args.max_nfev), "fit",
+                      enabled=False if args.no_progress else None) as bar:
+            res = fit_log(log, args.fit, base, mode=args.mode, max_nfev=args.max_nfev, start_s=args.start,
+                          duration_s=args.duration, progress=bar)
         if args.plot:
             from pamtwin.analysis.compare import compare_logs
             from pamtwin.log import write_log
@@ -184,6 +193,7 @@ def add_parsers(sub) -> None:
     e = sub.add_parser("export", help="export a run log as CSV (SI, header = field names)")
     e.add_argument("log", help="MCAP run log")
     e.add_argument("-o", "--output", required=True, help="output CSV")
+    e.add_argument("--json", action="store_true", help="print what was written as JSON")
     e.set_defaults(func=_cmd_export)
 
     c = sub.add_parser("compare", help="compare two run logs (A measured, B model): RMSE, max error, NRMSE fit, "
@@ -207,6 +217,7 @@ def add_parsers(sub) -> None:
     r.add_argument("--params", help="parameter file (default models/testbed.yaml)")
     r.add_argument("--set", action="append", metavar="KEY=VALUE", help="parameter override, e.g. arm.payload_kg=1")
     r.add_argument("--json", action="store_true")
+    r.add_argument("-q", "--quiet", "--no-progress", dest="no_progress", action="store_true", help="no progress bar")
     r.set_defaults(func=_cmd_replay)
 
     f = sub.add_parser("fit", help="fit twin parameters to a recording (MCAP) or a static force map (CSV)")
@@ -220,7 +231,9 @@ def add_parsers(sub) -> None:
     f.add_argument("--mode", choices=("open", "pressure"), help="replay mode (default: open if valves recorded)")
     f.add_argument("--start", type=float, help="fit from this time on, s")
     f.add_argument("--duration", type=float, help="fit this many seconds")
-    f.add_argument("--max-nfev", type=int, default=60, help="most replays (default 60)")
+    f.add_argument("--max-nfev", type=int, default=60, help="most residual evaluations of the optimizer (default 60); "
+                   "each also costs one replay per fitted parameter for its Jacobian")
+    f.add_argument("-q", "--quiet", "--no-progress", dest="no_progress", action="store_true", help="no progress bar")
     f.add_argument("--nominal-length", type=float, help="force map: the muscle's nominal length, m")
     f.add_argument("--plot", metavar="DIR", help="write before/after plots to DIR")
     f.add_argument("--json", action="store_true", help="print the result as JSON")

@@ -1,8 +1,16 @@
-"""Command line: ``pamtwin run|scenarios|bench|...``.
+"""Command line: ``pamtwin run|scenarios|bench|...``, and its one error boundary.
 
-Every user error (bad file, bad value) is one line on stderr and exit
-status 2; a diverged run exits 1 after finalizing its log; an interrupted
-run exits 130 with a finalized log.
+Exit status, the same for every command (README, "Exit status"):
+
+====  ====================================================================
+0     done
+1     a run diverged (its log is finalized), or ``compare`` found a
+      signal outside its tolerance
+2     bad input: a file, a key, a value, an output path (one line on
+      stderr naming it and what is allowed); also any unexpected error,
+      as one line (``--debug`` shows its traceback)
+130   interrupted (SIGINT/SIGTERM); what was written is finalized
+====  ====================================================================
 """
 from __future__ import annotations
 
@@ -45,9 +53,13 @@ def _cmd_run(args) -> int:
 
 def _cmd_scenarios(args) -> int:
     from pamtwin.run.scenario import bundled, load_scenario
-    for name in bundled():
-        sc = load_scenario(name)
-        print(f"{name:18s} {sc.kind:11s} {sc.duration_s:6.1f} s  {sc.description}")
+    rows = [load_scenario(name) for name in bundled()]
+    if args.json:
+        print(json.dumps([{"name": sc.name, "kind": sc.kind, "duration_s": sc.duration_s,
+                           "description": sc.description} for sc in rows], indent=2))
+        return 0
+    for sc in rows:
+        print(f"{sc.name:18s} {sc.kind:11s} {sc.duration_s:6.1f} s  {sc.description}")
     return 0
 
 
@@ -57,7 +69,11 @@ def _cmd_bench(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = _Parser(prog="pamtwin", description="Digital twin of a pneumatic-artificial-muscle testbed")
+    from pamtwin import __version__
+    ap = _Parser(prog="pamtwin", description="Digital twin of a pneumatic-artificial-muscle testbed",
+                 epilog="exit status: 0 done, 1 diverged or out of tolerance, 2 bad input, 130 interrupted")
+    ap.add_argument("--version", action="version", version=f"pamtwin {__version__}")
+    ap.add_argument("--debug", action="store_true", help="show the traceback of an unexpected error")
     sub = ap.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
     r = sub.add_parser("run", help="run a scenario (bundled name or YAML file) and log it to MCAP")
     r.add_argument("scenario", nargs="?", default="square-4bar",
@@ -69,9 +85,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a scenario key (initial.angle_deg=5) or a parameter (params.arm.payload_kg=1)")
     r.add_argument("--params", help="parameter file (default models/testbed.yaml)")
     r.add_argument("--json", action="store_true", help="print the summary as JSON")
-    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.add_argument("-q", "--quiet", "--no-progress", dest="no_progress", action="store_true", help="no progress bar")
     r.set_defaults(func=_cmd_run)
     s = sub.add_parser("scenarios", help="list the bundled scenarios")
+    s.add_argument("--json", action="store_true", help="print the list as JSON")
     s.set_defaults(func=_cmd_scenarios)
     b = sub.add_parser("bench", help="benchmark the twin against bare MuJoCo stepping")
     b.add_argument("--seconds", type=float, default=10.0, help="simulated seconds per measurement")
@@ -87,22 +104,39 @@ def build_parser() -> argparse.ArgumentParser:
 _SUBCOMMAND_MODULES = ("cli.experiments", "cli.hardware", "cli.render", "cli.sweep", "cli.synth")
 
 
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
 def main(argv=None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
     try:
         return args.func(args)
     except SimulationDiverged as exc:
-        sys.stderr.write(f"pamtwin: error: {exc}\n")
+        sys.stderr.write(f"pamtwin: error: {_one_line(exc)}\n")
         return 1
     except PamtwinError as exc:
-        sys.stderr.write(f"pamtwin: error: {exc}\n")
+        sys.stderr.write(f"pamtwin: error: {_one_line(exc)}\n")
         return 2
     except KeyboardInterrupt as exc:
-        sys.stderr.write(f"pamtwin: {exc or 'interrupted'}; the log was finalized\n")
+        reason = _one_line(exc) or "interrupted"
+        sys.stderr.write(f"pamtwin: {reason}; what was written is finalized\n")
         return 130
     except BrokenPipeError:
         return 0
+    except OSError as exc:      # a file the checks could not foresee (disk full, permissions changed)
+        if args.debug:
+            raise
+        where = f"{exc.filename}: " if exc.filename else ""
+        sys.stderr.write(f"pamtwin: error: {where}{_one_line(exc.strerror or exc)}\n")
+        return 2
+    except Exception as exc:    # the final guard: a bug, said in one line
+        if args.debug:
+            raise
+        sys.stderr.write(f"pamtwin: error: unexpected {type(exc).__name__}: {_one_line(exc)} "
+                         f"(run with --debug for the traceback)\n")
+        return 2
 
 
 if __name__ == "__main__":

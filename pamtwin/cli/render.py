@@ -61,6 +61,6 @@ def add_parsers(sub) -> None:
     r.add_argument("--params", help="scenario: parameter file (default models/testbed.yaml)")
     r.add_argument("--log", metavar="RUN.mcap", help="scenario: also write the run log (the whole duration)")
     r.add_argument("--no-caption", action="store_true", help="no text caption")
-    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.add_argument("-q", "--quiet", "--no-progress", dest="no_progress", action="store_true", help="no progress bar")
     r.add_argument("--json", action="store_true", help="print the result (frames, timings) as JSON")
     r.set_defaults(func=_cmd_render)

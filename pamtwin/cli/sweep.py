@@ -1,6 +1,7 @@
 """Subcommand `sweep` (see pamtwin.cli): parameter sweeps and Monte-Carlo campaigns on Dask."""
 from __future__ import annotations
 
+import json
 import signal
 import sys
 
@@ -24,6 +25,13 @@ def _cmd_sweep(args) -> int:
     finally:
         signal.signal(signal.SIGTERM, old)
     c = out.counts
+    if args.json:
+        print(json.dumps({"sweep": spec.name, "planned": out.planned, "unique_runs": out.unique_runs,
+                          "skipped": out.skipped, "executed": out.executed, "counts": c, "remaining": out.remaining,
+                          "workers": out.workers, "run_phase_s": out.run_phase_s, "table": str(out.table),
+                          "plots": [str(x) for x in out.plots], "report": str(out.report) if out.report else None},
+                         indent=2))
+        return 0
     print(f"sweep {spec.name}: {out.planned} points, {out.unique_runs} distinct runs; {out.skipped} already done, "
           f"{out.executed} run now ({c['complete']} complete, {c['diverged']} diverged, {c['failed']} failed)"
           + (f" on {out.workers} worker(s) in {out.run_phase_s:.1f} s" if out.executed else "")
@@ -47,7 +55,8 @@ def add_parsers(sub) -> None:
     s.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler (default: a local cluster on loopback)")
     s.add_argument("--workers", type=int, help="local cluster: worker processes (default: all cores)")
     s.add_argument("--keep-logs", action="store_true", help="keep each run's MCAP log as DIR/logs/RUNID.mcap")
-    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.add_argument("--json", action="store_true", help="print the outcome (counts, table, plots, report) as JSON")
+    s.add_argument("-q", "--quiet", "--no-progress", dest="no_progress", action="store_true", help="no progress bar")
     s.add_argument("--density", type=int, default=1,
                    help="refine every linspace grid axis K times (and K times the random samples); default 1")
     s.add_argument("--max-runs", type=int, help="stop after this many new runs (the rest stays for a restart)")
