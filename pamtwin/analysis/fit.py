@@ -64,6 +64,7 @@ from pamtwin.errors import ParameterError, PamtwinError, SimulationDiverged
 from pamtwin.log import RunLog, finite_signal, read_log
 from pamtwin.log.csvio import read_table
 from pamtwin.params import DEFAULT_PARAMS, TestbedParams, load_params, with_overrides
+from pamtwin.physics.muscle import force_gain_m2
 
 GROUPS: dict[str, tuple[str, ...]] = {
     "force": ("muscle.force_coeffs",),
@@ -371,10 +372,6 @@ def read_forcemap(path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
                    f"(or pressure_Pa and F_N_at_L_<length>_m); has {', '.join(tab.names)}")
 
 
-def _poly(c, s):
-    return np.polynomial.polynomial.polyval(s, c)
-
-
 def fit_forcemap(path, groups="force", params=None, nominal_length_m: float | None = None) -> StaticFit:
     """Fit the force law to a static force map (see the module docstring and :class:`StaticFit`)."""
     w0 = time.perf_counter()
@@ -398,7 +395,7 @@ def fit_forcemap(path, groups="force", params=None, nominal_length_m: float | No
     fmax = float(F.max())
 
     def model(c):
-        return np.maximum(pg * _poly(c, s), 0.0)
+        return np.maximum(pg * force_gain_m2(s, c), 0.0)
 
     sc, ss = 0.5 * (s[nz].min() + s[nz].max()), 0.5 * (s[nz].max() - s[nz].min())
     # raw coefficients of the centred basis x^k, x = (s - sc)/ss
@@ -425,7 +422,7 @@ def fit_forcemap(path, groups="force", params=None, nominal_length_m: float | No
                "cond_raw": float(np.linalg.cond(pg[nz, None] / 1e5 * s[nz, None] ** np.arange(deg + 1))),
                "cond_centred": float(np.linalg.cond(A / 1e5))}
     else:
-        g0 = pg[nz] * _poly(c0, s[nz])
+        g0 = pg[nz] * force_gain_m2(s[nz], c0)
         sol = least_squares(lambda th: th[0] * g0 - F[nz], [1.0], method="lm")
         J = sol.jac
         s2 = float(np.sum(sol.fun ** 2) / max(1, J.shape[0] - 1))
@@ -460,8 +457,8 @@ def plot_forcemap(res: StaticFit, path) -> pathlib.Path:
         pp, ff, sv = pg[k][order], F[k][order], s[k][0]
         col = f"C{i}"
         ax.plot(pp / 1e3, ff, "o", ms=3.5, color=col, label=f"L = {length:.3f} m (s = {sv:.3f} m)")
-        ax.plot(pp / 1e3, np.maximum(pp * _poly(c1, sv), 0), "-", lw=1.2, color=col)
-        ax.plot(pp / 1e3, np.maximum(pp * _poly(c0, sv), 0), ":", lw=1.0, color=col)
+        ax.plot(pp / 1e3, np.maximum(pp * force_gain_m2(sv, c1), 0), "-", lw=1.2, color=col)
+        ax.plot(pp / 1e3, np.maximum(pp * force_gain_m2(sv, c0), 0), ":", lw=1.0, color=col)
     ax.set_xlabel("pressure (kPa, gauge)")
     ax.set_ylabel("force (N)")
     a = res.after
