@@ -6,7 +6,7 @@ on first use.
 """
 from __future__ import annotations
 
-import importlib
+from pamtwin.lazy import lazy_exports
 
 __version__ = "0.1.0"
 
@@ -24,14 +24,4 @@ _EXPORTS = {
 __all__ = [*_EXPORTS, "__version__"]
 
 
-def __getattr__(name: str):
-    mod = _EXPORTS.get(name)
-    if mod is None:
-        raise AttributeError(f"module 'pamtwin' has no attribute {name!r}")
-    value = getattr(importlib.import_module(mod), name)
-    globals()[name] = value   # later lookups skip this hook
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_EXPORTS))
+__getattr__, __dir__ = lazy_exports('pamtwin', globals(), _EXPORTS)

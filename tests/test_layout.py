@@ -227,3 +227,12 @@ def test_each_campaigns_module_imports_alone_and_light(mod):
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == "", f"{mod} imports {res.stdout.strip()}"
+
+
+@pytest.mark.parametrize("module", ["pamtwin", "pamtwin.physics", "pamtwin.params", "controllers",
+                                    "controllers.export", "pamtwin.campaigns"])
+def test_imports_without_mujoco(module):
+    """The physics, the parameters and the controllers need no MuJoCo (pamtwin's exports are lazy)."""
+    code = f"import sys; sys.modules['mujoco'] = None; import {module}"
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert res.returncode == 0, res.stderr.strip().splitlines()[-1:]

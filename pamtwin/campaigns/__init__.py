@@ -9,7 +9,7 @@ load_results`` imports neither Dask, MuJoCo nor matplotlib.
 """
 from __future__ import annotations
 
-import importlib
+from pamtwin.lazy import lazy_exports
 
 #: exported name -> module that defines it
 _EXPORTS = {
@@ -30,14 +30,4 @@ _EXPORTS = {
 __all__ = list(_EXPORTS)
 
 
-def __getattr__(name: str):
-    mod = _EXPORTS.get(name)
-    if mod is None:
-        raise AttributeError(f"module 'pamtwin.campaigns' has no attribute {name!r}")
-    value = getattr(importlib.import_module(mod), name)
-    globals()[name] = value   # later lookups skip this hook
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_EXPORTS))
+__getattr__, __dir__ = lazy_exports('pamtwin.campaigns', globals(), _EXPORTS)
