@@ -68,6 +68,7 @@ from pamtwin.errors import ParameterError, PamtwinError, SimulationDiverged
 from pamtwin.log import RunLog, finite_signal, read_log
 from pamtwin.log.csvio import read_table
 from pamtwin.params import DEFAULT_PARAMS, TestbedParams, load_params, with_overrides
+from pamtwin.physics.muscle import force_gain_m2
 
 GROUPS: dict[str, tuple[str, ...]] = {
     "force": ("muscle.force_coeffs",),
@@ -219,10 +220,20 @@ def _scaled(base, s: float):
 
 
 # ---- dynamic ----------------------------------------------------------------------
+def expected_replays(groups, params, max_nfev: int) -> int:
+    """The most replays a dynamic fit of ``groups`` runs: each residual evaluation, and one per
+    fitted parameter for each finite-difference Jacobian (at most one per evaluation)."""
+    n = len(expand_groups(groups, params.to_dict()))
+    return 1 + max(1, max_nfev) * (n + 1)
+
+
 def fit_log(log, groups, params=None, mode: str | None = None, max_nfev: int = 60,
-            start_s: float | None = None, duration_s: float | None = None) -> DynamicFit:
+            start_s: float | None = None, duration_s: float | None = None, progress=None) -> DynamicFit:
     """Fit ``groups`` to a run log (a :class:`RunLog` or a path) by least squares over replays; see the
-    module docstring and :class:`DynamicFit` (its JSON: ``docs/hardware-data.md``)."""
+    module docstring and :class:`DynamicFit` (its JSON: ``docs/hardware-data.md``).
+
+    ``progress``: a :class:`pamtwin.progress.Progress` whose total is the expected number of
+    replays (updated after each), or None."""
     w0 = time.perf_counter()
     if not isinstance(log, RunLog):
         log = read_log(log)
@@ -270,6 +281,8 @@ def fit_log(log, groups, params=None, mode: str | None = None, max_nfev: int = 6
 
     def residuals(theta):
         nfev[0] += 1
+        if progress is not None:
+            progress.update(nfev[0], f"{nfev[0]} replays")
         try:
             out = sim_at(theta)
         except (SimulationDiverged, ParameterError):
@@ -364,10 +377,6 @@ def read_forcemap(path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
                    f"(or pressure_Pa and F_N_at_L_<length>_m); has {', '.join(tab.names)}")
 
 
-def _poly(c, s):
-    return np.polynomial.polynomial.polyval(s, c)
-
-
 def fit_forcemap(path, groups="force", params=None, nominal_length_m: float | None = None) -> StaticFit:
     """Fit the force law to a static force map (see the module docstring and :class:`StaticFit`)."""
     w0 = time.perf_counter()
@@ -391,7 +400,7 @@ def fit_forcemap(path, groups="force", params=None, nominal_length_m: float | No
     fmax = float(F.max())
 
     def model(c):
-        return np.maximum(pg * _poly(c, s), 0.0)
+        return np.maximum(pg * force_gain_m2(s, c), 0.0)
 
     sc, ss = 0.5 * (s[nz].min() + s[nz].max()), 0.5 * (s[nz].max() - s[nz].min())
     # raw coefficients of the centred basis x^k, x = (s - sc)/ss
@@ -418,7 +427,7 @@ def fit_forcemap(path, groups="force", params=None, nominal_length_m: float | No
                "cond_raw": float(np.linalg.cond(pg[nz, None] / 1e5 * s[nz, None] ** np.arange(deg + 1))),
                "cond_centred": float(np.linalg.cond(A / 1e5))}
     else:
-        g0 = pg[nz] * _poly(c0, s[nz])
+        g0 = pg[nz] * force_gain_m2(s[nz], c0)
         sol = least_squares(lambda th: th[0] * g0 - F[nz], [1.0], method="lm")
         J = sol.jac
         s2 = float(np.sum(sol.fun ** 2) / max(1, J.shape[0] - 1))
@@ -453,8 +462,8 @@ def plot_forcemap(res: StaticFit, path) -> pathlib.Path:
         pp, ff, sv = pg[k][order], F[k][order], s[k][0]
         col = f"C{i}"
         ax.plot(pp / 1e3, ff, "o", ms=3.5, color=col, label=f"L = {length:.3f} m (s = {sv:.3f} m)")
-        ax.plot(pp / 1e3, np.maximum(pp * _poly(c1, sv), 0), "-", lw=1.2, color=col)
-        ax.plot(pp / 1e3, np.maximum(pp * _poly(c0, sv), 0), ":", lw=1.0, color=col)
+        ax.plot(pp / 1e3, np.maximum(pp * force_gain_m2(sv, c1), 0), "-", lw=1.2, color=col)
+        ax.plot(pp / 1e3, np.maximum(pp * force_gain_m2(sv, c0), 0), ":", lw=1.0, color=col)
     ax.set_xlabel("pressure (kPa, gauge)")
     ax.set_ylabel("force (N)")
     a = res.after
