@@ -3,11 +3,13 @@
 Prints, per physics step: bare ``mj_step`` of the compiled testbed model with
 no Python physics; ``mj_step`` with the PAM callbacks and every sensor
 (pressure sensors are a Python callback too); the twin's
-open-loop ``Twin.step``; and a full logged open-loop run (``run_scenario``
-writing MCAP), with ratios to bare stepping and real-time factors.  Then the
+open-loop ``Twin.step``; and full open-loop runs (``run_scenario``): with
+no log, logged to MCAP (with its 3D topics), and logged with the live
+server up and no client, with ratios to bare stepping, real-time factors and
+the ratio of the logged run to the same run unlogged.  Then the
 cascade: H-infinity and GPC synthesis times, the controller's cost per 1 kHz
 step (measured around the controller's step inside the closed-loop run), and the closed-loop
-``square-4bar`` run with its ratio to bare stepping.
+``square-4bar`` run with its ratio to bare stepping, unlogged and logged.
 """
 from __future__ import annotations
 
@@ -25,6 +27,7 @@ def _best(fn, repeats=3):
 
 def measure(seconds: float = 10.0) -> dict:
     import pamtwin.twin.callbacks as callbacks
+    from pamtwin.log.live import LiveOptions
     from pamtwin.run.loop import run_scenario
     from pamtwin.run.scenario import load_scenario
     from pamtwin.twin.core import Twin
@@ -60,12 +63,19 @@ def measure(seconds: float = 10.0) -> dict:
 
     sc = load_scenario("open-loop-chirp", duration_s=seconds)
     with tempfile.TemporaryDirectory() as tmp:
-        res = run_scenario(sc, os.path.join(tmp, "b.mcap"), progress=False)
-    logged = res.wall_s / (res.samples * tw.substeps)
+        def per_step(**kw):
+            res = run_scenario(sc, **kw, progress=False)
+            return res.wall_s / (res.samples * tw.substeps)
+        # interleaved, best of 3 each: the three runs see the same machine load
+        unlogged, logged, live = (min(x) for x in zip(*[
+            (per_step(out=None), per_step(out=os.path.join(tmp, "b.mcap")),
+             per_step(out=os.path.join(tmp, "l.mcap"), live=LiveOptions(port=0, pace=0.0))) for _ in range(3)]))
     return {
         "physics_dt_s": dt, "simulated_s": seconds, "mujoco_version": mujoco.__version__,
         "bare_mj_step_us": bare * 1e6, "twin_mj_step_us": twin_mj * 1e6, "twin_step_us_per_physics_step": twin_step * 1e6,
-        "logged_run_us_per_physics_step": logged * 1e6,
+        "unlogged_run_us_per_physics_step": unlogged * 1e6, "logged_run_us_per_physics_step": logged * 1e6,
+        "live_run_us_per_physics_step": live * 1e6, "ratio_logged_to_unlogged": logged / unlogged,
+        "ratio_unlogged_run_to_bare": unlogged / bare, "ratio_live_run_to_bare": live / bare,
         "ratio_twin_mj_step_to_bare": twin_mj / bare, "ratio_twin_step_to_bare": twin_step / bare,
         "ratio_logged_run_to_bare": logged / bare,
         "real_time_factor_bare": dt / bare, "real_time_factor_twin": dt / twin_step,
@@ -93,6 +103,9 @@ def measure_controller(seconds: float = 8.4) -> dict:
     t_gpc = time.perf_counter() - t0
     sc = load_scenario("square-4bar", duration_s=seconds)
     res = min((run_scenario(sc, None, progress=False) for _ in range(2)), key=lambda r: r.wall_s)
+    with tempfile.TemporaryDirectory() as tmp:
+        logged = min((run_scenario(sc, os.path.join(tmp, "c.mcap"), progress=False) for _ in range(2)),
+                     key=lambda r: r.wall_s)
     best = res.summary["controller_us_per_step"] * 1e-6   # measured inside the closed loop itself
     tw = Twin()
     m, d = tw.model, tw.data
@@ -105,6 +118,7 @@ def measure_controller(seconds: float = 8.4) -> dict:
     per_phys = res.wall_s / (res.samples * tw.substeps)
     return {"hinf_synthesis_s": t_hinf, "gpc_synthesis_s": t_gpc, "controller_step_us": best * 1e6,
             "closed_loop_real_time_factor": res.summary["real_time_factor"],
+            "closed_loop_logged_real_time_factor": logged.summary["real_time_factor"],
             "closed_loop_us_per_physics_step": per_phys * 1e6, "bare_mj_step_us": bare * 1e6,
             "ratio_closed_loop_to_bare": per_phys / bare}
 
@@ -117,7 +131,8 @@ def report_controller(c: dict) -> str:
         f"  controller cost per 1 kHz step: {c['controller_step_us']:.1f} us",
         f"  closed loop: {c['closed_loop_real_time_factor']:.1f}x real time, "
         f"{c['closed_loop_us_per_physics_step']:.2f} us per physics step = "
-        f"{c['ratio_closed_loop_to_bare']:.2f}x bare mj_step ({c['bare_mj_step_us']:.2f} us)"])
+        f"{c['ratio_closed_loop_to_bare']:.2f}x bare mj_step ({c['bare_mj_step_us']:.2f} us), no log; "
+        f"logged to MCAP {c['closed_loop_logged_real_time_factor']:.1f}x real time (target >= 40x)"])
 
 
 def report(r: dict) -> str:
@@ -129,8 +144,13 @@ def report(r: dict) -> str:
              f"{r['physics_dt_s'] / r['twin_mj_step_us'] * 1e6:12.1f}",
              f"  {'Twin.step open loop':34s} {r['twin_step_us_per_physics_step']:9.2f} {r['ratio_twin_step_to_bare']:8.2f} "
              f"{r['real_time_factor_twin']:12.1f}",
+             f"  {'open-loop run, no log':34s} {r['unlogged_run_us_per_physics_step']:9.2f} "
+             f"{r['ratio_unlogged_run_to_bare']:8.2f} {r['physics_dt_s'] / r['unlogged_run_us_per_physics_step'] * 1e6:12.1f}",
              f"  {'open-loop run logged to MCAP':34s} {r['logged_run_us_per_physics_step']:9.2f} "
-             f"{r['ratio_logged_run_to_bare']:8.2f} {r['real_time_factor_logged_run']:12.1f}"]
+             f"{r['ratio_logged_run_to_bare']:8.2f} {r['real_time_factor_logged_run']:12.1f}",
+             f"  {'logged + live server (no client)':34s} {r['live_run_us_per_physics_step']:9.2f} "
+             f"{r['ratio_live_run_to_bare']:8.2f} {r['physics_dt_s'] / r['live_run_us_per_physics_step'] * 1e6:12.1f}",
+             f"  logged run / the same run unlogged: {r['ratio_logged_to_unlogged']:.2f}x (target <= 1.3x)"]
     return "\n".join(lines)
 
 

@@ -26,7 +26,11 @@ def _cmd_run(args) -> int:
     sc = load_scenario(args.scenario, args.set or (), duration_s=args.duration)
     if args.output is None:
         args.output = f"{sc.name}.mcap"
-    res = run_scenario(sc, args.output, params=args.params, progress=None if not args.no_progress else False)
+    live = None
+    if args.live:
+        from pamtwin.log.live import LiveOptions
+        live = LiveOptions(args.host, args.port, args.pace)
+    res = run_scenario(sc, args.output, params=args.params, progress=None if not args.no_progress else False, live=live)
     s = res.summary
     if args.json:
         print(json.dumps(s, indent=2))
@@ -70,6 +74,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--params", help="parameter file (default models/testbed.yaml)")
     r.add_argument("--json", action="store_true", help="print the summary as JSON")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.add_argument("--live", action="store_true",
+                   help="also stream the run over the Foxglove WebSocket protocol while the log is written")
+    r.add_argument("--host", default="127.0.0.1", help="--live: address to serve on (default loopback only)")
+    r.add_argument("--port", type=int, default=8765, help="--live: port (default 8765; 0 = any free port)")
+    r.add_argument("--pace", type=float, default=1.0, help="--live: simulated s per wall s (1.0 = real time, 0 = no wait)")
     r.set_defaults(func=_cmd_run)
     s = sub.add_parser("scenarios", help="list the bundled scenarios")
     s.set_defaults(func=_cmd_scenarios)
@@ -84,7 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 #: Modules that add subcommands: each has ``add_parsers(subparsers)``; a
 #: subcommand sets ``func(args) -> int`` with ``set_defaults``.
-_SUBCOMMAND_MODULES = ("cli.experiments", "cli.hardware", "cli.render", "cli.sweep", "cli.synth")
+_SUBCOMMAND_MODULES = ("cli.experiments", "cli.hardware", "cli.play", "cli.render", "cli.sweep", "cli.synth")
 
 
 def main(argv=None) -> int:

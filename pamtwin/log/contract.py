@@ -10,8 +10,8 @@ Fill rules (what a field means where a source lacks it)
     A reference the source does not have equals the measured signal
     (``angle_ref_rad = angle_rad``, ``p1_ref_pa = p1_pa``, ``p2_ref_pa =
     p2_pa``): :data:`REFERENCE_OF`, :func:`fill_references`.  Any other
-    required field it lacks is NaN (JSON ``null``), which readers treat as
-    absent: :func:`fill_required`.
+    required field it lacks is NaN (JSON ``null``, which the schema allows),
+    which readers treat as absent: :func:`fill_required`.
 """
 from __future__ import annotations
 
@@ -60,8 +60,9 @@ HOLD_FIELDS: tuple[str, ...] = ("u1_v", "u2_v", "angle_ref_rad", "p1_ref_pa", "p
 
 def sample_schema() -> dict:
     """The JSON Schema of ``/pam/sample`` messages (required and optional fields with units)."""
-    props = {k: {"type": "number", "description": f"{d} ({u})"} for k, (u, d) in SAMPLE_FIELDS.items()}
-    props.update({k: {"type": "number", "description": f"{d} ({u})"} for k, (u, d) in OPTIONAL_FIELDS.items()})
+    # null is an absent value (NaN): a hardware import without a column, prescribed pressures without valves
+    props = {k: {"type": ["number", "null"], "description": f"{d} ({u}); null = absent"}
+             for k, (u, d) in {**SAMPLE_FIELDS, **OPTIONAL_FIELDS}.items()}
     return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": SAMPLE_SCHEMA_NAME,
             "type": "object", "properties": props, "required": list(SAMPLE_FIELDS)}
 

@@ -4,21 +4,128 @@ The file follows ``docs/log-format.md``: zstd chunks flushed every
 ``chunk_size`` bytes, so a run that is killed loses at most one chunk, and a
 run that fails is finalized with a ``pamtwin.status`` metadata record saying
 why it stopped.
+
+Messages go through :class:`RunStream`: the run's channels on one context
+of the Foxglove SDK (``foxglove-sdk``, a compiled core), whose sinks are the
+MCAP file and, for a live run, a WebSocket server
+(:mod:`pamtwin.log.live`): each message is encoded once (``orjson``) and
+handed to the SDK in one call, which writes it to the file and streams it
+to the clients that subscribed.  The SDK numbers each channel's messages
+from 1 (the MCAP ``sequence``).
 """
 from __future__ import annotations
 
+import datetime
 import json
 import pathlib
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
+import foxglove
 import numpy as np
 import orjson
-from mcap.writer import CompressionType, Writer
+from foxglove.channel import Channel
+from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
 from pamtwin import __version__
 from pamtwin.errors import LogError
 from pamtwin.log.contract import (METADATA_NAME, SAMPLE_SCHEMA_NAME, SAMPLE_TOPIC, STATUS_NAME, contract_order,
                                   fill_references, fill_required, sample_schema)
+from pamtwin.log.scene import (ERROR, EVENTS_TOPIC, FOXGLOVE_TOPICS, INFO, SCENE_RATE_HZ, SCENE_TOPIC, TF_RATE_HZ,
+                               TF_TOPIC, WARNING, TestbedScene, log_message)
+
+#: ``foxglove.Log`` level of the end event of each exit status.
+STATUS_LEVEL = {"complete": INFO, "interrupted": WARNING, "diverged": ERROR, "failed": ERROR}
+
+
+_UNSET = object()
+
+
+def _json_channel(context: foxglove.Context, topic: str, schema_name: str, schema: Mapping[str, Any]) -> Channel:
+    return Channel(topic, schema=foxglove.Schema(name=schema_name, encoding="jsonschema",
+                                                 data=json.dumps(schema).encode()),
+                   message_encoding="json", context=context)
+
+
+def _ns(t_s: float) -> int:
+    return int(round(t_s * 1e9))
+
+
+class RunStream:
+    """A run's topics on one Foxglove SDK context: ``/pam/sample``, ``/events`` and, with a scene, ``/tf`` and ``/scene``.
+
+    ``write_sample(sample)`` logs the sample (its ``t_s`` gives the time)
+    and, at :data:`~pamtwin.log.scene.TF_RATE_HZ` and
+    :data:`~pamtwin.log.scene.SCENE_RATE_HZ` of simulated time, the
+    transforms and the scene drawn from it; the first sample and each change
+    of ``payload_kg`` are events.  :meth:`event` adds one; :meth:`close`
+    logs the end event and closes the channels.  Every sink attached to
+    :attr:`context` (an MCAP file, a WebSocket server) receives them.
+    """
+
+    def __init__(self, scene: TestbedScene | None = None, label: str = ""):
+        self.context = foxglove.Context()
+        self.scene = scene
+        self.label = label
+        self._channels: dict[str, Channel] = {}
+        self._sample = _json_channel(self.context, SAMPLE_TOPIC, SAMPLE_SCHEMA_NAME, sample_schema())
+        self._log_sample = self._sample.base.log
+        self.n_samples = 0
+        self._payload: Any = _UNSET
+        self._next_tf_ns = 0
+        self._next_scene_ns = 0
+        self._tf_period_ns = _ns(1.0 / TF_RATE_HZ)
+        self._scene_period_ns = _ns(1.0 / SCENE_RATE_HZ)
+
+    def channel(self, topic: str, schema_name: str | None = None, schema: Mapping[str, Any] | None = None) -> Callable:
+        """The ``log(data: bytes, log_time_ns)`` of a JSON channel (created with its schema on first use)."""
+        ch = self._channels.get(topic)
+        if ch is None:
+            if schema_name is None and topic in FOXGLOVE_TOPICS:
+                schema_name, schema = FOXGLOVE_TOPICS[topic]
+            ch = self._channels[topic] = _json_channel(self.context, topic,
+                                                       schema_name or topic.strip("/").replace("/", "."),
+                                                       schema or {"type": "object"})
+        return ch.base.log
+
+    def event(self, t_s: float, level: int, message: str) -> None:
+        """A ``foxglove.Log`` message on ``/events`` at simulated time ``t_s``."""
+        t_ns = max(_ns(t_s), 0)
+        self.channel(EVENTS_TOPIC)(log_message(t_ns, level, message), t_ns)
+
+    def write_sample(self, sample: Mapping[str, float]) -> None:
+        """Log one sample, and the events, transforms and scene that fall due at its time."""
+        t_ns = int(round(sample["t_s"] * 1e9))
+        self._log_sample(orjson.dumps(sample), t_ns)
+        self.n_samples += 1
+        payload = sample.get("payload_kg")
+        if payload != self._payload:
+            self._payload_event(sample, payload)
+        if t_ns >= self._next_tf_ns and self.scene is not None:
+            self._view(sample, t_ns)
+
+    def _payload_event(self, sample: Mapping[str, float], payload) -> None:
+        if self._payload is _UNSET:
+            self.event(sample["t_s"], INFO, f"start{': ' + self.label if self.label else ''} (pamtwin {__version__})")
+        elif payload == payload or self._payload == self._payload:   # NaN to NaN is no change
+            self.event(sample["t_s"], INFO, f"payload {self._payload} kg -> {payload} kg")
+        self._payload = payload
+
+    def _view(self, sample: Mapping[str, float], t_ns: int) -> None:
+        angle = sample["angle_rad"]
+        if angle == angle:   # a hardware sample may lack the angle
+            ref = sample.get("angle_ref_rad")
+            self.channel(TF_TOPIC)(self.scene.transforms(t_ns, angle, angle if ref is None else ref), t_ns)
+        self._next_tf_ns = (t_ns // self._tf_period_ns + 1) * self._tf_period_ns
+        if t_ns >= self._next_scene_ns:
+            self.channel(SCENE_TOPIC)(self.scene.update(t_ns, sample), t_ns)
+            self._next_scene_ns = (t_ns // self._scene_period_ns + 1) * self._scene_period_ns
+
+    def close(self, status: str = "complete", reason: str = "", t_end_s: float | None = None) -> None:
+        """The end event (its level by ``status``), then the channels are closed."""
+        text = status + (f": {reason}" if reason else "")
+        self.event(t_end_s or 0.0, STATUS_LEVEL.get(status, ERROR), f"end: {text} after {self.n_samples} samples")
+        for ch in [self._sample, *self._channels.values()]:
+            ch.close()
 
 
 class RunLogWriter:
@@ -30,47 +137,34 @@ class RunLogWriter:
     scenario, params : mapping. Resolved scenario and parameters (stored as JSON text).
     source : str. ``"twin"`` or ``"hardware"``.
     chunk_size : int. Bytes per chunk; a chunk is written (and flushed) when full.
+    scene : TestbedScene or None. With one, the log also holds ``/tf`` and ``/scene``.
     """
 
     def __init__(self, path, scenario: Mapping[str, Any], params: Mapping[str, Any], source: str = "twin",
-                 chunk_size: int = 64 * 1024):
+                 chunk_size: int = 64 * 1024, scene: TestbedScene | None = None):
         if source not in ("twin", "hardware"):
             raise LogError(f"source = {source!r}: must be 'twin' or 'hardware'")
         self.path = pathlib.Path(path)
-        self._fh = open(self.path, "wb")
-        self._w = Writer(self._fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
-        self._w.start(profile="", library=f"pamtwin {__version__}")
-        sid = self._w.register_schema(name=SAMPLE_SCHEMA_NAME, encoding="jsonschema",
-                                      data=json.dumps(sample_schema()).encode())
-        self._cid = self._w.register_channel(topic=SAMPLE_TOPIC, message_encoding="json", schema_id=sid)
-        self._w.add_metadata(METADATA_NAME, {"source": source, "scenario": json.dumps(scenario, sort_keys=True),
-                                             "params": json.dumps(params, sort_keys=True), "version": __version__})
-        self._extra: dict[str, int] = {}
-        self._seq = 0
-        self._last_chunk_bytes = 0
+        self._fh = open(self.path, "wb", buffering=0)   # unbuffered: each chunk the SDK writes is on disk at once
+        self.stream = RunStream(scene, label=str(scenario.get("name", "")) if isinstance(scenario, Mapping) else "")
+        self.context = self.stream.context
+        self._w = foxglove.open_mcap(self._fh, context=self.context, writer_options=MCAPWriteOptions(
+            compression=MCAPCompression.Zstd, chunk_size=chunk_size, profile="", compression_threads=0))
+        start = datetime.datetime.now(datetime.timezone.utc)
+        self._w.write_metadata(METADATA_NAME, {"source": source, "scenario": json.dumps(scenario, sort_keys=True),
+                                               "params": json.dumps(params, sort_keys=True), "version": __version__,
+                                               "start_time": start.isoformat(timespec="microseconds")})
         self.closed = False
-        self.n_samples = 0
+        self.write_sample = self.stream.write_sample   # bound once: no wrapper call per sample
+        self.event = self.stream.event
 
-    def write_sample(self, sample: Mapping[str, float]) -> None:
-        t_ns = int(round(sample["t_s"] * 1e9))
-        self._w.add_message(self._cid, log_time=t_ns, publish_time=t_ns, sequence=self._seq,
-                            data=orjson.dumps(sample))
-        self._seq += 1
-        self.n_samples += 1
-        pos = self._fh.tell()
-        if pos != self._last_chunk_bytes:  # a chunk was just written: push it to disk
-            self._fh.flush()
-            self._last_chunk_bytes = pos
+    @property
+    def n_samples(self) -> int:
+        return self.stream.n_samples
 
     def write(self, topic: str, t_s: float, message: Mapping[str, Any], schema: Mapping[str, Any] | None = None) -> None:
         """Write a message on another topic (JSON, schema given on first use)."""
-        if topic not in self._extra:
-            sid = self._w.register_schema(name=topic.strip("/").replace("/", "."), encoding="jsonschema",
-                                          data=json.dumps(schema or {"type": "object"}).encode())
-            self._extra[topic] = self._w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
-        t_ns = int(round(t_s * 1e9))
-        self._w.add_message(self._extra[topic], log_time=t_ns, publish_time=t_ns,
-                            data=json.dumps(message, separators=(",", ":")).encode())
+        self.stream.channel(topic, schema=schema)(orjson.dumps(message), _ns(t_s))
 
     def close(self, status: str = "complete", reason: str = "", t_end_s: float | None = None) -> None:
         """Finalize the file (summary, index, footer) with a ``pamtwin.status`` record."""
@@ -78,9 +172,10 @@ class RunLogWriter:
             return
         self.closed = True
         try:
-            self._w.add_metadata(STATUS_NAME, {"status": status, "reason": reason, "samples": str(self.n_samples),
-                                               "t_end_s": "" if t_end_s is None else repr(float(t_end_s))})
-            self._w.finish()
+            self.stream.close(status, reason, t_end_s)
+            self._w.write_metadata(STATUS_NAME, {"status": status, "reason": reason, "samples": str(self.n_samples),
+                                                 "t_end_s": "" if t_end_s is None else repr(float(t_end_s))})
+            self._w.close()
         finally:
             self._fh.close()
 

@@ -32,6 +32,8 @@ import numpy as np
 
 from pamtwin.errors import ScenarioError, SimulationDiverged
 from pamtwin.log import RunLogWriter
+from pamtwin.log.live import LiveOptions, LiveServer
+from pamtwin.log.scene import TestbedScene
 from pamtwin.params import TestbedParams, load_params, with_overrides
 from pamtwin.progress import Progress
 from pamtwin.run.drivers import ClosedLoopDriver, Command, Driver, make_driver
@@ -163,14 +165,38 @@ class Sink(Protocol):
 
 
 class LogSink:
-    """Streams the samples into an MCAP run log, finalized with the run's exit status."""
+    """Streams the samples into an MCAP run log, finalized with the run's exit status.
 
-    def __init__(self, path: str | pathlib.Path, scenario: Mapping[str, Any], params: Mapping[str, Any]):
-        self.writer = RunLogWriter(path, scenario, params)
-        self.write = self.writer.write_sample   # bound once: no wrapper call per sample
+    With a ``scene`` the log also holds the 3D view (``/tf``, ``/scene``); with
+    ``live`` options the same messages are served over the Foxglove WebSocket
+    protocol while the file is written, the loop paced by :meth:`LiveServer.check`.
+    """
+
+    def __init__(self, path: str | pathlib.Path, scenario: Mapping[str, Any], params: Mapping[str, Any],
+                 scene: TestbedScene | None = None, live: LiveOptions | None = None):
+        self.writer = RunLogWriter(path, scenario, params, scene=scene)
+        self.live: LiveServer | None = None
+        if live is None:
+            self.write = self.writer.write_sample   # bound once: no wrapper call per sample
+            return
+        try:
+            self.live = LiveServer(self.writer.context, live)
+        except BaseException:
+            self.writer.close(status="failed", reason="the live server did not start")
+            raise
+        write, check = self.writer.write_sample, self.live.check
+
+        def write_live(smp: dict) -> None:
+            write(smp)
+            check(smp["t_s"])
+        self.write = write_live
 
     def close(self, status: str, reason: str, t_end_s: float) -> None:
-        self.writer.close(status=status, reason=reason, t_end_s=t_end_s)
+        try:
+            self.writer.close(status=status, reason=reason, t_end_s=t_end_s)
+        finally:
+            if self.live is not None:
+                self.live.close()
 
 
 class CallbackSink:
@@ -301,11 +327,15 @@ def prepare(sc: Scenario, twin: Twin, p: TestbedParams) -> Driver:
 
 
 def run_scenario(sc: Scenario, out: str | pathlib.Path | None, params: TestbedParams | str | pathlib.Path | None = None,
-                 progress: bool | None = None, on_sample: Callable[[dict], None] | None = None) -> RunResult:
-    """Run ``sc`` and log it to ``out`` (MCAP); returns a :class:`RunResult`.
+                 progress: bool | None = None, on_sample: Callable[[dict], None] | None = None,
+                 live: LiveOptions | None = None) -> RunResult:
+    """Run ``sc`` and log it to ``out`` (MCAP, with its 3D view); returns a :class:`RunResult`.
 
-    ``on_sample(sample)`` is called with every sample.  ``SimulationDiverged``
-    and interrupts propagate after the log is finalized.
+    ``on_sample(sample)`` is called with every sample.  ``live`` also serves
+    the log's topics over the Foxglove WebSocket protocol as they are written
+    (needs ``out``).  ``SimulationDiverged`` and interrupts (Ctrl-C, the live
+    client leaving: :class:`~pamtwin.log.live.ClientDisconnected`) propagate
+    after the log is finalized.
     """
     p = scenario_params(sc, params)
     twin = Twin(p)
@@ -313,7 +343,13 @@ def run_scenario(sc: Scenario, out: str | pathlib.Path | None, params: TestbedPa
         driver = prepare(sc, twin, p)   # a bad scenario fails here, before any file exists
         dt = p.sim.control_dt_s
         n = steps_of(sc.duration_s, dt)
-        sinks: list[Sink] = [LogSink(out, resolved(sc), p.to_dict())] if out is not None else []
+        if live is not None and out is None:
+            raise ScenarioError("--live: needs an output log (the live view streams what is written)")
+        sinks: list[Sink] = []
+        if out is not None:
+            atm = p.gas.atmospheric_pa
+            sinks.append(LogSink(out, resolved(sc), p.to_dict(), TestbedScene(twin.model, atm, p.valve.supply_pa - atm)
+                                 if twin.is_testbed else None, live))
         if on_sample is not None:
             sinks.append(CallbackSink(on_sample))
         peak = ErrorPeak() if sc.kind == "closed-loop" else None

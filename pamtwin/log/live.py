@@ -1,0 +1,103 @@
+"""Live view: a run's topics served over the Foxglove WebSocket protocol, at a chosen pace.
+
+:class:`LiveServer` attaches the Foxglove SDK's WebSocket server
+(subprotocol ``foxglove.websocket.v1``) to a :class:`~pamtwin.log.writer.RunStream`'s
+context, so that every message the run logs (to its MCAP file too) is sent
+to the clients subscribed to its channel.  Loopback (``127.0.0.1``) unless
+another host is asked for.  :meth:`LiveServer.check` paces the run (``pace``
+1.0 = real time, 0 = as fast as possible) and raises
+:class:`ClientDisconnected` once every client that had subscribed has left,
+so the run ends with its log finalized (status ``interrupted``).
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import foxglove
+
+from pamtwin.errors import LogError
+
+DEFAULT_HOST = "127.0.0.1"
+DEFAULT_PORT = 8765
+
+
+class ClientDisconnected(KeyboardInterrupt):
+    """The live view's last client left: the run stops between two control periods, like on Ctrl-C."""
+
+
+@dataclasses.dataclass(frozen=True)
+class LiveOptions:
+    """Where and how fast to stream: ``host``, ``port`` (0 = any free port), ``pace`` (1.0 = real time, 0 = no wait)."""
+    host: str = DEFAULT_HOST
+    port: int = DEFAULT_PORT
+    pace: float = 1.0
+
+    def __post_init__(self):
+        if not self.pace >= 0.0:
+            raise LogError(f"--pace = {self.pace}: must be >= 0 (1.0 = real time, 0 = as fast as possible)")
+        if not 0 <= self.port <= 65535:
+            raise LogError(f"--port = {self.port}: must be in 0..65535 (0 = any free port)")
+
+
+class _Listener:
+    """Counts subscriptions; ``left`` once there were some and none is left (the clients unsubscribed or went)."""
+
+    def __init__(self):
+        self.subscriptions: set[tuple[int, int]] = set()
+        self.left = False
+
+    def on_subscribe(self, client, channel) -> None:
+        self.subscriptions.add((client.id, channel.id))
+
+    def on_unsubscribe(self, client, channel) -> None:
+        self.subscriptions.discard((client.id, channel.id))
+        if not self.subscriptions:
+            self.left = True
+
+
+class LiveServer:
+    """The Foxglove WebSocket server of one run or playback (on ``context``)."""
+
+    def __init__(self, context: foxglove.Context, options: LiveOptions = LiveOptions(), name: str = "pamtwin"):
+        self.options = options
+        self._listener = _Listener()
+        try:
+            self.server = foxglove.start_server(name=name, host=options.host, port=options.port, context=context,
+                                                server_listener=self._listener)
+        except Exception as exc:  # the SDK reports a port in use or a bad address as a RuntimeError
+            raise LogError(f"--host {options.host} --port {options.port}: cannot serve there ({exc})") from None
+        self.port = int(self.server.port)
+        self._pace = float(options.pace)
+        self._wall0: float | None = None
+        self._t0 = 0.0
+
+    def check(self, t_s: float) -> None:
+        """Wait until ``t_s`` of simulated time is due at the pace; raise :class:`ClientDisconnected` when the clients left."""
+        if self._listener.left:
+            raise ClientDisconnected("the live client disconnected")
+        if self._pace > 0.0:
+            now = time.perf_counter()
+            if self._wall0 is None:
+                self._wall0, self._t0 = now, t_s
+            ahead = (t_s - self._t0) / self._pace - (now - self._wall0)
+            if ahead > 1e-3:
+                time.sleep(ahead)
+
+    @property
+    def subscribed(self) -> bool:
+        """Whether a client is subscribed to a channel now."""
+        return bool(self._listener.subscriptions)
+
+    def wait_for_client(self, timeout_s: float) -> bool:
+        """Wait up to ``timeout_s`` for a first subscription; whether one came."""
+        deadline = time.monotonic() + timeout_s
+        while not self.subscribed and time.monotonic() < deadline:
+            time.sleep(0.02)
+        return self.subscribed
+
+    def close(self) -> None:
+        try:
+            self.server.stop()
+        except Exception:  # noqa: BLE001 - stopping a server that already went is not an error of the run
+            pass
