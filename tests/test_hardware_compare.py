@@ -1,4 +1,5 @@
 """compare: NRMSE fit as MATLAB defines it, alignment and lag, tolerances as a CI gate, robust reading, speed."""
+import io
 import json
 import math
 import time
@@ -162,7 +163,11 @@ def test_finalized_and_recovered_reads_agree(tmp_path):
     a = read_log(p)
     data = p.read_bytes()
     cut = tmp_path / "cut.mcap"
-    cut.write_bytes(data[:data.index(b"pamtwin.status") - 64])  # the full chunks, without the summary
+    from mcap.reader import make_reader
+    summary = make_reader(io.BytesIO(data)).get_summary()
+    cid = next(c.id for c in summary.channels.values() if c.topic == "/pam/sample")
+    last = max((c for c in summary.chunk_indexes if cid in c.message_index_offsets), key=lambda c: c.chunk_start_offset)
+    cut.write_bytes(data[:last.chunk_start_offset + 64])  # the full chunks before the last one of samples, no summary
     b = read_log(cut)
     assert not a.recovered and b.recovered and b.metadata["pamtwin"] == a.metadata["pamtwin"]
     n = len(b)

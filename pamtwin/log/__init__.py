@@ -1,7 +1,9 @@
 """The run log: its contract, writers, the one reader, signals and CSV (see ``docs/log-format.md``).
 
 ``contract``  topic, schema, fields with units, the fill rules
-``writer``    :class:`RunLogWriter` (streamed samples), :func:`write_log` (arrays)
+``writer``    :class:`RunLogWriter` (streamed samples), :func:`write_log` (arrays), :class:`RunStream`
+``scene``     the Foxglove topics ``/tf``, ``/scene``, ``/events``: :class:`TestbedScene`, their schemas
+``live``      the live view over the Foxglove WebSocket protocol: :class:`LiveServer`, ``foxglove_layout()``
 ``reader``    :func:`read_log` -> :class:`RunLog`, the only MCAP reader of the package
 ``signals``   :func:`finite_signal`, :func:`resample`, :func:`resample_signals`, :func:`gap_mask`, ...
 ``csvio``     CSV import and export of hardware recordings

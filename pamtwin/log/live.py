@@ -101,3 +101,44 @@ class LiveServer:
             self.server.stop()
         except Exception:  # noqa: BLE001 - stopping a server that already went is not an error of the run
             pass
+
+
+def foxglove_layout() -> str:
+    """The Foxglove layout of ``docs/foxglove-layout.json`` (JSON text, the SDK's layout format, version 1).
+
+    The 3D panel (frame ``world``, the ``/scene`` and ``/tf`` topics) beside
+    three plots: angle and reference (deg), both pressures and their
+    references (Pa, absolute), both valve voltages (V); the ``/events`` log
+    under the 3D panel.
+    """
+    import foxglove.layouts as fl
+
+    from pamtwin.log.contract import SAMPLE_TOPIC
+    from pamtwin.log.scene import EVENTS_TOPIC, SCENE_TOPIC, WORLD_FRAME
+
+    s = SAMPLE_TOPIC
+
+    def series(field: str, label: str, scale: str = "", step: bool = False, **kw):
+        return fl.PlotSeries(value=f"{s}.{field}{scale}", label=label, timestamp_method="receiveTime",
+                             line_interpolation="step" if step else None, **kw)
+    deg = ".@degrees"                                # the message-path modifier: rad -> deg
+    bar = ""                                         # the log's unit: Pa, absolute
+    angle = fl.PlotPanel(title="angle and reference (deg)", config=fl.PlotConfig(paths=[
+        series("angle_rad", "angle", deg), series("angle_ref_rad", "reference", deg, step=True, line_style="dashed")]))
+    pressures = fl.PlotPanel(title="pressures and references (Pa, absolute)", config=fl.PlotConfig(paths=[
+        series("p1_pa", "p1", bar), series("p1_ref_pa", "p1 ref", bar, step=True, line_style="dashed"),
+        series("p2_pa", "p2", bar), series("p2_ref_pa", "p2 ref", bar, step=True, line_style="dashed")]))
+    valves = fl.PlotPanel(title="valve voltages (V)", config=fl.PlotConfig(paths=[
+        series("u1_v", "u1", step=True), series("u2_v", "u2", step=True)]))
+    view = fl.ThreeDeePanel(title="testbed", config=fl.ThreeDeeConfig(
+        follow_tf=WORLD_FRAME, fixed_frame=WORLD_FRAME, follow_mode="follow-none",
+        topics={SCENE_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True)},
+        layers={"grid": fl.BaseRendererGridLayerSettings(visible=True)}))
+    events = fl.LogPanel(title="events", config=fl.LogConfig(topic_to_render=EVENTS_TOPIC))
+    layout = fl.Layout(content=fl.SplitContainer(direction="row", items=[
+        fl.SplitItem(proportion=1, content=fl.SplitContainer(direction="column", items=[
+            fl.SplitItem(proportion=3, content=view), fl.SplitItem(proportion=1, content=events)])),
+        fl.SplitItem(proportion=1, content=fl.SplitContainer(direction="column", items=[
+            fl.SplitItem(content=angle), fl.SplitItem(content=pressures), fl.SplitItem(content=valves)]))]))
+    import json
+    return json.dumps(json.loads(layout.to_json()), indent=2) + "\n"

@@ -20,7 +20,6 @@ from __future__ import annotations
 import math
 from typing import Mapping
 
-import mujoco
 import numpy as np
 import orjson
 
@@ -145,7 +144,7 @@ def _entity(frame: str, ident: str, cubes=(), spheres=(), cylinders=(), lines=()
 class TestbedScene:
     """The 3D view of a testbed model: transforms and scene updates from a sample's fields.
 
-    ``model`` is the compiled model of the twin (``Twin.model``): the hinge is
+    ``model`` (a ``mujoco.MjModel``) is the compiled model of the twin (``Twin.model``): the hinge is
     its first joint, the arm the body it moves; the muscles are its tendons
     ``muscle_1`` and ``muscle_2``.  ``atmospheric_pa`` and ``full_scale_pa``
     (supply minus atmospheric) set the colour scale of the muscles.
@@ -153,7 +152,9 @@ class TestbedScene:
 
     __test__ = False
 
-    def __init__(self, model: mujoco.MjModel, atmospheric_pa: float, full_scale_pa: float):
+    def __init__(self, model, atmospheric_pa: float, full_scale_pa: float):
+        import mujoco   # here, not at the top: the log package is read by tools that never step a model
+        self.mj = mujoco
         self.model = model
         self.atm, self.full = float(atmospheric_pa), float(full_scale_pa)
         self.data = mujoco.MjData(model)   # private: the kinematics of the drawn angle only
@@ -215,8 +216,8 @@ class TestbedScene:
             body = int(self.model.body_parentid[body])
         return False
 
-    @staticmethod
-    def _primitive(gtype: int, size, pos, q, rgba):
+    def _primitive(self, gtype: int, size, pos, q, rgba):
+        mujoco = self.mj
         pose = {"position": _vec(pos), "orientation": _quat(q)}
         col = _color(rgba)
         if gtype == mujoco.mjtGeom.mjGEOM_BOX:
@@ -258,12 +259,13 @@ class TestbedScene:
 
     def muscle_paths(self, angle_rad: float) -> list[np.ndarray]:
         """Each muscle's tendon path (points in the world frame) at ``angle_rad``."""
-        m, d = self.model, self.data
+        m, d, mujoco = self.model, self.data, self.mj
         d.qpos[self.qpos_adr] = angle_rad
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
         mujoco.mj_tendon(m, d)
-        return [d.wrap_xpos[d.ten_wrapadr[t]:d.ten_wrapadr[t] + d.ten_wrapnum[t]].copy() for t in self.tendons]
+        pts = d.wrap_xpos.reshape(-1, 3)   # one point per wrap object (MuJoCo keeps two per row)
+        return [pts[d.ten_wrapadr[t]:d.ten_wrapadr[t] + d.ten_wrapnum[t]].copy() for t in self.tendons]
 
     def update(self, t_ns: int, sample: Mapping[str, float]) -> bytes:
         """``foxglove.SceneUpdate`` of the testbed at a sample: every entity, the muscles coloured by pressure."""

@@ -69,6 +69,8 @@ class RunStream:
         self._channels: dict[str, Channel] = {}
         self._sample = _json_channel(self.context, SAMPLE_TOPIC, SAMPLE_SCHEMA_NAME, sample_schema())
         self._log_sample = self._sample.base.log
+        for topic in (EVENTS_TOPIC,) + ((TF_TOPIC, SCENE_TOPIC) if scene is not None else ()):
+            self.channel(topic)   # advertised from the start, so a live client sees every topic at once
         self.n_samples = 0
         self._payload: Any = _UNSET
         self._next_tf_ns = 0

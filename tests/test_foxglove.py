@@ -1,0 +1,423 @@
+"""Foxglove-native logs and the live view: /tf, /scene, /events next to /pam/sample, validated
+against their own schemas with the plain ``mcap`` package; the WebSocket stream of a run and of a log."""
+import asyncio
+import datetime
+import io
+import json
+import math
+import os
+import pathlib
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
+
+import mujoco
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from pamtwin import __version__
+from pamtwin.log import read_log
+from pamtwin.log.csvio import import_csv
+from pamtwin.log.live import ClientDisconnected, LiveOptions
+from pamtwin.log.scene import (HIGH_RGBA, LOW_RGBA, MID_RGBA, REF_GHOST_RGBA, WIDTH_SCALE, TestbedScene,
+                               pressure_rgba)
+from pamtwin.log.writer import RunLogWriter
+from pamtwin.run.loop import run_scenario
+from pamtwin.run.scenario import load_scenario
+from pamtwin.twin.core import Twin
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+SCHEMAS = {"/pam/sample": "pamtwin.Sample", "/tf": "foxglove.FrameTransforms", "/scene": "foxglove.SceneUpdate",
+           "/events": "foxglove.Log"}
+
+
+# ---- a JSON Schema checker for the keywords the run log's schemas use --------------------------------
+_TYPES = {"number": lambda v: isinstance(v, (int, float)) and not isinstance(v, bool),
+          "integer": lambda v: isinstance(v, int) and not isinstance(v, bool),
+          "string": lambda v: isinstance(v, str), "boolean": lambda v: isinstance(v, bool),
+          "object": lambda v: isinstance(v, dict), "array": lambda v: isinstance(v, list),
+          "null": lambda v: v is None}
+_KEYWORDS = {"$schema", "title", "description", "type", "properties", "required", "items", "enum", "minimum", "maximum"}
+
+
+def violations(value, schema, where="$"):
+    """What in ``value`` breaks ``schema`` (type, properties, required, items, enum, minimum, maximum)."""
+    unknown = set(schema) - _KEYWORDS
+    assert not unknown, f"{where}: the checker does not know {unknown}"
+    out = []
+    types = schema.get("type")
+    if types is not None:
+        types = [types] if isinstance(types, str) else types
+        if not any(_TYPES[t](value) for t in types):
+            return [f"{where}: {value!r} is not {types}"]
+    if "enum" in schema and value not in schema["enum"]:
+        out.append(f"{where}: {value!r} not in {schema['enum']}")
+    if "minimum" in schema and _TYPES["number"](value) and value < schema["minimum"]:
+        out.append(f"{where}: {value!r} < {schema['minimum']}")
+    if "maximum" in schema and _TYPES["number"](value) and value > schema["maximum"]:
+        out.append(f"{where}: {value!r} > {schema['maximum']}")
+    if isinstance(value, dict):
+        out += [f"{where}: lacks {k}" for k in schema.get("required", ()) if k not in value]
+        for k, sub in schema.get("properties", {}).items():
+            if k in value:
+                out += violations(value[k], sub, f"{where}.{k}")
+    if isinstance(value, list) and "items" in schema:
+        for i, v in enumerate(value):
+            out += violations(v, schema["items"], f"{where}[{i}]")
+    return out
+
+
+def test_the_checker_finds_what_breaks_a_schema():
+    schema = {"type": "object", "properties": {"a": {"type": "number"}, "b": {"type": "array", "items": {
+        "type": "integer", "enum": [0, 1]}}, "c": {"type": ["number", "null"], "minimum": 0}}, "required": ["a"]}
+    assert violations({"a": 1.5, "b": [0, 1], "c": None}, schema) == []
+    assert violations({"b": [2, True], "c": -1}, schema) == ["$: lacks a", "$.b[0]: 2 not in [0, 1]",
+                                                             "$.b[1]: True is not ['integer']", "$.c: -1 < 0"]
+    assert violations({"a": None}, schema) == ["$.a: None is not ['number']"]
+
+
+def read_all(path):
+    """topic -> [(log_time, decoded message)], topic -> (schema name, encoding, schema), metadata; plain mcap."""
+    msgs, schemas = {}, {}
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            assert channel.message_encoding == "json"
+            schemas[channel.topic] = (schema.name, schema.encoding, json.loads(schema.data))
+            msgs.setdefault(channel.topic, []).append((message.log_time, json.loads(message.data)))
+        meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    return msgs, schemas, meta
+
+
+def assert_all_valid(msgs, schemas):
+    for topic, items in msgs.items():
+        name, encoding, schema = schemas[topic]
+        assert encoding == "jsonschema"
+        for t, m in items:
+            bad = violations(m, schema)
+            assert not bad, f"{topic} at {t}: {bad[:3]}"
+
+
+def arm_angle(q: dict, axis: np.ndarray) -> float:
+    """The hinge angle of a rotation about ``axis`` from the arm's rest orientation (the identity here)."""
+    return 2.0 * math.atan2(q["x"] * axis[0] + q["y"] * axis[1] + q["z"] * axis[2], q["w"])
+
+
+@pytest.fixture(scope="module")
+def square_log(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fox") / "square.mcap"
+    sc = load_scenario("square-4bar", duration_s=1.2)
+    collected = []
+    run_scenario(sc, out, progress=False, on_sample=lambda s: collected.append(dict(s)))
+    return out, collected
+
+
+def test_square_log_holds_the_four_topics_and_every_message_validates(square_log):
+    path, collected = square_log
+    msgs, schemas, meta = read_all(path)
+    assert {t: s[0] for t, s in schemas.items()} == SCHEMAS
+    assert_all_valid(msgs, schemas)
+    # /pam/sample: one per control period, log_time = simulated ns, the values the loop built, bit for bit
+    samples = msgs["/pam/sample"]
+    assert [t for t, _ in samples] == [round(s["t_s"] * 1e9) for s in collected]
+    for (_, m), s in zip(samples, collected):
+        assert m.keys() == s.keys()
+        for k, v in s.items():
+            assert (m[k] is None and math.isnan(v)) or struct.pack("<d", m[k]) == struct.pack("<d", v), k
+    # rates: /tf at 100 Hz, /scene at 10 Hz of simulated time
+    tf_times = [t for t, _ in msgs["/tf"]]
+    assert tf_times == list(range(0, 1_200_000_000, 10_000_000))
+    assert [t for t, _ in msgs["/scene"]] == list(range(0, 1_200_000_000, 100_000_000))
+    assert meta["pamtwin"]["version"] == __version__
+
+
+def test_the_transforms_are_the_arm_and_reference_angles(square_log):
+    path, collected = square_log
+    msgs, _, _ = read_all(path)
+    by_time = {round(s["t_s"] * 1e9): s for s in collected}
+    tw = Twin()
+    axis = np.array(tw.model.jnt_axis[0], float)
+    arm_pos = tw.data.xpos[tw.model.jnt_bodyid[0]].copy()
+    tw.close()
+    refs = set()
+    for t, m in msgs["/tf"]:
+        s = by_time[t]
+        tfs = {x["child_frame_id"]: x for x in m["transforms"]}
+        assert {x["parent_frame_id"] for x in tfs.values()} == {"world"}
+        assert tfs["pulley"]["timestamp"] == {"sec": t // 10**9, "nsec": t % 10**9}
+        assert abs(arm_angle(tfs["pulley"]["rotation"], axis) - s["angle_rad"]) < 1e-9
+        assert abs(arm_angle(tfs["reference"]["rotation"], axis) - s["angle_ref_rad"]) < 1e-9
+        assert [tfs["pulley"]["translation"][k] for k in "xyz"] == pytest.approx(arm_pos, abs=1e-12)
+        refs.add(s["angle_ref_rad"])
+    assert len(refs) == 2   # the step of the reference is in the transforms
+
+
+def test_a_transform_turns_the_arm_tip_where_mujoco_puts_it():
+    tw = Twin()
+    m, d = tw.model, tw.data
+    scene = TestbedScene(m, 101325.0, 6e5)
+    tip = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tip")
+    arm = m.jnt_bodyid[0]
+    local = m.site_pos[tip]
+    for a in (-0.6, -0.1, 0.0, 0.35, 0.69):
+        d.qpos[0] = a
+        mujoco.mj_kinematics(m, d)
+        q = np.array(scene.rotation(a))
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, q)
+        assert rot.reshape(3, 3) @ local + d.xpos[arm] == pytest.approx(d.site_xpos[tip], abs=1e-12)
+    tw.close()
+
+
+def test_the_scene_is_drawn_from_the_model_and_the_muscles_coloured_by_pressure(square_log):
+    path, collected = square_log
+    msgs, _, _ = read_all(path)
+    tw = Twin()
+    m, d = tw.model, tw.data
+    atm, full = tw.params.gas.atmospheric_pa, tw.params.valve.supply_pa - tw.params.gas.atmospheric_pa
+    by_time = {round(s["t_s"] * 1e9): s for s in collected}
+    t, upd = msgs["/scene"][5]
+    ent = {e["id"]: e for e in upd["entities"]}
+    assert {e: ent[e]["frame_id"] for e in ent} == {"testbed.base": "world", "testbed.arm": "pulley",
+                                                    "testbed.reference": "reference", "testbed.muscles": "world",
+                                                    "testbed.payload": "pulley"}
+    gid = {n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n) for n in ("link", "pulley", "base_plate", "payload")}
+    link = ent["testbed.arm"]["cubes"][0]
+    assert [link["size"][k] for k in "xyz"] == pytest.approx(2 * m.geom_size[gid["link"]])
+    assert [link["pose"]["position"][k] for k in "xyz"] == pytest.approx(m.geom_pos[gid["link"]])
+    pulley = ent["testbed.arm"]["cylinders"][0]
+    assert [pulley["size"][k] for k in "xyz"] == pytest.approx([2 * m.geom_size[gid["pulley"]][0]] * 2
+                                                                + [2 * m.geom_size[gid["pulley"]][1]])
+    plate = ent["testbed.base"]["cubes"][0]
+    assert [plate["size"][k] for k in "xyz"] == pytest.approx(2 * m.geom_size[gid["base_plate"]])
+    assert ent["testbed.payload"]["spheres"] == []                 # no payload on square-4bar
+    assert ent["testbed.reference"]["cubes"][0]["color"] == pytest.approx(dict(zip("rgba", REF_GHOST_RGBA)))
+    # the muscles run along their tendons at the sample's angle, coloured and widened by pressure
+    s = by_time[t]
+    d.qpos[0] = s["angle_rad"]
+    mujoco.mj_forward(m, d)
+    for k, line in enumerate(ent["testbed.muscles"]["lines"]):
+        tid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TENDON, f"muscle_{k + 1}")
+        pts = d.wrap_xpos.reshape(-1, 3)[d.ten_wrapadr[tid]:d.ten_wrapadr[tid] + d.ten_wrapnum[tid]]
+        assert len(pts) == 4   # anchor, the two tangent points on the pulley, the rim site
+        assert np.array([[p[c] for c in "xyz"] for p in line["points"]]) == pytest.approx(pts, abs=1e-12)
+        anchor = d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"muscle_{k + 1}_anchor")]
+        assert [line["points"][0][c] for c in "xyz"] == pytest.approx(anchor)
+        x = (s[f"p{k + 1}_pa"] - atm) / full
+        assert line["color"] == pytest.approx(dict(zip("rgba", pressure_rgba(s[f"p{k + 1}_pa"], atm, full))), abs=1e-6)
+        assert line["thickness"] == pytest.approx(2 * m.tendon_width[tid] * (WIDTH_SCALE[0] + (WIDTH_SCALE[1] - WIDTH_SCALE[0]) * x))
+    tw.close()
+
+
+def test_muscle_colours_are_the_renderers():
+    view = pytest.importorskip("pamtwin.render.view")
+    assert np.allclose(view.LOW_RGBA, LOW_RGBA) and np.allclose(view.MID_RGBA, MID_RGBA)
+    assert np.allclose(view.HIGH_RGBA, HIGH_RGBA) and tuple(view.WIDTH_SCALE) == WIDTH_SCALE
+    assert tuple(view.REF_GHOST_RGBA) == REF_GHOST_RGBA
+    atm, full = 1e5, 6e5
+    assert pressure_rgba(atm, atm, full) == pytest.approx(LOW_RGBA)
+    assert pressure_rgba(atm - 5e4, atm, full) == pytest.approx(LOW_RGBA)
+    assert pressure_rgba(atm + full / 2, atm, full) == pytest.approx(MID_RGBA)
+    assert pressure_rgba(atm + full, atm, full) == pytest.approx(HIGH_RGBA)
+    assert pressure_rgba(atm + 0.75 * full, atm, full) == pytest.approx(
+        [0.5 * (a + b) for a, b in zip(MID_RGBA, HIGH_RGBA)])
+
+
+def test_events_at_the_simulated_time_start_payload_change_end(tmp_path):
+    text = (ROOT / "pamtwin" / "scenarios" / "mass-1kg.yaml").read_text()
+    text = text.replace("duration_s: 20.0", "duration_s: 0.6").replace("t_s: 10.0", "t_s: 0.3")
+    (tmp_path / "short.yaml").write_text(text)
+    out = tmp_path / "m.mcap"
+    run_scenario(load_scenario(str(tmp_path / "short.yaml")), out, progress=False)
+    msgs, schemas, meta = read_all(out)
+    assert_all_valid(msgs, schemas)
+    ev = msgs["/events"]
+    # the change is at the first sample that holds the new payload (the twin adds it within 1 ms of 0.3 s)
+    samples = msgs["/pam/sample"]
+    first = next(t for t, m in samples if m["payload_kg"] == 1.0)
+    assert 300_000_000 <= first <= 301_000_000
+    assert [(t, m["level"], m["message"].split(":")[0].split(" ")[0]) for t, m in ev] == [
+        (0, 2, "start"), (first, 2, "payload"), (600_000_000, 2, "end")]
+    assert ev[1][1]["message"] == "payload 0.0 kg -> 1.0 kg"
+    assert ev[1][1]["timestamp"] == {"sec": 0, "nsec": first}
+    scene = dict(msgs["/scene"])
+    shown = {t: len({e["id"]: e for e in u["entities"]}["testbed.payload"]["spheres"]) for t, u in scene.items()}
+    assert shown == {t: int(t >= first) for t in range(0, 600_000_000, 100_000_000)}
+    # metadata: the wall-clock start and the version
+    start = datetime.datetime.fromisoformat(meta["pamtwin"]["start_time"])
+    assert start.tzinfo is not None and abs((datetime.datetime.now(datetime.timezone.utc) - start).total_seconds()) < 600
+    assert meta["pamtwin"]["version"] == __version__ and meta["pamtwin.status"]["status"] == "complete"
+
+
+@pytest.mark.parametrize("status,level", [("diverged", 4), ("interrupted", 3), ("failed", 4)])
+def test_the_end_event_carries_the_exit_status(tmp_path, status, level):
+    out = tmp_path / "e.mcap"
+    w = RunLogWriter(out, {"name": "x"}, {})
+    for k in range(5):
+        w.write_sample({"t_s": k * 1e-3, "angle_rad": 0.0, "payload_kg": 0.0})
+    w.close(status=status, reason="why", t_end_s=0.005)
+    msgs, schemas, _ = read_all(out)
+    assert_all_valid({"/events": msgs["/events"]}, schemas)
+    t, end = msgs["/events"][-1]
+    assert (t, end["level"], end["message"]) == (5_000_000, level, f"end: {status}: why after 5 samples")
+
+
+def test_a_csv_import_with_a_missing_column_validates(tmp_path):
+    csv = tmp_path / "rec.csv"
+    rows = ["t,angle_deg,p_bar"] + [f"{k * 0.001:.3f},{math.sin(k / 50):.6f},{3 + 0.01 * k:.3f}" for k in range(400)]
+    csv.write_text("\n".join(rows) + "\n")
+    out = tmp_path / "rec.mcap"
+    import_csv(csv, {"t": "t_s", "angle_deg": "angle_rad", "p_bar": "p1_pa"}, {"angle_deg": "deg", "p_bar": "bar"}, out)
+    msgs, schemas, _ = read_all(out)
+    samples = msgs["/pam/sample"]
+    assert len(samples) == 400 and samples[0][1]["u1_v"] is None and samples[0][1]["f2_n"] is None
+    assert_all_valid(msgs, schemas)
+    assert read_log(out).signal("u1_v") is None   # absent stays absent
+
+
+# ---- live --------------------------------------------------------------------------------------
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def listening_addresses(port: int) -> set[str]:
+    """The local addresses of the TCP sockets listening on ``port`` (Linux /proc)."""
+    out = set()
+    for name in ("/proc/net/tcp", "/proc/net/tcp6"):
+        try:
+            lines = pathlib.Path(name).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for ln in lines:
+            f = ln.split()
+            addr, p = f[1].split(":")
+            if int(p, 16) == port and f[3] == "0A":   # LISTEN
+                out.add(socket.inet_ntoa(struct.pack("<I", int(addr, 16))) if len(addr) == 8 else addr)
+    return out
+
+
+SUBPROTOCOLS = ["foxglove.websocket.v1", "foxglove.sdk.v1"]
+
+
+async def watch(port: int, n: int, topic: str = "/pam/sample", deadline_s: float = 120.0):
+    """Connect, collect the server info and the advertised channels, subscribe to ``topic``, take ``n`` messages."""
+    import websockets
+    t_end = time.monotonic() + deadline_s
+    while True:
+        try:
+            ws = await websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=SUBPROTOCOLS, max_size=None)
+            break
+        except OSError:
+            if time.monotonic() > t_end:
+                raise
+            await asyncio.sleep(0.05)
+    info, channels = None, {}
+    async with ws:
+        while info is None or len(channels) < 4:
+            m = json.loads(await asyncio.wait_for(ws.recv(), 30))
+            if m["op"] == "serverInfo":
+                info = m
+            elif m["op"] == "advertise":
+                channels.update({c["topic"]: c for c in m["channels"]})
+        await ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 7, "channelId": channels[topic]["id"]}]}))
+        got = []
+        while len(got) < n:
+            m = await asyncio.wait_for(ws.recv(), 30)
+            if isinstance(m, bytes) and m[0] == 1:
+                sub, t = struct.unpack_from("<IQ", m, 1)
+                assert sub == 7
+                got.append((t, json.loads(m[13:])))
+        return ws.subprotocol, info, channels, got
+
+
+def test_a_live_run_streams_what_it_logs_on_loopback(tmp_path):
+    pytest.importorskip("websockets")
+    port = free_port()
+    out = tmp_path / "live.mcap"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-m", "pamtwin", "run", "square-4bar", "--live", "--port", str(port),
+                             "--duration", "60", "--no-progress", "-o", str(out)], cwd=ROOT, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        subprotocol, info, channels, got = asyncio.run(watch(port, 150))
+        bound = listening_addresses(port)
+        stdout, stderr = proc.communicate(timeout=60)   # the client left: the run ends, its log finalized
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert subprotocol in SUBPROTOCOLS and info["op"] == "serverInfo"
+    assert {t: c["schemaName"] for t, c in channels.items()} == SCHEMAS
+    assert all(c["encoding"] == "json" and c["schemaEncoding"] == "jsonschema" for c in channels.values())
+    assert not bound or bound == {"127.0.0.1"}, bound
+    assert proc.returncode == 130 and "live client disconnected" in stderr, (stdout, stderr)
+    log = read_log(out)
+    assert log.status == "interrupted" and not log.recovered
+    logged = {round(t * 1e9): k for k, t in enumerate(log.signals["t_s"])}
+    assert len(got) >= 150
+    for t, m in got:
+        k = logged[t]
+        for f, v in m.items():
+            assert (v is None and math.isnan(log.signals[f][k])) or v == log.signals[f][k], (t, f)
+
+
+def test_play_streams_a_recorded_log(square_log):
+    pytest.importorskip("websockets")
+    from pamtwin.cli.play import play
+    path, collected = square_log
+    ready, result = threading.Event(), {}
+    port = free_port()
+
+    def serve():
+        result.update(play(path, LiveOptions(port=port, pace=1.0), on_ready=lambda p: ready.set(),
+                           wait_for_client_s=60))
+    th = threading.Thread(target=serve, daemon=True)
+    th.start()
+    assert ready.wait(60)
+    _, _, channels, got = asyncio.run(watch(port, 120))
+    th.join(60)
+    assert set(channels) == set(SCHEMAS)
+    assert result["status"] in ("complete", "interrupted")
+    by_time = {round(s["t_s"] * 1e9): s for s in collected}
+    assert len(got) >= 120
+    for t, m in got:
+        s = by_time[t]
+        assert m.keys() == s.keys()
+        assert all((m[k] is None and math.isnan(v)) or m[k] == v for k, v in s.items()), t
+
+
+def test_live_options_are_checked():
+    from pamtwin.errors import LogError
+    with pytest.raises(LogError, match="--pace = -1"):
+        LiveOptions(pace=-1.0)
+    with pytest.raises(LogError, match="--port = 70000"):
+        LiveOptions(port=70000)
+    assert issubclass(ClientDisconnected, KeyboardInterrupt)
+
+
+def test_the_layout_file_is_the_builders_and_plots_contract_fields():
+    from pamtwin.log import SAMPLE_FIELDS
+    from pamtwin.log.live import foxglove_layout
+    text = (ROOT / "docs" / "foxglove-layout.json").read_text()
+    assert text == foxglove_layout(), "docs/foxglove-layout.json is stale: write foxglove_layout() to it"
+    panels = []
+
+    def walk(node):
+        if node.get("type") == "panel":
+            panels.append(node)
+        for item in node.get("items", ()):
+            walk(item["content"])
+    walk(json.loads(text)["content"])
+    kinds = [p["panelType"] for p in panels]
+    assert kinds.count("ThreeDee") == 1 and kinds.count("Plot") == 3 and "Log" in kinds
+    plotted = [s["value"].split(".")[1] for p in panels if p["panelType"] == "Plot" for s in p["config"]["paths"]]
+    assert plotted == ["angle_rad", "angle_ref_rad", "p1_pa", "p1_ref_pa", "p2_pa", "p2_ref_pa", "u1_v", "u2_v"]
+    assert all(f in SAMPLE_FIELDS for f in plotted)
+    assert all(s["value"].startswith("/pam/sample.") for p in panels if p["panelType"] == "Plot"
+               for s in p["config"]["paths"])
