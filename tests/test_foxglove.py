@@ -266,12 +266,18 @@ def test_the_end_event_carries_the_exit_status(tmp_path, status, level):
     assert (t, end["level"], end["message"]) == (5_000_000, level, f"end: {status}: why after 5 samples")
 
 
-def test_a_csv_import_with_a_missing_column_validates(tmp_path):
+def hardware_log(tmp_path) -> pathlib.Path:
+    """A CSV recording of the angle and one pressure (no valve, force or payload column) imported as a log."""
     csv = tmp_path / "rec.csv"
     rows = ["t,angle_deg,p_bar"] + [f"{k * 0.001:.3f},{math.sin(k / 50):.6f},{3 + 0.01 * k:.3f}" for k in range(400)]
     csv.write_text("\n".join(rows) + "\n")
     out = tmp_path / "rec.mcap"
     import_csv(csv, {"t": "t_s", "angle_deg": "angle_rad", "p_bar": "p1_pa"}, {"angle_deg": "deg", "p_bar": "bar"}, out)
+    return out
+
+
+def test_a_csv_import_with_a_missing_column_validates(tmp_path):
+    out = hardware_log(tmp_path)
     msgs, schemas, _ = read_all(out)
     samples = msgs["/pam/sample"]
     assert len(samples) == 400 and samples[0][1]["u1_v"] is None and samples[0][1]["f2_n"] is None
@@ -367,10 +373,13 @@ def test_a_live_run_streams_what_it_logs_on_loopback(tmp_path):
             assert (v is None and math.isnan(log.signals[f][k])) or v == log.signals[f][k], (t, f)
 
 
-def test_play_streams_a_recorded_log(square_log):
+@pytest.mark.parametrize("source", ["twin", "hardware"])
+def test_play_streams_a_recorded_log(square_log, tmp_path, source):
     pytest.importorskip("websockets")
     from pamtwin.cli.play import play
-    path, collected = square_log
+    path = square_log[0] if source == "twin" else hardware_log(tmp_path)
+    msgs, _, _ = read_all(path)
+    collected = [m for _, m in msgs["/pam/sample"]]
     ready, result = threading.Event(), {}
     port = free_port()
 
@@ -384,12 +393,13 @@ def test_play_streams_a_recorded_log(square_log):
     th.join(60)
     assert set(channels) == set(SCHEMAS)
     assert result["status"] in ("complete", "interrupted")
+    assert result["samples"] >= 120
     by_time = {round(s["t_s"] * 1e9): s for s in collected}
     assert len(got) >= 120
     for t, m in got:
         s = by_time[t]
         assert m.keys() == s.keys()
-        assert all((m[k] is None and math.isnan(v)) or m[k] == v for k, v in s.items()), t
+        assert m == s, t   # null where the log has null (absent)
 
 
 def test_live_options_are_checked():
@@ -421,3 +431,12 @@ def test_the_layout_file_is_the_builders_and_plots_contract_fields():
     assert all(f in SAMPLE_FIELDS for f in plotted)
     assert all(s["value"].startswith("/pam/sample.") for p in panels if p["panelType"] == "Plot"
                for s in p["config"]["paths"])
+
+
+def test_live_command_line_errors_are_one_line(cli, square_log, tmp_path):
+    path, _ = square_log
+    for args, text in [(("play", path), "--live is required"),
+                       (("run", "square-4bar", "--live", "--pace", "-2", "-o", tmp_path / "x.mcap"), "--pace = -2.0")]:
+        proc = cli(*args)
+        lines = [ln for ln in proc.stderr.splitlines() if ln]
+        assert proc.returncode == 2 and len(lines) == 1 and text in lines[0], proc.stderr

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import sys
 
-from pamtwin.log.contract import contract_order
+from pamtwin.log.contract import contract_order, fill_required
 from pamtwin.log.live import DEFAULT_HOST, DEFAULT_PORT, LiveOptions, LiveServer
 
 
@@ -43,8 +43,10 @@ def play(path, options: LiveOptions, on_ready=None, wait_for_client_s: float = 0
     server = LiveServer(stream.context, options)
     if on_ready is not None:
         on_ready(server.port)
-    keys = contract_order(log.signals)
-    cols = [log.signals[k].tolist() for k in keys]
+    signals = dict(log.signals)
+    fill_required(signals, len(log))      # a field the log has as null throughout is read as absent
+    keys = contract_order(signals)
+    cols = [signals[k].tolist() for k in keys]
     n, status, reason, t_end = 0, "complete", "", 0.0
     try:
         server.wait_for_client(wait_for_client_s)

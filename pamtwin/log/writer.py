@@ -126,8 +126,12 @@ class RunStream:
         """The end event (its level by ``status``), then the channels are closed."""
         text = status + (f": {reason}" if reason else "")
         self.event(t_end_s or 0.0, STATUS_LEVEL.get(status, ERROR), f"end: {text} after {self.n_samples} samples")
+        registry = getattr(foxglove.channel, "_channels_by_id", {})
         for ch in [self._sample, *self._channels.values()]:
             ch.close()
+            # the SDK keeps every Channel it made in a module-level dict: a sweep of many runs in one
+            # process would keep them all (about 3 KB each) without this
+            registry.pop(ch.id(), None)
 
 
 class RunLogWriter:
