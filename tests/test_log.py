@@ -1,4 +1,5 @@
 """The log package: one reader, one resampler, the contract's fill rules."""
+import math
 import pathlib
 import re
 
@@ -93,3 +94,35 @@ def test_fill_rules_and_the_array_writer(tmp_path):
     assert log.signal("u1_v") is None and log.signal("p1_pa") is log.signals["p1_pa"]
     at = log.at(t[:3] + 0.5e-3)
     assert np.array_equal(at["angle_rad"], np.interp(t[:3] + 0.5e-3, t, sig["angle_rad"]))
+
+
+def test_a_killed_writer_loses_at_most_the_last_chunk(tmp_path):
+    """SIGKILL after K samples: the file is read back (recovered) with the first n samples, bit for bit,
+    and the K - n lost ones fit in one chunk (what the writer held in memory)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import orjson
+    out, chunk = tmp_path / "killed.mcap", 16 * 1024
+    script = (
+        "import math, os, signal, sys\n"
+        "from pamtwin.log import SAMPLE_FIELDS, RunLogWriter\n"
+        f"w = RunLogWriter({str(out)!r}, {{'name': 'k'}}, {{}}, chunk_size={chunk})\n"
+        "K = 5000 + 37\n"
+        "for k in range(K):\n"
+        "    w.write_sample({**dict.fromkeys(SAMPLE_FIELDS, 0.25), 't_s': k * 1e-3, 'angle_rad': math.sin(k / 7.0)})\n"
+        "print(K, flush=True)\n"
+        "os.kill(os.getpid(), signal.SIGKILL)\n")
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120,
+                          env=dict(os.environ, PYTHONPATH=str(PACKAGE.parent)))
+    assert proc.returncode == -signal.SIGKILL, proc.stderr
+    written = int(proc.stdout)
+    log = read_log(out)
+    assert log.recovered and log.status == "unfinished" and log.metadata["pamtwin"]["source"] == "twin"
+    n = len(log)
+    k = np.arange(n)
+    assert np.array_equal(log.signals["t_s"], k * 1e-3) and np.array_equal(log.signals["angle_rad"], np.sin(k / 7.0))
+    from pamtwin.log import SAMPLE_FIELDS
+    per_message = len(orjson.dumps({**dict.fromkeys(SAMPLE_FIELDS, 0.25), "t_s": 1.234, "angle_rad": math.sin(0.5)})) + 31
+    assert 0 < written - n and (written - n) * per_message <= chunk + per_message, (written, n)
