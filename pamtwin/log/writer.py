@@ -155,7 +155,8 @@ class RunLogWriter:
         self.stream = RunStream(scene, label=str(scenario.get("name", "")) if isinstance(scenario, Mapping) else "")
         self.context = self.stream.context
         self._w = foxglove.open_mcap(self._fh, context=self.context, writer_options=MCAPWriteOptions(
-            compression=MCAPCompression.Zstd, chunk_size=chunk_size, profile="", compression_threads=0))
+            compression=MCAPCompression.Zstd, chunk_size=chunk_size, profile="", compression_threads=0,
+            compression_level=1))   # zstd level 1: faster than the default and, on these JSON samples, smaller
         start = datetime.datetime.now(datetime.timezone.utc)
         self._w.write_metadata(METADATA_NAME, {"source": source, "scenario": json.dumps(scenario, sort_keys=True),
                                                "params": json.dumps(params, sort_keys=True), "version": __version__,
