@@ -66,10 +66,11 @@ def measure(seconds: float = 10.0) -> dict:
         def per_step(**kw):
             res = run_scenario(sc, **kw, progress=False)
             return res.wall_s / (res.samples * tw.substeps)
-        # interleaved, best of 3 each: the three runs see the same machine load
+        # interleaved, best of 7 each: the three runs see the same machine load, and the ratio of
+        # logged to unlogged (a few us in 15-30) needs more than 3 tries on a shared machine
         unlogged, logged, live = (min(x) for x in zip(*[
             (per_step(out=None), per_step(out=os.path.join(tmp, "b.mcap")),
-             per_step(out=os.path.join(tmp, "l.mcap"), live=LiveOptions(port=0, pace=0.0))) for _ in range(3)]))
+             per_step(out=os.path.join(tmp, "l.mcap"), live=LiveOptions(port=0, pace=0.0))) for _ in range(7)]))
     return {
         "physics_dt_s": dt, "simulated_s": seconds, "mujoco_version": mujoco.__version__,
         "bare_mj_step_us": bare * 1e6, "twin_mj_step_us": twin_mj * 1e6, "twin_step_us_per_physics_step": twin_step * 1e6,
