@@ -440,3 +440,11 @@ def test_live_command_line_errors_are_one_line(cli, square_log, tmp_path):
         proc = cli(*args)
         lines = [ln for ln in proc.stderr.splitlines() if ln]
         assert proc.returncode == 2 and len(lines) == 1 and text in lines[0], proc.stderr
+    with socket.socket() as busy:               # a port in use: one line, and no log file is left
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        out = tmp_path / "busy.mcap"
+        proc = cli("run", "square-4bar", "--live", "--port", busy.getsockname()[1], "-o", out, "--duration", "1")
+    lines = [ln for ln in proc.stderr.splitlines() if ln]
+    assert proc.returncode == 2 and len(lines) == 1 and "cannot serve there" in lines[0], proc.stderr
+    assert not out.exists()

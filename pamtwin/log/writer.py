@@ -50,6 +50,11 @@ def _ns(t_s: float) -> int:
     return int(round(t_s * 1e9))
 
 
+def scenario_label(scenario: Any) -> str:
+    """The name of a resolved scenario mapping ('' where it has none): the label of its start event."""
+    return str(scenario.get("name", "")) if isinstance(scenario, Mapping) else ""
+
+
 class RunStream:
     """A run's topics on one Foxglove SDK context: ``/pam/sample``, ``/events`` and, with a scene, ``/tf`` and ``/scene``.
 
@@ -144,15 +149,17 @@ class RunLogWriter:
     source : str. ``"twin"`` or ``"hardware"``.
     chunk_size : int. Bytes per chunk; a chunk is written (and flushed) when full.
     scene : TestbedScene or None. With one, the log also holds ``/tf`` and ``/scene``.
+    stream : RunStream or None. The stream to record (one made before, e.g. with a live server
+        already on its context); default a new one with ``scene``.
     """
 
     def __init__(self, path, scenario: Mapping[str, Any], params: Mapping[str, Any], source: str = "twin",
-                 chunk_size: int = 64 * 1024, scene: TestbedScene | None = None):
+                 chunk_size: int = 64 * 1024, scene: TestbedScene | None = None, stream: RunStream | None = None):
         if source not in ("twin", "hardware"):
             raise LogError(f"source = {source!r}: must be 'twin' or 'hardware'")
         self.path = pathlib.Path(path)
         self._fh = open(self.path, "wb", buffering=0)   # unbuffered: each chunk the SDK writes is on disk at once
-        self.stream = RunStream(scene, label=str(scenario.get("name", "")) if isinstance(scenario, Mapping) else "")
+        self.stream = stream or RunStream(scene, label=scenario_label(scenario))
         self.context = self.stream.context
         self._w = foxglove.open_mcap(self._fh, context=self.context, writer_options=MCAPWriteOptions(
             compression=MCAPCompression.Zstd, chunk_size=chunk_size, profile="", compression_threads=0,

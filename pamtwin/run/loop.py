@@ -32,6 +32,7 @@ import numpy as np
 
 from pamtwin.errors import ScenarioError, SimulationDiverged
 from pamtwin.log import RunLogWriter
+from pamtwin.log.writer import RunStream, scenario_label
 from pamtwin.log.live import LiveOptions, LiveServer
 from pamtwin.log.scene import TestbedScene
 from pamtwin.params import TestbedParams, load_params, with_overrides
@@ -174,15 +175,22 @@ class LogSink:
 
     def __init__(self, path: str | pathlib.Path, scenario: Mapping[str, Any], params: Mapping[str, Any],
                  scene: TestbedScene | None = None, live: LiveOptions | None = None):
-        self.writer = RunLogWriter(path, scenario, params, scene=scene)
         self.live: LiveServer | None = None
         if live is None:
+            self.writer = RunLogWriter(path, scenario, params, scene=scene)
             self.write = self.writer.write_sample   # bound once: no wrapper call per sample
             return
+        # the server first, so that a port in use fails before the log file exists
+        stream = RunStream(scene, label=scenario_label(scenario))
         try:
-            self.live = LiveServer(self.writer.context, live)
+            self.live = LiveServer(stream.context, live)
         except BaseException:
-            self.writer.close(status="failed", reason="the live server did not start")
+            stream.close("failed", "the live server did not start")
+            raise
+        try:
+            self.writer = RunLogWriter(path, scenario, params, stream=stream)
+        except BaseException:
+            self.live.close()
             raise
         write, check = self.writer.write_sample, self.live.check
 
