@@ -98,7 +98,8 @@ def test_fill_rules_and_the_array_writer(tmp_path):
 
 def test_a_killed_writer_loses_at_most_the_last_chunk(tmp_path):
     """SIGKILL after K samples: the file is read back (recovered) with the first n samples, bit for bit,
-    and the K - n lost ones fit in one chunk (what the writer held in memory)."""
+    and the K - n lost ones fit in one chunk plus the burst of samples held for the SDK (what the
+    writer held in memory)."""
     import os
     import signal
     import subprocess
@@ -125,4 +126,5 @@ def test_a_killed_writer_loses_at_most_the_last_chunk(tmp_path):
     assert np.array_equal(log.signals["t_s"], k * 1e-3) and np.array_equal(log.signals["angle_rad"], np.sin(k / 7.0))
     from pamtwin.log import SAMPLE_FIELDS
     per_message = len(orjson.dumps({**dict.fromkeys(SAMPLE_FIELDS, 0.25), "t_s": 1.234, "angle_rad": math.sin(0.5)})) + 31
-    assert 0 < written - n and (written - n) * per_message <= chunk + per_message, (written, n)
+    from pamtwin.log.writer import BURST
+    assert 0 < written - n and (written - n - BURST) * per_message <= chunk + per_message, (written, n)

@@ -157,7 +157,11 @@ def sample_builder(n_muscles: int) -> Callable[..., dict]:
 
 # ---- sinks --------------------------------------------------------------------------
 class Sink(Protocol):
-    """Where the loop's samples go: ``write`` once per control period, ``close`` once at the end."""
+    """Where the loop's samples go: ``write`` once per control period, ``close`` once at the end.
+
+    A sink must not change the sample it is given: every sink gets the same dict, and the log
+    holds on to it until its next burst to the writer (see :meth:`pamtwin.log.writer.RunStream.write_sample`).
+    """
 
     def write(self, sample: dict) -> None: ...
 
@@ -339,7 +343,7 @@ def run_scenario(sc: Scenario, out: str | pathlib.Path | None, params: TestbedPa
                  live: LiveOptions | None = None) -> RunResult:
     """Run ``sc`` and log it to ``out`` (MCAP, with its 3D view); returns a :class:`RunResult`.
 
-    ``on_sample(sample)`` is called with every sample.  ``live`` also serves
+    ``on_sample(sample)`` is called with every sample (it must not change it).  ``live`` also serves
     the log's topics over the Foxglove WebSocket protocol as they are written
     (needs ``out``).  ``SimulationDiverged`` and interrupts (Ctrl-C, the live
     client leaving: :class:`~pamtwin.log.live.ClientDisconnected`) propagate
