@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import os
 import pathlib
+import signal
 import tempfile
 from typing import Iterable, Iterator
 
@@ -35,7 +36,7 @@ def check_output(path: str | os.PathLike, inputs: Iterable[str | os.PathLike | N
                  folder: bool = False) -> pathlib.Path:
     """Check an output path before any work; return it as a Path.
 
-    ``folder=True`` for an output folder (created if its parent exists).
+    ``folder=True`` for an output folder (the command makes it and its missing parents).
     Raises :class:`OutputError` with one line naming the flag and the path.
     """
     p = pathlib.Path(path)
@@ -43,21 +44,81 @@ def check_output(path: str | os.PathLike, inputs: Iterable[str | os.PathLike | N
         if src is not None and _same_file(p, pathlib.Path(src)):
             raise OutputError(f"{flag} {p}: is an input of this command ({src}); choose another output")
     parent = p.parent if str(p.parent) else pathlib.Path(".")
+    existing = parent
     for anc in [parent, *parent.parents]:
         if anc.exists() and not anc.is_dir():
             raise OutputError(f"{flag} {p}: {anc} is a file, not a folder")
         if anc.exists():
+            existing = anc
             break
-    if not parent.is_dir():
-        raise OutputError(f"{flag} {p}: folder {parent} does not exist")
     if folder:
+        # an output folder is made with its missing parents, inside the nearest existing folder
         if p.exists() and not p.is_dir():
             raise OutputError(f"{flag} {p}: is a file; an output folder is expected")
-    elif p.is_dir():
+        where = p if p.is_dir() else existing
+        if not os.access(where, os.W_OK):
+            raise OutputError(f"{flag} {p}: folder {where} is not writable")
+        return p
+    if not parent.is_dir():
+        raise OutputError(f"{flag} {p}: folder {parent} does not exist")
+    if p.is_dir():
         raise OutputError(f"{flag} {p}: is a folder; an output file is expected")
     if not os.access(parent, os.W_OK):
         raise OutputError(f"{flag} {p}: folder {parent} is not writable")
     return p
+
+
+#: The first bytes of every MCAP file (the MCAP specification's magic).
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+def is_mcap(path: str | os.PathLike) -> bool:
+    """Does ``path`` begin like an MCAP file (a finished or a partial one)?"""
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(len(MCAP_MAGIC)) == MCAP_MAGIC
+    except OSError:
+        return False
+
+
+def check_log_output(path: str | os.PathLike, inputs: Iterable[str | os.PathLike | None] = (),
+                     flag: str = "-o") -> pathlib.Path:
+    """:func:`check_output` for a run log: an existing file is replaced only if it is an MCAP file (or empty).
+
+    A run log never replaces a scenario, a parameter file, a CSV or any other
+    file: the rule that keeps ``pamtwin run NAME`` (whose default output is
+    ``NAME.mcap``) from overwriting whatever happens to have that name.
+    """
+    p = check_output(path, inputs, flag)
+    if p.is_file() and p.stat().st_size > 0 and not is_mcap(p):
+        raise OutputError(f"{flag} {p}: exists and is not an MCAP file; a run log replaces only an MCAP file "
+                          f"(choose another output or remove it)")
+    return p
+
+
+@contextlib.contextmanager
+def deferred_signals() -> Iterator[list[int]]:
+    """Hold SIGINT and SIGTERM while an output is finalized; raise ``KeyboardInterrupt`` after, if one came.
+
+    A signal arriving while a file is being finished (its index written, its
+    rename) would otherwise leave it half written; here it only waits for the
+    finalization to end.  Outside the main thread (where handlers cannot be
+    set) the block runs as it is.
+    """
+    caught: list[int] = []
+    old = {}
+    for s in (signal.SIGINT, signal.SIGTERM):
+        try:
+            old[s] = signal.signal(s, lambda signum, frame: caught.append(signum))
+        except ValueError:   # not the main thread
+            pass
+    try:
+        yield caught
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    if caught:
+        raise KeyboardInterrupt(f"interrupted by signal {caught[0]} ({signal.Signals(caught[0]).name})")
 
 
 @contextlib.contextmanager

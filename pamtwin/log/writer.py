@@ -8,7 +8,9 @@ why it stopped.
 from __future__ import annotations
 
 import json
+import os
 import pathlib
+import tempfile
 from typing import Any, Mapping
 
 import numpy as np
@@ -19,6 +21,13 @@ from pamtwin import __version__
 from pamtwin.errors import LogError
 from pamtwin.log.contract import (METADATA_NAME, SAMPLE_SCHEMA_NAME, SAMPLE_TOPIC, STATUS_NAME, contract_order,
                                   fill_references, fill_required, sample_schema)
+from pamtwin.outputs import check_log_output, deferred_signals
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 class RunLogWriter:
@@ -26,7 +35,10 @@ class RunLogWriter:
 
     Parameters
     ----------
-    path : str or Path. Output file (written in place, as a stream).
+    path : str or Path. Output file.  A new file is written in place, as a stream (a killed run
+        leaves its chunks there, recoverable); an existing one (which must be an MCAP file) is
+        written beside it and renamed onto it when finalized, so it is only ever replaced by a
+        finalized log.
     scenario, params : mapping. Resolved scenario and parameters (stored as JSON text).
     source : str. ``"twin"`` or ``"hardware"``.
     chunk_size : int. Bytes per chunk; a chunk is written (and flushed) when full.
@@ -36,8 +48,15 @@ class RunLogWriter:
                  chunk_size: int = 64 * 1024):
         if source not in ("twin", "hardware"):
             raise LogError(f"source = {source!r}: must be 'twin' or 'hardware'")
-        self.path = pathlib.Path(path)
-        self._fh = open(self.path, "wb")
+        self.path = check_log_output(path, flag="run log")
+        self._tmp: pathlib.Path | None = None
+        if self.path.exists():
+            fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".part", dir=self.path.parent)
+            self._tmp = pathlib.Path(tmp)
+            self._fh = os.fdopen(fd, "wb")
+            os.chmod(self._tmp, 0o666 & ~_umask())
+        else:
+            self._fh = open(self.path, "wb")
         self._w = Writer(self._fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._w.start(profile="", library=f"pamtwin {__version__}")
         sid = self._w.register_schema(name=SAMPLE_SCHEMA_NAME, encoding="jsonschema",
@@ -77,12 +96,20 @@ class RunLogWriter:
         if self.closed:
             return
         self.closed = True
-        try:
-            self._w.add_metadata(STATUS_NAME, {"status": status, "reason": reason, "samples": str(self.n_samples),
-                                               "t_end_s": "" if t_end_s is None else repr(float(t_end_s))})
-            self._w.finish()
-        finally:
-            self._fh.close()
+        with deferred_signals():   # a second Ctrl-C waits for the log to be finished
+            done = False
+            try:
+                self._w.add_metadata(STATUS_NAME, {"status": status, "reason": reason, "samples": str(self.n_samples),
+                                                   "t_end_s": "" if t_end_s is None else repr(float(t_end_s))})
+                self._w.finish()
+                done = True
+            finally:
+                self._fh.close()
+                if self._tmp is not None:
+                    if done:   # finalized, whatever the status: it replaces the old file
+                        os.replace(self._tmp, self.path)
+                    else:
+                        self._tmp.unlink(missing_ok=True)
 
     def __enter__(self):
         return self

@@ -32,6 +32,7 @@ import numpy as np
 
 from pamtwin.errors import ScenarioError, SimulationDiverged
 from pamtwin.log import RunLogWriter
+from pamtwin.outputs import check_log_output
 from pamtwin.params import TestbedParams, load_params, with_overrides
 from pamtwin.progress import Progress
 from pamtwin.run.drivers import ClosedLoopDriver, Command, Driver, make_driver
@@ -307,12 +308,17 @@ def run_scenario(sc: Scenario, out: str | pathlib.Path | None, params: TestbedPa
     ``on_sample(sample)`` is called with every sample.  ``SimulationDiverged``
     and interrupts propagate after the log is finalized.
     """
+    if out is not None:
+        check_log_output(out)           # before any work: a bad output path costs nothing
     p = scenario_params(sc, params)
+    dt = p.sim.control_dt_s
+    n = steps_of(sc.duration_s, dt)
+    if n < 1:
+        raise ScenarioError(f"duration_s = {sc.duration_s:g}: shorter than one control period "
+                            f"(sim.control_dt_s = {dt:g} s), so the run would log no sample")
     twin = Twin(p)
     try:
         driver = prepare(sc, twin, p)   # a bad scenario fails here, before any file exists
-        dt = p.sim.control_dt_s
-        n = steps_of(sc.duration_s, dt)
         sinks: list[Sink] = [LogSink(out, resolved(sc), p.to_dict())] if out is not None else []
         if on_sample is not None:
             sinks.append(CallbackSink(on_sample))
