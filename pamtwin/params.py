@@ -8,6 +8,7 @@ applies dotted overrides (``{"arm.payload_kg": 2.0}``) and returns a
 from __future__ import annotations
 
 import dataclasses
+import math
 import pathlib
 from typing import Any, Mapping
 
@@ -128,6 +129,7 @@ def _check_consistency(p: TestbedParams) -> None:
         raise ParameterError(
             f"arm.angle_limit_rad = {a.angle_limit_rad}: muscle lengths {lo:.4f}-{hi:.4f} m leave the muscle's "
             f"range [{m.min_length_m}, {m.rest_length_m}] m; reduce the limit or the pulley radius")
+    _check_muscle_laws(p, lo, hi)
     if p.valve.supply_pa <= p.gas.atmospheric_pa:
         raise ParameterError(f"valve.supply_pa = {p.valve.supply_pa}: must be > gas.atmospheric_pa")
     if p.sim.control_dt_s < p.sim.physics_dt_s:
@@ -137,6 +139,33 @@ def _check_consistency(p: TestbedParams) -> None:
         raise ParameterError(f"sim.control_dt_s = {p.sim.control_dt_s}: must be a whole multiple of sim.physics_dt_s")
     if not p.muscles:
         raise ParameterError("muscles: must name at least one PAM actuator")
+
+
+#: Muscle lengths at which the laws are checked, evenly over the range the arm reaches.
+LAW_CHECK_POINTS = 65
+
+
+def _check_muscle_laws(p: TestbedParams, lo: float, hi: float) -> None:
+    """Volume (eq. 4) and force gain (eq. 6) must be positive and finite wherever the arm takes the muscles.
+
+    A volume of zero or less makes the gas law (eq. 3) divide by zero; a force
+    gain of zero or less leaves the cascade's pressure allocation without a
+    solution.  Both are polynomials of degree <= 5, so a fine grid over the
+    reachable lengths (each muscle's ``length_offset_m`` applied) decides it.
+    """
+    from pamtwin.physics.muscle import force_gain_m2, volume_m3
+    m = p.muscle
+    for name, entry in p.muscles.items():
+        for k in range(LAW_CHECK_POINTS):
+            s = lo + (hi - lo) * k / (LAW_CHECK_POINTS - 1) - entry.length_offset_m
+            for key, law, value in (("volume_coeffs", "the volume V(s), eq. (4)", volume_m3(s, m.volume_coeffs)),
+                                    ("force_coeffs", "the force gain F/(p - p0), eq. (6)",
+                                     force_gain_m2(s, m.force_coeffs))):
+                if not (value > 0 and math.isfinite(value)):
+                    raise ParameterError(
+                        f"muscle.{key} = {list(getattr(m, key))}: {law} must be > 0 over the lengths the arm "
+                        f"reaches ({lo - entry.length_offset_m:.4f}-{hi - entry.length_offset_m:.4f} m for {name}); "
+                        f"it is {value:.4g} at s = {s:.4f} m")
 
 
 def load_params(path: str | pathlib.Path | None = None, overrides: Mapping[str, Any] | None = None) -> TestbedParams:
