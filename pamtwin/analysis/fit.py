@@ -61,6 +61,7 @@ from pamtwin.analysis.compare import Comparison, compare_signals, fit_percent
 from pamtwin.analysis.replay import on_recording_times, prepare, replay_params, scenario_overrides, simulate
 from pamtwin.config import load_yaml, nearest, set_dotted
 from pamtwin.errors import ParameterError, PamtwinError, SimulationDiverged
+from pamtwin.outputs import atomic_output
 from pamtwin.log import RunLog, finite_signal, read_log
 from pamtwin.log.csvio import read_table
 from pamtwin.params import DEFAULT_PARAMS, TestbedParams, load_params, with_overrides
@@ -215,11 +216,29 @@ def _scaled(base, s: float):
 
 
 # ---- dynamic ----------------------------------------------------------------------
+#: The most replays a dynamic fit may ask for (each is one whole replay of the recording).
+MAX_NFEV = 10_000
+
+
+def check_fit_options(max_nfev: int | None = None, start_s: float | None = None, duration_s: float | None = None,
+                      nominal_length_m: float | None = None) -> None:
+    """The fit's numbers, checked before any work (one line naming the option, the value and what is allowed)."""
+    if max_nfev is not None and (isinstance(max_nfev, bool) or not isinstance(max_nfev, int)
+                                 or not 1 <= max_nfev <= MAX_NFEV):
+        raise FitError(f"--max-nfev = {max_nfev!r}: must be a whole number of replays in [1, {MAX_NFEV}]")
+    for opt, v, lo in (("--start", start_s, 0.0), ("--duration", duration_s, None)):
+        if v is not None and not (math.isfinite(v) and (v >= lo if lo is not None else v > 0)):
+            raise FitError(f"{opt} = {v!r}: must be a finite time, s" + (" >= 0" if lo is not None else " > 0"))
+    if nominal_length_m is not None and not (math.isfinite(nominal_length_m) and 0 < nominal_length_m <= 10):
+        raise FitError(f"--nominal-length = {nominal_length_m!r}: must be the muscle's nominal length in (0, 10] m")
+
+
 def fit_log(log, groups, params=None, mode: str | None = None, max_nfev: int = 60,
             start_s: float | None = None, duration_s: float | None = None) -> DynamicFit:
     """Fit ``groups`` to a run log (a :class:`RunLog` or a path) by least squares over replays; see the
     module docstring and :class:`DynamicFit` (its JSON: ``docs/hardware-data.md``)."""
     w0 = time.perf_counter()
+    check_fit_options(max_nfev=max_nfev, start_s=start_s, duration_s=duration_s)
     if not isinstance(log, RunLog):
         log = read_log(log)
     base = replay_params(log, params)  # + the recording's scenario overrides (its physical setup)
@@ -366,6 +385,7 @@ def _poly(c, s):
 def fit_forcemap(path, groups="force", params=None, nominal_length_m: float | None = None) -> StaticFit:
     """Fit the force law to a static force map (see the module docstring and :class:`StaticFit`)."""
     w0 = time.perf_counter()
+    check_fit_options(nominal_length_m=nominal_length_m)
     base = params if isinstance(params, TestbedParams) else load_params(params)
     names = expand_groups(groups, base.to_dict(), static=True)
     if len(names) != 1:
@@ -492,8 +512,13 @@ def write_params(res: DynamicFit | StaticFit, out, base_path=None,
     head = (f"# pamtwin parameters fitted by `pamtwin fit` to {src_name}\n"
             f"# base: {pathlib.Path(base_path or DEFAULT_PARAMS).name}; fitted: "
             + ", ".join(p["name"] for p in res.parameters) + "\n")
-    out.write_text(head + yaml.safe_dump(raw, sort_keys=False, width=110))
-    load_params(out)  # the twin loads it as it is
+    with atomic_output(out) as tmp:   # an existing file is replaced only by one the twin loads
+        tmp.write_text(head + yaml.safe_dump(raw, sort_keys=False, width=110))
+        try:
+            load_params(tmp)  # the twin loads it as it is
+        except ParameterError as exc:
+            raise FitError(f"the fitted parameters are not a valid parameter file ({str(exc).replace(str(tmp), str(out))}); "
+                           f"{out} was not written") from None
     return out
 
 

@@ -54,6 +54,7 @@ from typing import Mapping
 
 import numpy as np
 
+from pamtwin.errors import PamtwinError
 from pamtwin.log import RunLog, finite_signal
 from pamtwin.log.contract import has_reference
 from pamtwin.units import rad_to_deg
@@ -159,8 +160,30 @@ def signal_metrics(signals: Mapping[str, np.ndarray], settings: MetricSettings |
     return compute(signals["t_s"], np.degrees(signals["angle_ref_rad"]), np.degrees(signals["angle_rad"]), settings)
 
 
+class MetricsError(PamtwinError, ValueError):
+    """A log or a setting the metrics cannot be computed from."""
+
+
+def check_metric_inputs(log: RunLog, settings: MetricSettings) -> None:
+    """One line naming the file or the setting, before any computation: the log has a finite angle,
+    ``t_start_s`` is a finite time before the log's end."""
+    name = getattr(log, "path", None) or "log"
+    s = log.signals
+    if not math.isfinite(settings.t_start_s):
+        raise MetricsError(f"--start = {settings.t_start_s}: must be a finite time in seconds")
+    ang = s.get("angle_rad")
+    if ang is None or not np.isfinite(ang).any():
+        raise MetricsError(f"{name}: no angle_rad samples (a pressure-only recording?): the tracking metrics need "
+                           f"the angle; `pamtwin compare` compares pressures")
+    t = s["t_s"]
+    if not len(t) or settings.t_start_s > t[-1]:
+        raise MetricsError(f"--start = {settings.t_start_s:g}: must be before the log's last sample at "
+                           f"t = {t[-1] if len(t) else 0:g} s")
+
+
 def log_metrics(log: RunLog, settings: MetricSettings | None = None) -> dict:
     """Metrics of a run log (its ``angle_ref_rad`` against ``angle_rad``), with its ``source``."""
+    check_metric_inputs(log, settings or MetricSettings())
     res = signal_metrics(log.signals, settings)
     res["source"] = log.source
     return res

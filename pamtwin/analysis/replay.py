@@ -86,6 +86,13 @@ def prepare(log: RunLog | dict, mode: str, control_dt_s: float = 1e-3, name: str
     t = np.asarray(sig["t_s"], float)
     if len(t) < 2:
         raise ReplayError(f"{name}: needs at least 2 samples to replay")
+    if not np.isfinite(t).all():
+        raise ReplayError(f"{name}: t_s holds a non-finite time at sample {int(np.argmin(np.isfinite(t)))}")
+    back = np.nonzero(np.diff(t) <= 0)[0]
+    if back.size:
+        k = int(back[0]) + 1
+        raise ReplayError(f"{name}: t_s must increase strictly; sample {k} (t = {t[k]:.9g} s) is not after sample "
+                          f"{k - 1} (t = {t[k - 1]:.9g} s)")
     t0 = float(t[0])
     tr = t - t0
     dt = control_dt_s

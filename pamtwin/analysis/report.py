@@ -13,7 +13,8 @@ import time
 
 import numpy as np
 
-from pamtwin.errors import SimulationDiverged
+from pamtwin.errors import ScenarioError, SimulationDiverged
+from pamtwin.outputs import check_output, write_text
 from pamtwin.analysis.metrics import MetricSettings, signal_metrics
 from pamtwin.analysis.plots import run_figure, xy_figure
 from pamtwin.progress import Progress
@@ -113,8 +114,16 @@ def tube_tradeoff(lengths=(0.0, 5.0, 10.0, 15.0, 20.0)) -> list[dict]:
     return out
 
 
+def check_only(only) -> None:
+    """``--only`` names experiments of the report (one line naming the unknown one and the allowed)."""
+    for name in only or ():
+        if name not in SCENARIOS:
+            raise ScenarioError(f"--only {name}: not an experiment of the report; allowed: {', '.join(SCENARIOS)}")
+
+
 def write_report(outdir: str | pathlib.Path, only=None, progress: bool | None = None) -> pathlib.Path:
-    outdir = pathlib.Path(outdir)
+    check_only(only)
+    outdir = check_output(outdir, flag="-o", folder=True)
     outdir.mkdir(parents=True, exist_ok=True)
     names = [n for n in SCENARIOS if not only or n in only]
     results = {}
@@ -144,9 +153,7 @@ def write_report(outdir: str | pathlib.Path, only=None, progress: bool | None = 
                       "error (deg)")
         bar.update(total)
     wall = time.perf_counter() - t0
-    path = outdir / "report.md"
-    path.write_text(_markdown(results, hz, tubes, wall))
-    return path
+    return write_text(outdir / "report.md", _markdown(results, hz, tubes, wall))
 
 
 def _markdown(results, hz, tubes, wall) -> str:

@@ -12,6 +12,7 @@ step (measured around the controller's step inside the closed-loop run), and the
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 import time
@@ -134,8 +135,18 @@ def report(r: dict) -> str:
     return "\n".join(lines)
 
 
+#: Simulated seconds a bench measurement may ask for: at least ten control periods, at most an hour
+#: (minutes of wall time).
+SECONDS_RANGE = (0.01, 3600.0)
+
+
 def main(args) -> int:
-    r = measure(getattr(args, "seconds", 10.0))
+    seconds = getattr(args, "seconds", 10.0)
+    lo, hi = SECONDS_RANGE
+    if not (math.isfinite(seconds) and lo <= seconds <= hi):
+        from pamtwin.errors import ScenarioError
+        raise ScenarioError(f"--seconds = {seconds!r}: must be simulated seconds in [{lo:g}, {hi:g}]")
+    r = measure(seconds)
     c = measure_controller()
     if getattr(args, "json", False):
         print(json.dumps({"twin": r, "controller": c}, indent=2))

@@ -4,6 +4,8 @@ from __future__ import annotations
 import json
 import math
 
+from pamtwin.cli.signals import interruptible
+
 
 def _jsonable(x):
     if isinstance(x, float) and not math.isfinite(x):
@@ -16,16 +18,18 @@ def _jsonable(x):
 
 
 def _cmd_metrics(args) -> int:
-    from pamtwin.log import read_log
-    from pamtwin.analysis.metrics import MetricSettings, format_metrics, log_metrics
+    from pamtwin.analysis.metrics import MetricsError, MetricSettings, format_metrics, log_metrics
+    from pamtwin.cli.hardware import read_log_noted
     if not 0 < args.band < 1:
-        from pamtwin.errors import ScenarioError
-        raise ScenarioError(f"--band = {args.band}: must be a fraction in (0, 1), e.g. 0.05")
-    m = log_metrics(read_log(args.log), MetricSettings(settle_band=args.band, t_start_s=args.start))
+        raise MetricsError(f"--band = {args.band}: must be a fraction in (0, 1), e.g. 0.05")
+    if not math.isfinite(args.start):
+        raise MetricsError(f"--start = {args.start}: must be a finite time in seconds")
+    m = log_metrics(read_log_noted(args.log), MetricSettings(settle_band=args.band, t_start_s=args.start))
     print(json.dumps(_jsonable(m), indent=2) if args.json else format_metrics(m))
     return 0
 
 
+@interruptible("report", lambda a: f"the figures done so far are in {a.output} (report.md was not written)")
 def _cmd_report(args) -> int:
     from pamtwin.analysis.report import main as report_main
     return report_main(args)
@@ -41,6 +45,8 @@ def add_parsers(sub) -> None:
     m.set_defaults(func=_cmd_metrics)
     r = sub.add_parser("report", help="run the paper's experiments and write DIR/report.md with figures")
     r.add_argument("-o", "--output", required=True, help="output directory")
-    r.add_argument("--only", action="append", help="run only these scenarios")
+    r.add_argument("--only", action="append", metavar="SCENARIO",
+                   help="run only these experiments (repeat): square-4bar, square-2bar, square-no-load, sine-2s, "
+                        "wide-25deg-arm, tube-10m, mass-1kg, mass-5kg")
     r.add_argument("--no-progress", action="store_true")
     r.set_defaults(func=_cmd_report)

@@ -9,7 +9,11 @@ from __future__ import annotations
 
 import json
 import math
+import pathlib
 import sys
+
+from pamtwin.cli.signals import interruptible
+from pamtwin.outputs import check_log_output, check_output
 
 
 def _jsonable(x):
@@ -45,14 +49,31 @@ def _pairs(items, what):
     return parse_pairs(items, what)
 
 
+def _file_input(text):
+    """A command-line input that names a file (not a bundled name), for the output checks."""
+    return text if text and pathlib.Path(text).exists() else None
+
+
+def _finite(value, flag: str, error, lo_open: float | None = None):
+    if value is not None and not (math.isfinite(value) and (lo_open is None or value > lo_open)):
+        raise error(f"{flag} = {value!r}: must be a finite number" + (f" > {lo_open:g}" if lo_open is not None else ""))
+
+
+@interruptible("import", lambda a: f"{a.output} was not written")
 def _cmd_import(args) -> int:
     from pamtwin.log.csvio import HardwareImportError, import_csv
+    check_log_output(args.output, inputs=[args.csv, args.params, _file_input(args.scenario)])
+    for flag, v, lo in (("--dt", args.dt, 0.0), ("--gap-factor", args.gap_factor, 1.0), ("--start", args.start, None),
+                        ("--duration", args.duration, 0.0)):
+        _finite(v, flag, HardwareImportError, lo)
     consts = {}
     for k, v in _pairs(args.const, "--const").items():
         try:
             consts[k] = float(v)
         except ValueError:
             raise HardwareImportError(f"--const {k}={v}: the value must be a number (SI)") from None
+        if not math.isfinite(consts[k]):
+            raise HardwareImportError(f"--const {k}={v}: the value must be a finite number (SI)")
     scenario = None
     if args.scenario:
         from pamtwin.run.scenario import load_scenario, resolved
@@ -74,8 +95,10 @@ def _cmd_import(args) -> int:
     return 0
 
 
+@interruptible("export", lambda a: f"{a.output} was not written")
 def _cmd_export(args) -> int:
     from pamtwin.log.csvio import export_csv
+    check_output(args.output, inputs=[args.log])
     log = read_log_noted(args.log)
     export_csv(log, args.output)
     print(f"{args.log}: {len(log)} samples, {len(log.signals)} columns -> {args.output}")
@@ -85,6 +108,8 @@ def _cmd_export(args) -> int:
 def _cmd_compare(args) -> int:
     from pamtwin.analysis.compare import compare_logs, format_result, parse_tolerance
     tols = [parse_tolerance(t) for t in args.tolerance or ()]
+    if args.plot is not None:
+        check_output(args.plot, inputs=[args.a, args.b], flag="--plot", folder=True)
     if not (args.max_lag > 0):
         from pamtwin.analysis.compare import CompareError
         raise CompareError(f"--max-lag {args.max_lag}: must be > 0 s")
@@ -105,8 +130,10 @@ def _overrides(sets):
     return out
 
 
+@interruptible("replay", lambda a: f"{a.output} was not written")
 def _cmd_replay(args) -> int:
     from pamtwin.analysis.replay import replay
+    check_log_output(args.output, inputs=[args.recording, args.params])
     log = read_log_noted(args.recording)
     res = replay(log, args.mode, out=args.output, params=args.params, overrides=_overrides(args.set))
     rate = res["simulated_s"] / res["wall_s"] if res["wall_s"] > 0 else math.inf
@@ -121,11 +148,16 @@ def _cmd_replay(args) -> int:
     return 0
 
 
+@interruptible("fit", lambda a: f"{a.output} was not written")
 def _cmd_fit(args) -> int:
-    import pathlib
-
-    from pamtwin.analysis.fit import fit_forcemap, fit_log, format_fit, plot_forcemap, write_params
+    from pamtwin.analysis.fit import (check_fit_options, fit_forcemap, fit_log, format_fit, plot_forcemap,
+                                      write_params)
     from pamtwin.params import load_params
+    check_output(args.output, inputs=[args.input, args.params])
+    if args.plot is not None:
+        check_output(args.plot, inputs=[args.input, args.params, args.output], flag="--plot", folder=True)
+    check_fit_options(max_nfev=args.max_nfev, start_s=args.start, duration_s=args.duration,
+                      nominal_length_m=args.nominal_length)
     overrides = _overrides(args.set)
     base = load_params(args.params, overrides)
     src = pathlib.Path(args.input)

@@ -57,6 +57,7 @@ from pamtwin.log.contract import ALL_FIELDS, HOLD_FIELDS, contract_order, field_
 from pamtwin.log.reader import RunLog, read_log
 from pamtwin.log.signals import resample
 from pamtwin.log.writer import write_log
+from pamtwin.outputs import atomic_output
 from pamtwin.params import TestbedParams, load_params
 from pamtwin.units import BAR_PA
 
@@ -251,6 +252,10 @@ def _resolve_mapping(table: Table, mapping: Mapping[str, str] | None) -> dict[st
     return out
 
 
+#: The most samples an import may make (each field holds 8 bytes a sample: 0.8 GB a field at this bound).
+MAX_SAMPLES = 100_000_000
+
+
 def import_csv(path, mapping: Mapping[str, str] | None = None, units: Mapping[str, str] | None = None,
                out=None, *, params=None, constants: Mapping[str, float] | None = None,
                scenario: Mapping[str, Any] | None = None, dt_s: float | None = None, gap_factor: float = 3.0,
@@ -294,6 +299,8 @@ def import_csv(path, mapping: Mapping[str, str] | None = None, units: Mapping[st
     for k, v in constants.items():
         if k not in FIELD_KINDS or k == "t_s":
             raise HardwareImportError(f"--const {k}={v}: unknown field {k!r}")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise HardwareImportError(f"--const {k}={v}: must be a finite number (SI)")
         if k in fmap:
             raise HardwareImportError(f"--const {k}={v}: {k} is also mapped from column {fmap[k][0]!r}")
     name = table.path.name
@@ -334,7 +341,9 @@ def import_csv(path, mapping: Mapping[str, str] | None = None, units: Mapping[st
         if ok.all():
             continue
         if not ok.any():
-            continue  # a column with no values at all stays NaN (absent)
+            col = fmap[fld][0]
+            raise HardwareImportError(f"{name}: column {col!r} (--map {col}={fld}) holds no number in any row; "
+                                      f"map only columns with values (an unmapped field is absent: NaN)")
         missing_cells[fld] = int((~ok).sum())
         raw[fld] = np.interp(t, t[ok], x[ok])
         row_gap |= ~ok
@@ -349,6 +358,10 @@ def import_csv(path, mapping: Mapping[str, str] | None = None, units: Mapping[st
     resampled = (not regular) or dt_s is not None
     if resampled:
         period = float(dt_s) if dt_s is not None else dt_med
+        n_float = t[-1] / period + 1
+        if n_float > MAX_SAMPLES:
+            raise HardwareImportError(f"dt = {period:g} s: resampling {t[-1]:g} s gives {n_float:.3g} samples; at most "
+                                      f"{MAX_SAMPLES:.0e} are allowed (choose dt >= {t[-1] / (MAX_SAMPLES - 1):.3g} s)")
         n = int(math.floor(t[-1] / period + 1e-9)) + 1
         grid = np.arange(n) * period
         sig = {}
@@ -422,7 +435,8 @@ def export_csv(log, out) -> pathlib.Path:
     keys = contract_order(log.signals)
     arr = np.column_stack([log.signals[k] for k in keys])
     out = pathlib.Path(out)
-    np.savetxt(out, arr, delimiter=",", header=",".join(keys), comments="", fmt="%.17g")
+    with atomic_output(out) as tmp:   # an existing file is replaced only by a complete export
+        np.savetxt(tmp, arr, delimiter=",", header=",".join(keys), comments="", fmt="%.17g")
     return out
 
 
