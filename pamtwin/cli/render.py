@@ -14,6 +14,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from pamtwin.cli.signals import interruptible
+
 _EPILOG = """\
 frames: nominal times start + k/fps below end (D*fps frames for D seconds); a scenario frame shows the state at
 the first 1 ms control instant >= its time, a log frame is interpolated at exactly its time.
@@ -22,6 +24,7 @@ child process; PAMTWIN_RENDER_BACKENDS=osmesa,egl changes the order.
 """
 
 
+@interruptible("render", lambda a: f"{a.output} was not written")
 def _cmd_render(args) -> int:
     from pamtwin.render import RenderJob, parse_size, render
     width, height = parse_size(args.size)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import os
 import pathlib
+import signal
 import subprocess
 import sys
 import tempfile
@@ -103,24 +104,94 @@ def no_backend_error(tried: dict[str, str]) -> RenderError:
 
 
 
-def run_child(job_json: str, backend: str) -> dict:
-    """Run the render job ``job_json`` in ``python -m pamtwin.render`` with ``MUJOCO_GL=backend``; its report.
+#: Set in the render child's environment: the parent's process id (the child stops when it is gone).
+PARENT_ENV = "PAMTWIN_RENDER_PARENT"
+#: Seconds the render child has to finalize after the parent passed it an interrupt, before it is killed.
+CHILD_GRACE_S = 30.0
 
-    The report is ``{"result": ...}`` or ``{"kind": ..., "error": ...}`` (see
-    :func:`pamtwin.render.jobs.child_main`); ``{}`` if the child wrote none.
+
+def run_child(job_json: str, backend: str) -> tuple[dict, int]:
+    """Run the render job ``job_json`` in ``python -m pamtwin.render`` with ``MUJOCO_GL=backend``.
+
+    Returns ``(report, signum)``: the child's report, ``{"result": ...}`` or
+    ``{"kind": ..., "error": ...}`` (see :func:`pamtwin.render.jobs.child_main`;
+    ``{}`` if the child wrote none), and the signal that interrupted this
+    process (0 if none).  The child runs in its own session, so that a
+    terminal's Ctrl-C reaches it once, through the parent: SIGINT or SIGTERM
+    here is passed on to the child once, which finalizes what it writes and
+    stops; a second signal waits for that (up to :data:`CHILD_GRACE_S`, then
+    the child is killed).  The child is never left behind: it is killed if
+    this function ends any other way, and it stops by itself if this process
+    dies (:func:`watch_parent`).
     """
     fd, res_path = tempfile.mkstemp(prefix="pamtwin-render-", suffix=".json")
     os.close(fd)
+    caught: list[int] = []
+    proc: subprocess.Popen | None = None
+    forwarded = False
+
+    def forward() -> None:
+        nonlocal forwarded
+        if caught and proc is not None and not forwarded and proc.poll() is None:
+            forwarded = True
+            proc.send_signal(caught[0])
+
+    def handler(signum, frame):
+        caught.append(signum)
+        forward()
+    old = {}
+    for s in (signal.SIGINT, signal.SIGTERM):
+        try:
+            old[s] = signal.signal(s, handler)
+        except ValueError:   # not the main thread: signals stay as they are
+            pass
     try:
         env = backend_env(backend)
         env[CHILD_ENV] = "1"
-        subprocess.run([sys.executable, "-m", "pamtwin.render", job_json, res_path], env=env, check=False)
+        env[PARENT_ENV] = str(os.getpid())
+        proc = subprocess.Popen([sys.executable, "-m", "pamtwin.render", job_json, res_path], env=env,
+                                start_new_session=True)
+        forward()                       # a signal that came while the child was starting
+        while proc.poll() is None:
+            try:
+                proc.wait(timeout=CHILD_GRACE_S if forwarded else 1.0)
+            except subprocess.TimeoutExpired:
+                if forwarded:           # the child did not finalize in time
+                    proc.kill()
         try:
-            return json.loads(pathlib.Path(res_path).read_text() or "{}")
+            report = json.loads(pathlib.Path(res_path).read_text() or "{}")
         except ValueError:
-            return {}
+            report = {}
+        if not report and proc.returncode is not None and proc.returncode < 0:
+            report = {"kind": "error", "error": f"render child (MUJOCO_GL={backend}) ended by signal "
+                                                f"{-proc.returncode} without a report"}
+        return report, (caught[0] if caught else 0)
     finally:
+        if proc is not None and proc.poll() is None:   # an error here: no child is left behind
+            proc.kill()
+            proc.wait()
+        for s, h in old.items():
+            signal.signal(s, h)
         try:
             os.unlink(res_path)
         except OSError:
             pass
+
+
+def watch_parent() -> None:
+    """In the render child: stop (SIGTERM, handled as an interrupt) when the parent process dies.
+
+    Linux only (``prctl(PR_SET_PDEATHSIG)``); elsewhere the parent's own
+    handlers are what stops the child.
+    """
+    parent = os.environ.get(PARENT_ENV)
+    if not parent or not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGTERM), 0, 0, 0)    # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        return
+    if str(os.getppid()) != parent:                    # the parent died before prctl took effect
+        os.kill(os.getpid(), signal.SIGTERM)

@@ -13,6 +13,7 @@ import math
 import os
 import pathlib
 import re
+import signal
 import sys
 import time
 from typing import Any, Sequence
@@ -22,6 +23,7 @@ import numpy as np
 
 from pamtwin.errors import PamtwinError, SimulationDiverged
 from pamtwin.log import read_log, resample
+from pamtwin.outputs import check_log_output, check_output
 from pamtwin.progress import Progress
 from pamtwin.render import backend
 from pamtwin.render.backend import GLUnavailable, RenderError
@@ -147,6 +149,11 @@ def _check_options(job: RenderJob, offsize: tuple[int, int], cameras: Sequence[s
             raise RenderError(f"{name} = {v}: must be a finite time in seconds")
     if job.start is not None and job.end is not None and job.end <= job.start:
         raise RenderError(f"--end = {job.end:g}: must be > --start = {job.start:g}")
+    inputs = [job.source if job.source and pathlib.Path(job.source).exists() else None,
+              *(job.compare or ()), job.params]
+    check_output(job.out, inputs=inputs, flag="-o")
+    if job.log_out is not None:
+        check_log_output(job.log_out, inputs=[*inputs, job.out], flag="--log")
 
 
 def _is_log(source: str | None) -> bool:
@@ -184,7 +191,10 @@ def _run_child(job: RenderJob, gl: str) -> RenderResult:
     """``job`` in a render child with ``MUJOCO_GL=gl``; its result, or its error raised here."""
     if job.progress is None:
         job = dataclasses.replace(job, progress=sys.stderr.isatty())
-    out = backend.run_child(job.to_json(), gl)
+    out, signum = backend.run_child(job.to_json(), gl)
+    if signum:   # this process was interrupted: the child was told, and has stopped
+        what = f"; the log {job.log_out} was finalized" if job.log_out and pathlib.Path(job.log_out).exists() else ""
+        raise KeyboardInterrupt(f"interrupted by signal {signum} ({signal.Signals(signum).name}){what}")
     if "result" in out:
         return RenderResult(**out["result"])
     kind, msg = out.get("kind", "error"), out.get("error", f"render child (MUJOCO_GL={gl}) failed without a report")
@@ -206,6 +216,11 @@ def child_main(argv: Sequence[str]) -> int:
 
     def report(d: dict) -> None:
         pathlib.Path(res_path).write_text(json.dumps(d))
+
+    def term(signum, frame):   # SIGTERM (from the parent) stops the child as Ctrl-C does
+        raise KeyboardInterrupt(f"interrupted by signal {signum} ({signal.Signals(signum).name})")
+    signal.signal(signal.SIGTERM, term)
+    backend.watch_parent()
     try:
         res = run_job(RenderJob.from_json(job_text), gl=backend.process_backend())
         report({"result": dataclasses.asdict(res)})
@@ -220,8 +235,11 @@ def child_main(argv: Sequence[str]) -> int:
         report({"kind": "error", "error": str(exc)})
         return 2
     except KeyboardInterrupt as exc:
-        report({"kind": "interrupted", "error": str(exc) or "interrupted"})
+        report({"kind": "interrupted", "error": str(exc) or "interrupted by signal 2 (SIGINT)"})
         return 130
+    except Exception as exc:  # noqa: BLE001 - a fault of the child: one line to the parent, not a traceback
+        report({"kind": "error", "error": f"render child failed: {type(exc).__name__}: {exc}".splitlines()[0]})
+        return 1
 
 
 

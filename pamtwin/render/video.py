@@ -8,6 +8,7 @@ import time
 import numpy as np
 from PIL import Image
 
+from pamtwin.outputs import atomic_output
 from pamtwin.render.backend import RenderError
 
 VIDEO_SUFFIXES = (".mp4",)
@@ -65,7 +66,8 @@ class FrameOutput:
 
     def write(self, rgb: np.ndarray) -> None:
         if self.still:
-            Image.fromarray(rgb).save(self.path)
+            with atomic_output(self.path) as tmp:   # an existing PNG is replaced only by a whole one
+                Image.fromarray(rgb).save(tmp, format="PNG")
         else:
             self.video.write(rgb)
         self.n += 1
