@@ -8,20 +8,23 @@ from the table's rows.
 """
 from __future__ import annotations
 
+import csv
 import dataclasses
 import inspect
 import json
 import logging
 import os
 import pathlib
+import signal
 import time
 
 from pamtwin.campaigns.plan import PlanEntry, make_plan, point_key
 from pamtwin.campaigns.plots import summary_plots
 from pamtwin.campaigns.report import write_report
 from pamtwin.campaigns.spec import SweepError, SweepSpec, check_count, load_sweep
-from pamtwin.campaigns.table import STATUSES, TABLE, ResultsTable, columns_for, load_results, parse_cell
+from pamtwin.campaigns.table import HEAD_COLUMNS, STATUSES, TABLE, ResultsTable, columns_for, load_results, parse_cell
 from pamtwin.campaigns.worker import PointResult, run_point, warm
+from pamtwin.outputs import check_output, write_text
 from pamtwin.progress import Progress
 
 
@@ -59,20 +62,79 @@ def rows_for(entries: list[PlanEntry], cells: dict, keys: list[str]) -> list[dic
 
 
 def local_cluster(n: int):
-    """``n`` worker processes of one thread each, on loopback only, without a dashboard."""
+    """``n`` worker processes of one thread each, on loopback only, without a dashboard.
+
+    The worker processes are started with SIGINT ignored (a disposition a
+    child inherits): a terminal's Ctrl-C goes to every process of the
+    foreground group, and it is this process that stops the sweep and closes
+    the cluster; workers that took the signal too would each print a
+    traceback while being shut down.
+    """
     from distributed import LocalCluster   # Dask only when there is something to run
-    return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                        dashboard_address=None, silence_logs=logging.ERROR, memory_limit=0)
+    try:
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:   # not the main thread
+        old = None
+    try:
+        return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                            dashboard_address=None, silence_logs=logging.ERROR, memory_limit=0)
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGINT, old)
+
+
+def quiet_shutdown() -> None:
+    """Only errors from Dask's loggers while a cluster is closed early (an interrupt): no worker warnings."""
+    for name in ("distributed", "distributed.nanny", "distributed.worker", "distributed.scheduler",
+                 "distributed.core", "distributed.comm", "distributed.batched", "tornado", "asyncio"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+
+
+def check_table_owner(spec: SweepSpec, outdir: pathlib.Path, force: bool) -> None:
+    """``outdir``'s ``results.csv`` (and ``sweep.json``) must be this sweep's, unless ``force``.
+
+    A table is this sweep's when its header begins with the fixed columns and
+    holds a column for every swept key, and the folder's ``sweep.json`` (if
+    any) names the same sweep.  With ``force``, another sweep's table is kept
+    as ``results.csv.bak`` and a new one begins.
+    """
+    table, meta = outdir / TABLE, outdir / "sweep.json"
+    why = None
+    if table.is_file() and table.stat().st_size > 0:
+        with open(table, "rb") as fh:
+            first = fh.readline().decode("utf-8", "replace").strip()
+        header = next(csv.reader([first]), [])
+        if header[:len(HEAD_COLUMNS)] != HEAD_COLUMNS:
+            why = f"{table} is not a sweep table (its header is not {','.join(HEAD_COLUMNS)},...)"
+        else:
+            missing = [k for k in spec.swept_keys() if k not in header]
+            if missing:
+                why = f"{table} is another sweep's table (no column {missing[0]})"
+    if why is None and meta.is_file():
+        try:
+            name = json.loads(meta.read_text()).get("name")
+        except (ValueError, UnicodeDecodeError, AttributeError):
+            name = None
+        if name != spec.name:
+            why = f"{meta} is of sweep {name!r}, not {spec.name!r}"
+    if why is None:
+        return
+    if not force:
+        raise SweepError(f"-o {outdir}: {why}; choose another folder, or --force to start a new table there "
+                         f"(the old one kept as {TABLE}.bak)")
+    if table.exists():
+        os.replace(table, table.with_name(TABLE + ".bak"))
 
 
 def run_sweep(spec: SweepSpec | str | pathlib.Path, outdir: str | pathlib.Path, *, scheduler: str | None = None,
               workers: int | None = None, keep_logs: bool = False, progress: bool | None = None,
               max_runs: int | None = None, retry_failed: bool = False, density: int = 1,
-              plots: bool = True, client=None) -> SweepOutcome:
+              plots: bool = True, client=None, force: bool = False) -> SweepOutcome:
     """Run the missing points of a sweep into ``outdir``; see the module doc.
 
     ``max_runs`` stops after that many new runs (the rest stays missing for a restart);
-    ``client`` reuses a ``distributed.Client``.
+    ``client`` reuses a ``distributed.Client``; ``force`` starts a new table in a folder
+    that holds another sweep's (:func:`check_table_owner`).
     """
     t_all = time.perf_counter()
     if not isinstance(spec, SweepSpec):
@@ -81,13 +143,12 @@ def run_sweep(spec: SweepSpec | str | pathlib.Path, outdir: str | pathlib.Path, 
         check_count("--workers", workers, 1)
     if max_runs is not None:
         check_count("--max-runs", max_runs, 0)
-    outdir = pathlib.Path(outdir)
-    if outdir.exists() and not outdir.is_dir():
-        raise SweepError(f"-o {outdir}: exists and is not a directory")
+    outdir = check_output(outdir, inputs=[spec.path], flag="-o", folder=True)
+    check_table_owner(spec, outdir, force)
     plan = make_plan(spec, outdir, keep_logs)
     keys = spec.swept_keys()
     outdir.mkdir(parents=True, exist_ok=True)
-    (outdir / "sweep.json").write_text(json.dumps(
+    write_text(outdir / "sweep.json", json.dumps(
         {"name": spec.name, "base": spec.base, "source": str(spec.path) if spec.path else None, "spec": spec.raw,
          "points": [{"point": e.index, "study": e.study, "run_id": e.run_id, **{"values": e.point}} for e in plan]},
         indent=1, default=str))
@@ -137,6 +198,7 @@ def _run(todo: list[str], by_id: dict[str, list[PlanEntry]], keys: list[str], ta
     """Submit ``todo`` to Dask and append each result as it arrives; closes what it started."""
     from distributed import Client, as_completed   # Dask only when there is something to run
     cluster = own_client = None
+    finished = False
     try:
         t0 = time.perf_counter()
         if client is None:
@@ -176,8 +238,11 @@ def _run(todo: list[str], by_id: dict[str, list[PlanEntry]], keys: list[str], ta
                 out.executed += 1
                 out.remaining -= 1
                 bar.update(out.executed, f"done {out.executed} failed {failed} remaining {len(todo) - out.executed}")
+            finished = True
         out.run_phase_s = time.perf_counter() - t1
     finally:
+        if not finished:
+            quiet_shutdown()   # stopped early: the workers' shutdown warnings are not the user's news
         if own_client is not None:
             own_client.close()
         if cluster is not None:

@@ -185,6 +185,7 @@ def _spec(raw: Any, path: pathlib.Path | None, density: int) -> SweepSpec:
                      base=base_scenario(f.base, path), path=path, duration_s=f.duration_s,
                      description=f.description, sets=sets, grid=grid, random=rnd, metrics=f.metrics,
                      report=f.report, raw=raw)
+    check_plan_size(spec)
     # every key must be a known one; values are checked when the points are resolved
     for key in [*spec.sets, *spec.swept_keys()]:
         check_key(key)
@@ -192,6 +193,26 @@ def _spec(raw: Any, path: pathlib.Path | None, density: int) -> SweepSpec:
 
 
 # ------------------------------------------------------------------------------- rules build cannot express
+
+#: The most points a sweep may plan: each is resolved (validated, hashed) before the first run starts.
+MAX_POINTS = 100_000
+
+
+def check_plan_size(spec: SweepSpec) -> None:
+    """The number of points (grid blocks crossed with the random samples) is at most :data:`MAX_POINTS`."""
+    grid = 0
+    for st in spec.grid:
+        n = 1
+        for values in st.axes.values():
+            n *= len(values)
+        grid += n
+    total = (grid or 1) * (spec.random.samples if spec.random is not None else 1)
+    if total > MAX_POINTS:
+        where = f"{spec.path}: " if spec.path else ""
+        raise SweepError(f"{where}{total} points (grid {grid or '-'} x random "
+                         f"{spec.random.samples if spec.random is not None else '-'}); a sweep has at most "
+                         f"{MAX_POINTS} points (fewer values, or split it into several sweeps)")
+
 
 def check_count(option: str, v: Any, lo: int) -> None:
     """A command-line count (``--density``, ``--workers``, ``--max-runs``) is an integer >= lo."""
@@ -316,6 +337,9 @@ def linspace(ls: Any, where: str, density: int) -> tuple[float, ...]:
         raise SweepError(f"{where} = {ls!r}: must be [first, last, count] with count an integer >= 1")
     s = build(Linspace, dict(zip(("first", "last", "count"), numbers_in(ls))), where, SweepError)
     n = (s.count - 1) * density + 1
+    if n > MAX_POINTS:   # before the values are made: a count of 1e9 would fill the memory
+        raise SweepError(f"{where} = {ls!r}: {n} values (count {s.count} x --density {density}); a sweep has at "
+                         f"most {MAX_POINTS} points")
     return (s.first,) if n == 1 else tuple(s.first + (s.last - s.first) * i / (n - 1) for i in range(n))
 
 

@@ -6,7 +6,7 @@ import sys
 
 
 def _term_as_interrupt(signum, frame):
-    raise KeyboardInterrupt(f"signal {signum}")
+    raise KeyboardInterrupt(f"interrupted by signal {signum} ({signal.Signals(signum).name})")
 
 
 def _cmd_sweep(args) -> int:
@@ -16,10 +16,10 @@ def _cmd_sweep(args) -> int:
     try:
         out = run_sweep(spec, args.output, scheduler=args.scheduler, workers=args.workers, keep_logs=args.keep_logs,
                         progress=False if args.no_progress else None, max_runs=args.max_runs,
-                        retry_failed=args.retry_failed)
-    except KeyboardInterrupt:
-        sys.stderr.write(f"pamtwin: sweep interrupted; finished runs are in {args.output}/results.csv "
-                         f"(run the same command again to do the rest)\n")
+                        retry_failed=args.retry_failed, force=args.force)
+    except KeyboardInterrupt as exc:
+        sys.stderr.write(f"pamtwin: sweep {exc or 'interrupted by signal 2 (SIGINT)'}; finished runs are in "
+                         f"{args.output}/results.csv (run the same command again to do the rest)\n")
         return 130
     finally:
         signal.signal(signal.SIGTERM, old)
@@ -52,4 +52,7 @@ def add_parsers(sub) -> None:
                    help="refine every linspace grid axis K times (and K times the random samples); default 1")
     s.add_argument("--max-runs", type=int, help="stop after this many new runs (the rest stays for a restart)")
     s.add_argument("--retry-failed", action="store_true", help="run again the points recorded as failed")
+    s.add_argument("--force", action="store_true",
+                   help="DIR holds another sweep's results.csv: keep it as results.csv.bak and start a new table "
+                        "(without --force such a folder is refused)")
     s.set_defaults(func=_cmd_sweep)
