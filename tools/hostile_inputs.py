@@ -17,6 +17,7 @@ import dataclasses
 import hashlib
 import os
 import pathlib
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -26,6 +27,20 @@ SMALL_SCENARIO = """name: small
 kind: open-loop
 duration_s: 0.05
 valves: [{type: constant, value: 5.5}, {type: mirror, of: 0}]
+"""
+#: its name gives `pamtwin run named.yaml` the default output notes.mcap, which is a text file here
+NAMED_SCENARIO = SMALL_SCENARIO.replace("name: small", "name: notes")
+#: a sweep with an axis of 1e9 points
+BIG_SWEEP = """name: big
+base: open-loop-steps
+grid:
+  - payload.mass_kg: {linspace: [0, 1, 1000000000]}
+"""
+#: a valid two-point sweep
+TINY_SWEEP = """name: tiny
+base: open-loop-steps
+grid:
+  - payload.mass_kg: [0, 1]
 """
 MAP = ("--map", "time=t_s,theta=angle_rad")
 NOT_UTF8 = b"name: \xff\xfe bad\n\x80\x81\n"
@@ -61,56 +76,110 @@ CASES: tuple[Case, ...] = (
        "-o", "{d}/x.mcap", "--no-progress"),
     _c("run", "absurd gravity", "small.yaml", "--set", "params.arm.gravity_m_s2=-1e300", "-o", "{d}/x.mcap",
        "--no-progress"),
+    _c("run", "force gain <= 0 (no allocation)", "square-4bar", "--duration", "0.05", "--set",
+       "params.muscle.force_coeffs=[-0.001,0,0,0,0,0]", "-o", "{d}/x.mcap", "--no-progress"),
+    _c("run", "default output is not a log", "{d}/named.yaml", "--no-progress", inputs=["notes.mcap"]),
+    _c("run", "output = parameter file via --set", "small.yaml", "--set", "params.arm.payload_kg=1", "--params",
+       "{d}/params.yaml", "-o", "{d}/params.yaml", "--no-progress", inputs=["params.yaml"]),
     _c("import", "output = input", "{d}/rec.csv", *MAP, "-o", "{d}/rec.csv", inputs=["rec.csv"]),
     _c("import", "output folder missing", "{d}/rec.csv", *MAP, "-o", "{d}/nodir/x.mcap"),
     _c("import", "input not UTF-8", "{d}/bad.yaml", "-o", "{d}/x.mcap"),
     _c("import", "dt 1e-12", "{d}/rec.csv", *MAP, "--dt", "1e-12", "-o", "{d}/x.mcap"),
     _c("import", "const nan", "{d}/rec.csv", *MAP, "--const", "payload_kg=nan", "-o", "{d}/x.mcap"),
+    _c("import", "all-NaN column", "{d}/rec.csv", "--map", "time=t_s,theta=angle_rad,empty=velocity_rad_s",
+       "-o", "{d}/x.mcap", inputs=["rec.csv"]),
+    _c("import", "output = parameter file", "{d}/rec.csv", *MAP, "--params", "{d}/params.yaml", "-o",
+       "{d}/params.yaml", inputs=["params.yaml", "rec.csv"]),
+    _c("import", "output is another log", "{d}/rec.csv", *MAP, "-o", "{d}/small.yaml", inputs=["small.yaml"]),
     _c("export", "output = input", "{d}/log.mcap", "-o", "{d}/log.mcap", inputs=["log.mcap"]),
     _c("export", "output is a directory", "{d}/log.mcap", "-o", "{d}/dir.csv", inputs=["log.mcap"]),
     _c("export", "input is YAML", "{d}/small.yaml", "-o", "{d}/x.csv", inputs=["small.yaml"]),
     _c("replay", "output = input", "{d}/log.mcap", "--mode", "open", "-o", "{d}/log.mcap", inputs=["log.mcap"]),
     _c("replay", "output under a file", "{d}/log.mcap", "--mode", "open", "-o", "{d}/log.mcap/x.mcap",
        inputs=["log.mcap"]),
+    _c("replay", "time does not increase", "{d}/stuck.mcap", "--mode", "open", "-o", "{d}/x.mcap",
+       inputs=["stuck.mcap"]),
+    _c("replay", "output = parameter file", "{d}/log.mcap", "--mode", "open", "--params", "{d}/params.yaml", "-o",
+       "{d}/params.yaml", inputs=["log.mcap", "params.yaml"]),
     _c("fit", "output = input", "{d}/log.mcap", "--fit", "friction", "-o", "{d}/log.mcap", inputs=["log.mcap"]),
     _c("fit", "max-nfev 0", "{d}/log.mcap", "--fit", "friction", "--max-nfev", "0", "-o", "{d}/f.yaml",
        inputs=["log.mcap"]),
+    _c("fit", "nominal length -1", "{d}/rec.csv", "--fit", "force", "--nominal-length", "-1", "-o", "{d}/f.yaml",
+       inputs=["rec.csv"]),
+    _c("fit", "output = parameter file", "{d}/log.mcap", "--fit", "friction", "--params", "{d}/params.yaml", "-o",
+       "{d}/params.yaml", inputs=["log.mcap", "params.yaml"]),
+    _c("fit", "plot folder under a file", "{d}/log.mcap", "--fit", "friction", "--plot", "{d}/small.yaml/p", "-o",
+       "{d}/f.yaml", inputs=["log.mcap", "small.yaml"]),
     _c("compare", "plot folder under a file", "{d}/log.mcap", "{d}/log.mcap", "--plot", "{d}/small.yaml/p",
        inputs=["log.mcap", "small.yaml"]),
     _c("compare", "input not UTF-8 / not MCAP", "{d}/bad.yaml", "{d}/log.mcap", inputs=["log.mcap"]),
+    _c("compare", "plot folder = input", "{d}/log.mcap", "{d}/log.mcap", "--plot", "{d}/log.mcap",
+       inputs=["log.mcap"]),
     _c("metrics", "start nan", "{d}/log.mcap", "--start", "nan", inputs=["log.mcap"]),
     _c("metrics", "input is YAML", "{d}/small.yaml", inputs=["small.yaml"]),
+    _c("metrics", "pressure-only recording", "{d}/pressure.mcap", inputs=["pressure.mcap"]),
+    _c("metrics", "start after the end", "{d}/log.mcap", "--start", "1e9", inputs=["log.mcap"]),
     _c("report", "output under a file", "-o", "{d}/small.yaml/r", "--only", "square-4bar", "--no-progress",
        inputs=["small.yaml"]),
     _c("report", "only an unknown experiment", "-o", "{d}/r", "--only", "nosuch", "--no-progress"),
+    _c("report", "output = input (a file)", "-o", "{d}/small.yaml", "--only", "square-4bar", "--no-progress",
+       inputs=["small.yaml"]),
     _c("render", "output is a directory", "{d}/log.mcap", "-o", "{d}/dir.png", "--frame", "0.01", "--no-progress", inputs=["log.mcap"]),
     _c("render", "output folder missing", "{d}/log.mcap", "-o", "{d}/nodir/x.png", "--frame", "0.01",
        "--no-progress", inputs=["log.mcap"]),
+    _c("render", "log = scenario", "{d}/small.yaml", "-o", "{d}/x.mp4", "--log", "{d}/small.yaml", "--no-progress",
+       inputs=["small.yaml"]),
+    _c("render", "output = input (a PNG still)", "{d}/small.yaml", "-o", "{d}/still.png", "--frame", "0.01",
+       "--params", "{d}/still.png", "--no-progress", inputs=["still.png"]),
     _c("sweep", "sweep file not UTF-8", "{d}/bad.yaml", "-o", "{d}/s", "--no-progress"),
     _c("sweep", "output under a file", "robustness", "-o", "{d}/small.yaml/s", "--no-progress", "--max-runs", "1",
        inputs=["small.yaml"]),
+    _c("sweep", "output = input", "{d}/tiny.yaml", "-o", "{d}/tiny.yaml", "--no-progress", inputs=["tiny.yaml"]),
+    _c("sweep", "axis of 1e9 points", "{d}/big.yaml", "-o", "{d}/s", "--no-progress", inputs=["big.yaml"]),
+    _c("sweep", "folder holds another CSV", "robustness", "-o", "{d}/other", "--no-progress", "--max-runs", "1",
+       inputs=["other/results.csv"]),
     _c("bench", "seconds 0", "--seconds", "0"),
     _c("bench", "seconds nan", "--seconds", "nan"),
     _c("bench", "seconds inf", "--seconds", "inf"),
     _c("bench", "seconds 1e9", "--seconds", "1e9"),
+    _c("bench", "seconds 1e-9", "--seconds", "1e-9"),
     _c("synth", "horizon 0", "--horizon", "0"),
     _c("synth", "region unknown", "--region", "ellipse:1"),
+    _c("synth", "export = input", "--params", "{d}/params.yaml", "--export", "{d}/params.yaml",
+       inputs=["params.yaml"]),
 )
+
+#: The commands that write files; each has an "output = input" case above (tests/test_error_boundary.py checks).
+WRITING_COMMANDS = ("run", "import", "export", "replay", "fit", "compare", "report", "render", "sweep", "synth")
 
 
 def make_inputs(d: pathlib.Path) -> None:
-    """The scratch folder's files: a scenario, a parameter file, a log, a CSV, a non-UTF-8 file, a folder."""
-    (d / "small.yaml").write_text(SMALL_SCENARIO)
-    (d / "bad.yaml").write_bytes(NOT_UTF8)
-    for name in ("dir.mcap", "dir.csv", "dir.png"):
-        (d / name).mkdir()
-    import shutil
+    """The scratch folder's files: scenarios, a parameter file, logs (one of pressures only, one whose time
+    stalls), CSVs, a non-UTF-8 file, folders, a text file where a default output goes, another CSV table."""
+    import numpy as np
 
+    from pamtwin.log import write_log
     from pamtwin.params import DEFAULT_PARAMS
+    (d / "small.yaml").write_text(SMALL_SCENARIO)
+    (d / "named.yaml").write_text(NAMED_SCENARIO)
+    (d / "notes.mcap").write_text("not a log: notes that happen to have the default output's name\n")
+    (d / "big.yaml").write_text(BIG_SWEEP)
+    (d / "tiny.yaml").write_text(TINY_SWEEP)
+    (d / "bad.yaml").write_bytes(NOT_UTF8)
+    (d / "still.png").write_bytes(b"\x89PNG\r\n\x1a\n an earlier still")
+    for name in ("dir.mcap", "dir.csv", "dir.png", "other"):
+        (d / name).mkdir()
+    (d / "other" / "results.csv").write_text("sample,value\n1,2\n")
     shutil.copyfile(DEFAULT_PARAMS, d / "params.yaml")
     subprocess.run([sys.executable, "-m", "pamtwin", "run", str(d / "small.yaml"), "-o", str(d / "log.mcap"),
                     "--no-progress"], check=True, capture_output=True, cwd=d)
-    (d / "rec.csv").write_text("time,theta\n" + "".join(f"{0.01 * k:.2f},{0.1 * k:.2f}\n" for k in range(20)))
+    (d / "rec.csv").write_text("time,theta,empty\n" + "".join(f"{0.01 * k:.2f},{0.1 * k:.2f},\n" for k in range(20)))
+    t = np.arange(20) * 1e-3
+    write_log(d / "pressure.mcap", {"t_s": t, "p1_pa": 3e5 + 0 * t, "p2_pa": 2e5 + 0 * t}, {"name": "p"}, {})
+    stuck = np.concatenate([t[:10], t[9:19]])              # sample 10 repeats the time of sample 9
+    write_log(d / "stuck.mcap", {"t_s": stuck, "angle_rad": 0 * stuck, "p1_pa": 3e5 + 0 * stuck,
+                                 "p2_pa": 3e5 + 0 * stuck, "u1_v": 5 + 0 * stuck, "u2_v": 5 + 0 * stuck},
+              {"name": "stuck"}, {})
 
 
 def digest(path: pathlib.Path) -> str | None:
@@ -139,13 +208,16 @@ def classify(case: Case, d: pathlib.Path, timeout_s: float = 60.0) -> tuple[str,
 
 
 def run_cases(commands=None, timeout_s: float = 60.0):
-    """Yield (case, outcome, message) for the chosen subcommands (all by default)."""
+    """Yield (case, outcome, message) for the chosen subcommands (all by default); each case in a fresh copy
+    of the scratch folder."""
     with tempfile.TemporaryDirectory() as tmp:
         base = pathlib.Path(tmp)
+        template = base / "template"
+        template.mkdir()
+        make_inputs(template)
         for i, case in enumerate(c for c in CASES if not commands or c.command in commands):
             d = base / f"case{i}"
-            d.mkdir()
-            make_inputs(d)
+            shutil.copytree(template, d)
             outcome, msg = classify(case, d, timeout_s)
             yield case, outcome, msg
 

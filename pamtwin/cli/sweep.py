@@ -18,7 +18,7 @@ def _cmd_sweep(args) -> int:
                         progress=False if args.no_progress else None, max_runs=args.max_runs,
                         retry_failed=args.retry_failed, force=args.force)
     except KeyboardInterrupt as exc:
-        sys.stderr.write(f"pamtwin: sweep {exc or 'interrupted by signal 2 (SIGINT)'}; finished runs are in "
+        sys.stderr.write(f"pamtwin: sweep {str(exc) or 'interrupted by signal 2 (SIGINT)'}; finished runs are in "
                          f"{args.output}/results.csv (run the same command again to do the rest)\n")
         return 130
     finally:

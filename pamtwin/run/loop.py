@@ -309,7 +309,7 @@ def run_scenario(sc: Scenario, out: str | pathlib.Path | None, params: TestbedPa
     and interrupts propagate after the log is finalized.
     """
     if out is not None:
-        check_log_output(out)           # before any work: a bad output path costs nothing
+        check_log_output(out, flag="output")   # before any work: a bad output path costs nothing
     p = scenario_params(sc, params)
     dt = p.sim.control_dt_s
     n = steps_of(sc.duration_s, dt)

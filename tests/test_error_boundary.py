@@ -1,0 +1,69 @@
+"""Every subcommand answers bad input with one line and exit status 2, and never destroys an input.
+
+The cases are those of ``tools/hostile_inputs.py`` (the table of the
+closing note), run here as the user would: ``python -m pamtwin ...`` in a
+scratch folder, each in a fresh copy of the same inputs.
+"""
+import importlib.util
+import pathlib
+import shutil
+import sys
+
+import pytest
+
+TOOL = pathlib.Path(__file__).resolve().parents[1] / "tools" / "hostile_inputs.py"
+_spec = importlib.util.spec_from_file_location("hostile_inputs", TOOL)
+hostile = importlib.util.module_from_spec(_spec)
+sys.modules["hostile_inputs"] = hostile
+_spec.loader.exec_module(hostile)
+
+#: Non-UTF-8 YAML is decoded into a one-line error by ``config.load_yaml``, a change of its own.
+PENDING = {("run", "scenario not UTF-8"), ("run", "scenario is an MCAP"), ("run", "parameters not UTF-8"),
+           ("sweep", "sweep file not UTF-8")}
+
+
+@pytest.fixture(scope="module")
+def template(tmp_path_factory):
+    d = tmp_path_factory.mktemp("hostile-inputs")
+    hostile.make_inputs(d)
+    return d
+
+
+def _param(case):
+    marks = [pytest.mark.xfail(reason="load_yaml decoding", strict=False)] if (case.command, case.label) in PENDING else []
+    return pytest.param(case, id=f"{case.command}: {case.label}", marks=marks)
+
+
+@pytest.mark.parametrize("case", [_param(c) for c in hostile.CASES])
+def test_bad_input_is_one_line_and_exit_2(case, template, tmp_path):
+    d = tmp_path / "case"
+    shutil.copytree(template, d)
+    outcome, message = hostile.classify(case, d, timeout_s=60)
+    assert outcome == "clean", f"{case.command} {case.label}: {outcome}: {message}"
+    assert message.startswith("pamtwin: error: ")
+
+
+def test_every_writing_command_refuses_an_output_that_is_an_input():
+    covered = {c.command for c in hostile.CASES if c.label.startswith("output = ") or c.label.endswith("= input")
+               or c.label.startswith("log = ")}
+    assert set(hostile.WRITING_COMMANDS) <= covered
+    for c in hostile.CASES:
+        if c.label.startswith("output = "):
+            assert c.inputs, f"{c.command} {c.label}: names no input that must survive"
+
+
+def test_default_run_output_replaces_only_a_log(template, tmp_path):
+    """`pamtwin run NAME` writes NAME.mcap: it replaces an earlier run log, never another file."""
+    import subprocess
+
+    d = tmp_path / "case"
+    shutil.copytree(template, d)
+    shutil.copyfile(d / "log.mcap", d / "notes.mcap")              # an earlier run log under the default name
+    before = (d / "notes.mcap").read_bytes()
+    r = subprocess.run([sys.executable, "-m", "pamtwin", "run", "named.yaml", "--no-progress"], cwd=d,
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    from pamtwin.log import read_log
+    log = read_log(d / "notes.mcap")
+    assert log.status == "complete" and not log.recovered and (d / "notes.mcap").read_bytes() != before
+    assert sorted(p.name for p in d.iterdir() if p.name.startswith(".")) == []   # no temporary left beside

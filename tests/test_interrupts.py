@@ -1,0 +1,130 @@
+"""Interrupts keep their promise: the log is finalized with an ``interrupted`` status, exit 130, one line,
+no process left behind; a log that already exists is replaced only by a finalized one."""
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from pamtwin.log import RunLogWriter, read_log
+from pamtwin.outputs import OutputError
+from pamtwin.render import BACKENDS, probe_backend
+
+
+@pytest.fixture(scope="module")
+def gl():
+    why = {}
+    for b in BACKENDS:
+        ok, reason = probe_backend(b)
+        if ok:
+            return b
+        why[b] = reason
+    pytest.skip("no OpenGL backend can render off-screen here (" + "; ".join(f"{b}: {r}" for b, r in why.items()) + ")")
+
+
+def _processes_naming(text: str) -> list[int]:
+    """Process ids whose command line holds ``text``."""
+    out = []
+    for p in pathlib.Path("/proc").iterdir():
+        if p.name.isdigit():
+            try:
+                if text.encode() in (p / "cmdline").read_bytes():
+                    out.append(int(p.name))
+            except OSError:
+                pass
+    return out
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_render_interrupted_in_the_parent_alone(gl, tmp_path, signum):
+    """The render child (started because this parent has no MUJOCO_GL) is told once, finalizes, and is gone."""
+    out, log = tmp_path / "v.mp4", tmp_path / "run.mcap"
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    env["PAMTWIN_RENDER_BACKENDS"] = gl
+    proc = subprocess.Popen([sys.executable, "-m", "pamtwin", "render", "open-loop-chirp", "--duration", "60",
+                             "--size", "320x240", "-o", str(out), "--log", str(log), "--no-progress"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            start_new_session=True)     # a group of its own: only the parent gets the signal
+    try:
+        deadline = time.monotonic() + 120
+        while not (log.exists() and log.stat().st_size > 64 * 1024):   # the child is in the loop, a chunk written
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "the render child never started its run"
+            time.sleep(0.05)
+        assert _processes_naming(str(out)), "no render child"
+        os.kill(proc.pid, signum)                 # the parent alone
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and f"interrupted by signal {int(signum)}" in lines[0] and "finalized" in lines[0], err
+    deadline = time.monotonic() + 10
+    while _processes_naming(str(out)) and time.monotonic() < deadline:   # the child may still be reaped
+        time.sleep(0.05)
+    assert not _processes_naming(str(out)), "the render child was left running"
+    r = read_log(log)
+    assert not r.recovered and r.status == "interrupted"
+    assert 0 < len(r) < 60_000 and np.all(np.diff(r.signals["t_s"]) > 0)
+    assert not out.exists()                                    # no half video under the output's name
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]   # nor beside it
+
+
+def _write(path, n, status="complete"):
+    w = RunLogWriter(path, {"name": "t"}, {})
+    for k in range(n):
+        w.write_sample({"t_s": k * 1e-3, "angle_rad": 0.0, "angle_ref_rad": 0.0, "velocity_rad_s": 0.0,
+                        "p1_pa": 2e5, "p2_pa": 2e5, "p1_ref_pa": 2e5, "p2_ref_pa": 2e5, "u1_v": 5.0, "u2_v": 5.0,
+                        "f1_n": 0.0, "f2_n": 0.0, "payload_kg": 0.0, "s1_m": 0.4, "s2_m": 0.4})
+    return w
+
+
+def test_an_existing_log_is_replaced_only_when_the_new_one_is_finalized(tmp_path):
+    target = tmp_path / "run.mcap"
+    _write(target, 5).close()
+    old = target.read_bytes()
+    w = _write(target, 3000)
+    assert target.read_bytes() == old                          # still the old, whole log while the new one runs
+    w.close(status="interrupted", reason="interrupted by signal 15", t_end_s=3.0)
+    r = read_log(target)
+    assert (len(r), r.status, r.recovered) == (3000, "interrupted", False)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap"]
+
+
+def test_a_new_log_is_written_in_place(tmp_path):
+    """A killed run leaves its chunks at the target path (recoverable): nothing beside it."""
+    target = tmp_path / "run.mcap"
+    w = _write(target, 3000)
+    assert target.stat().st_size > 0 and sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap"]
+    w.close()
+
+
+def test_a_log_never_replaces_another_kind_of_file(tmp_path):
+    scenario = tmp_path / "s.yaml"
+    scenario.write_text("name: s\n")
+    with pytest.raises(OutputError, match="not an MCAP file"):
+        RunLogWriter(scenario, {}, {})
+    assert scenario.read_text() == "name: s\n"
+
+
+def test_a_signal_during_finalization_waits_for_it(tmp_path, monkeypatch):
+    """SIGINT while close() finishes the file is held until the file is whole, then raised."""
+    from mcap.writer import Writer
+    target = tmp_path / "run.mcap"
+    w = _write(target, 2000)
+    finish = Writer.finish
+
+    def finish_with_a_signal(self):
+        os.kill(os.getpid(), signal.SIGINT)        # arrives in the middle of the finalization
+        finish(self)
+    monkeypatch.setattr(Writer, "finish", finish_with_a_signal)
+    with pytest.raises(KeyboardInterrupt, match="signal 2"):
+        w.close(status="interrupted", reason="first signal", t_end_s=2.0)
+    r = read_log(target)
+    assert (r.status, r.recovered, len(r)) == ("interrupted", False, 2000)
