@@ -48,5 +48,6 @@ def add_parsers(sub) -> None:
     r.add_argument("--only", action="append", metavar="SCENARIO",
                    help="run only these experiments (repeat): square-4bar, square-2bar, square-no-load, sine-2s, "
                         "wide-25deg-arm, tube-10m, mass-1kg, mass-5kg")
-    r.add_argument("--no-progress", action="store_true")
+    r.add_argument("--json", action="store_true", help="print DIR/report.json (every metric, status and figure)")
+    r.add_argument("-q", "--quiet", "--no-progress", dest="no_progress", action="store_true", help="no progress bar")
     r.set_defaults(func=_cmd_report)
