@@ -17,10 +17,6 @@ hostile = importlib.util.module_from_spec(_spec)
 sys.modules["hostile_inputs"] = hostile
 _spec.loader.exec_module(hostile)
 
-#: Non-UTF-8 YAML is decoded into a one-line error by ``config.load_yaml``, a change of its own.
-PENDING = {("run", "scenario not UTF-8"), ("run", "scenario is an MCAP"), ("run", "parameters not UTF-8"),
-           ("sweep", "sweep file not UTF-8")}
-
 
 @pytest.fixture(scope="module")
 def template(tmp_path_factory):
@@ -29,12 +25,7 @@ def template(tmp_path_factory):
     return d
 
 
-def _param(case):
-    marks = [pytest.mark.xfail(reason="load_yaml decoding", strict=False)] if (case.command, case.label) in PENDING else []
-    return pytest.param(case, id=f"{case.command}: {case.label}", marks=marks)
-
-
-@pytest.mark.parametrize("case", [_param(c) for c in hostile.CASES])
+@pytest.mark.parametrize("case", [pytest.param(c, id=f"{c.command}: {c.label}") for c in hostile.CASES])
 def test_bad_input_is_one_line_and_exit_2(case, template, tmp_path):
     d = tmp_path / "case"
     shutil.copytree(template, d)
