@@ -58,3 +58,34 @@ def test_default_run_output_replaces_only_a_log(template, tmp_path):
     log = read_log(d / "notes.mcap")
     assert log.status == "complete" and not log.recovered and (d / "notes.mcap").read_bytes() != before
     assert sorted(p.name for p in d.iterdir() if p.name.startswith(".")) == []   # no temporary left beside
+
+
+def test_sweep_table_of_another_sweep_is_refused_unless_forced(tmp_path):
+    from pamtwin.campaigns import load_sweep
+    from pamtwin.campaigns.runner import check_table_owner
+    from pamtwin.campaigns.spec import SweepError
+    spec = load_sweep("robustness")
+    (tmp_path / "results.csv").write_text("sample,value\n1,2\n")
+    with pytest.raises(SweepError, match="not a sweep table.*--force"):
+        check_table_owner(spec, tmp_path, force=False)
+    assert (tmp_path / "results.csv").read_text() == "sample,value\n1,2\n"
+    check_table_owner(spec, tmp_path, force=True)
+    assert not (tmp_path / "results.csv").exists()
+    assert (tmp_path / "results.csv.bak").read_text() == "sample,value\n1,2\n"
+    (tmp_path / "sweep.json").write_text('{"name": "another"}')
+    with pytest.raises(SweepError, match="of sweep 'another', not 'robustness'"):
+        check_table_owner(spec, tmp_path, force=False)
+    (tmp_path / "sweep.json").write_text('{"name": "robustness"}')
+    check_table_owner(spec, tmp_path, force=False)                   # its own folder: taken up again
+
+
+def test_plan_size_is_bounded_before_the_values_are_made():
+    from pamtwin.campaigns import load_sweep
+    from pamtwin.campaigns.spec import MAX_POINTS, SweepError
+    raw = {"name": "big", "base": "open-loop-steps",
+           "grid": [{"payload.mass_kg": [0, 1, 2, 3], "params.line.tube_length_m": {"linspace": [0, 10, 30000]}}]}
+    with pytest.raises(SweepError, match=f"120000 points .*at most {MAX_POINTS}"):
+        load_sweep(raw)
+    raw["grid"][0]["params.line.tube_length_m"] = {"linspace": [0, 10, 10**9]}
+    with pytest.raises(SweepError, match="1000000000 values"):
+        load_sweep(raw)
