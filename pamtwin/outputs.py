@@ -151,6 +151,13 @@ def atomic_output(path: str | os.PathLike, keep_on_error: bool = False) -> Itera
             tmp_path.unlink(missing_ok=True)
 
 
+def save_figure(fig, path: str | os.PathLike, dpi: float = 100) -> pathlib.Path:
+    """Save a Matplotlib figure as a PNG atomically (beside, then rename)."""
+    with atomic_output(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format="png")
+    return pathlib.Path(path)
+
+
 def write_text(path: str | os.PathLike, text: str) -> pathlib.Path:
     """Write a whole text file atomically (beside, then rename)."""
     with atomic_output(path) as tmp:

@@ -69,6 +69,7 @@ from pamtwin.analysis.metrics import STEP_SUMMARY_KEYS, step_response_summary
 from pamtwin.config import nearest, parse_key_value
 from pamtwin.errors import PamtwinError
 from pamtwin.log import RunLog, finite_signal, gap_mask, read_log, resample, same_times
+from pamtwin.outputs import save_figure
 from pamtwin.units import pa_to_bar, rad_to_deg
 
 SIGNALS: dict[str, tuple[str, str]] = {
@@ -414,7 +415,7 @@ def plot_compare(a: RunLog, b: RunLog, res: Comparison, plot_dir, max_points: in
         ax[1].set_ylabel(f"B - A ({dunit})")
         ax[1].set_xlabel("time (s)")
         p = plot_dir / f"compare_{name}.png"
-        fig.savefig(p, dpi=90)
+        save_figure(fig, p, dpi=90)
         plt.close(fig)
         paths.append(p)
     return paths

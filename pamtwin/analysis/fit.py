@@ -61,9 +61,9 @@ from pamtwin.analysis.compare import Comparison, compare_signals, fit_percent
 from pamtwin.analysis.replay import on_recording_times, prepare, replay_params, scenario_overrides, simulate
 from pamtwin.config import load_yaml, nearest, set_dotted
 from pamtwin.errors import ParameterError, PamtwinError, SimulationDiverged
-from pamtwin.outputs import atomic_output
 from pamtwin.log import RunLog, finite_signal, read_log
 from pamtwin.log.csvio import read_table
+from pamtwin.outputs import atomic_output, save_figure
 from pamtwin.params import DEFAULT_PARAMS, TestbedParams, load_params, with_overrides
 from pamtwin.physics.muscle import force_gain_m2
 
@@ -487,7 +487,7 @@ def plot_forcemap(res: StaticFit, path) -> pathlib.Path:
     ax.legend(fontsize=7, frameon=False)
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=80)
+    save_figure(fig, path, dpi=80)
     plt.close(fig)
     return path
 

@@ -5,6 +5,7 @@ import pathlib
 
 import numpy as np
 
+from pamtwin.outputs import save_figure
 from pamtwin.units import pa_abs_to_bar_gauge, rad_to_deg
 
 
@@ -47,7 +48,7 @@ def run_figure(signals: dict, path: str | pathlib.Path, title: str, atmospheric_
     ax[3].legend(loc="upper right", frameon=False)
     for x in ax:
         x.grid(True, color="0.9")
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -71,5 +72,5 @@ def xy_figure(path, title: str, xlabel: str, series: dict[str, tuple], ylabel: s
         handles, labels = handles + h2, labels + l2
     ax.legend(handles, labels, frameon=False, loc="best")
     ax.set_title(title)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)

@@ -15,9 +15,9 @@ import time
 import numpy as np
 
 from pamtwin.errors import ScenarioError, SimulationDiverged
-from pamtwin.outputs import check_output, write_text
 from pamtwin.analysis.metrics import MetricSettings, signal_metrics
 from pamtwin.analysis.plots import run_figure, xy_figure
+from pamtwin.outputs import check_output, write_text
 from pamtwin.progress import Progress
 from pamtwin.run.loop import run_scenario
 from pamtwin.run.scenario import load_scenario

@@ -7,6 +7,7 @@ import re
 
 from pamtwin.analysis.plots import pyplot
 from pamtwin.campaigns.spec import SweepSpec
+from pamtwin.outputs import save_figure
 
 PLOT_METRICS = (("max_error_deg", "max |error| (deg)"), ("rms_error_deg", "RMS error (deg)"))
 
@@ -60,7 +61,7 @@ def summary_plots(rows: list[dict], spec: SweepSpec, outdir: pathlib.Path) -> li
         fig.suptitle(f"{spec.name}: {spec.base if '/' not in spec.base else pathlib.Path(spec.base).name} "
                      f"against {key} (x: diverged, +: failed)", fontsize=10)
         path = pdir / plot_name(key)
-        fig.savefig(path, dpi=100)
+        save_figure(fig, path, dpi=100)
         plt.close(fig)
         out.append(path)
     return out
