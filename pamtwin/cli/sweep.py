@@ -5,6 +5,8 @@ import json
 import signal
 import sys
 
+from pamtwin.cli.signals import ignore_further_interrupts
+
 
 def _term_as_interrupt(signum, frame):
     raise KeyboardInterrupt(f"interrupted by signal {signum} ({signal.Signals(signum).name})")
@@ -19,6 +21,7 @@ def _cmd_sweep(args) -> int:
                         progress=False if args.no_progress else None, max_runs=args.max_runs,
                         retry_failed=args.retry_failed, force=args.force)
     except KeyboardInterrupt as exc:
+        ignore_further_interrupts()
         sys.stderr.write(f"pamtwin: sweep {str(exc) or 'interrupted by signal 2 (SIGINT)'}; finished runs are in "
                          f"{args.output}/results.csv (run the same command again to do the rest)\n")
         return 130

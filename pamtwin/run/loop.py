@@ -77,6 +77,7 @@ class CaughtSignals:
 
     def __init__(self):
         self.signum = 0
+        self.finalizing = False   # set while the sinks are closed: a signal then only waits
 
     def check(self) -> None:
         if self.signum:
@@ -90,14 +91,15 @@ def catch_signals() -> Iterator[CaughtSignals]:
     The first signal is only recorded, so that it never lands in the middle
     of a sample being written (which would leave an MCAP chunk half
     indexed); ``check()``, or leaving the block, raises :class:`Interrupted`.
-    A second signal raises at once, for a loop stuck inside one step.
+    A second signal raises at once, for a loop stuck inside one step, except
+    while the loop finalizes its sinks (``caught.finalizing``): then it waits.
     """
     caught = CaughtSignals()
 
     def handler(signum, frame):
-        if caught.signum:
+        if caught.signum and not caught.finalizing:
             raise Interrupted(signum)
-        caught.signum = signum
+        caught.signum = caught.signum or signum
     old = {}
     for s in (signal.SIGTERM, signal.SIGINT):
         try:
@@ -245,8 +247,8 @@ def run_loop(twin: Twin, driver: Driver, n_steps: int, sinks: Sequence[Sink] = (
     writes = [s.write for s in sinks]
     step = twin.step
     status, reason, k = "complete", "", 0
-    try:
-        with catch_signals() as caught:
+    with catch_signals() as caught:
+        try:
             driver.reset(twin)
             for k in range(n_steps):
                 if caught.signum:                              # an interrupt: stop between two steps
@@ -266,11 +268,12 @@ def run_loop(twin: Twin, driver: Driver, n_steps: int, sinks: Sequence[Sink] = (
                 if progress is not None and k % PROGRESS_EVERY == 0:
                     progress.update(t)
             k = n_steps
-    except BaseException as exc:
-        status, reason = exit_status(exc)
-        raise
-    finally:
-        _close_all(sinks, status, reason, k * dt)
+        except BaseException as exc:
+            status, reason = exit_status(exc)
+            raise
+        finally:
+            caught.finalizing = True     # a signal from here on waits for the sinks to be closed
+            _close_all(sinks, status, reason, k * dt)
     return k
 
 
