@@ -19,6 +19,7 @@ import importlib
 import json
 import sys
 
+from pamtwin.cli.signals import interruptible
 from pamtwin.errors import PamtwinError, SimulationDiverged
 
 
@@ -28,6 +29,7 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(2)
 
 
+@interruptible("run", lambda a: f"the log {a.output} was finalized" if a.output else "no log was written")
 def _cmd_run(args) -> int:
     from pamtwin.run.loop import run_scenario
     from pamtwin.run.scenario import load_scenario
