@@ -128,3 +128,30 @@ def test_a_signal_during_finalization_waits_for_it(tmp_path, monkeypatch):
         w.close(status="interrupted", reason="first signal", t_end_s=2.0)
     r = read_log(target)
     assert (r.status, r.recovered, len(r)) == ("interrupted", False, 2000)
+
+
+@pytest.mark.parametrize("signum,gap_s", [(signal.SIGTERM, 0.0), (signal.SIGTERM, 0.002), (signal.SIGINT, 0.0),
+                                          (signal.SIGINT, 0.002)], ids=["TERM-TERM", "TERM-2ms-TERM", "INT-INT",
+                                                                         "INT-2ms-INT"])
+def test_run_interrupted_twice_in_quick_succession(tmp_path, signum, gap_s):
+    """The second signal lands in the finalization or after it: it waits; the run still exits 130 with one line."""
+    out = tmp_path / "run.mcap"
+    proc = subprocess.Popen([sys.executable, "-m", "pamtwin", "run", "open-loop-chirp", "--duration", "60", "-o",
+                             str(out), "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not (out.exists() and out.stat().st_size > 128 * 1024):
+            assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+            time.sleep(0.02)
+        os.kill(proc.pid, signum)
+        time.sleep(gap_s)
+        os.kill(proc.pid, signum)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert len(err.strip().splitlines()) == 1 and "run interrupted by signal" in err, err
+    r = read_log(out)
+    assert (r.status, r.recovered) == ("interrupted", False)
