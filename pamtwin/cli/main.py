@@ -81,7 +81,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("scenario", nargs="?", default="square-4bar",
                    help="bundled name (see `pamtwin scenarios`) or a YAML file (default: square-4bar, the "
                         "paper's Table I experiment with the cascade controller)")
-    r.add_argument("-o", "--output", help="output MCAP file (default: SCENARIO.mcap)")
+    r.add_argument("-o", "--output", help="output MCAP file (default: SCENARIO.mcap); an existing file is replaced "
+                                          "only if it is an MCAP file, and only by a finalized log")
     r.add_argument("--duration", type=float, help="override duration_s, s")
     r.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a scenario key (initial.angle_deg=5) or a parameter (params.arm.payload_kg=1)")
