@@ -67,6 +67,7 @@ from pamtwin.config import load_yaml, nearest, set_dotted
 from pamtwin.errors import ParameterError, PamtwinError, SimulationDiverged
 from pamtwin.log import RunLog, finite_signal, read_log
 from pamtwin.log.csvio import read_table
+from pamtwin.outputs import atomic_output, save_figure
 from pamtwin.params import DEFAULT_PARAMS, TestbedParams, load_params, with_overrides
 from pamtwin.physics.muscle import force_gain_m2
 
@@ -220,6 +221,23 @@ def _scaled(base, s: float):
 
 
 # ---- dynamic ----------------------------------------------------------------------
+#: The most replays a dynamic fit may ask for (each is one whole replay of the recording).
+MAX_NFEV = 10_000
+
+
+def check_fit_options(max_nfev: int | None = None, start_s: float | None = None, duration_s: float | None = None,
+                      nominal_length_m: float | None = None) -> None:
+    """The fit's numbers, checked before any work (one line naming the option, the value and what is allowed)."""
+    if max_nfev is not None and (isinstance(max_nfev, bool) or not isinstance(max_nfev, int)
+                                 or not 1 <= max_nfev <= MAX_NFEV):
+        raise FitError(f"--max-nfev = {max_nfev!r}: must be a whole number of replays in [1, {MAX_NFEV}]")
+    for opt, v, lo in (("--start", start_s, 0.0), ("--duration", duration_s, None)):
+        if v is not None and not (math.isfinite(v) and (v >= lo if lo is not None else v > 0)):
+            raise FitError(f"{opt} = {v!r}: must be a finite time, s" + (" >= 0" if lo is not None else " > 0"))
+    if nominal_length_m is not None and not (math.isfinite(nominal_length_m) and 0 < nominal_length_m <= 10):
+        raise FitError(f"--nominal-length = {nominal_length_m!r}: must be the muscle's nominal length in (0, 10] m")
+
+
 def expected_replays(groups, params, max_nfev: int) -> int:
     """The most replays a dynamic fit of ``groups`` runs: each residual evaluation, and one per
     fitted parameter for each finite-difference Jacobian (at most one per evaluation)."""
@@ -235,6 +253,7 @@ def fit_log(log, groups, params=None, mode: str | None = None, max_nfev: int = 6
     ``progress``: a :class:`pamtwin.progress.Progress` whose total is the expected number of
     replays (updated after each), or None."""
     w0 = time.perf_counter()
+    check_fit_options(max_nfev=max_nfev, start_s=start_s, duration_s=duration_s)
     if not isinstance(log, RunLog):
         log = read_log(log)
     base = replay_params(log, params)  # + the recording's scenario overrides (its physical setup)
@@ -380,6 +399,7 @@ def read_forcemap(path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def fit_forcemap(path, groups="force", params=None, nominal_length_m: float | None = None) -> StaticFit:
     """Fit the force law to a static force map (see the module docstring and :class:`StaticFit`)."""
     w0 = time.perf_counter()
+    check_fit_options(nominal_length_m=nominal_length_m)
     base = params if isinstance(params, TestbedParams) else load_params(params)
     names = expand_groups(groups, base.to_dict(), static=True)
     if len(names) != 1:
@@ -472,7 +492,7 @@ def plot_forcemap(res: StaticFit, path) -> pathlib.Path:
     ax.legend(fontsize=7, frameon=False)
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=80)
+    save_figure(fig, path, dpi=80)
     plt.close(fig)
     return path
 
@@ -506,8 +526,13 @@ def write_params(res: DynamicFit | StaticFit, out, base_path=None,
     head = (f"# pamtwin parameters fitted by `pamtwin fit` to {src_name}\n"
             f"# base: {pathlib.Path(base_path or DEFAULT_PARAMS).name}; fitted: "
             + ", ".join(p["name"] for p in res.parameters) + "\n")
-    out.write_text(head + yaml.safe_dump(raw, sort_keys=False, width=110))
-    load_params(out)  # the twin loads it as it is
+    with atomic_output(out) as tmp:   # an existing file is replaced only by one the twin loads
+        tmp.write_text(head + yaml.safe_dump(raw, sort_keys=False, width=110))
+        try:
+            load_params(tmp)  # the twin loads it as it is
+        except ParameterError as exc:
+            raise FitError(f"the fitted parameters are not a valid parameter file ({str(exc).replace(str(tmp), str(out))}); "
+                           f"{out} was not written") from None
     return out
 
 

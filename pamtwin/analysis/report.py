@@ -14,9 +14,10 @@ import time
 
 import numpy as np
 
-from pamtwin.errors import SimulationDiverged
+from pamtwin.errors import ScenarioError, SimulationDiverged
 from pamtwin.analysis.metrics import MetricSettings, signal_metrics
 from pamtwin.analysis.plots import run_figure, xy_figure
+from pamtwin.outputs import check_output, write_text
 from pamtwin.progress import Progress
 from pamtwin.run.loop import run_scenario
 from pamtwin.run.scenario import load_scenario
@@ -114,8 +115,16 @@ def tube_tradeoff(lengths=(0.0, 5.0, 10.0, 15.0, 20.0)) -> list[dict]:
     return out
 
 
+def check_only(only) -> None:
+    """``--only`` names experiments of the report (one line naming the unknown one and the allowed)."""
+    for name in only or ():
+        if name not in SCENARIOS:
+            raise ScenarioError(f"--only {name}: not an experiment of the report; allowed: {', '.join(SCENARIOS)}")
+
+
 def write_report(outdir: str | pathlib.Path, only=None, progress: bool | None = None) -> pathlib.Path:
-    outdir = pathlib.Path(outdir)
+    check_only(only)
+    outdir = check_output(outdir, flag="-o", folder=True)
     outdir.mkdir(parents=True, exist_ok=True)
     names = [n for n in SCENARIOS if not only or n in only]
     results = {}
@@ -145,9 +154,8 @@ def write_report(outdir: str | pathlib.Path, only=None, progress: bool | None = 
                       "error (deg)")
         bar.update(total)
     wall = time.perf_counter() - t0
-    path = outdir / "report.md"
-    path.write_text(_markdown(results, hz, tubes, wall))
-    (outdir / "report.json").write_text(json.dumps(_finite_or_null({
+    path = write_text(outdir / "report.md", _markdown(results, hz, tubes, wall))
+    write_text(outdir / "report.json", json.dumps(_finite_or_null({
         "report": str(path), "wall_s": wall,
         "scenarios": {n: {"metrics": m, "status": st} for n, (m, st) in results.items()},
         "horizon_tradeoff": hz, "tube_tradeoff": tubes,

@@ -19,6 +19,7 @@ import importlib
 import json
 import sys
 
+from pamtwin.cli.signals import interruptible
 from pamtwin.errors import PamtwinError, SimulationDiverged
 
 
@@ -28,6 +29,7 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(2)
 
 
+@interruptible("run", lambda a: f"the log {a.output} was finalized" if a.output else "no log was written")
 def _cmd_run(args) -> int:
     from pamtwin.run.loop import run_scenario
     from pamtwin.run.scenario import load_scenario
@@ -83,7 +85,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("scenario", nargs="?", default="square-4bar",
                    help="bundled name (see `pamtwin scenarios`) or a YAML file (default: square-4bar, the "
                         "paper's Table I experiment with the cascade controller)")
-    r.add_argument("-o", "--output", help="output MCAP file (default: SCENARIO.mcap)")
+    r.add_argument("-o", "--output", help="output MCAP file (default: SCENARIO.mcap); an existing file is replaced "
+                                          "only if it is an MCAP file, and only by a finalized log")
     r.add_argument("--duration", type=float, help="override duration_s, s")
     r.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a scenario key (initial.angle_deg=5) or a parameter (params.arm.payload_kg=1)")

@@ -18,7 +18,9 @@ from __future__ import annotations
 
 import datetime
 import json
+import os
 import pathlib
+import tempfile
 from typing import Any, Callable, Mapping
 
 import foxglove
@@ -33,6 +35,7 @@ from pamtwin.log.contract import (METADATA_NAME, SAMPLE_SCHEMA_NAME, SAMPLE_TOPI
                                   fill_references, fill_required, sample_schema)
 from pamtwin.log.scene import (ERROR, EVENTS_TOPIC, FOXGLOVE_TOPICS, INFO, SCENE_RATE_HZ, SCENE_TOPIC, TF_RATE_HZ,
                                TF_TOPIC, WARNING, TestbedScene, log_message)
+from pamtwin.outputs import check_log_output, deferred_signals
 
 #: ``foxglove.Log`` level of the end event of each exit status.
 STATUS_LEVEL = {"complete": INFO, "interrupted": WARNING, "diverged": ERROR, "failed": ERROR}
@@ -56,6 +59,12 @@ def _ns(t_s: float) -> int:
 def scenario_label(scenario: Any) -> str:
     """The name of a resolved scenario mapping ('' where it has none): the label of its start event."""
     return str(scenario.get("name", "")) if isinstance(scenario, Mapping) else ""
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 class RunStream:
@@ -171,7 +180,9 @@ class RunLogWriter:
 
     Parameters
     ----------
-    path : str or Path. Output file (written in place, as a stream).
+    path : str or Path. Output file.  A new file is written in place, as a stream (a killed run
+        leaves its chunks there, recoverable); an existing one (which must be an MCAP file) is
+        written beside it and renamed onto it when finalized.
     scenario, params : mapping. Resolved scenario and parameters (stored as JSON text).
     source : str. ``"twin"`` or ``"hardware"``.
     chunk_size : int. Bytes per chunk; a chunk is written (and flushed) when full.
@@ -184,8 +195,18 @@ class RunLogWriter:
                  chunk_size: int = 64 * 1024, scene: TestbedScene | None = None, stream: RunStream | None = None):
         if source not in ("twin", "hardware"):
             raise LogError(f"source = {source!r}: must be 'twin' or 'hardware'")
-        self.path = pathlib.Path(path)
-        self._fh = open(self.path, "wb", buffering=0)   # unbuffered: each chunk the SDK writes is on disk at once
+        self.path = check_log_output(path, flag="run log")
+        # A new file is written in place (a killed run leaves its chunks there, recoverable); an
+        # existing one is written beside and renamed onto it when finalized, so it is only ever
+        # replaced by a finalized log.
+        self._tmp: pathlib.Path | None = None
+        if self.path.exists():
+            fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".part", dir=self.path.parent)
+            self._tmp = pathlib.Path(tmp)
+            os.chmod(self._tmp, 0o666 & ~_umask())
+            self._fh = os.fdopen(fd, "wb", buffering=0)
+        else:
+            self._fh = open(self.path, "wb", buffering=0)   # unbuffered: each chunk the SDK writes is on disk at once
         self.stream = stream or RunStream(scene, label=scenario_label(scenario))
         self.context = self.stream.context
         self._w = foxglove.open_mcap(self._fh, context=self.context, writer_options=MCAPWriteOptions(
@@ -212,13 +233,22 @@ class RunLogWriter:
         if self.closed:
             return
         self.closed = True
-        try:
-            self.stream.close(status, reason, t_end_s)
-            self._w.write_metadata(STATUS_NAME, {"status": status, "reason": reason, "samples": str(self.n_samples),
-                                                 "t_end_s": "" if t_end_s is None else repr(float(t_end_s))})
-            self._w.close()
-        finally:
-            self._fh.close()
+        with deferred_signals():   # a second Ctrl-C waits for the log to be finished
+            done = False
+            try:
+                self.stream.close(status, reason, t_end_s)
+                self._w.write_metadata(STATUS_NAME, {"status": status, "reason": reason,
+                                                     "samples": str(self.n_samples),
+                                                     "t_end_s": "" if t_end_s is None else repr(float(t_end_s))})
+                self._w.close()
+                done = True
+            finally:
+                self._fh.close()
+                if self._tmp is not None:
+                    if done:   # finalized, whatever the status: it replaces the old file
+                        os.replace(self._tmp, self.path)
+                    else:
+                        self._tmp.unlink(missing_ok=True)
 
     def __enter__(self):
         return self

@@ -25,6 +25,7 @@ import math
 import operator
 import pathlib
 import signal
+import sys
 import time
 from typing import Any, Callable, Iterator, Mapping, Protocol, Sequence
 
@@ -35,6 +36,7 @@ from pamtwin.log import RunLogWriter
 from pamtwin.log.writer import RunStream, scenario_label
 from pamtwin.log.live import LiveOptions, LiveServer
 from pamtwin.log.scene import TestbedScene
+from pamtwin.outputs import check_log_output
 from pamtwin.params import TestbedParams, load_params, with_overrides
 from pamtwin.progress import Progress
 from pamtwin.run.drivers import ClosedLoopDriver, Command, Driver, make_driver
@@ -79,9 +81,11 @@ class CaughtSignals:
 
     def __init__(self):
         self.signum = 0
+        self.finalizing = False   # set while the sinks are closed: a signal then only waits
 
     def check(self) -> None:
         if self.signum:
+            self.finalizing = True    # the loop stops for this one: a second signal waits for the finalization
             raise Interrupted(self.signum)
 
 
@@ -92,14 +96,15 @@ def catch_signals() -> Iterator[CaughtSignals]:
     The first signal is only recorded, so that it never lands in the middle
     of a sample being written (which would leave an MCAP chunk half
     indexed); ``check()``, or leaving the block, raises :class:`Interrupted`.
-    A second signal raises at once, for a loop stuck inside one step.
+    A second signal raises at once, for a loop stuck inside one step, except
+    while the loop finalizes its sinks (``caught.finalizing``): then it waits.
     """
     caught = CaughtSignals()
 
     def handler(signum, frame):
-        if caught.signum:
+        if caught.signum and not caught.finalizing:
             raise Interrupted(signum)
-        caught.signum = signum
+        caught.signum = caught.signum or signum
     old = {}
     for s in (signal.SIGTERM, signal.SIGINT):
         try:
@@ -282,8 +287,8 @@ def run_loop(twin: Twin, driver: Driver, n_steps: int, sinks: Sequence[Sink] = (
     writes = [s.write for s in sinks]
     step = twin.step
     status, reason, k = "complete", "", 0
-    try:
-        with catch_signals() as caught:
+    with catch_signals() as caught:
+        try:
             driver.reset(twin)
             for k in range(n_steps):
                 if caught.signum:                              # an interrupt: stop between two steps
@@ -303,11 +308,15 @@ def run_loop(twin: Twin, driver: Driver, n_steps: int, sinks: Sequence[Sink] = (
                 if progress is not None and k % PROGRESS_EVERY == 0:
                     progress.update(t)
             k = n_steps
-    except BaseException as exc:
-        status, reason = exit_status(exc)
-        raise
-    finally:
-        _close_all(sinks, status, reason, k * dt)
+        except BaseException as exc:
+            status, reason = exit_status(exc)
+            raise
+        finally:
+            caught.finalizing = True     # a signal from here on waits for the sinks to be closed
+            escaping = sys.exc_info()[1]
+            if status == "complete" and escaping is not None:   # raised before the except clause set it
+                status, reason = exit_status(escaping)
+            _close_all(sinks, status, reason, k * dt)
     return k
 
 
@@ -349,14 +358,19 @@ def run_scenario(sc: Scenario, out: str | pathlib.Path | None, params: TestbedPa
     client leaving: :class:`~pamtwin.log.live.ClientDisconnected`) propagate
     after the log is finalized.
     """
+    if out is not None:
+        check_log_output(out, flag="output")   # before any work: a bad output path costs nothing
+    elif live is not None:
+        raise ScenarioError("--live: needs an output log (the live view streams what is written)")
     p = scenario_params(sc, params)
+    dt = p.sim.control_dt_s
+    n = steps_of(sc.duration_s, dt)
+    if n < 1:
+        raise ScenarioError(f"duration_s = {sc.duration_s:g}: shorter than one control period "
+                            f"(sim.control_dt_s = {dt:g} s), so the run would log no sample")
     twin = Twin(p)
     try:
         driver = prepare(sc, twin, p)   # a bad scenario fails here, before any file exists
-        dt = p.sim.control_dt_s
-        n = steps_of(sc.duration_s, dt)
-        if live is not None and out is None:
-            raise ScenarioError("--live: needs an output log (the live view streams what is written)")
         sinks: list[Sink] = []
         if out is not None:
             atm = p.gas.atmospheric_pa
