@@ -73,6 +73,9 @@ def test_render_interrupted_in_the_parent_alone(gl, tmp_path, signum):
     assert not r.recovered and r.status == "interrupted"
     assert 0 < len(r) < 60_000 and np.all(np.diff(r.signals["t_s"]) > 0)
     assert not out.exists()                                    # no half video under the output's name
+    deadline = time.monotonic() + 10     # the encoder (ffmpeg, a process of its own) may still be closing
+    while [p for p in tmp_path.iterdir() if p.name.startswith(".")] and time.monotonic() < deadline:
+        time.sleep(0.05)
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]   # nor beside it
 
 
