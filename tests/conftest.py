@@ -26,3 +26,17 @@ def needs_shared_data(sub: str):
     path = SHARED_DATA / sub
     return pytest.mark.skipif(not path.exists(), reason=f"hardware data folder {path} is absent (public recordings "
                                                         f"are not shipped with the project)")
+
+
+@pytest.fixture(scope="module")
+def gl():
+    """The first GL backend that renders off-screen here, or a skip saying why none does."""
+    from pamtwin.render import BACKENDS, probe_backend
+    why = {}
+    for b in BACKENDS:
+        ok, reason = probe_backend(b)
+        if ok:
+            return b
+        why[b] = reason
+    pytest.skip("no OpenGL backend can render off-screen here (" + "; ".join(f"{b}: {r}" for b, r in why.items())
+                + "); install libegl1 libgl1 libosmesa6")

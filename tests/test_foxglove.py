@@ -2,7 +2,6 @@
 against their own schemas with the plain ``mcap`` package; the WebSocket stream of a run and of a log."""
 import asyncio
 import datetime
-import io
 import json
 import math
 import os

@@ -12,18 +12,7 @@ import pytest
 
 from pamtwin.log import RunLogWriter, read_log
 from pamtwin.outputs import OutputError
-from pamtwin.render import BACKENDS, probe_backend
 
-
-@pytest.fixture(scope="module")
-def gl():
-    why = {}
-    for b in BACKENDS:
-        ok, reason = probe_backend(b)
-        if ok:
-            return b
-        why[b] = reason
-    pytest.skip("no OpenGL backend can render off-screen here (" + "; ".join(f"{b}: {r}" for b, r in why.items()) + ")")
 
 
 def _processes_naming(text: str) -> list[int]:

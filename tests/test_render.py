@@ -28,18 +28,6 @@ controller: {type: cascade}
 """
 
 
-@pytest.fixture(scope="module")
-def gl():
-    why = {}
-    for b in BACKENDS:
-        ok, reason = probe_backend(b)
-        if ok:
-            return b
-        why[b] = reason
-    pytest.skip("no OpenGL backend can render off-screen here (" + "; ".join(f"{b}: {r}" for b, r in why.items())
-                + "); install libegl1 libgl1 libosmesa6")
-
-
 def read_video(path):
     import imageio_ffmpeg
     gen = imageio_ffmpeg.read_frames(str(path))
