@@ -7,6 +7,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 import yaml
 
@@ -42,13 +43,13 @@ def _write(tmp_path, doc, name="sweep.yaml"):
 
 
 def _same(a, b):
-    """Equal to float tolerance: the H-infinity synthesis (an iterative conic solver, likely through BLAS threading) differs in the last
-    digits between a Dask worker (single-threaded BLAS) and this process, ~1e-11 relative in the metrics."""
+    """Equal, bit for bit: a Dask worker and this process design and run alike (BLAS is pinned to one
+    thread in the designs, whatever the process's thread settings)."""
     if a is None or b is None:
         return a is None and b is None
     if math.isnan(a) or math.isnan(b):
         return math.isnan(a) and math.isnan(b)
-    return a == pytest.approx(b, rel=1e-7, abs=1e-9)
+    return a == b
 
 
 # ------------------------------------------------------------------------------------------------ (a)
@@ -86,6 +87,22 @@ def test_keep_logs_writes_one_mcap_per_run(scheduler, tmp_path):
         log = tmp_path / "o" / "logs" / f"{r['run_id']}.mcap"
         assert r["log"] == str(log.resolve())
         assert len(read_log(log).signals["t_s"]) == 500
+
+
+def test_a_worker_log_is_bit_identical_to_a_direct_run(scheduler, tmp_path):
+    """Cross-process reproducibility: the sweep worker's log of a point equals `run_scenario` of it here."""
+    from pamtwin.log import read_log
+    from pamtwin.run.loop import run_scenario
+    from pamtwin.run.scenario import load_scenario
+    spec = {"base": "square-4bar", "duration_s": 0.6, "grid": {"controller.type": ["cascade"]}}
+    run_sweep(spec, tmp_path / "o", scheduler=scheduler, keep_logs=True, progress=False)
+    (row,) = load_results(tmp_path / "o" / "results.csv")
+    run_scenario(load_scenario("square-4bar", ["controller.type=cascade"], duration_s=0.6), tmp_path / "d.mcap",
+                 progress=False)
+    worker, direct = read_log(row["log"]).signals, read_log(tmp_path / "d.mcap").signals
+    assert worker.keys() == direct.keys()
+    for k in direct:
+        assert np.array_equal(worker[k], direct[k], equal_nan=True), k
 
 
 # ------------------------------------------------------------------------------------------------ (b)
