@@ -151,3 +151,19 @@ def test_cli_import_export_round_trip_fit_999(cli, tmp_path):
     assert {"angle", "velocity", "p1", "p2", "u1", "u2", "f1", "f2"} <= set(res["signals"])
     assert all(s["fit_pct"] >= 99.9 for s in res["signals"].values()), res["signals"]
     assert res["b"]["source"] == "hardware" and res["pass"]
+
+
+def test_export_names_the_fields_it_cannot_write(tmp_path, capsys):
+    """A log with a string field exports its numbers and says which field it left out."""
+    from pamtwin.cli import main
+    from pamtwin.log import SAMPLE_FIELDS, RunLogWriter
+    path = tmp_path / "s.mcap"
+    w = RunLogWriter(path, {"name": "s"}, {})
+    for k in range(4):
+        w.write_sample({**{f: 0.0 for f in SAMPLE_FIELDS}, "t_s": k * 1e-3, "note": "hello"})
+    w.close()
+    assert read_log(path).skipped_fields == ("note",)
+    assert main(["export", str(path), "-o", str(tmp_path / "s.csv")]) == 0
+    err = capsys.readouterr().err
+    assert "note" in err and "not numbers" in err
+    assert "note" not in (tmp_path / "s.csv").read_text().splitlines()[0]

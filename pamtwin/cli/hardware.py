@@ -101,6 +101,9 @@ def _cmd_export(args) -> int:
     check_output(args.output, inputs=[args.log])
     log = read_log_noted(args.log)
     export_csv(log, args.output)
+    if log.skipped_fields:   # a CSV of numbers cannot hold them: said, not silently dropped
+        sys.stderr.write(f"pamtwin: notice: {args.log}: field(s) {', '.join(log.skipped_fields)} are not numbers "
+                         f"and are not in {args.output}\n")
     if args.json:
         print(json.dumps({"log": args.log, "samples": len(log), "columns": sorted(log.signals),
                           "output": args.output}, indent=2))

@@ -44,6 +44,8 @@ class RunLog:
     signals: dict[str, np.ndarray]
     recovered: bool = False
     extra: dict[str, list] = dataclasses.field(default_factory=dict)
+    #: sample fields that are not numbers (strings, objects; or null in the first sample): not in ``signals``
+    skipped_fields: tuple[str, ...] = ()
 
     @property
     def source(self) -> str:
@@ -166,6 +168,7 @@ def read_log(path) -> RunLog:
     if missing:
         raise LogError(f"{path}: {SAMPLE_TOPIC} lacks required field(s) {', '.join(missing)}")
     keys = [k for k in rows[0] if isinstance(rows[0][k], (int, float))]
+    skipped = tuple(k for k in rows[0] if k not in keys)
     try:
         sig = {k: np.array([r.get(k) for r in rows], dtype=float) for k in keys}
     except (TypeError, ValueError):
@@ -175,4 +178,4 @@ def read_log(path) -> RunLog:
     if len(log_time) > 1 and np.any(np.diff(log_time) < 0):
         order = np.argsort(log_time, kind="stable")
         sig = {k: v[order] for k, v in sig.items()}
-    return RunLog(path, recs.metadata, sig, recs.recovered, _parse_extra(recs.extra))
+    return RunLog(path, recs.metadata, sig, recs.recovered, _parse_extra(recs.extra), skipped)
