@@ -86,7 +86,8 @@ def local_cluster(n: int):
 def quiet_shutdown() -> None:
     """Only errors from Dask's loggers while a cluster is closed early (an interrupt): no worker warnings."""
     for name in ("distributed", "distributed.nanny", "distributed.worker", "distributed.scheduler",
-                 "distributed.core", "distributed.comm", "distributed.batched", "tornado", "asyncio"):
+                 "distributed.core", "distributed.comm", "distributed.batched", "distributed.client", "tornado",
+                 "tornado.application", "asyncio"):
         logging.getLogger(name).setLevel(logging.CRITICAL)
 
 

@@ -8,14 +8,18 @@ import sys
 from pamtwin.cli.signals import ignore_further_interrupts
 
 
-def _term_as_interrupt(signum, frame):
-    raise KeyboardInterrupt(f"interrupted by signal {signum} ({signal.Signals(signum).name})")
-
-
 def _cmd_sweep(args) -> int:
     from pamtwin.campaigns import load_sweep, run_sweep   # numpy, Dask, MuJoCo: only when the command runs
+    from pamtwin.campaigns.runner import quiet_shutdown
     spec = load_sweep(args.sweep, density=args.density)
-    old = signal.signal(signal.SIGTERM, _term_as_interrupt)   # SIGTERM, like Ctrl-C: close the cluster, keep the table
+
+    def interrupt(signum, frame):
+        # Dask's client logs the cancelled calls of its event loop as errors with tracebacks the moment
+        # the interrupt lands, before any finally block runs: quiet its loggers first
+        quiet_shutdown()
+        raise KeyboardInterrupt(f"interrupted by signal {signum} ({signal.Signals(signum).name})")
+    # SIGTERM, like Ctrl-C: close the cluster, keep the table
+    old = {s: signal.signal(s, interrupt) for s in (signal.SIGTERM, signal.SIGINT)}
     try:
         out = run_sweep(spec, args.output, scheduler=args.scheduler, workers=args.workers, keep_logs=args.keep_logs,
                         progress=False if args.no_progress else None, max_runs=args.max_runs,
@@ -26,7 +30,8 @@ def _cmd_sweep(args) -> int:
                          f"{args.output}/results.csv (run the same command again to do the rest)\n")
         return 130
     finally:
-        signal.signal(signal.SIGTERM, old)
+        for s, h in old.items():
+            signal.signal(s, h)
     c = out.counts
     if args.json:
         print(json.dumps({"sweep": spec.name, "planned": out.planned, "unique_runs": out.unique_runs,
