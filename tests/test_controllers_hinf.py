@@ -78,7 +78,8 @@ def test_gamma_above_unconstrained_lower_bound(paper):
     C = np.array([[-1.0], [-k]])
     D = np.array([[1.0, 0.0], [0.0, -k]])
     upper = _hinf_norm_sweep(A, B, C, D)
-    assert 1.0 - 1e-6 <= g_unc <= upper + 1e-6
+    assert g_unc >= 1.0 - 1e-6, g_unc           # no controller removes the direct feedthrough D11 = 1
+    assert g_unc <= upper + 1e-6, (g_unc, upper)  # the optimum is no worse than the hand-made controller
     assert paper.gamma >= g_unc - 1e-6
 
 
@@ -185,8 +186,8 @@ def test_pressure_loop_tracks_step_and_ramp(paper):
 
 def test_gamma_no_better_than_python_control_hinfsyn(paper):
     """python-control's unconstrained Riccati synthesis (SLICOT SB10AD) is a lower bound on the constrained gamma."""
-    control = pytest.importorskip("control")
-    pytest.importorskip("slycot", reason="control.hinfsyn needs slycot")
+    import control                 # a dependency of the package
+    import slycot  # noqa: F401    # control.hinfsyn needs it; in the test extra, so always here
     p = HinfPlant.paper_pressure_plant()
     B = np.hstack([p.B1, p.B2])
     C = np.vstack([p.C1, p.C2])

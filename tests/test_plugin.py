@@ -8,6 +8,8 @@ as ``controller.type: cascade``.
 import math
 import pathlib
 import shutil
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -185,17 +187,25 @@ def test_wrong_action_type_names_what_is_allowed():
         run_scenario(closed({"type": "python", "entry": Bad}), None, progress=False)
 
 
-def test_worked_example_log_passes_metrics_compare_and_render(cli, tmp_path):
-    from pamtwin.render import BACKENDS, probe_backend
-    log = tmp_path / "lqr.mcap"
-    r = cli("run", EXAMPLE / "lqr-square.yaml", "--duration", "1.0", "-o", log, "--no-progress")
+@pytest.fixture(scope="module")
+def example_log(tmp_path_factory):
+    """The worked example's log, run from its scenario file."""
+    log = tmp_path_factory.mktemp("lqr") / "lqr.mcap"
+    r = subprocess.run([sys.executable, "-m", "pamtwin", "run", str(EXAMPLE / "lqr-square.yaml"), "--duration", "1.0",
+                        "-o", str(log), "--no-progress"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
-    r = cli("metrics", log, "--json")
+    return log
+
+
+def test_worked_example_log_passes_metrics_and_compare(cli, example_log):
+    r = cli("metrics", example_log, "--json")
     assert r.returncode == 0 and '"rms_error_deg"' in r.stdout, r.stderr
-    r = cli("compare", log, log, "--tolerance", "angle=0.01")
+    r = cli("compare", example_log, example_log, "--tolerance", "angle=0.01")
     assert r.returncode == 0, r.stdout + r.stderr
-    if not any(probe_backend(b)[0] for b in BACKENDS):
-        pytest.skip("no OpenGL backend here: the render of the log is not checked")
+
+
+def test_worked_example_log_renders(cli, example_log, gl, tmp_path):
+    log = example_log
     still = tmp_path / "still.png"
     r = cli("render", log, "--frame", "0.5", "-o", still, "--size", "160x120")
     assert r.returncode == 0 and still.stat().st_size > 1000, r.stderr

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from pamtwin.log import RunLogWriter, read_log
-from pamtwin.render import BACKENDS, RenderError, frame_times, parse_size, probe_backend
+from pamtwin.render import BACKENDS, RenderError, frame_times, parse_size
 
 FPS = 30
 W, H = 320, 240
@@ -131,18 +131,6 @@ def test_no_backend_error_when_every_probe_fails(tmp_path, monkeypatch, capsys):
     assert len(line.splitlines()) == 1
     assert all(f"MUJOCO_GL={b}: no {b} library" in line for b in BACKENDS) and "libosmesa6" in line
     assert not out.exists()
-
-
-def test_no_backend_error_names_backends_and_packages(tmp_path):
-    ok, _ = probe_backend("osmesa")
-    if ok:
-        pytest.skip("OSMesa works here, so restricting to it cannot fail")
-    res = run(["open-loop-steps", "-o", tmp_path / "x.png", "--frame", "0.1", "--size", "64x48"],
-              env_extra={"PAMTWIN_RENDER_BACKENDS": "osmesa"})
-    assert res.returncode == 2
-    line = res.stderr.strip()
-    assert len(line.splitlines()) == 1
-    assert "MUJOCO_GL=osmesa" in line and "libosmesa6" in line and "libegl1" in line
 
 
 # ---- with GL -----------------------------------------------------------------------
