@@ -67,14 +67,19 @@ def load_forcemap(path=DATA / "DMSP-20-300_tableA1_long.csv"):
     return s, arr[:, 1], arr[:, 2]              # pressure in the table is gauge
 
 
-def force_law(vcoef):
-    s, pg, f = load_forcemap()
-    sc, ss = 0.39, 0.06                          # fit in x = (s - sc)/ss for conditioning
+def constrained_force_fit(s, pg, f, ideal_gain, s_range, sc: float, ss: float, maxiter: int = 500,
+                          ftol: float = 1e-14):
+    """Degree-5 ``g(s)`` of eq. (6) fitted to forces ``f`` at lengths ``s`` and gauge pressures ``pg``.
+
+    Least squares under ``0 <= g <= ideal_gain(s)`` (``-dV/ds``, the ideal braid's bound) and
+    ``g' >= 0`` on 200 lengths over ``s_range``; fitted in ``x = (s - sc)/ss`` for conditioning.
+    Returns the coefficients in ascending powers of ``s`` (m) and the RMS error (N).
+    """
     x = (s - sc) / ss
     A = pg[:, None] * x[:, None] ** np.arange(6)
-    grid = (np.linspace(*S_RANGE, 200) - sc) / ss
+    grid = (np.linspace(*s_range, 200) - sc) / ss
     G = grid[:, None] ** np.arange(6)
-    ideal = -(vcoef[1] + 3 * vcoef[3] * (grid * ss + sc) ** 2)
+    ideal = ideal_gain(grid * ss + sc)
     D = np.zeros_like(G)
     D[:, 1:] = np.arange(1, 6) * grid[:, None] ** np.arange(5)
     w = 1.0 / 1e3
@@ -83,13 +88,18 @@ def force_law(vcoef):
                    constraints=[{"type": "ineq", "fun": lambda c: G @ c, "jac": lambda c: G},
                                 {"type": "ineq", "fun": lambda c: ideal - G @ c, "jac": lambda c: -G},
                                 {"type": "ineq", "fun": lambda c: D @ c, "jac": lambda c: D}],
-                   options={"maxiter": 500, "ftol": 1e-14})
+                   options={"maxiter": maxiter, "ftol": ftol})
     cx = res.x
     # convert to ascending powers of s: sum cx_k ((s - sc)/ss)^k
-    poly = np.polynomial.Polynomial(cx)
-    raw = poly(np.polynomial.Polynomial([-sc / ss, 1.0 / ss]))
+    raw = np.polynomial.Polynomial(cx)(np.polynomial.Polynomial([-sc / ss, 1.0 / ss]))
     coeffs = tuple(float(c) for c in raw.coef) + (0.0,) * (6 - len(raw.coef))
-    rms = float(np.sqrt(np.mean((A @ cx - f) ** 2)))
+    return coeffs[:6], float(np.sqrt(np.mean((A @ cx - f) ** 2)))
+
+
+def force_law(vcoef):
+    s, pg, f = load_forcemap()
+    coeffs, rms = constrained_force_fit(s, pg, f, lambda sv: -(vcoef[1] + 3 * vcoef[3] * sv ** 2), S_RANGE,
+                                        sc=0.39, ss=0.06)
     return coeffs, rms, len(f)
 
 

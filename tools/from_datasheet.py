@@ -35,16 +35,17 @@ import sys
 
 import numpy as np
 import yaml
-from scipy.optimize import minimize
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tools"))
 
 from pamtwin.config import load_yaml  # noqa: E402
 from pamtwin.errors import ParameterError  # noqa: E402
 from pamtwin.params import DEFAULT_PARAMS, params_from_dict  # noqa: E402
 from pamtwin.physics import RHO_ANR_KG_M3, iso6358_mass_flow, valve_flow_iso  # noqa: E402
 from pamtwin.physics.muscle import force_n, volume_slope_m2  # noqa: E402
+from derive_params import constrained_force_fit  # noqa: E402
 
 BAR = 1e5
 L_S_BAR = 1e-3 / BAR        # l/(s bar) -> m^3/(s Pa)
@@ -70,25 +71,12 @@ def force_points(curves, rest_m: float, p0: float) -> tuple[np.ndarray, np.ndarr
 
 
 def force_from_curves(s, p, f, p0: float, vcoef, s_range) -> tuple[float, ...]:
-    """``g(s)`` of eq. (6), degree 5, constrained least squares; coefficients in ascending powers of s (m)."""
+    """``g(s)`` of eq. (6), degree 5, constrained least squares (the fit of ``derive_params.py``, on the
+    catalogue's points); coefficients in ascending powers of s (m)."""
     sc, ss = 0.5 * (s_range[0] + s_range[1]), 0.5 * (s_range[1] - s_range[0])   # fit in x = (s - sc)/ss
-    x = (s - sc) / ss
-    A = (p - p0)[:, None] * x[:, None] ** np.arange(6)
-    grid_s = np.linspace(*s_range, 200)
-    G = ((grid_s - sc) / ss)[:, None] ** np.arange(6)
-    ideal = -np.asarray(volume_slope_m2(grid_s, vcoef))
-    D = np.zeros_like(G)
-    D[:, 1:] = np.arange(1, 6) * G[:, :5]
-    w = 1e-3
-    res = minimize(lambda c: 0.5 * np.sum((w * (A @ c - f)) ** 2), np.zeros(6),
-                   jac=lambda c: (w * w) * A.T @ (A @ c - f), method="SLSQP",
-                   constraints=[{"type": "ineq", "fun": lambda c: G @ c, "jac": lambda c: G},
-                                {"type": "ineq", "fun": lambda c: ideal - G @ c, "jac": lambda c: -G},
-                                {"type": "ineq", "fun": lambda c: D @ c, "jac": lambda c: D}],
-                   options={"maxiter": 1000, "ftol": 1e-15})
-    raw = np.polynomial.Polynomial(res.x)(np.polynomial.Polynomial([-sc / ss, 1.0 / ss]))
-    coef = [float(c) for c in raw.coef] + [0.0] * (6 - len(raw.coef))
-    return tuple(coef[:6])
+    coeffs, _rms = constrained_force_fit(s, p - p0, f, lambda sv: -np.asarray(volume_slope_m2(sv, vcoef)), s_range,
+                                         sc=sc, ss=ss, maxiter=1000, ftol=1e-15)
+    return coeffs
 
 
 def nominal_flow_l_min(c_m3_s_pa: float, b: float, p0: float) -> float:
