@@ -31,15 +31,15 @@ controller that runs, not a re-derivation of it.
 """
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import os
 import pathlib
-import tempfile
 from importlib import resources
 
 import numpy as np
+
+from pamtwin.outputs import write_text
 
 from .cascade import CascadeController
 from .errors import config_error
@@ -279,22 +279,6 @@ def template_text(name: str) -> str:
     return resources.files("controllers").joinpath("deploy", name).read_text(encoding="utf-8")
 
 
-def _write_beside(target: pathlib.Path, text: str) -> None:
-    """Write ``text`` to a temporary file beside ``target``, then rename it onto ``target``."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
-            f.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)      # mkstemp makes it private; the output is an ordinary file
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-
-
 def export_cascade(ctrl: CascadeController, directory: str | os.PathLike) -> list[pathlib.Path]:
     """Write the deployable controller of ``ctrl`` into ``directory`` (which must exist).
 
@@ -310,6 +294,6 @@ def export_cascade(ctrl: CascadeController, directory: str | os.PathLike) -> lis
     written = []
     for name, text in texts.items():
         target = directory / name
-        _write_beside(target, text)
+        write_text(target, text)
         written.append(target)
     return written

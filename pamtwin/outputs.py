@@ -121,6 +121,16 @@ def deferred_signals() -> Iterator[list[int]]:
         raise KeyboardInterrupt(f"interrupted by signal {caught[0]} ({signal.Signals(caught[0]).name})")
 
 
+def temporary_beside(target: pathlib.Path) -> pathlib.Path:
+    """A new empty file beside ``target`` (same folder, hidden ``.NAME.*.part``), with an ordinary file's mode."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent or ".")
+    os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)      # mkstemp makes it private; the output is an ordinary file
+    return pathlib.Path(tmp)
+
+
 @contextlib.contextmanager
 def atomic_output(path: str | os.PathLike, keep_on_error: bool = False) -> Iterator[pathlib.Path]:
     """Yield a temporary path beside ``path``; rename it onto ``path`` when the block completes.
@@ -130,12 +140,7 @@ def atomic_output(path: str | os.PathLike, keep_on_error: bool = False) -> Itera
     logs, which are finalized with a status record before this happens).
     """
     target = pathlib.Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent or ".")
-    os.close(fd)
-    tmp_path = pathlib.Path(tmp)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp_path, 0o666 & ~umask)      # mkstemp makes it private; the output is an ordinary file
+    tmp_path = temporary_beside(target)
     try:
         yield tmp_path
     except BaseException:
@@ -161,5 +166,5 @@ def save_figure(fig, path: str | os.PathLike, dpi: float = 100) -> pathlib.Path:
 def write_text(path: str | os.PathLike, text: str) -> pathlib.Path:
     """Write a whole text file atomically (beside, then rename)."""
     with atomic_output(path) as tmp:
-        tmp.write_text(text)
+        tmp.write_text(text, encoding="utf-8", newline="\n")
     return pathlib.Path(path)

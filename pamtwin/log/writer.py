@@ -20,7 +20,6 @@ import datetime
 import json
 import os
 import pathlib
-import tempfile
 from typing import Any, Callable, Mapping
 
 import foxglove
@@ -35,7 +34,7 @@ from pamtwin.log.contract import (METADATA_NAME, SAMPLE_SCHEMA_NAME, SAMPLE_TOPI
                                   fill_references, fill_required, sample_schema)
 from pamtwin.log.scene import (ERROR, EVENTS_TOPIC, FOXGLOVE_TOPICS, INFO, SCENE_RATE_HZ, SCENE_TOPIC, TF_RATE_HZ,
                                TF_TOPIC, WARNING, TestbedScene, log_message)
-from pamtwin.outputs import check_log_output, deferred_signals
+from pamtwin.outputs import check_log_output, deferred_signals, temporary_beside
 
 #: ``foxglove.Log`` level of the end event of each exit status.
 STATUS_LEVEL = {"complete": INFO, "interrupted": WARNING, "diverged": ERROR, "failed": ERROR}
@@ -59,12 +58,6 @@ def _ns(t_s: float) -> int:
 def scenario_label(scenario: Any) -> str:
     """The name of a resolved scenario mapping ('' where it has none): the label of its start event."""
     return str(scenario.get("name", "")) if isinstance(scenario, Mapping) else ""
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 class RunStream:
@@ -201,10 +194,8 @@ class RunLogWriter:
         # replaced by a finalized log.
         self._tmp: pathlib.Path | None = None
         if self.path.exists():
-            fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".part", dir=self.path.parent)
-            self._tmp = pathlib.Path(tmp)
-            os.chmod(self._tmp, 0o666 & ~_umask())
-            self._fh = os.fdopen(fd, "wb", buffering=0)
+            self._tmp = temporary_beside(self.path)
+            self._fh = open(self._tmp, "wb", buffering=0)
         else:
             self._fh = open(self.path, "wb", buffering=0)   # unbuffered: each chunk the SDK writes is on disk at once
         self.stream = stream or RunStream(scene, label=scenario_label(scenario))
