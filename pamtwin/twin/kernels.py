@@ -240,9 +240,9 @@ class PamPhysics:
         """
         if d is not self.data:
             raise ForeignDataError(
-                f"the PAM physics of this twin's model was evaluated with an MjData other than the twin's own "
-                f"(the force goes through the model's biasprm, so one model serves one MjData); "
-                f"build one Twin per simulation instead")
+                "the PAM physics of this twin's model was evaluated with an MjData other than the twin's own "
+                "(the force goes through the model's biasprm, so one model serves one MjData); "
+                "build one Twin per simulation instead")
         act = d.act.tolist()
         lengths = d.actuator_length.tolist()
         vel = d.actuator_velocity.tolist()
