@@ -12,6 +12,7 @@ is readable and says in its ``pamtwin.status`` record why it stopped.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import pathlib
 import signal
@@ -168,3 +169,17 @@ def write_text(path: str | os.PathLike, text: str) -> pathlib.Path:
     with atomic_output(path) as tmp:
         tmp.write_text(text, encoding="utf-8", newline="\n")
     return pathlib.Path(path)
+
+
+def jsonable(x):
+    """``x`` as JSON can hold it: NaN and infinities as null, numpy arrays and scalars as lists and
+    numbers, tuples as lists, keys as strings (what every ``--json`` output and report.json print)."""
+    if hasattr(x, "tolist") and not isinstance(x, (str, bytes)):   # numpy arrays and scalars
+        x = x.tolist()
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {str(k): jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [jsonable(v) for v in x]
+    return x

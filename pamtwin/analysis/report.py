@@ -17,7 +17,7 @@ import numpy as np
 from pamtwin.errors import ScenarioError, SimulationDiverged
 from pamtwin.analysis.metrics import MetricSettings, signal_metrics
 from pamtwin.analysis.plots import run_figure, xy_figure
-from pamtwin.outputs import check_output, write_text
+from pamtwin.outputs import check_output, jsonable, write_text
 from pamtwin.progress import Progress
 from pamtwin.run.loop import run_scenario
 from pamtwin.run.scenario import load_scenario
@@ -155,25 +155,12 @@ def write_report(outdir: str | pathlib.Path, only=None, progress: bool | None = 
         bar.update(total)
     wall = time.perf_counter() - t0
     path = write_text(outdir / "report.md", _markdown(results, hz, tubes, wall))
-    write_text(outdir / "report.json", json.dumps(_finite_or_null({
+    write_text(outdir / "report.json", json.dumps(jsonable({
         "report": str(path), "wall_s": wall,
         "scenarios": {n: {"metrics": m, "status": st} for n, (m, st) in results.items()},
         "horizon_tradeoff": hz, "tube_tradeoff": tubes,
         "figures": sorted(str(f) for f in outdir.glob("*.png"))}), indent=2))
     return path
-
-
-def _finite_or_null(x):
-    """JSON has no NaN: non-finite floats become null."""
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {str(k): _finite_or_null(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_finite_or_null(v) for v in x]
-    if hasattr(x, "item") and callable(x.item):   # numpy scalars
-        return _finite_or_null(x.item())
-    return x
 
 
 def _markdown(results, hz, tubes, wall) -> str:

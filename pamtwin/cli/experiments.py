@@ -5,16 +5,7 @@ import json
 import math
 
 from pamtwin.cli.signals import interruptible
-
-
-def _jsonable(x):
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, list):
-        return [_jsonable(v) for v in x]
-    return x
+from pamtwin.outputs import jsonable
 
 
 def _cmd_metrics(args) -> int:
@@ -25,7 +16,7 @@ def _cmd_metrics(args) -> int:
     if not math.isfinite(args.start):
         raise MetricsError(f"--start = {args.start}: must be a finite time in seconds")
     m = log_metrics(read_log_noted(args.log), MetricSettings(settle_band=args.band, t_start_s=args.start))
-    print(json.dumps(_jsonable(m), indent=2) if args.json else format_metrics(m))
+    print(json.dumps(jsonable(m), indent=2) if args.json else format_metrics(m))
     return 0
 
 

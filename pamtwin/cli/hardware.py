@@ -13,24 +13,7 @@ import pathlib
 import sys
 
 from pamtwin.cli.signals import interruptible
-from pamtwin.outputs import check_log_output, check_output
-
-
-def _jsonable(x):
-    import numpy as np
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, (np.floating,)):
-        return _jsonable(float(x))
-    if isinstance(x, np.integer):
-        return int(x)
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    return x
+from pamtwin.outputs import check_log_output, check_output, jsonable
 
 
 def read_log_noted(path, label: str = ""):
@@ -84,7 +67,7 @@ def _cmd_import(args) -> int:
                      duration_s=args.duration)
     info = res.info
     if args.json:
-        print(json.dumps(_jsonable(info), indent=2))
+        print(json.dumps(jsonable(info), indent=2))
     else:
         how = (f"resampled to {info['period_s']:.6g} s" if info["resampled"]
                else f"regular at {info['period_s']:.6g} s, kept as recorded")
@@ -123,7 +106,7 @@ def _cmd_compare(args) -> int:
     a = read_log_noted(args.a)
     b = read_log_noted(args.b)
     res = compare_logs(a, b, lag=args.lag, max_lag_s=args.max_lag, tolerances=tols, plot_dir=args.plot)
-    print(json.dumps(_jsonable(res.to_json()), indent=2) if args.json else format_result(res))
+    print(json.dumps(jsonable(res.to_json()), indent=2) if args.json else format_result(res))
     return 0 if res.passed else 1
 
 
@@ -195,7 +178,7 @@ def _cmd_fit(args) -> int:
     write_params(res, args.output, base_path=args.params, overrides=overrides)
     res.output = args.output
     if args.json:
-        print(json.dumps(_jsonable(res.to_json()), indent=2))
+        print(json.dumps(jsonable(res.to_json()), indent=2))
     else:
         print(format_fit(res))
         print(f"parameters: {args.output}")
