@@ -116,14 +116,31 @@ def nearest(name: str, options) -> str:
 def _unwrap(raw: Any, where: str, unit: str | None, error) -> Any:
     """Accept ``x`` or ``{value: x, unit: u, source: s}``; check the unit if given."""
     if isinstance(raw, dict) and "value" in raw:
-        extra = set(raw) - {"value", "unit", "source", "note"}
+        keys = ["value", "unit", "source", "note", "range"]
+        extra = set(raw) - set(keys)
         if extra:
             k = sorted(extra)[0]
-            raise error(f"{where}.{k}: unknown key{nearest(k, ['value', 'unit', 'source', 'note'])}")
+            raise error(f"{where}.{k}: unknown key{nearest(k, keys)}")
         if unit is not None and "unit" in raw and str(raw["unit"]) != unit:
             raise error(f"{where} unit = {raw['unit']!r}: must be {unit!r}")
+        if "range" in raw:
+            check_plausible(raw["value"], raw["range"], where, error)
         return raw["value"]
     return raw
+
+
+def check_plausible(value: Any, bounds: Any, where: str, error) -> None:
+    """A value must lie in the plausible range ``[lo, hi]`` its file states beside it.
+
+    The range is the physical bound of the number (datasheet tolerance, the
+    literature's spread), so neither a hand edit nor a fit nor ``--set`` can
+    leave it silently.
+    """
+    if not (isinstance(bounds, (list, tuple)) and len(bounds) == 2
+            and all(isinstance(b, (int, float)) and not isinstance(b, bool) for b in bounds) and bounds[0] <= bounds[1]):
+        raise error(f"{where}.range = {bounds!r}: must be [lo, hi], two numbers with lo <= hi")
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and not bounds[0] <= value <= bounds[1]:
+        raise error(f"{where} = {value!r}: outside its plausible range [{bounds[0]:g}, {bounds[1]:g}] stated in the file")
 
 
 def _check_number(v: Any, where: str, md: dict, error, integer: bool = False) -> float:

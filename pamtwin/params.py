@@ -36,6 +36,12 @@ class Muscle:
     min_length_m: float = field("m", lo=0, lo_open=True)
     volume_coeffs: tuple[float, float, float, float] = field("m^3, s in m")
     force_coeffs: tuple[float, float, float, float, float, float] = field("N/Pa, s in m")
+    # braid friction and force hysteresis (pamtwin.physics.friction): 0 = none (the ideal muscle)
+    friction_n: float = field("N", lo=0, default=0.0, doc="Dahl limit at atmospheric pressure, f_0")
+    friction_n_per_pa: float = field("N/Pa", lo=0, default=0.0, doc="Dahl limit's growth with gauge pressure, f_1")
+    friction_stiffness_n_m: float = field("N/m", lo=0, lo_open=True, default=2.0e5,
+                                          doc="Dahl slope after a reversal, k_h")
+    damping_n_s_m: float = field("N s/m", lo=0, default=0.0, doc="viscous braid damping c_v on the length rate")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,6 +55,13 @@ class Valve:
     max_voltage_v: float = field("V", lo=0, lo_open=True)
     phi_coeffs: tuple[float, float, float, float, float, float] = field("kg/s, p in Pa")
     psi_coeffs: tuple[float, float, float, float, float, float] = field("kg/(s V), p in Pa")
+    # non-idealities of the real valve (iso6358 model): 0 = off (the ideal valve)
+    spool_bandwidth_hz: float = field("Hz", lo=0, hi=1000, default=0.0,
+                                      doc="-3 dB corner of the spool's 2nd-order lag; 0 = the spool follows at once")
+    spool_damping_ratio: float = field("-", lo=0.1, hi=2.0, default=0.7071, doc="of the spool's 2nd-order lag")
+    leak_conductance_m3_s_pa: float = field("m^3/(s Pa)", lo=0, default=0.0,
+                                            doc="ISO 6358 C of each metering edge's leak (centre leakage)")
+    hysteresis_v: float = field("V", lo=0, hi=1, default=0.0, doc="width of the spool's play against its set-point")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,6 +84,19 @@ class Line:
 
 
 @dataclasses.dataclass(frozen=True)
+class Tendon:
+    """The muscle's attachment and cable in series with it (pamtwin.physics.tendon); stiffness 0 = rigid."""
+    stiffness_n_m: float = field("N/m", lo=0, default=0.0, doc="0 = rigid (the ideal attachment)")
+    damping_n_s_m: float = field("N s/m", lo=0, default=0.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class Sensors:
+    """The pressure sensors' dynamics (their offsets are per muscle, ``muscles.NAME.pressure_offset_pa``)."""
+    pressure_time_constant_s: float = field("s", lo=0, hi=0.1, default=0.0, doc="first-order lag; 0 = none")
+
+
+@dataclasses.dataclass(frozen=True)
 class Arm:
     """Mechanics: pulley, arm link, payload and joint friction."""
     pulley_radius_m: float = field("m", lo=0, lo_open=True, hi=0.5)
@@ -86,6 +112,12 @@ class Arm:
     coulomb_friction_nm: float = field("N m", lo=0)
     angle_limit_rad: float = field("rad", lo=0, lo_open=True, hi=1.5)
     gravity_m_s2: float = field("m/s^2", lo=0)
+    friction_model: str = field(choices=("engine", "lugre"), default="engine",
+                                doc="engine: MuJoCo's joint damping and frictionloss; lugre: pamtwin.physics.friction")
+    stiction_nm: float = field("N m", lo=0, default=0.0, doc="lugre: breakaway torque (>= coulomb_friction_nm)")
+    stribeck_velocity_rad_s: float = field("rad/s", lo=0, lo_open=True, default=0.01, doc="lugre: v_s")
+    bristle_stiffness_nm_rad: float = field("N m/rad", lo=0, lo_open=True, default=100.0, doc="lugre: sigma0")
+    bristle_damping_nm_s_rad: float = field("N m s/rad", lo=0, default=0.0, doc="lugre: sigma1")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -101,6 +133,7 @@ class MuscleEntry:
     """Per-actuator settings; every PAM actuator of the model needs one (may be empty)."""
     length_offset_m: float = field("m", default=0.0, doc="muscle length = actuator length - offset")
     tube_length_m: float | None = field("m", lo=0, hi=100, default=None, doc="overrides line.tube_length_m")
+    pressure_offset_pa: float = field("Pa", lo=-1e5, hi=1e5, default=0.0, doc="added to its pressure sensor's reading")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -114,6 +147,8 @@ class TestbedParams:
     arm: Arm
     sim: Sim
     muscles: dict[str, MuscleEntry]
+    tendon: Tendon = Tendon()
+    sensors: Sensors = Sensors()
 
     def to_dict(self) -> dict:
         return to_plain(self)
@@ -139,6 +174,18 @@ def _check_consistency(p: TestbedParams) -> None:
         raise ParameterError(f"sim.control_dt_s = {p.sim.control_dt_s}: must be a whole multiple of sim.physics_dt_s")
     if not p.muscles:
         raise ParameterError("muscles: must name at least one PAM actuator")
+    if p.tendon.stiffness_n_m > 0 and m.damping_n_s_m + p.tendon.damping_n_s_m <= 0:
+        raise ParameterError(f"tendon.stiffness_n_m = {p.tendon.stiffness_n_m}: an elastic attachment needs "
+                             "muscle.damping_n_s_m + tendon.damping_n_s_m > 0 (the massless muscle's length rate)")
+    if a.friction_model == "lugre" and a.stiction_nm < a.coulomb_friction_nm:
+        raise ParameterError(f"arm.stiction_nm = {a.stiction_nm}: must be >= arm.coulomb_friction_nm = "
+                             f"{a.coulomb_friction_nm} (breakaway is at least the running friction)")
+    if a.friction_model == "lugre" and a.coulomb_friction_nm <= 0:
+        raise ParameterError(f"arm.coulomb_friction_nm = {a.coulomb_friction_nm}: must be > 0 with "
+                             "arm.friction_model lugre")
+    if m.friction_n_per_pa > 0 and m.friction_n <= 0:
+        raise ParameterError(f"muscle.friction_n = {m.friction_n}: must be > 0 when muscle.friction_n_per_pa > 0 "
+                             "(the Dahl limit at atmospheric pressure)")
 
 
 #: Muscle lengths at which the laws are checked, evenly over the range the arm reaches.

@@ -137,7 +137,7 @@ class ClosedLoopDriver:
 
     def measure(self, twin: Twin) -> tuple[float, float, float]:
         angle = twin.angle_rad
-        p1, p2 = twin.valve_end_pressures_pa() if self.sensor_at_valve else twin.pressures_pa()
+        p1, p2 = twin.sensor_pressures_pa(self.sensor_at_valve)
         if self.angle_std:
             angle += self.angle_std * self.rng.standard_normal()
         if self.quantum:

@@ -41,9 +41,9 @@ import pamtwin.twin.callbacks as callbacks
 from pamtwin.config import nearest
 from pamtwin.errors import ParameterError, SimulationDiverged
 from pamtwin.params import MODELS_DIR, TestbedParams, load_params, with_overrides
-from pamtwin.physics import line, muscle
+from pamtwin.physics import elements, line, muscle
 from pamtwin.twin.kernels import PamPhysics
-from pamtwin.twin.model import PAM_CLASS, configure_pam_actuators, pam_actuators, testbed_mechanics
+from pamtwin.twin.model import PAM_CLASS, add_joint_friction, configure_pam_actuators, pam_actuators, testbed_mechanics
 
 DEFAULT_MODEL = MODELS_DIR / "scene.xml"
 _INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4,
@@ -62,6 +62,7 @@ class TwinState:
     payload_events: tuple
     delay: tuple
     p_cmd: tuple
+    play: tuple = ()
 
 
 class Twin:
@@ -118,6 +119,8 @@ class Twin:
             testbed_mechanics(spec, params)
         dyn_first = callbacks.dyn_runs_before_bias()
         configure_pam_actuators(spec, names, params, affine_bias=dyn_first)
+        if self.is_testbed and params.arm.friction_model == "lugre":
+            add_joint_friction(spec, "hinge", affine_bias=dyn_first)
         spec.option.timestep = params.sim.physics_dt_s
         spec.option.integrator = _INTEGRATORS[params.sim.integrator]
         # a private model per twin, and physics bound to this twin's MjData (see pamtwin.twin.kernels)
@@ -150,6 +153,8 @@ class Twin:
         self._events: list[tuple[float, float]] = []
         self._delay: deque = deque()
         self._last_u = [self._closed] * self.n_muscles
+        self._play_width = params.valve.hysteresis_v if params.valve.model == "iso6358" else 0.0
+        self._play = [self._closed] * self.n_muscles
         self.reset()
 
     # ---- lifecycle --------------------------------------------------------
@@ -186,6 +191,7 @@ class Twin:
         for i in self.physics.ids:
             d.ctrl[i] = self._closed
         self._last_u = [self._closed] * self.n_muscles
+        self._play = [self._closed] * self.n_muscles
         self.set_payload(self.params.arm.payload_kg if payload_kg is None else payload_kg)
         p = [self.params.gas.atmospheric_pa] * self.n_muscles if pressures_pa is None else list(pressures_pa)
         self._check_len(p, "pressures_pa")
@@ -200,6 +206,9 @@ class Twin:
         for k, p in enumerate(pressures_pa):
             if not (p > 0 and math.isfinite(p)):
                 raise ParameterError(f"pressure of {self.physics.names[k]} = {p!r}: must be a finite absolute pressure > 0 Pa")
+            if self.physics.nonideal:
+                self._set_bench_states(k, float(p))
+                continue
             d.act[self.physics.actadr[k]] = self.physics.content(float(p), self.physics.length(d, k), k)
             if self.physics.two_node[k]:
                 d.act[self.physics.actadr[k] + 1] = float(p)
@@ -207,6 +216,58 @@ class Twin:
             mujoco.mj_forward(self.model, d)
         self._dirty = False
         self._cache = None
+
+    def _set_bench_states(self, k: int, p: float) -> None:
+        """Muscle ``k`` at rest at pressure ``p`` with the non-idealities' states at equilibrium.
+
+        The spool sits at the valve's command, the sensor reads ``p``, the
+        braid's friction force is 0, the joint's bristles are relaxed, and an
+        elastic attachment is stretched until it carries the muscle's tension
+        (solved with :func:`scipy.optimize.brentq`).
+        """
+        ph, d = self.physics, self.data
+        lay, a = ph.layout[k], ph.actadr[k]
+        path = float(d.actuator_length[ph.ids[k]] - ph.offset[k])
+        s = path
+        if lay.length >= 0:
+            from scipy.optimize import brentq
+
+            def balance(x):
+                f6 = (p - ph.p0) * ph.force_gain(x)
+                return ph.kt * (path - x) - (f6 if f6 > 0.0 else 0.0)
+            lo = path - 0.05
+            s = brentq(balance, lo, path, xtol=1e-15) if balance(lo) > 0.0 > balance(path) else path
+            d.act[a + lay.length] = s
+        d.act[a] = ph.content(p, s, k)
+        if lay.node >= 0:
+            d.act[a + lay.node] = p
+        if lay.spool >= 0:
+            d.act[a + lay.spool] = float(d.ctrl[ph.ids[k]])
+            d.act[a + lay.spool + 1] = 0.0
+        if lay.sensor >= 0:
+            d.act[a + lay.sensor] = p
+        if lay.braid >= 0:
+            d.act[a + lay.braid] = 0.0
+        if ph.lugre:
+            d.act[ph.jf_adr] = 0.0
+
+    def sensor_pressures_pa(self, at_valve: bool | None = None) -> list[float]:
+        """What the pressure sensors read, Pa (absolute): at the valve end of the tube or at the muscle
+        (default: ``line.pressure_sensor``), through their lag and with their offsets.
+
+        Without a sensor lag or offset it is exactly :meth:`valve_end_pressures_pa` or :meth:`pressures_pa`.
+        """
+        ph = self.physics
+        if at_valve is None:
+            at_valve = ph.sensor_at_valve
+        if ph.sensor_lag:
+            act = self.data.act.tolist()
+            p = [act[ph.actadr[k] + ph.layout[k].sensor] for k in range(self.n_muscles)]
+        else:
+            p = self.valve_end_pressures_pa() if at_valve else self.pressures_pa()
+        if any(ph.sensor_offset):
+            p = [x + o for x, o in zip(p, ph.sensor_offset)]
+        return p
 
     def set_payload(self, mass_kg: float) -> None:
         """Change the payload mass now (0 = none), recomputing MuJoCo's derived constants.
@@ -278,6 +339,10 @@ class Twin:
         umax = self._umax
         u = [umax if x > umax else (0.0 if not x > 0.0 else float(x)) for x in u_v]
         self._last_u = u
+        if self._play_width:
+            # the spool's play against its set-point (pamtwin.physics.elements.play), once per control period
+            self._play = [elements.play(y, x, self._play_width) for y, x in zip(self._play, u)]
+            u = self._play
         ids = ph.ids
         ctrl = d.ctrl
         opt = self._opt
@@ -426,6 +491,15 @@ class Twin:
         act = d.act.tolist()
         lengths = d.actuator_length.tolist()
         ps, ss, fs = [], [], []
+        if ph.nonideal:
+            vel = d.actuator_velocity.tolist()
+            for k, i in enumerate(ph.ids):
+                p, s, _, t, _ = ph.muscle_state(act, lengths[i] - ph.offset[k], vel[i], k)
+                ps.append(p)
+                ss.append(s)
+                fs.append(t)
+            self._cache, self._cache_key = (ps, ss, fs), self.step_count
+            return self._cache
         # PamPhysics.pressure and PamPhysics.tension, inlined: the two extra method calls per
         # muscle cost about as much as the rest of the readout (measured 1.7 -> 3.6 us per
         # control period); tests/test_kernels.py pins the readout to the laws
@@ -446,7 +520,7 @@ class Twin:
         buf = np.empty(mujoco.mj_stateSize(m, _STATE_SPEC))
         mujoco.mj_getState(m, d, buf, _STATE_SPEC)
         return TwinState(buf, self.step_count, self.payload_kg, tuple(self._events),
-                         tuple((t, tuple(u)) for t, u in self._delay), tuple(self.physics.p_cmd))
+                         tuple((t, tuple(u)) for t, u in self._delay), tuple(self.physics.p_cmd), tuple(self._play))
 
     def set_state(self, st: TwinState) -> None:
         m, d = self.model, self.data
@@ -458,6 +532,8 @@ class Twin:
         self._events = list(st.payload_events)
         self._delay = deque((t, list(u)) for t, u in st.delay)
         self.physics.p_cmd = list(st.p_cmd)
+        if st.play:
+            self._play = list(st.play)
         with callbacks.LOCK:
             mujoco.mj_forward(m, d)
 

@@ -39,12 +39,12 @@ the actuator count and moves the force off the PAM actuators' own
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import mujoco
 
 from pamtwin.params import TestbedParams
-from pamtwin.physics import line, muscle, valve
+from pamtwin.physics import elements, friction, line, muscle, tendon, valve
 
 #: Time constant of the pressure source used when pressures are prescribed (valves bypassed).
 PRESSURE_SOURCE_TAU_S = 0.002
@@ -52,6 +52,35 @@ PRESSURE_SOURCE_TAU_S = 0.002
 
 class ForeignDataError(RuntimeError):
     """The twin's physics was evaluated with an MjData that is not its twin's own."""
+
+
+#: Name of the actuator that carries the joint's LuGre friction (added by the twin, see ``pamtwin.twin.model``).
+JOINT_FRICTION = "joint_friction"
+
+
+class StateLayout(NamedTuple):
+    """Offsets of a muscle's states in its activation block (-1: absent), and the block's size."""
+    node: int
+    spool: int
+    sensor: int
+    braid: int
+    length: int
+    size: int
+
+
+def nonideal_flags(params: TestbedParams) -> tuple[bool, bool, bool, bool]:
+    """Which per-muscle states the parameters switch on: (spool, sensor lag, braid friction, elastic attachment)."""
+    return (params.valve.model == "iso6358" and params.valve.spool_bandwidth_hz > 0,
+            params.sensors.pressure_time_constant_s > 0, params.muscle.friction_n > 0, params.tendon.stiffness_n_m > 0)
+
+
+def state_layout(two_node: bool, spool: bool, sensor_lag: bool, braid: bool, elastic: bool) -> StateLayout:
+    """The activation block of one muscle: content, then each state that is on, in a fixed order."""
+    off, n = [], 1
+    for on, width in ((two_node, 1), (spool, 2), (sensor_lag, 1), (braid, 1), (elastic, 1)):
+        off.append(n if on else -1)
+        n += width if on else 0
+    return StateLayout(*off, n)
 
 
 class PamPhysics:
@@ -122,6 +151,54 @@ class PamPhysics:
             if model.sensor_type[k] == mujoco.mjtSensor.mjSENS_USER and \
                     model.sensor_objtype[k] == mujoco.mjtObj.mjOBJ_ACTUATOR and int(model.sensor_objid[k]) in self.slot:
                 self.sensor_adr.append((int(model.sensor_adr[k]), self.slot[int(model.sensor_objid[k])]))
+        self._init_nonideal(model, params)
+
+    # ---- the bench's non-idealities (all off in the ideal profile) ---------
+    def _init_nonideal(self, model: mujoco.MjModel, params: TestbedParams) -> None:
+        """The extra states and constants of the non-idealities, and whether any is on.
+
+        Each muscle's activation holds, after its content (and its tube's
+        valve-end pressure): the spool position and rate (V, V/s) if the
+        spool has a bandwidth, the pressure sensor's reading (Pa) if it has
+        a lag, the braid's Dahl friction force (N) if it has friction, the
+        muscle length (m) if the attachment is elastic; :func:`state_layout`
+        gives the offsets.  The joint's LuGre bristle state is the
+        activation of an actuator of its own (``joint_friction``).
+        """
+        v, mu, td, a = params.valve, params.muscle, params.tendon, params.arm
+        self.h = float(model.opt.timestep)
+        self.spool = self.iso and v.spool_bandwidth_hz > 0
+        self.wn = 2.0 * math.pi * v.spool_bandwidth_hz
+        self.zeta = v.spool_damping_ratio
+        self.kleak = valve.sonic_flow_constant(v.leak_conductance_m3_s_pa, params.gas.temperature_k) \
+            if self.iso else 0.0
+        self.leak = self.kleak > 0.0
+        self.tau_sensor = params.sensors.pressure_time_constant_s
+        self.sensor_lag = self.tau_sensor > 0
+        self.sensor_at_valve = params.line.pressure_sensor == "valve"
+        self.sensor_offset = tuple(params.muscles[n].pressure_offset_pa for n in self.names)
+        self.braid = mu.friction_n > 0
+        self.f0, self.f1, self.kh, self.cv = mu.friction_n, mu.friction_n_per_pa, mu.friction_stiffness_n_m, mu.damping_n_s_m
+        self.elastic = td.stiffness_n_m > 0
+        self.kt, self.ct = td.stiffness_n_m, td.damping_n_s_m
+        assert (self.spool, self.sensor_lag, self.braid, self.elastic) == nonideal_flags(params)
+        self.layout = tuple(state_layout(two, self.spool, self.sensor_lag, self.braid, self.elastic)
+                            for two in self.two_node)
+        names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in range(model.nu)]
+        self.jf_id = names.index(JOINT_FRICTION) if JOINT_FRICTION in names else -1
+        self.lugre = self.jf_id >= 0
+        if self.lugre:
+            self.jf_adr = int(model.actuator_actadr[self.jf_id])
+            self.tc, self.ts, self.vs = a.coulomb_friction_nm, a.stiction_nm, a.stribeck_velocity_rad_s
+            self.s0, self.s1, self.s2 = a.bristle_stiffness_nm_rad, a.bristle_damping_nm_s_rad, a.viscous_friction_nm_s_rad
+            self._jf_bp = self.jf_id * model.actuator_biasprm.shape[1] if self._bp is not None else -1
+        self._zdot = 0.0
+        self._jf_force = 0.0
+        self._rates = [[0.0] * n for n in (lay.size for lay in self.layout)]
+        self.nonideal = self.spool or self.leak or self.sensor_lag or self.braid or self.elastic or self.lugre
+        if self.nonideal:
+            # bound once, so the ideal twin's path is exactly today's code
+            self.control, self.act_dot, self.bias = self.control_bench, self.act_dot_bench, self.bias_bench
 
     # ---- laws (scalar) -------------------------------------------------
     def volume(self, s):
@@ -205,7 +282,10 @@ class PamPhysics:
         return q if dp2 > 0 else -q
 
     def length(self, d, k):
-        """Length of muscle ``k``: its actuator's length less the offset, m."""
+        """Length of muscle ``k``: its actuator's length less the offset (or its own state with an
+        elastic attachment), m."""
+        if self.elastic:
+            return float(d.act[self.actadr[k] + self.layout[k].length])
         return d.actuator_length[self.ids[k]] - self.offset[k]
 
     def pressure_k(self, d, k):
@@ -278,6 +358,156 @@ class PamPhysics:
             if self._bp is not None:
                 self._bp[self._bp_idx[k]] = fneg[k]
 
+    def flow_bench(self, u, p):
+        """Valve mass flow into the muscle with the real valve's centre leakage, kg/s:
+        :func:`pamtwin.physics.valve.valve_flow_leaky` (ISO 6358 edges; ``u`` is the spool's voltage)."""
+        if u > self.umax:
+            u = self.umax
+        elif u < 0.0:
+            u = 0.0
+        x = (u - self.u0) / self.span
+        if x > 1.0:
+            x = 1.0
+        elif x < -1.0:
+            x = -1.0
+        q = 0.0
+        for port, frac in ((self.ps, x if x > 0.0 else 0.0), (self.p0, -x if x < 0.0 else 0.0)):
+            k = frac * self.kflow + self.kleak
+            if k == 0.0 or p == port:
+                continue
+            if p < port:
+                q += self.iso_flow(port, p, k / self.kflow)
+            else:
+                q -= self.iso_flow(p, port, k / self.kflow)
+        return q
+
+    def muscle_state(self, act, length, length_rate, k):
+        """Pressure, muscle length, its rate and tension of muscle ``k`` with the non-idealities.
+
+        ``length`` and ``length_rate`` are the tendon path's less the offset.
+        Tension: :func:`pamtwin.physics.tendon.cable_tension_n` with an elastic
+        attachment, else eq. (6) (``>= 0``) plus the braid's Dahl force and
+        viscous term, never below 0.  Returns ``(p, s, sdot, tension, f_muscle)``
+        with ``f_muscle`` the muscle's own force less its viscous term.
+        """
+        lay = self.layout[k]
+        a = self.actadr[k]
+        s = act[a + lay.length] if lay.length >= 0 else length
+        v = self.volume(s) + self.vtube[k]
+        p = act[a] * (self.vref[k] / v) ** self.gamma
+        f6 = (p - self.p0) * self.force_gain(s)
+        fm = (f6 if f6 > 0.0 else 0.0) + (act[a + lay.braid] if lay.braid >= 0 else 0.0)
+        if lay.length >= 0:
+            sdot = tendon.muscle_length_rate(length - s, length_rate, fm, self.kt, self.ct, self.cv)
+            t = tendon.cable_tension_n(length - s, length_rate, sdot, self.kt, self.ct)
+        else:
+            sdot = length_rate
+            t = fm + self.cv * sdot
+            t = t if t > 0.0 else 0.0
+        return p, s, sdot, t, fm
+
+    def control_bench(self, d):
+        """:meth:`control` with the non-idealities: every state's rate and every force of ``d``.
+
+        Per muscle, after :meth:`muscle_state`: the spool's 2nd-order lag
+        (:func:`pamtwin.physics.elements.second_order_rates`) between the
+        command and the voltage the flow sees; the flow with leakage
+        (:meth:`flow_bench`); the content (and valve-end) rates as in
+        :meth:`control`; the sensor's lag (:func:`pamtwin.physics.elements.first_order_rate`);
+        the Dahl rate of the braid force (:func:`pamtwin.physics.friction.dahl_target`
+        with the exact step :func:`pamtwin.physics.elements.relaxation_rate`); the
+        muscle length rate.  The joint's LuGre torque
+        (:func:`pamtwin.physics.friction.lugre_torque_nm`) goes to its own actuator.
+        """
+        if d is not self.data:
+            raise ForeignDataError(
+                "the PAM physics of this twin's model was evaluated with an MjData other than the twin's own "
+                "(the force goes through the model's biasprm, so one model serves one MjData); "
+                "build one Twin per simulation instead")
+        act = d.act.tolist()
+        lengths = d.actuator_length.tolist()
+        vel = d.actuator_velocity.tolist()
+        ctrl = d.ctrl.tolist()
+        gamma, rt, h = self.gamma, self.rt, self.h
+        for k, i in enumerate(self.ids):
+            lay = self.layout[k]
+            a = self.actadr[k]
+            rates = self._rates[k]
+            p, s, sdot, t, fm = self.muscle_state(act, lengths[i] - self.offset[k], vel[i], k)
+            if not p > 0.0:
+                for j in range(lay.size):
+                    rates[j] = 0.0
+                self._fneg[k] = 0.0
+                if self._bp is not None:
+                    self._bp[self._bp_idx[k]] = 0.0
+                continue
+            theta = act[a]
+            v = self.volume(s) + self.vtube[k]
+            u = ctrl[i]
+            if lay.spool >= 0:
+                x, xd = act[a + lay.spool], act[a + lay.spool + 1]
+                rates[lay.spool], rates[lay.spool + 1] = elements.second_order_rates(x, xd, u, self.wn, self.zeta)
+                u = x
+            cmd = self.p_cmd[k]
+            if lay.node >= 0:
+                pa = act[a + lay.node]
+                q_line = self.tube_flow(pa, p, k)
+                if cmd is None:
+                    rates[lay.node] = gamma * rt * (self.flow_bench(u, pa) - q_line) / self.vnode[k]
+                else:
+                    rates[lay.node] = (cmd - pa) / PRESSURE_SOURCE_TAU_S
+                rates[0] = gamma * rt * q_line * theta / (p * v)
+                p_sensed = pa if self.sensor_at_valve else p
+            elif cmd is None:
+                rates[0] = gamma * rt * self.flow_bench(u, p) * theta / (p * v)
+                p_sensed = p
+            else:
+                dp = (cmd - p) / PRESSURE_SOURCE_TAU_S
+                rates[0] = theta / p * (dp + gamma * p * self.volume_slope(s) * sdot / v)
+                p_sensed = p
+            if lay.sensor >= 0:
+                rates[lay.sensor] = elements.first_order_rate(act[a + lay.sensor], p_sensed, self.tau_sensor)
+            if lay.braid >= 0:
+                target, r = friction.dahl_target(sdot, self.kh, friction.braid_friction_limit_n(p, self.p0, self.f0, self.f1))
+                rates[lay.braid] = elements.relaxation_rate(act[a + lay.braid], target, r, h)
+            if lay.length >= 0:
+                rates[lay.length] = sdot
+            self._fneg[k] = -t
+            if self._bp is not None:
+                self._bp[self._bp_idx[k]] = -t
+        if self.lugre:
+            jv = vel[self.jf_id]
+            z = act[self.jf_adr]
+            g = friction.lugre_g(jv, self.tc, self.ts, self.vs)
+            target, r = friction.lugre_target(jv, self.s0, g)
+            self._zdot = elements.relaxation_rate(z, target, r, h)
+            self._jf_force = friction.lugre_torque_nm(z, self._zdot, jv, self.s0, self.s1, self.s2)
+            if self._bp is not None:
+                self._bp[self._jf_bp] = self._jf_force
+
+    def act_dot_bench(self, d, i):
+        """mjcb_act_dyn with the non-idealities: the rates of actuator ``i``'s whole activation block."""
+        if i == self.jf_id:
+            return self._zdot
+        k = self.slot.get(i)
+        if k is None:
+            return 0.0
+        if k == 0 and self.eval_in_dyn:
+            self.control_bench(d)
+        rates = self._rates[k]
+        if len(rates) > 1:
+            adr = self.actadr[k]
+            for j, r in enumerate(rates):
+                d.act_dot[adr + j] = r
+        return rates[0]
+
+    def bias_bench(self, d, i):
+        """mjcb_act_bias with the non-idealities (fallback path)."""
+        if i == self.jf_id:
+            return self._jf_force
+        k = self.slot.get(i)
+        return self._fneg[k] if k is not None else 0.0
+
     def act_dot(self, d, i):
         """mjcb_act_dyn: the content rate of actuator ``i`` (and its valve-end node's pressure rate)."""
         k = self.slot.get(i)
@@ -300,6 +530,10 @@ class PamPhysics:
     def sensor(self, d, stage):
         """mjcb_sensor: the pressure sensors (:meth:`pressure`) at the position stage."""
         if stage != mujoco.mjtStage.mjSTAGE_POS or not self.sensor_adr:
+            return
+        if self.nonideal:
+            for adr, k in self.sensor_adr:
+                d.sensordata[adr] = self.pressure_k(d, k)
             return
         act = d.act.tolist()
         lengths = d.actuator_length.tolist()

@@ -9,6 +9,7 @@ import mujoco
 from pamtwin.errors import ParameterError
 from pamtwin.params import TestbedParams
 from pamtwin.physics import mechanics
+from pamtwin.twin.kernels import JOINT_FRICTION, nonideal_flags, state_layout
 
 PAM_CLASS = "pam"
 #: Rim sites sit this fraction outside the pulley radius so the wrap is well defined.
@@ -57,8 +58,13 @@ def testbed_mechanics(spec: mujoco.MjSpec, p: TestbedParams) -> None:
     spec.body("payload").pos[0] = a.payload_distance_m
     spec.site("tip").pos[0] = a.arm_length_m
     j = spec.joint("hinge")
-    j.damping[0] = a.viscous_friction_nm_s_rad
-    j.frictionloss = a.coulomb_friction_nm
+    if a.friction_model == "lugre":
+        # the joint's friction is pamtwin.physics.friction's LuGre law on an actuator of its own
+        j.damping[0] = 0.0
+        j.frictionloss = 0.0
+    else:
+        j.damping[0] = a.viscous_friction_nm_s_rad
+        j.frictionloss = a.coulomb_friction_nm
     j.range = [-a.angle_limit_rad, a.angle_limit_rad]
     spec.option.gravity = [0.0, 0.0, -a.gravity_m_s2]
 
@@ -78,4 +84,22 @@ def configure_pam_actuators(spec: mujoco.MjSpec, names: Sequence[str], p: Testbe
             act.biasprm = [0.0] * len(act.biasprm)
         e = p.muscles[act.name]
         length = ln.tube_length_m if e.tube_length_m is None else e.tube_length_m
-        act.actdim = 2 if (ln.model == "two-node" and length > 0) else 1
+        act.actdim = state_layout(ln.model == "two-node" and length > 0, *nonideal_flags(p)).size
+
+
+def add_joint_friction(spec: mujoco.MjSpec, joint: str, affine_bias: bool) -> None:
+    """Add the actuator that carries the joint's LuGre friction torque (its bristle state is its activation).
+
+    No control input (gain 0); its force is the bias the kernels set, as for
+    the PAM actuators (affine ``biasprm[0]``, or the bias callback).
+    """
+    act = spec.add_actuator()
+    act.name = JOINT_FRICTION
+    act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+    act.target = joint
+    act.dyntype = mujoco.mjtDyn.mjDYN_USER
+    act.actdim = 1
+    act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+    act.gainprm = [0.0] * len(act.gainprm)
+    act.biastype = mujoco.mjtBias.mjBIAS_AFFINE if affine_bias else mujoco.mjtBias.mjBIAS_USER
+    act.biasprm = [0.0] * len(act.biasprm)
