@@ -24,14 +24,16 @@ import yaml
 
 def field(unit: str | None = None, *, lo: float | None = None, hi: float | None = None,
           lo_open: bool = False, choices: tuple | None = None, default=dataclasses.MISSING,
-          doc: str = "", internal: bool = False):
+          doc: str = "", internal: bool = False, zero_is_off: bool = False):
     """A dataclass field with a unit, a range and a doc string for validation.
 
     ``internal`` fields are set by the program, never read from a file:
     ``build`` treats them as unknown keys and leaves them at their default.
+    ``zero_is_off``: 0 switches a component off, so it is accepted beside a
+    stated plausible range (which bounds the value when it is on).
     """
     md = {"unit": unit, "lo": lo, "hi": hi, "lo_open": lo_open, "choices": choices, "doc": doc,
-          "internal": internal}
+          "internal": internal, "zero_is_off": zero_is_off}
     if default is dataclasses.MISSING:
         return dataclasses.field(metadata=md)
     if isinstance(default, (list, dict, tuple)) and not isinstance(default, tuple):
@@ -113,7 +115,7 @@ def nearest(name: str, options) -> str:
     return f"; did you mean '{m[0]}'?" if m else f"; allowed: {', '.join(sorted(options))}"
 
 
-def _unwrap(raw: Any, where: str, unit: str | None, error) -> Any:
+def _unwrap(raw: Any, where: str, unit: str | None, error, zero_is_off: bool = False) -> Any:
     """Accept ``x`` or ``{value: x, unit: u, source: s}``; check the unit if given."""
     if isinstance(raw, dict) and "value" in raw:
         keys = ["value", "unit", "source", "note", "range"]
@@ -123,7 +125,7 @@ def _unwrap(raw: Any, where: str, unit: str | None, error) -> Any:
             raise error(f"{where}.{k}: unknown key{nearest(k, keys)}")
         if unit is not None and "unit" in raw and str(raw["unit"]) != unit:
             raise error(f"{where} unit = {raw['unit']!r}: must be {unit!r}")
-        if "range" in raw:
+        if "range" in raw and not (zero_is_off and raw["value"] == 0):
             check_plausible(raw["value"], raw["range"], where, error)
         return raw["value"]
     return raw
@@ -194,7 +196,7 @@ def _convert(tp, raw, path, md, error):
     origin = typing.get_origin(tp)
     if dataclasses.is_dataclass(tp):
         return build(tp, raw, path, error)
-    v = _unwrap(raw, path, md.get("unit"), error)
+    v = _unwrap(raw, path, md.get("unit"), error, md.get("zero_is_off", False))
     if origin in (typing.Union, types.UnionType):
         args = [a for a in typing.get_args(tp) if a is not type(None)]
         if v is None:
@@ -241,13 +243,19 @@ def set_dotted(raw: dict, key: str, value: Any, error, root_cls=None) -> None:
     """Set ``a.b.c = value`` in a nested mapping, checking names against ``root_cls``."""
     parts = key.split(".")
     cur, cls = raw, root_cls
+    dict_value = None     # a mapping's key comes next; then its values' type
     for i, part in enumerate(parts):
-        if cls is not None and dataclasses.is_dataclass(cls):
+        if dict_value is not None:
+            cls, dict_value = dict_value, None
+        elif cls is not None and dataclasses.is_dataclass(cls):
             names = file_fields(cls)
             if part not in names:
                 raise error(f"--set {key}: unknown key '{'.'.join(parts[:i + 1])}'{nearest(part, names)}")
             nxt = typing.get_type_hints(cls)[part]
-            cls = nxt if dataclasses.is_dataclass(nxt) else (typing.get_args(nxt)[1] if typing.get_origin(nxt) is dict else None)
+            if typing.get_origin(nxt) is dict:
+                cls, dict_value = None, typing.get_args(nxt)[1]
+            else:
+                cls = nxt if dataclasses.is_dataclass(nxt) else None
         else:
             cls = None
         if i == len(parts) - 1:

@@ -18,6 +18,17 @@ from pamtwin.resources import data_path
 
 MODELS_DIR = data_path("models")
 DEFAULT_PARAMS = MODELS_DIR / "testbed.yaml"
+#: The parameter profiles: ``bench`` (the default) is the testbed with the non-idealities of a real
+#: bench, each number sourced or bounded; ``ideal`` is the twin without them (exact valve, muscles
+#: without friction, rigid attachments, MuJoCo's joint friction, ideal sensors).
+PROFILES = {"bench": DEFAULT_PARAMS, "ideal": MODELS_DIR / "testbed-ideal.yaml"}
+
+
+def profile_path(name: str) -> pathlib.Path:
+    """The parameter file of a named profile (``bench`` or ``ideal``)."""
+    if name not in PROFILES:
+        raise ParameterError(f"--profile {name!r}: must be one of {', '.join(PROFILES)}")
+    return PROFILES[name]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -37,11 +48,11 @@ class Muscle:
     volume_coeffs: tuple[float, float, float, float] = field("m^3, s in m")
     force_coeffs: tuple[float, float, float, float, float, float] = field("N/Pa, s in m")
     # braid friction and force hysteresis (pamtwin.physics.friction): 0 = none (the ideal muscle)
-    friction_n: float = field("N", lo=0, default=0.0, doc="Dahl limit at atmospheric pressure, f_0")
-    friction_n_per_pa: float = field("N/Pa", lo=0, default=0.0, doc="Dahl limit's growth with gauge pressure, f_1")
+    friction_n: float = field("N", lo=0, default=0.0, zero_is_off=True, doc="Dahl limit at atmospheric pressure, f_0")
+    friction_n_per_pa: float = field("N/Pa", lo=0, default=0.0, zero_is_off=True, doc="Dahl limit's growth with gauge pressure, f_1")
     friction_stiffness_n_m: float = field("N/m", lo=0, lo_open=True, default=2.0e5,
                                           doc="Dahl slope after a reversal, k_h")
-    damping_n_s_m: float = field("N s/m", lo=0, default=0.0, doc="viscous braid damping c_v on the length rate")
+    damping_n_s_m: float = field("N s/m", lo=0, default=0.0, zero_is_off=True, doc="viscous braid damping c_v on the length rate")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -56,12 +67,12 @@ class Valve:
     phi_coeffs: tuple[float, float, float, float, float, float] = field("kg/s, p in Pa")
     psi_coeffs: tuple[float, float, float, float, float, float] = field("kg/(s V), p in Pa")
     # non-idealities of the real valve (iso6358 model): 0 = off (the ideal valve)
-    spool_bandwidth_hz: float = field("Hz", lo=0, hi=1000, default=0.0,
+    spool_bandwidth_hz: float = field("Hz", lo=0, hi=1000, default=0.0, zero_is_off=True,
                                       doc="-3 dB corner of the spool's 2nd-order lag; 0 = the spool follows at once")
     spool_damping_ratio: float = field("-", lo=0.1, hi=2.0, default=0.7071, doc="of the spool's 2nd-order lag")
-    leak_conductance_m3_s_pa: float = field("m^3/(s Pa)", lo=0, default=0.0,
+    leak_conductance_m3_s_pa: float = field("m^3/(s Pa)", lo=0, default=0.0, zero_is_off=True,
                                             doc="ISO 6358 C of each metering edge's leak (centre leakage)")
-    hysteresis_v: float = field("V", lo=0, hi=1, default=0.0, doc="width of the spool's play against its set-point")
+    hysteresis_v: float = field("V", lo=0, hi=1, default=0.0, zero_is_off=True, doc="width of the spool's play against its set-point")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -86,14 +97,14 @@ class Line:
 @dataclasses.dataclass(frozen=True)
 class Tendon:
     """The muscle's attachment and cable in series with it (pamtwin.physics.tendon); stiffness 0 = rigid."""
-    stiffness_n_m: float = field("N/m", lo=0, default=0.0, doc="0 = rigid (the ideal attachment)")
-    damping_n_s_m: float = field("N s/m", lo=0, default=0.0)
+    stiffness_n_m: float = field("N/m", lo=0, default=0.0, zero_is_off=True, doc="0 = rigid (the ideal attachment)")
+    damping_n_s_m: float = field("N s/m", lo=0, default=0.0, zero_is_off=True)
 
 
 @dataclasses.dataclass(frozen=True)
 class Sensors:
     """The pressure sensors' dynamics (their offsets are per muscle, ``muscles.NAME.pressure_offset_pa``)."""
-    pressure_time_constant_s: float = field("s", lo=0, hi=0.1, default=0.0, doc="first-order lag; 0 = none")
+    pressure_time_constant_s: float = field("s", lo=0, hi=0.1, default=0.0, zero_is_off=True, doc="first-order lag; 0 = none")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -174,9 +185,10 @@ def _check_consistency(p: TestbedParams) -> None:
         raise ParameterError(f"sim.control_dt_s = {p.sim.control_dt_s}: must be a whole multiple of sim.physics_dt_s")
     if not p.muscles:
         raise ParameterError("muscles: must name at least one PAM actuator")
-    if p.tendon.stiffness_n_m > 0 and m.damping_n_s_m + p.tendon.damping_n_s_m <= 0:
+    if p.tendon.stiffness_n_m > 0 and m.damping_n_s_m <= 0:
         raise ParameterError(f"tendon.stiffness_n_m = {p.tendon.stiffness_n_m}: an elastic attachment needs "
-                             "muscle.damping_n_s_m + tendon.damping_n_s_m > 0 (the massless muscle's length rate)")
+                             "muscle.damping_n_s_m > 0 (it sets the massless muscle's length rate, also when the "
+                             "cable is slack)")
     if a.friction_model == "lugre" and a.stiction_nm < a.coulomb_friction_nm:
         raise ParameterError(f"arm.stiction_nm = {a.stiction_nm}: must be >= arm.coulomb_friction_nm = "
                              f"{a.coulomb_friction_nm} (breakaway is at least the running friction)")

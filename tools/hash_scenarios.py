@@ -12,6 +12,9 @@ bit for bit::
     ... change the code ...
     python tools/hash_scenarios.py | diff before.txt -
 
+``--profile ideal`` runs every scenario on the ideal parameter profile, the
+twin before the bench's non-idealities: its hashes are those of that twin.
+
 The decoder here uses the ``mcap`` package directly, not pamtwin's reader,
 so that it does not move when pamtwin does.
 """
@@ -56,12 +59,14 @@ def bundled() -> list[str]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenarios", nargs="*", help="bundled names (default: all)")
+    ap.add_argument("--profile", choices=("bench", "ideal"), help="parameter profile (default: the scenario's own)")
     args = ap.parse_args(argv)
+    extra = ["--profile", args.profile] if args.profile else []
     names = args.scenarios or bundled()
     with tempfile.TemporaryDirectory() as tmp:
         for name in names:
             out = os.path.join(tmp, f"{name}.mcap")
-            r = subprocess.run([sys.executable, "-m", "pamtwin", "run", name, "-o", out, "--no-progress"],
+            r = subprocess.run([sys.executable, "-m", "pamtwin", "run", name, "-o", out, "--no-progress", *extra],
                                capture_output=True, text=True)
             if not os.path.exists(out):
                 print(f"{name:20s} no log (exit {r.returncode}): {r.stderr.strip()}")

@@ -12,6 +12,7 @@ import math
 import pathlib
 import sys
 
+from pamtwin.cli.params_option import add_params_options, params_file
 from pamtwin.cli.signals import interruptible
 from pamtwin.outputs import check_log_output, check_output, jsonable
 
@@ -45,7 +46,7 @@ def _finite(value, flag: str, error, lo_open: float | None = None):
 @interruptible("import", lambda a: f"{a.output} was not written")
 def _cmd_import(args) -> int:
     from pamtwin.log.csvio import HardwareImportError, import_csv
-    check_log_output(args.output, inputs=[args.csv, args.params, _file_input(args.scenario)])
+    check_log_output(args.output, inputs=[args.csv, params_file(args), _file_input(args.scenario)])
     for flag, v, lo in (("--dt", args.dt, 0.0), ("--gap-factor", args.gap_factor, 1.0), ("--start", args.start, None),
                         ("--duration", args.duration, 0.0)):
         _finite(v, flag, HardwareImportError, lo)
@@ -62,7 +63,7 @@ def _cmd_import(args) -> int:
         from pamtwin.run.scenario import load_scenario, resolved
         scenario = resolved(load_scenario(args.scenario))
     res = import_csv(args.csv, _pairs(args.map, "--map"), _pairs(args.units, "--units"), args.output,
-                     params=args.params, constants=consts, scenario=scenario, dt_s=args.dt,
+                     params=params_file(args), constants=consts, scenario=scenario, dt_s=args.dt,
                      gap_factor=args.gap_factor, gap_policy=args.gap_policy, start_s=args.start,
                      duration_s=args.duration)
     info = res.info
@@ -123,9 +124,9 @@ def _overrides(sets):
 @interruptible("replay", lambda a: f"{a.output} was not written")
 def _cmd_replay(args) -> int:
     from pamtwin.analysis.replay import replay
-    check_log_output(args.output, inputs=[args.recording, args.params])
+    check_log_output(args.output, inputs=[args.recording, params_file(args)])
     log = read_log_noted(args.recording)
-    res = replay(log, args.mode, out=args.output, params=args.params, overrides=_overrides(args.set),
+    res = replay(log, args.mode, out=args.output, params=params_file(args), overrides=_overrides(args.set),
                  progress=False if args.no_progress else None)
     rate = res["simulated_s"] / res["wall_s"] if res["wall_s"] > 0 else math.inf
     line = (f"{args.recording}: {args.mode} replay, {res['samples']} samples, {res['simulated_s']:.3f} s simulated "
@@ -144,13 +145,13 @@ def _cmd_fit(args) -> int:
     from pamtwin.analysis.fit import (check_fit_options, fit_forcemap, fit_log, format_fit, plot_forcemap,
                                       write_params)
     from pamtwin.params import load_params
-    check_output(args.output, inputs=[args.input, args.params])
+    check_output(args.output, inputs=[args.input, params_file(args)])
     if args.plot is not None:
-        check_output(args.plot, inputs=[args.input, args.params, args.output], flag="--plot", folder=True)
+        check_output(args.plot, inputs=[args.input, params_file(args), args.output], flag="--plot", folder=True)
     check_fit_options(max_nfev=args.max_nfev, start_s=args.start, duration_s=args.duration,
                       nominal_length_m=args.nominal_length)
     overrides = _overrides(args.set)
-    base = load_params(args.params, overrides)
+    base = load_params(params_file(args), overrides)
     src = pathlib.Path(args.input)
     if src.suffix.lower() in (".csv", ".txt"):
         res = fit_forcemap(src, args.fit, base, nominal_length_m=args.nominal_length)
@@ -175,7 +176,7 @@ def _cmd_fit(args) -> int:
             write_log(twin_path, sig, {"name": "fit replay", "kind": "replay"}, res.params.to_dict(), "twin")
             res.plots = compare_logs(log, twin_path, plot_dir=out_dir).plots
     overrides = {**getattr(res, "scenario_overrides", {}), **overrides}
-    write_params(res, args.output, base_path=args.params, overrides=overrides)
+    write_params(res, args.output, base_path=params_file(args), overrides=overrides)
     res.output = args.output
     if args.json:
         print(json.dumps(jsonable(res.to_json()), indent=2))
@@ -198,7 +199,7 @@ def add_parsers(sub) -> None:
                         "V, ms s, N, Nm, N@R, ... (default SI, pressures absolute Pa)")
     i.add_argument("--const", action="append", metavar="FIELD=VALUE", help="a constant field (SI), e.g. payload_kg=0")
     i.add_argument("-o", "--output", required=True, help="output MCAP run log")
-    i.add_argument("--params", help="parameter file (atmospheric pressure for gauge units; stored in the log)")
+    add_params_options(i, "parameter file (atmospheric pressure for gauge units; stored in the log)")
     i.add_argument("--scenario", help="the scenario the hardware ran (bundled name or YAML), for replay --mode closed")
     i.add_argument("--dt", type=float, help="resample to this period, s (default: median period if irregular)")
     i.add_argument("--gap-factor", type=float, default=3.0, help="a period > this x the median is a gap (default 3)")
@@ -232,7 +233,7 @@ def add_parsers(sub) -> None:
     r.add_argument("-o", "--output", required=True, help="output twin run log")
     r.add_argument("--mode", choices=("closed", "open", "pressure"), required=True,
                    help=mode_help())
-    r.add_argument("--params", help="parameter file (default models/testbed.yaml)")
+    add_params_options(r, "parameter file (default models/testbed.yaml)")
     r.add_argument("--set", action="append", metavar="KEY=VALUE", help="parameter override, e.g. arm.payload_kg=1")
     r.add_argument("--json", action="store_true")
     r.add_argument("-q", "--quiet", "--no-progress", dest="no_progress", action="store_true", help="no progress bar")
@@ -244,7 +245,7 @@ def add_parsers(sub) -> None:
                    help="comma-separated: force, volume, valve, friction, inertia, gamma, force_poly (static), "
                         "or dotted parameter names")
     f.add_argument("-o", "--output", required=True, help="output parameter file (YAML, loads as models/testbed.yaml)")
-    f.add_argument("--params", help="base parameter file (default models/testbed.yaml)")
+    add_params_options(f, "base parameter file (default models/testbed.yaml)")
     f.add_argument("--set", action="append", metavar="KEY=VALUE", help="override of the base parameters")
     f.add_argument("--mode", choices=FIT_MODES, help="replay mode (default: open if valves recorded); "
                    + mode_help(FIT_MODES))

@@ -19,6 +19,7 @@ import importlib
 import json
 import sys
 
+from pamtwin.cli.params_option import add_params_options, params_file
 from pamtwin.cli.signals import interruptible
 from pamtwin.errors import PamtwinError, SimulationDiverged
 
@@ -40,7 +41,7 @@ def _cmd_run(args) -> int:
     if args.live:
         from pamtwin.log.live import LiveOptions
         live = LiveOptions(args.host, args.port, args.pace)
-    res = run_scenario(sc, args.output, params=args.params, progress=None if not args.no_progress else False, live=live)
+    res = run_scenario(sc, args.output, params=params_file(args), progress=None if not args.no_progress else False, live=live)
     s = res.summary
     if args.json:
         print(json.dumps(s, indent=2))
@@ -90,7 +91,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--duration", type=float, help="override duration_s, s")
     r.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a scenario key (initial.angle_deg=5) or a parameter (params.arm.payload_kg=1)")
-    r.add_argument("--params", help="parameter file (default models/testbed.yaml)")
+    add_params_options(r, "parameter file (default models/testbed.yaml)")
     r.add_argument("--json", action="store_true", help="print the summary as JSON")
     r.add_argument("-q", "--quiet", "--no-progress", dest="no_progress", action="store_true", help="no progress bar")
     r.add_argument("--live", action="store_true",
@@ -113,7 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 #: Modules that add subcommands: each has ``add_parsers(subparsers)``; a
 #: subcommand sets ``func(args) -> int`` with ``set_defaults``.
-_SUBCOMMAND_MODULES = ("cli.experiments", "cli.hardware", "cli.play", "cli.render", "cli.sweep", "cli.synth")
+_SUBCOMMAND_MODULES = ("cli.calibrate", "cli.experiments", "cli.hardware", "cli.play", "cli.render", "cli.sweep", "cli.synth")
 
 
 def _one_line(text: str) -> str:

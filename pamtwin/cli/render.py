@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 
+from pamtwin.cli.params_option import add_params_options, params_file
 from pamtwin.cli.signals import interruptible
 
 _EPILOG = """\
@@ -30,7 +31,7 @@ def _cmd_render(args) -> int:
     width, height = parse_size(args.size)
     job = RenderJob(out=args.output, source=args.source, compare=tuple(args.compare) if args.compare else None,
                     fps=args.fps, width=width, height=height, camera=args.camera, start=args.start, end=args.end,
-                    frame=args.frame, sets=tuple(args.set or ()), duration=args.duration, params=args.params,
+                    frame=args.frame, sets=tuple(args.set or ()), duration=args.duration, params=params_file(args),
                     log_out=args.log, progress=False if args.no_progress else None, caption=not args.no_caption)
     res = render(job)
     if args.json:
@@ -61,7 +62,7 @@ def add_parsers(sub) -> None:
     r.add_argument("--frame", type=float, metavar="T", help="write a PNG still of time T to -o instead of a video")
     r.add_argument("--duration", type=float, help="scenario: override duration_s, s")
     r.add_argument("--set", action="append", metavar="KEY=VALUE", help="scenario: override a key (as `pamtwin run`)")
-    r.add_argument("--params", help="scenario: parameter file (default models/testbed.yaml)")
+    add_params_options(r, "scenario: parameter file (default models/testbed.yaml)")
     r.add_argument("--log", metavar="RUN.mcap", help="scenario: also write the run log (the whole duration)")
     r.add_argument("--no-caption", action="store_true", help="no text caption")
     r.add_argument("-q", "--quiet", "--no-progress", dest="no_progress", action="store_true", help="no progress bar")

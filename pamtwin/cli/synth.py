@@ -23,6 +23,7 @@ import sys
 import time
 from typing import NamedTuple
 
+from pamtwin.cli.params_option import add_params_options, params_file
 from pamtwin.errors import ScenarioError
 
 #: --region kinds: name -> (number of values, meaning)
@@ -82,7 +83,7 @@ def _settings(args):
         else:
             overrides[key.removeprefix("params.")] = parse_scalar(value)
     cs = build(ControllerSettings, raw, "controller", ScenarioError)
-    params = load_params(args.params, overrides)
+    params = load_params(params_file(args), overrides)
     return cs, params
 
 
@@ -236,7 +237,7 @@ def add_parsers(sub) -> None:
     s.add_argument("--horizon", type=int, help="GPC horizon N (default 300)")
     s.add_argument("--lambda", dest="lam", type=float, help="GPC control weighting (default 0.09)")
     s.add_argument("--error-units", choices=("rad", "deg"), help="GPC error units (default rad)")
-    s.add_argument("--params", help="parameter file (default models/testbed.yaml)")
+    add_params_options(s, "parameter file (default models/testbed.yaml)")
     s.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a parameter (sim.control_dt_s=0.002) or a controller setting (controller.preview=false)")
     s.set_defaults(func=_cmd_synth)

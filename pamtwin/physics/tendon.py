@@ -14,7 +14,7 @@ The muscle is massless, so its own tension (eq. (6) plus the braid terms,
     sdot = (k_t e + c_t Ldot - F_m) / (c_v + c_t)            (taut)
     sdot = -F_m / c_v                                       (slack)
 
-which is an ODE for ``s`` (it needs ``c_v + c_t > 0``).
+which is an ODE for ``s`` (it needs ``c_v > 0``: the parameter check).
 """
 from __future__ import annotations
 

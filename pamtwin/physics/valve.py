@@ -106,3 +106,28 @@ def valve_flow_poly(u_v, p_pa, phi_coeffs: Sequence[float], psi_coeffs: Sequence
     """Mass flow through the valve of eq. (5), kg/s: :func:`valve_flow_eq5` at ``u`` saturated to
     ``[u_min_v, u_max_v]``."""
     return valve_flow_eq5(saturate_voltage(u_v, u_min_v, u_max_v), p_pa, phi_coeffs, psi_coeffs)
+
+
+def valve_flow_leaky(u_v, p_pa, supply_pa, exhaust_pa, conductance_m3_s_pa, critical_ratio, leak_m3_s_pa,
+                     temperature_k=T_ANR_K, closed_v=5.0, span_v=5.0, u_max_v=10.0):
+    """Mass flow into a muscle through a closed-centre 5/3 valve whose metering edges leak, kg/s.
+
+    Both edges are ISO 6358 restrictions, the supply edge (port 1 to the
+    work port) and the exhaust edge (work port to exhaust), each of
+    conductance ``C max(+/-x, 0) + C_leak`` at the spool opening ``x`` of
+    :func:`spool_opening` (``u`` saturated to ``[0, u_max_v]``).  With
+    ``C_leak = 0`` it is :func:`valve_flow_iso`; at the centre (5 V) the two
+    leaks hold the muscle at the pressure where they balance, as the
+    MPYE's centre leakage (at most 30 l/min, Festo) does on the bench.
+    """
+    x = spool_opening(saturate_voltage(u_v, 0.0, u_max_v), closed_v, span_v)
+    q = 0.0
+    for port, opening in ((supply_pa, max(x, 0.0)), (exhaust_pa, max(-x, 0.0))):
+        c = opening * conductance_m3_s_pa + leak_m3_s_pa
+        if c == 0.0 or p_pa == port:
+            continue
+        if p_pa < port:
+            q += float(iso6358_mass_flow(port, p_pa, c, critical_ratio, temperature_k))
+        else:
+            q -= float(iso6358_mass_flow(p_pa, port, c, critical_ratio, temperature_k))
+    return q

@@ -1,0 +1,314 @@
+"""The paper's 14 claims as checks on the twin, and the calibration that fits the uncertain parameters to them.
+
+Each claim names the scenarios it is measured on, how its number is read
+from their metrics (the same code as ``pamtwin metrics``: :func:`pamtwin.analysis.report.run_one`)
+and when it holds.  A number "holds" within 25 % of the paper's; a bound
+holds below it.  Settling uses the 5 % band of ``pamtwin metrics``.
+
+Table I was run with the arm not attached (the paper reports Fig. 7, "the
+arm is not attached yet", then Table I, and attaches the arm only at
+Fig. 10; Fig. 7's rise time is Table I's at 4 bar): claims 1-10 are
+measured on ``square-no-load`` (4 bar) and ``square-no-load-2bar``.
+
+Calibration cost
+----------------
+Each claim gives a normalised residual ``r``: ``log(twin/paper) / log(1.25)``
+for a number (``|r| <= 1`` holds), ``max(0, log(twin/bound)) / log(1.25)``
+for a bound (so a miss by a factor counts the same either way), 4 for a
+run that diverges or a number that is not there (no settling).  Claim 11
+has two halves: its number is the error at switching, and its tracking
+error must stay under 1 deg (a miss there counts as a miss of the claim).  The cost is ``sum r^2`` over the claims;
+:func:`calibrate` minimises it over the chosen parameters within their
+stated plausible ranges with :func:`scipy.optimize.minimize` (Powell,
+bounded, derivative-free: the metrics are piecewise in the parameters).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import pathlib
+import tempfile
+from concurrent.futures import ProcessPoolExecutor
+from typing import Callable, Sequence
+
+import numpy as np
+import yaml
+
+from pamtwin.config import load_yaml
+from pamtwin.errors import ParameterError
+
+#: Scenarios the claims are measured on.
+CLAIM_SCENARIOS = ("square-no-load", "square-no-load-2bar", "sine-2s", "wide-25deg-arm", "tube-10m", "mass-1kg",
+                   "mass-5kg")
+#: The error in the last 4 s after a load step under which the load counts as rejected, deg.
+REJECTED_DEG = 0.2
+DIVERGED_RESIDUAL = 4.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Claim:
+    number: int
+    text: str
+    paper: float
+    kind: str                                   # "rel25": within 25 %; "max": at most; "stable"
+    read: Callable[[dict], float]               # metrics by scenario -> the twin's number
+    scenarios: tuple[str, ...]
+
+    guard: Callable[[dict], float] | None = None     # a second number that must stay under guard_max
+    guard_max: float = math.inf
+
+    def residual(self, value: float, guard: float = 0.0) -> float:
+        if not math.isfinite(value) or value <= 0 or not math.isfinite(guard):
+            return DIVERGED_RESIDUAL
+        if self.kind == "rel25":
+            r = math.log(value / self.paper) / math.log(1.25)
+        else:
+            r = max(0.0, math.log(value / self.paper)) / math.log(1.25)
+        if guard > self.guard_max:
+            g = math.log(guard / self.guard_max) / math.log(1.25)
+            r = math.copysign(max(abs(r), g, 1.0 + 1e-9), r if r else 1.0)
+        return r
+
+    def holds(self, value: float, guard: float = 0.0) -> bool:
+        return abs(self.residual(value, guard)) <= 1.0
+
+
+def _m(sc, key):
+    def read(ms):
+        m = ms.get(sc)
+        if m is None or m.get("status", "complete") != "complete":
+            return math.nan
+        v = m.get(key)
+        return float(v) if v is not None else math.nan
+    return read
+
+
+def _settle_gap(ms):
+    return _m("square-no-load-2bar", "settling_time_s")(ms) - _m("square-no-load", "settling_time_s")(ms)
+
+
+def _sse(ms):
+    return max(_m("square-no-load", "steady_state_error_deg")(ms), _m("square-no-load-2bar", "steady_state_error_deg")(ms))
+
+
+def _rejected(ms):
+    worst = max(_m(s, "max_error_last_4s_deg")(ms) for s in ("mass-1kg", "mass-5kg"))
+    return worst
+
+
+CLAIMS = (
+    Claim(1, "rise time 4 bar (s)", 0.112, "rel25", _m("square-no-load", "rise_time_s"), ("square-no-load",)),
+    Claim(2, "settling time 4 bar (s)", 0.119, "rel25", _m("square-no-load", "settling_time_s"), ("square-no-load",)),
+    Claim(3, "positive overshoot 4 bar (%)", 1.9, "rel25", _m("square-no-load", "positive_overshoot_pct"),
+          ("square-no-load",)),
+    Claim(4, "negative overshoot 4 bar (%)", 21.45, "rel25", _m("square-no-load", "negative_overshoot_pct"),
+          ("square-no-load",)),
+    Claim(5, "rise time 2 bar (s)", 0.075, "rel25", _m("square-no-load-2bar", "rise_time_s"), ("square-no-load-2bar",)),
+    Claim(6, "settling time 2 bar (s)", 0.418, "rel25", _m("square-no-load-2bar", "settling_time_s"),
+          ("square-no-load-2bar",)),
+    Claim(7, "positive overshoot 2 bar (%)", 10.65, "rel25", _m("square-no-load-2bar", "positive_overshoot_pct"),
+          ("square-no-load-2bar",)),
+    Claim(8, "negative overshoot 2 bar (%)", 23.8, "rel25", _m("square-no-load-2bar", "negative_overshoot_pct"),
+          ("square-no-load-2bar",)),
+    Claim(9, "steady-state error, worse of 4 and 2 bar (deg)", 0.04, "max", _sse,
+          ("square-no-load", "square-no-load-2bar")),
+    Claim(10, "4 bar settles faster than 2 bar, by (s)", 0.299, "rel25", _settle_gap,
+          ("square-no-load", "square-no-load-2bar")),
+    Claim(11, "sine T = 2 s: max error at switching (deg), with < 1 deg in tracking", 2.24, "rel25",
+          _m("sine-2s", "max_error_switching_deg"), ("sine-2s",), _m("sine-2s", "max_error_tracking_deg"), 1.0),
+    Claim(12, "+/-25 deg with the arm: max error (deg)", 3.25, "rel25", _m("wide-25deg-arm", "max_error_deg"),
+          ("wide-25deg-arm",)),
+    Claim(13, "10 m tube: stable, max error (deg)", 1.0, "max", _m("tube-10m", "max_error_deg"), ("tube-10m",)),
+    Claim(14, f"1 and 5 kg at t = 10 s rejected: error in the last 4 s (deg, <= {REJECTED_DEG})", REJECTED_DEG, "max",
+          _rejected, ("mass-1kg", "mass-5kg")),
+)
+
+
+def _run(args):
+    from pamtwin.analysis.report import run_one
+    name, sets = args
+    m, _, status = run_one(name, list(sets))
+    m = {k: v for k, v in m.items() if isinstance(v, (int, float)) or v is None}
+    m["status"] = "complete" if status == "complete" else "diverged"
+    return name, m
+
+
+def measure(params_file: str | pathlib.Path | None = None, sets: Sequence[str] = (), workers: int = 1,
+            scenarios: Sequence[str] = CLAIM_SCENARIOS) -> dict[str, dict]:
+    """Run the claims' scenarios on a parameter file (default: the bench) and return their metrics."""
+    extra = ([f"params_file={pathlib.Path(params_file).resolve()}"] if params_file else []) + list(sets)
+    jobs = [(name, tuple(extra)) for name in scenarios]
+    if workers > 1:
+        with ProcessPoolExecutor(max_workers=workers) as ex:
+            return dict(ex.map(_run, jobs))
+    return dict(map(_run, jobs))
+
+
+@dataclasses.dataclass(frozen=True)
+class Score:
+    number: int
+    text: str
+    paper: float
+    twin: float
+    holds: bool
+    residual: float
+
+
+def score(metrics: dict[str, dict]) -> list[Score]:
+    """Each claim against the metrics of its scenarios."""
+    out = []
+    for c in CLAIMS:
+        v = c.read(metrics)
+        g = c.guard(metrics) if c.guard else 0.0
+        out.append(Score(c.number, c.text, c.paper, v, c.holds(v, g), c.residual(v, g)))
+    return out
+
+
+def cost(scores: Sequence[Score]) -> float:
+    """The calibration cost: the sum of the claims' squared normalised residuals (module docstring)."""
+    return float(sum(s.residual ** 2 for s in scores))
+
+
+def scoreboard_markdown(scores: Sequence[Score]) -> str:
+    """The scoreboard as a markdown table: claim, paper, twin, holds."""
+    lines = ["| # | claim | paper | twin | holds |", "| --- | --- | --- | --- | --- |"]
+    for s in scores:
+        twin = "diverged" if not math.isfinite(s.twin) else f"{s.twin:.4g}"
+        lines.append(f"| {s.number} | {s.text} | {s.paper:g} | {twin} | {'yes' if s.holds else 'no'} |")
+    lines.append(f"\n{sum(s.holds for s in scores)} of {len(scores)} claims hold.")
+    return "\n".join(lines)
+
+
+# ---- parameter files --------------------------------------------------------
+def file_entry(raw: dict, dotted: str):
+    """The entry ``a.b`` of a raw parameter mapping (a ``{value, ...}`` mapping or a bare value)."""
+    cur = raw
+    for part in dotted.split("."):
+        if not isinstance(cur, dict) or part not in cur:
+            raise ParameterError(f"--fit {dotted}: no such entry in the parameter file")
+        cur = cur[part]
+    return cur
+
+
+def bounds_of(raw: dict, dotted: str) -> tuple[float, float]:
+    """The plausible range the file states for ``dotted``; a parameter without one is not calibrated."""
+    e = file_entry(raw, dotted)
+    if not (isinstance(e, dict) and "range" in e):
+        raise ParameterError(f"--fit {dotted}: the parameter file states no plausible range for it "
+                             "(calibration only moves a value within its stated range)")
+    lo, hi = e["range"]
+    return float(lo), float(hi)
+
+
+def with_values(raw: dict, values: dict[str, float], drop_range: Sequence[str] = ()) -> dict:
+    """A copy of the raw mapping with new values (units, sources and ranges kept)."""
+    import copy
+    out = copy.deepcopy(raw)
+    for dotted, v in values.items():
+        parts = dotted.split(".")
+        cur = out
+        for p in parts[:-1]:
+            cur = cur.setdefault(p, {})
+        e = cur.get(parts[-1])
+        if isinstance(e, dict) and "value" in e:
+            e["value"] = v
+            if dotted in drop_range:
+                e.pop("range", None)
+                e["note"] = "switched off (ablation)"
+        else:
+            cur[parts[-1]] = v
+    return out
+
+
+def write_params(raw: dict, path: pathlib.Path, header: str) -> None:
+    path.write_text(header + yaml.safe_dump(raw, sort_keys=False, width=140), encoding="utf-8")
+
+
+#: What calibration moves by default: the bench's least certain numbers (gaps in the literature).
+DEFAULT_FIT = ("muscle.friction_n", "muscle.friction_n_per_pa", "muscle.damping_n_s_m", "tendon.stiffness_n_m")
+
+#: Each non-ideality and how it is switched off, for the ablation table.
+ABLATION = {
+    "valve spool lag": {"valve.spool_bandwidth_hz": 0.0},
+    "valve centre leakage": {"valve.leak_conductance_m3_s_pa": 0.0},
+    "valve play": {"valve.hysteresis_v": 0.0},
+    "braid friction (Dahl)": {"muscle.friction_n": 0.0, "muscle.friction_n_per_pa": 0.0},
+    "elastic attachment": {"tendon.stiffness_n_m": 0.0, "tendon.damping_n_s_m": 0.0},
+    # the elastic attachment needs the muscle's damping (the massless muscle's length rate)
+    "braid damping (and the elastic attachment)": {"muscle.damping_n_s_m": 0.0, "tendon.stiffness_n_m": 0.0,
+                                                   "tendon.damping_n_s_m": 0.0},
+    "pressure-sensor lag": {"sensors.pressure_time_constant_s": 0.0},
+    "joint LuGre (engine friction instead)": {"arm.friction_model": "engine"},
+}
+
+
+def calibrate(base: pathlib.Path, names: Sequence[str], max_evals: int = 40, workers: int = 1,
+              progress: Callable[[int, float], None] | None = None, sets: Sequence[str] = ()):
+    """Fit ``names`` within their stated ranges to the claims; returns (values, scores, cost, evaluations)."""
+    from scipy.optimize import minimize
+    raw = load_yaml(base, ParameterError)
+    bounds = [bounds_of(raw, n) for n in names]
+    x0 = [float(file_entry(raw, n)["value"]) for n in names]
+    # search in [0, 1] per parameter (log where the range spans a decade or more)
+    logs = [lo > 0 and hi / lo >= 10 for lo, hi in bounds]
+
+    def to_x(z):
+        out = []
+        for zi, (lo, hi), lg in zip(z, bounds, logs):
+            zi = min(1.0, max(0.0, float(zi)))
+            out.append(lo * (hi / lo) ** zi if lg else lo + (hi - lo) * zi)
+        return out
+
+    def to_z(x):
+        return [math.log(xi / lo) / math.log(hi / lo) if lg else (xi - lo) / (hi - lo)
+                for xi, (lo, hi), lg in zip(x, bounds, logs)]
+    best = {"cost": math.inf, "x": x0, "scores": None}
+    n_eval = [0]
+    tmp = tempfile.TemporaryDirectory(prefix="pamtwin-calibrate-")
+
+    def objective(z):
+        x = to_x(z)
+        path = pathlib.Path(tmp.name) / "p.yaml"
+        write_params(with_values(raw, dict(zip(names, x))), path, "")
+        sc = score(measure(path, sets, workers=workers))
+        c = cost(sc)
+        n_eval[0] += 1
+        if c < best["cost"]:
+            best.update(cost=c, x=x, scores=sc)
+        if progress:
+            progress(n_eval[0], best["cost"])
+        return c
+    try:
+        objective(to_z(x0))
+        if names:
+            minimize(objective, to_z(x0), method="Powell", bounds=[(0.0, 1.0)] * len(names),
+                     options={"maxfev": max(1, max_evals - 1), "xtol": 1e-2, "ftol": 1e-3})
+    finally:
+        tmp.cleanup()
+    return dict(zip(names, best["x"])), best["scores"], best["cost"], n_eval[0]
+
+
+def ablation(base: pathlib.Path, workers: int = 1, sets: Sequence[str] = (),
+             progress: Callable[[int], None] | None = None) -> dict[str, list[Score]]:
+    """The scoreboard with each non-ideality switched off in turn (and all on)."""
+    raw = load_yaml(base, ParameterError)
+    out = {"all on": score(measure(base, sets, workers=workers))}
+    with tempfile.TemporaryDirectory(prefix="pamtwin-ablation-") as tmp:
+        for label, off in ABLATION.items():
+            path = pathlib.Path(tmp) / "p.yaml"
+            write_params(with_values(raw, off, drop_range=list(off)), path, "")
+            out[label] = score(measure(path, sets, workers=workers))
+            if progress:
+                progress(len(out))
+    return out
+
+
+def ablation_markdown(table: dict[str, list[Score]]) -> str:
+    base = {s.number: s for s in table["all on"]}
+    lines = ["| switched off | claims held | claims that change (twin value with it off) |", "| --- | --- | --- |"]
+    for label, scores in table.items():
+        moved = [f"{s.number}: {'holds' if s.holds else 'fails'} ({s.twin:.3g} vs {base[s.number].twin:.3g})"
+                 for s in scores if label != "all on" and (s.holds != base[s.number].holds or
+                                                          not np.isclose(s.twin, base[s.number].twin, rtol=0.05))]
+        lines.append(f"| {label} | {sum(s.holds for s in scores)} | {'; '.join(moved) or '-'} |")
+    return "\n".join(lines)

@@ -1,0 +1,306 @@
+"""The bench's non-idealities against independent computations: limit cases, identities, an independent ODE.
+
+The parameters are the bench profile's (``models/testbed-bench.yaml``): every
+component on.  The independent integration writes the whole model out again
+in plain numpy (eq. (3) in the pressure, not the twin's polytropic content;
+the spool, sensor, Dahl, tendon and LuGre laws from their stated equations)
+and integrates it with classical RK4 at 0.1 ms.
+"""
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+from pamtwin import Twin, load_params
+from pamtwin.errors import ParameterError
+from pamtwin.params import MODELS_DIR
+from pamtwin.physics import elements, friction, tendon, valve
+from pamtwin.physics.poly import polyval_asc
+
+BENCH = MODELS_DIR / "testbed.yaml"
+PB = load_params(BENCH)
+
+
+# ---- laws -----------------------------------------------------------------------
+def test_play_operator_band_and_loop_width():
+    w = 0.04
+    assert elements.play(5.0, 5.3, 0.0) == 5.3            # no play: the output is the input
+    y = 5.0
+    assert elements.play(y, 5.015, w) == y                # inside the band: holds
+    ups, downs = [], []
+    for u in np.linspace(4.0, 6.0, 201):
+        y = elements.play(y, u, w)
+        ups.append(y - u)
+    for u in np.linspace(6.0, 4.0, 201):
+        y = elements.play(y, u, w)
+        downs.append(y - u)
+    # sweeping, the output trails the input by half the width, on opposite sides: a loop w wide
+    assert np.allclose(ups[50:], -w / 2) and np.allclose(downs[50:], w / 2)
+
+
+@pytest.mark.parametrize("rate,h", [(10.0, 5e-4), (4000.0, 5e-4), (1e6, 5e-4)])
+def test_relaxation_rate_steps_onto_the_exact_solution(rate, h):
+    x, target = 1.0, -0.5
+    for _ in range(7):
+        x += h * elements.relaxation_rate(x, target, rate, h)
+    exact = target + (1.0 - target) * math.exp(-rate * 7 * h)
+    assert x == pytest.approx(exact, rel=1e-12, abs=1e-15)
+    # and it is the ODE's own right-hand side for a vanishing step
+    assert elements.relaxation_rate(0.3, 0.7, rate, 1e-14) == pytest.approx(rate * 0.4, rel=1e-6)
+
+
+def test_dahl_is_rate_independent_and_saturates_at_its_limit():
+    k, fc = 2e5, 13.0
+
+    def loop(omega):
+        sol = solve_ivp(lambda t, f: [friction.dahl_rate(f[0], 0.01 * omega * math.cos(omega * t), k, fc)],
+                        (0, 4 * math.pi / omega), [0.0], dense_output=True, rtol=1e-10, atol=1e-10, max_step=0.01 / omega)
+        th = np.linspace(2 * math.pi, 4 * math.pi, 400)      # the second cycle, against the phase
+        return sol.sol(th / omega)[0]
+    slow, fast = loop(1.0), loop(30.0)
+    assert np.max(np.abs(slow - fast)) < 1e-4 * fc           # a function of the path, not the speed
+    assert slow.max() == pytest.approx(fc, rel=1e-3) and slow.min() == pytest.approx(-fc, rel=1e-3)
+    # its exact-step form is the same law
+    target, a = friction.dahl_target(0.02, k, fc)
+    assert a * (target - 3.0) == pytest.approx(friction.dahl_rate(3.0, 0.02, k, fc), rel=1e-12)
+
+
+def test_lugre_sticks_below_breakaway_and_slides_above():
+    a = PB.arm
+    tc, ts, vs, s0, s1, s2 = (a.coulomb_friction_nm, a.stiction_nm, a.stribeck_velocity_rad_s,
+                              a.bristle_stiffness_nm_rad, a.bristle_damping_nm_s_rad, a.viscous_friction_nm_s_rad)
+    inertia = 2.2e-3
+
+    def run(torque):
+        # the torque ramps up over 0.5 s (a step would ring the bristles past breakaway), then holds
+        def rhs(t, x):
+            th, w, z = x
+            g = friction.lugre_g(w, tc, ts, vs)
+            zd = friction.lugre_z_rate(z, w, s0, g)
+            return [w, (torque * min(1.0, 2 * t) + friction.lugre_torque_nm(z, zd, w, s0, s1, s2)) / inertia, zd]
+        return solve_ivp(rhs, (0, 1.0), [0, 0, 0], method="Radau", rtol=1e-8, atol=1e-12).y[:, -1]
+    assert tc < 0.9 * ts, "the held torque must lie between the running and the breakaway torque"
+    th, w, _ = run(0.9 * ts)
+    # stuck above the running torque: the bristles hold it, at LuGre's quasi-static pre-sliding
+    # displacement d(theta) = dz / (1 - sigma0 z / tau_s), i.e. theta = -(tau_s/sigma0) ln(1 - F/tau_s)
+    assert abs(w) < 1e-4
+    assert th == pytest.approx(-ts / s0 * math.log(1 - 0.9), rel=0.2)
+    th, w, _ = run(1.2 * ts)
+    assert w > 0.1                                              # broken away: it slides
+    # sliding steadily the torque is g(v) + sigma2 v
+    assert friction.lugre_g(10.0, tc, ts, vs) == pytest.approx(tc)
+    assert friction.lugre_g(0.0, tc, ts, vs) == pytest.approx(ts)
+
+
+def test_leaky_valve_is_the_iso_valve_without_leak_and_balances_at_the_centre():
+    v, g = PB.valve, PB.gas
+    rng = np.random.default_rng(3)
+    for u, p in zip(rng.uniform(-1, 11, 300), rng.uniform(0.9 * g.atmospheric_pa, 1.1 * v.supply_pa, 300)):
+        assert valve.valve_flow_leaky(u, p, v.supply_pa, g.atmospheric_pa, v.sonic_conductance_m3_s_pa,
+                                      v.critical_pressure_ratio, 0.0, g.temperature_k) == pytest.approx(
+            valve.valve_flow_iso(min(10.0, max(0.0, u)), p, v.supply_pa, g.atmospheric_pa, v.sonic_conductance_m3_s_pa,
+                                 v.critical_pressure_ratio, g.temperature_k), rel=1e-12, abs=1e-18)
+    q = lambda p: valve.valve_flow_leaky(5.0, p, v.supply_pa, g.atmospheric_pa, v.sonic_conductance_m3_s_pa,  # noqa
+                                         v.critical_pressure_ratio, v.leak_conductance_m3_s_pa, g.temperature_k)
+    assert q(g.atmospheric_pa * 1.01) > 0 > q(v.supply_pa * 0.99)
+    p_star = brentq(q, g.atmospheric_pa * 1.01, v.supply_pa * 0.99, xtol=1e-6)
+    # a closed, leaky valve on a blocked muscle drifts to where its two leaks balance
+    tw = Twin(BENCH, overrides={"tendon.stiffness_n_m": 0.0, "tendon.damping_n_s_m": 0.0})
+    tw.reset(pressures_pa=[2e5, 6e5])
+    for _ in range(4000):
+        tw.step([5.0, 5.0])
+    assert tw.pressures_pa()[0] < p_star and tw.pressures_pa()[1] > p_star      # both drift toward it
+    for _ in range(60000):
+        tw.step([5.0, 5.0])
+    np.testing.assert_allclose(tw.pressures_pa(), [p_star, p_star], rtol=2e-3)
+
+
+def test_tendon_force_balance_and_slack():
+    k, c, cv = 3e5, 20.0, 100.0
+    for e, ld, fm in ((1e-3, 0.05, 200.0), (2e-4, -0.1, 80.0), (1e-3, 0.0, 50.0)):
+        sd = tendon.muscle_length_rate(e, ld, fm, k, c, cv)
+        assert tendon.cable_tension_n(e, ld, sd, k, c) == pytest.approx(fm + cv * sd, rel=1e-12)
+    # slack cable: the muscle contracts freely against its own damping
+    assert tendon.muscle_length_rate(-1e-3, 0.0, 50.0, k, c, cv) == pytest.approx(-0.5)
+    assert tendon.cable_tension_n(-1e-3, 0.0, -0.5, k, c) == 0.0
+
+
+def test_bench_geometry_and_ranges():
+    a = PB.arm
+    assert a.pulley_mass_kg == pytest.approx(math.pi * 0.06 ** 2 * 0.04 * 2700, rel=1e-4)   # Al disc R 60 x 40 mm
+    assert a.arm_mass_kg == pytest.approx(0.35 * 0.04 * 0.02 * 2700, rel=1e-9)             # Al bar 350 x 40 x 20
+    assert a.arm_inertia_kg_m2 == pytest.approx(a.arm_mass_kg * a.arm_length_m ** 2 / 3, rel=1e-4)
+    with pytest.raises(ParameterError, match="outside its plausible range"):
+        load_params(BENCH, {"valve.hysteresis_v": 0.1})
+
+
+def test_elastic_attachment_carries_the_muscle_force_at_rest():
+    tw = Twin(BENCH)
+    tw.reset(pressures_pa=[4e5, 4e5])
+    ph = tw.physics
+    p0 = PB.gas.atmospheric_pa
+    for k in range(2):
+        path = float(tw.data.actuator_length[ph.ids[k]] - ph.offset[k])
+        s = tw.lengths_m()[k]
+        f = (4e5 - p0) * polyval_asc(PB.muscle.force_coeffs, s)
+        assert PB.tendon.stiffness_n_m * (path - s) == pytest.approx(f, rel=1e-9)
+        assert tw.forces_n()[k] == pytest.approx(f, rel=1e-9)
+
+
+def test_sensor_reads_its_lag_and_offset():
+    tw = Twin(BENCH, overrides={"muscles.muscle_1.pressure_offset_pa": 1500.0})
+    tw.reset(pressures_pa=[3e5, 3e5])
+    assert tw.sensor_pressures_pa() == pytest.approx([3e5 + 1500.0, 3e5])
+    tw.step([10.0, 5.0])
+    # filling fast: the lagging sensor reads below the true pressure
+    assert tw.sensor_pressures_pa()[0] - 1500.0 < tw.pressures_pa()[0]
+
+
+# ---- the whole twin against an independent integration ----------------------------
+def _independent(p, u_rows, x0, dt_ctrl, h=None):
+    """RK4 of the bench model, every law written out here from its equation (see the module docstring)."""
+    g_, mu, v, a, td = p.gas, p.muscle, p.valve, p.arm, p.tendon
+    p0, ps, gam, rt = g_.atmospheric_pa, v.supply_pa, g_.gamma, g_.gas_constant_j_kg_k * g_.temperature_k
+    R, L0 = a.pulley_radius_m, a.length_at_zero_m
+    J = a.arm_inertia_kg_m2 + 0.5 * a.pulley_mass_kg * R * R + 1e-6 * a.payload_distance_m ** 2
+    mgd = a.gravity_m_s2 * (a.arm_mass_kg * a.arm_com_m + 1e-6 * a.payload_distance_m)
+    wn, ze = 2 * math.pi * v.spool_bandwidth_hz, v.spool_damping_ratio
+    kflow = v.sonic_conductance_m3_s_pa * 1.185 * math.sqrt(293.15 / g_.temperature_k)
+    kleak = v.leak_conductance_m3_s_pa * 1.185 * math.sqrt(293.15 / g_.temperature_k)
+    b, tau = v.critical_pressure_ratio, p.sensors.pressure_time_constant_s
+    atol = np.array([1e-8, 1e-6, 1e-9] + [1.0, 1e-6, 1e-4, 1.0, 1e-5, 1e-10] * 2)
+    V = lambda s: np.polyval(mu.volume_coeffs[::-1], s)            # noqa: E731
+    dV = lambda s: np.polyval(np.polyder(mu.volume_coeffs[::-1]), s)  # noqa: E731
+    G = lambda s: np.polyval(mu.force_coeffs[::-1], s)              # noqa: E731
+
+    def iso(pu, pd, k):             # ISO 6358 with the laminar end at r = 0.999
+        r = pd / pu
+        if r <= b:
+            return k * pu
+        if r >= 0.999:
+            return k * pu * math.sqrt(1 - ((0.999 - b) / (1 - b)) ** 2) * (1 - r) / 0.001
+        return k * pu * math.sqrt(1 - ((r - b) / (1 - b)) ** 2)
+
+    def flow(uv, pm):
+        xo = min(1.0, max(-1.0, (min(10.0, max(0.0, uv)) - 5.0) / 5.0))
+        q = 0.0
+        for port, k in ((ps, max(xo, 0) * kflow + kleak), (p0, max(-xo, 0) * kflow + kleak)):
+            if k > 0 and pm != port:
+                q += iso(port, pm, k) if pm < port else -iso(pm, port, k)
+        return q
+
+    def rhs(x, u):
+        al, w, z = x[0], x[1], x[2]
+        dx = np.zeros_like(x)
+        dx[0] = w
+        torque = 0.0
+        for i, sgn in ((0, -1.0), (1, 1.0)):
+            pm, xs, vs, y, fh, s = x[3 + 6 * i:9 + 6 * i]
+            L, Ld = L0 + sgn * R * al, sgn * R * w
+            f6 = max(0.0, (pm - p0) * G(s))
+            fm = f6 + fh
+            sd = (td.stiffness_n_m * (L - s) + td.damping_n_s_m * Ld - fm) / (mu.damping_n_s_m + td.damping_n_s_m)
+            tension = td.stiffness_n_m * (L - s) + td.damping_n_s_m * (Ld - sd)
+            assert tension > 0, "the test's scenarios keep the cables taut"
+            fc = mu.friction_n + mu.friction_n_per_pa * max(0.0, pm - p0)
+            dx[3 + 6 * i:9 + 6 * i] = [
+                gam / V(s) * (rt * flow(xs if wn else u[i], pm) - pm * dV(s) * sd),  # eq. (3)
+                vs, wn * wn * (u[i] - xs) - 2 * ze * wn * vs,                        # spool
+                (pm - y) / tau,                                                      # sensor
+                mu.friction_stiffness_n_m * sd * (1 - fh / fc * np.sign(sd)) if fc else 0.0,   # Dahl
+                sd]                                                                  # muscle length
+            torque -= sgn * R * tension
+        gl = a.coulomb_friction_nm + (a.stiction_nm - a.coulomb_friction_nm) * math.exp(-(w / a.stribeck_velocity_rad_s) ** 2)
+        zd = w - a.bristle_stiffness_nm_rad * abs(w) * z / gl
+        dx[2] = zd
+        tf = -(a.bristle_stiffness_nm_rad * z + a.bristle_damping_nm_s_rad * zd + a.viscous_friction_nm_s_rad * w)
+        dx[1] = (torque + tf - mgd * math.cos(al)) / J
+        return dx
+    if h is None:
+        # LSODA over each control period (the valve command is held over it): it switches to its
+        # stiff method where the friction states relax fast
+        n = len(u_rows)
+        u_of = lambda t: u_rows[min(n - 1, int(t / dt_ctrl + 1e-9))]   # noqa: E731  zero-order hold
+        sol = solve_ivp(lambda t, y: rhs(y, u_of(t)), (0.0, n * dt_ctrl), np.array(x0, float), method="LSODA",
+                        t_eval=np.arange(n + 1) * dt_ctrl, rtol=1e-8, atol=atol, max_step=dt_ctrl)
+        assert sol.success, sol.message
+        return sol.y.T
+    n_sub = int(round(dt_ctrl / h))
+    x = np.array(x0, float)
+    out = [x.copy()]
+    for u in u_rows:
+        for _ in range(n_sub):
+            k1 = rhs(x, u)
+            k2 = rhs(x + 0.5 * h * k1, u)
+            k3 = rhs(x + 0.5 * h * k2, u)
+            k4 = rhs(x + h * k3, u)
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        out.append(x.copy())
+    return np.array(out)
+
+
+@pytest.mark.parametrize("scenario", ["open-loop-steps", "open-loop-chirp"])
+def test_twin_with_every_component_matches_an_independent_integration(scenario):
+    from pamtwin.run.drivers import OpenLoopDriver
+    from pamtwin.run.scenario import load_scenario
+    seconds = 2.5
+    sc = load_scenario(scenario, [f"params_file={BENCH}"], duration_s=seconds)
+    tw = Twin(BENCH)
+    p_init = [PB.gas.atmospheric_pa + x * 1e5 for x in sc.initial.pressures_bar_gauge]
+    tw.reset(angle_rad=math.radians(sc.initial.angle_deg), pressures_pa=p_init)
+    drv = OpenLoopDriver(sc, tw)
+    dt = PB.sim.control_dt_s
+    n = int(round(seconds / dt))
+    twin_rows, u_played = [[tw.angle_rad, *tw.pressures_pa()]], []
+    y = [5.0, 5.0]
+    for k in range(n):
+        u = drv(k * dt, tw).u_v
+        y = [elements.play(yi, min(10.0, max(0.0, ui)), PB.valve.hysteresis_v) for yi, ui in zip(y, u)]
+        u_played.append(y)
+        tw.step(u)
+        twin_rows.append([tw.angle_rad, *tw.pressures_pa()])
+    twin_rows = np.array(twin_rows)
+    # initial state: the twin's own equilibrium of the attachments (checked in the test above)
+    x0 = [tw_init := math.radians(sc.initial.angle_deg), 0.0, 0.0]
+    tw0 = Twin(BENCH)
+    tw0.reset(angle_rad=tw_init, pressures_pa=p_init)
+    for i in range(2):
+        x0 += [p_init[i], 5.0, 0.0, p_init[i], 0.0, tw0.lengths_m()[i]]
+    ref = _independent(PB, u_played, x0, dt)
+    assert np.ptp(ref[:, 0]) > math.radians(2), "the arm must move for this test to mean anything"
+    assert math.degrees(np.max(np.abs(twin_rows[:, 0] - ref[:, 0]))) < 0.1
+    assert np.max(np.abs(twin_rows[:, 1] - ref[:, 3])) < 1000.0
+    assert np.max(np.abs(twin_rows[:, 2] - ref[:, 9])) < 1000.0
+
+
+def test_bench_kernels_are_the_laws():
+    """The twin's bench kernels against the laws of pamtwin.physics at random states."""
+    tw = Twin(BENCH)
+    ph = tw.physics
+    v, g, mu, td = PB.valve, PB.gas, PB.muscle, PB.tendon
+    rng = np.random.default_rng(11)
+    for u, p in zip(rng.uniform(-1, 11, 500), rng.uniform(0.8 * g.atmospheric_pa, 1.2 * v.supply_pa, 500)):
+        assert ph.flow_bench(u, p) == pytest.approx(valve.valve_flow_leaky(
+            u, p, v.supply_pa, g.atmospheric_pa, v.sonic_conductance_m3_s_pa, v.critical_pressure_ratio,
+            v.leak_conductance_m3_s_pa, g.temperature_k), rel=1e-12, abs=1e-18)
+    lay = ph.layout[0]
+    for _ in range(300):
+        act = [0.0] * (lay.size + 1)
+        s = rng.uniform(0.34, 0.44)
+        path = s + rng.uniform(-1e-3, 3e-3)
+        p = rng.uniform(1.2e5, 7e5)
+        act[0] = ph.content(p, s, 0)
+        act[lay.braid] = rng.uniform(-20, 20)
+        act[lay.length] = s
+        rate = rng.uniform(-0.3, 0.3)
+        pk, sk, sdot, t, fm = ph.muscle_state(act, path, rate, 0)
+        f6 = max(0.0, (p - g.atmospheric_pa) * polyval_asc(mu.force_coeffs, s))
+        sd = tendon.muscle_length_rate(path - s, rate, f6 + act[lay.braid], td.stiffness_n_m, td.damping_n_s_m,
+                                       mu.damping_n_s_m)
+        assert pk == pytest.approx(p, rel=1e-12) and sk == s
+        assert fm == pytest.approx(f6 + act[lay.braid], rel=1e-12, abs=1e-9)
+        assert sdot == pytest.approx(sd, rel=1e-12, abs=1e-15)
+        assert t == pytest.approx(tendon.cable_tension_n(path - s, rate, sd, td.stiffness_n_m, td.damping_n_s_m),
+                                  rel=1e-12, abs=1e-9)
