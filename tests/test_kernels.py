@@ -49,7 +49,8 @@ def _valve_law(p):
     def flow(u, pm):
         u = valve.saturate_voltage(u, 0.0, v.max_voltage_v)
         if v.model == "polynomial":
-            return valve.valve_flow_poly(u, pm, v.phi_coeffs, v.psi_coeffs, 0.0, v.max_voltage_v)
+            return valve.valve_flow_poly(u, pm, v.phi_coeffs, v.psi_coeffs, 0.0, v.max_voltage_v,
+                                         supply_pa=v.supply_pa, exhaust_pa=g.atmospheric_pa)
         return valve.valve_flow_iso(u, pm, v.supply_pa, g.atmospheric_pa, v.sonic_conductance_m3_s_pa,
                                     v.critical_pressure_ratio, g.temperature_k, v.closed_voltage_v,
                                     v.max_voltage_v - v.closed_voltage_v)
@@ -121,6 +122,25 @@ def test_scalar_kernels_match_the_laws(name):
         up = ps
         law = float(valve.iso6358_mass_flow(up, ratio * up, frac * c, b, p.gas.temperature_k))
         assert close(ph.iso_flow(up, ratio * up, frac), law)
+
+
+def test_polynomial_kernel_stops_at_the_ports_like_the_law():
+    """Eq. (5)'s port limits (valve.valve_flow_poly) in the kernel: at, beyond and just inside either port."""
+    tw = _twin("poly-no-tube")
+    ph, p = tw.physics, tw.params
+    p0, ps = p.gas.atmospheric_pa, p.valve.supply_pa
+    flow = _valve_law(p)
+    rng = np.random.default_rng(5)
+    edges = [p0, ps, np.nextafter(p0, 0.0), np.nextafter(p0, ps), np.nextafter(ps, p0), np.nextafter(ps, 2 * ps)]
+    pressures = np.concatenate([edges, rng.uniform(0.5 * p0, p0, 20), rng.uniform(ps, 1.5 * ps, 20)])
+    cut = set()
+    for pr in pressures.tolist():
+        for u in np.concatenate([[0.0, 5.0, 10.0, -1.0, 12.0], rng.uniform(0.0, 10.0, 10)]).tolist():
+            assert close(ph.flow(u, pr), flow(u, pr))
+            eq5 = valve.valve_flow_eq5(valve.saturate_voltage(u, 0.0, 10.0), pr, p.valve.phi_coeffs, p.valve.psi_coeffs)
+            if flow(u, pr) == 0.0 and eq5 != 0.0:
+                cut.add("exhaust" if eq5 < 0.0 else "supply")
+    assert cut == {"exhaust", "supply"}, "both port limits must be exercised"
 
 
 def test_tube_flow_kernel_matches_the_law():

@@ -174,7 +174,7 @@ def test_polynomial_valve_fit_is_closed_at_5V_and_is_the_mean_iso_slope():
     has the mean of the two slopes: psi(p) = (q_iso(10, p) - q_iso(0, p)) / 10."""
     c, b = P.valve.sonic_conductance_m3_s_pa, P.valve.critical_pressure_ratio
     for p in np.linspace(1.3e5, 6.7e5, 10):
-        assert abs(valve_flow_poly(5.0, p, P.valve.phi_coeffs, P.valve.psi_coeffs)) < 1e-12
+        assert abs(valve_flow_poly(5.0, p, P.valve.phi_coeffs, P.valve.psi_coeffs, supply_pa=PS, exhaust_pa=P0)) < 1e-12
         mean_slope = (valve_flow_iso(10.0, p, PS, P0, c, b) - valve_flow_iso(0.0, p, PS, P0, c, b)) / 10.0
         assert polyval_asc(P.valve.psi_coeffs, p) == pytest.approx(mean_slope, rel=0.05)
 

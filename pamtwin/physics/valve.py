@@ -102,7 +102,28 @@ def valve_flow_eq5(u_v, p_pa, phi_coeffs: Sequence[float], psi_coeffs: Sequence[
     return polyval_asc(phi_coeffs, p_pa) + polyval_asc(psi_coeffs, p_pa) * u_v
 
 
-def valve_flow_poly(u_v, p_pa, phi_coeffs: Sequence[float], psi_coeffs: Sequence[float], u_min_v=0.0, u_max_v=10.0):
+def valve_flow_poly(u_v, p_pa, phi_coeffs: Sequence[float], psi_coeffs: Sequence[float], u_min_v=0.0, u_max_v=10.0,
+                    *, supply_pa: float, exhaust_pa: float) -> float:
     """Mass flow through the valve of eq. (5), kg/s: :func:`valve_flow_eq5` at ``u`` saturated to
-    ``[u_min_v, u_max_v]``."""
-    return valve_flow_eq5(saturate_voltage(u_v, u_min_v, u_max_v), p_pa, phi_coeffs, psi_coeffs)
+    ``[u_min_v, u_max_v]``, with no outflow at or below ``exhaust_pa`` and no inflow at or above ``supply_pa``.
+
+    Why the port limits: eq. (5) is a fit over the valve's working range and
+    does not vanish at the ports (the testbed's fit still vents about 12 g/s
+    at atmospheric pressure with the valve at 0 V), so a sustained exhaust
+    command drives the muscle below the exhaust pressure and, in about 0.1 s,
+    to a negative pressure.  The valve is a passive restriction: gas flows
+    from the higher pressure to the lower, so it cannot take the muscle past
+    the port it connects it to.  An outflow (``q < 0``) goes to the exhaust,
+    an inflow (``q > 0``) comes from the supply; beyond a port eq. (5) is cut
+    to 0 in the direction that would push further, and kept in the other.
+    Eq. (5) has no reverse-flow branch (unlike :func:`valve_flow_iso` it is not
+    told which port the spool opens), so the cut is the one statement of the
+    port limit that adds no parameter; between the ports the law is eq. (5)
+    unchanged, which is what the controller's nominal inverse assumes.  An
+    explicit integrator can still step past a port by one step's flow, after
+    which the pressure stays there (or moves back inside).
+    """
+    q = float(valve_flow_eq5(saturate_voltage(u_v, u_min_v, u_max_v), p_pa, phi_coeffs, psi_coeffs))
+    if (q < 0.0 and p_pa <= exhaust_pa) or (q > 0.0 and p_pa >= supply_pa):
+        return 0.0
+    return q

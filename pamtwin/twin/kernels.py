@@ -178,7 +178,11 @@ class PamPhysics:
             pc, sc = self.phi, self.psi
             ph = ((((pc[5] * p + pc[4]) * p + pc[3]) * p + pc[2]) * p + pc[1]) * p + pc[0]
             ps = ((((sc[5] * p + sc[4]) * p + sc[3]) * p + sc[2]) * p + sc[1]) * p + sc[0]
-            return ph + ps * u
+            q = ph + ps * u
+            # valve_flow_poly's port limits: no outflow at or below the exhaust, no inflow at or above the supply
+            if (q < 0.0 and p <= self.p0) or (q > 0.0 and p >= self.ps):
+                return 0.0
+            return q
         x = (u - self.u0) / self.span
         if x > 1.0:
             x = 1.0
