@@ -35,6 +35,7 @@ from pamtwin.run.loop import run_scenario
 from pamtwin.run.scenario import load_scenario
 from pamtwin.twin.kernels import PRESSURE_SOURCE_TAU_S
 
+#: the one parameter set every twin and every reference of this file is built from
 P = load_params()
 P0, PS = P.gas.atmospheric_pa, P.valve.supply_pa
 GAMMA, T = P.gas.gamma, P.gas.temperature_k
@@ -139,7 +140,7 @@ def test_twin_vents_a_muscle_above_supply_like_an_independent_integration():
     valve's equilibrium (brentq of the ISO valve written out here).
     """
     u, p_start, n = (10.0, 7.5), 8.5e5, 200
-    tw = Twin(overrides={**HELD, "sim.integrator": "rk4"})
+    tw = Twin(P, overrides={**HELD, "sim.integrator": "rk4"})
     tw.reset(pressures_pa=[p_start, p_start])
     vols = [volume(s) for s in tw.lengths_m()]
     got = [tw.pressures_pa()]
@@ -155,7 +156,7 @@ def test_twin_vents_a_muscle_above_supply_like_an_independent_integration():
     assert np.all(sol.y[:, -1] - PS < 1e-3 * fall), "the reference must reach the supply within the run"
     assert np.max(np.abs(got - sol.y.T)) < 1e-3 * fall
 
-    tw = Twin(overrides=HELD)       # the default integrator
+    tw = Twin(P, overrides=HELD)       # the default integrator
     tw.reset(pressures_pa=[p_start, p_start])
     for _ in range(n):
         tw.step(list(u))
@@ -189,7 +190,7 @@ def test_polynomial_valve_twin_matches_an_independent_integration():
     1e-9 reference agrees to about 0.003 deg and 15 Pa; a flipped psi vents both muscles at any voltage.
     """
     chirp = lambda t: 5.0 + 0.2 * math.sin(2 * math.pi * (0.3 * t + 0.2 * t * t))  # noqa: E731
-    tw = Twin(overrides={"valve.model": "polynomial", "arm.coulomb_friction_nm": 0.0, "sim.integrator": "rk4"})
+    tw = Twin(P, overrides={"valve.model": "polynomial", "arm.coulomb_friction_nm": 0.0, "sim.integrator": "rk4"})
     tw.reset(angle_rad=0.0, pressures_pa=[3.5e5, 3.5e5])
     n = 3000
     got = [[tw.angle_rad, *tw.pressures_pa()]]
@@ -262,7 +263,7 @@ def test_prescribed_pressure_tracks_its_first_order_source_while_the_arm_moves()
     """
     tau, n, pm, amp, w = PRESSURE_SOURCE_TAU_S, 2000, P0 + 3e5, 1.5e5, 2 * math.pi * 2.0
     cmd = lambda t: np.array([pm + amp * math.sin(w * t), pm - amp * math.sin(w * t)])  # noqa: E731
-    tw = Twin(overrides={"sim.integrator": "rk4"})
+    tw = Twin(P, overrides={"sim.integrator": "rk4"})
     tw.reset(pressures_pa=list(cmd(0.0)))
     got, motion, angles = [tw.pressures_pa()], [], []
     for k in range(n):
@@ -302,7 +303,7 @@ def test_polynomial_valve_sustained_exhaust_rests_at_the_ports(tube):
     pressure (muscle or valve end) passes a port by more than one explicit step's flow.  Eq. (5) alone does
     not vanish at the ports and drove the venting muscle to a negative pressure in 0.1 s."""
     ov = {"valve.model": "polynomial", **TUBES[tube]}
-    tw = Twin(overrides=ov)
+    tw = Twin(P, overrides=ov)
     tw.reset(pressures_pa=[P0 + 3e5, P0 + 3e5])
     delta = one_step_bound(_filled_volume(ov), P.sim.physics_dt_s)
     lo, hi = [], []
@@ -322,7 +323,7 @@ def test_polynomial_valve_twin_takes_prescribed_pressures(tube):
     """Prescribed pressures bypass the valves: 5 bar / 1 bar gauge held from 3 bar (arm held) settle at
     the commands, the fixed point of the first-order source (at the valve end, and in the muscle once the
     tube has equalized)."""
-    tw = Twin(overrides={"valve.model": "polynomial", **TUBES[tube], **HELD})
+    tw = Twin(P, overrides={"valve.model": "polynomial", **TUBES[tube], **HELD})
     tw.reset(pressures_pa=[P0 + 3e5, P0 + 3e5])
     target = [P0 + 5e5, P0 + 1e5]
     for _ in range(1000):
@@ -344,7 +345,7 @@ def test_polynomial_valve_twin_under_the_cascade(name, sets):
     once its start-up transient (0.5 s) is over."""
     sc = load_scenario(name, sets=["params.valve.model=polynomial", *sets], duration_s=1.5)
     rows = []
-    res = run_scenario(sc, None, on_sample=lambda s: rows.append((s["t_s"], s["angle_rad"], s["angle_ref_rad"])))
+    res = run_scenario(sc, None, P, on_sample=lambda s: rows.append((s["t_s"], s["angle_rad"], s["angle_ref_rad"])))
     assert res.status == "complete"
     t, err = np.array([r[0] for r in rows]), np.degrees([r[1] - r[2] for r in rows])
     if name == "tube-10m":
