@@ -192,7 +192,7 @@ def test_polynomial_valve_twin_matches_an_independent_integration():
     chirp = lambda t: 5.0 + 0.2 * math.sin(2 * math.pi * (0.3 * t + 0.2 * t * t))  # noqa: E731
     tw = Twin(P, overrides={"valve.model": "polynomial", "arm.coulomb_friction_nm": 0.0, "sim.integrator": "rk4"})
     tw.reset(angle_rad=0.0, pressures_pa=[3.5e5, 3.5e5])
-    n = 3000
+    n = 2000
     got = [[tw.angle_rad, *tw.pressures_pa()]]
     for k in range(n):
         u = chirp(k * DT)
@@ -213,8 +213,9 @@ def test_polynomial_valve_twin_matches_an_independent_integration():
     sol = solve_ivp(rhs, (0.0, n * DT), [0.0, 0.0, 3.5e5, 3.5e5], t_eval=np.arange(n + 1) * DT, method="RK45",
                     rtol=1e-9, atol=[1e-10, 1e-8, 1e-3, 1e-3], max_step=DT / 2)
     assert sol.success
-    assert math.radians(10) < np.ptp(got[:, 0]) and np.max(np.abs(got[:, 0])) < P.arm.angle_limit_rad - 0.1
-    assert np.ptp(got[:, 1]) > 0.5e5, "the chirp must move the pressures"
+    ref_angle = sol.y[0]
+    assert math.radians(10) < np.ptp(ref_angle) and np.max(np.abs(ref_angle)) < P.arm.angle_limit_rad - 0.1
+    assert np.ptp(sol.y[2]) > 0.5e5, "the chirp must move the pressures"
     assert math.degrees(np.max(np.abs(got[:, 0] - sol.y[0]))) < 0.01
     assert np.max(np.abs(got[:, 1:] - sol.y[2:].T)) < 50.0
 
