@@ -62,7 +62,7 @@ def test_bad_scenario_file(cli, tmp_path):
 
 def test_divergence_names_time_and_keeps_the_log(cli, tmp_path):
     out = tmp_path / "d.mcap"
-    proc = cli("run", "open-loop-steps", "-o", out, "--set", "params.valve.sonic_conductance_m3_s_pa=1e-4")
+    proc = cli("run", "open-loop-steps", "-o", out, "--profile", "ideal", "--set", "params.valve.sonic_conductance_m3_s_pa=1e-4")
     assert proc.returncode == 1
     assert "diverged at t = " in proc.stderr and "Traceback" not in proc.stderr
     log = read_log(out)

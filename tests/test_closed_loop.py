@@ -1,4 +1,8 @@
-"""Closed loop on the twin: sensors only, nominal model separate from the twin's, noise options."""
+"""Closed loop on the twin: sensors only, nominal model separate from the twin's, noise options.
+
+On the ideal profile, whose numbers these checks name; the bench profile's closed loop is measured
+by the claims' scoreboard (tests/test_claims.py).
+"""
 import math
 
 import numpy as np
@@ -7,26 +11,29 @@ import pytest
 from pamtwin import ScenarioError
 from pamtwin.run.closed_loop import nominal_plant
 from pamtwin.run.drivers import ClosedLoopDriver
-from pamtwin.params import load_params
+from pamtwin.params import PROFILES, load_params
 from pamtwin.run.loop import run_scenario, scenario_params
 from pamtwin.run.scenario import load_scenario
 from pamtwin.twin.core import Twin
 
 
+IDEAL = f"params_file={PROFILES['ideal']}"
+
+
 def _run(name, sets=(), duration=1.5):
     rows = []
-    run_scenario(load_scenario(name, sets, duration_s=duration), None, progress=False, on_sample=rows.append)
+    run_scenario(load_scenario(name, [IDEAL, *sets], duration_s=duration), None, progress=False, on_sample=rows.append)
     return rows
 
 
 def test_nominal_model_is_separate_from_the_twin():
-    p = load_params()
+    p = load_params(PROFILES["ideal"])
     nom = nominal_plant(p, payload_kg=2.0)
     a = p.arm
     assert nom.inertia_kg_m2 == pytest.approx(a.arm_inertia_kg_m2 + 0.5 * a.pulley_mass_kg * a.pulley_radius_m ** 2
                                               + 2.0 * a.payload_distance_m ** 2)
     assert nom.valve_psi_coeffs == p.valve.psi_coeffs   # the controller inverts the polynomial valve
-    sc = load_scenario("square-4bar", ["controller.nominal.arm.arm_inertia_kg_m2=0.1"])
+    sc = load_scenario("square-4bar", [IDEAL, "controller.nominal.arm.arm_inertia_kg_m2=0.1"])
     params = scenario_params(sc)
     tw = Twin(params)
     drv = ClosedLoopDriver(sc, tw, params)
@@ -51,7 +58,7 @@ def test_sensor_noise_is_seeded_and_quantization_applies():
     b = _run("square-4bar", sets + ["controller.noise.seed=1"], duration=0.6)
     c = _run("square-4bar", sets + ["controller.noise.seed=2"], duration=0.6)
     assert a == b and a != c
-    sc = load_scenario("square-4bar", ["controller.noise.encoder_counts_per_rev=4096"])
+    sc = load_scenario("square-4bar", [IDEAL, "controller.noise.encoder_counts_per_rev=4096"])
     params = scenario_params(sc)
     tw = Twin(params)
     tw.reset(angle_rad=0.01234, pressures_pa=[4e5, 4e5])
@@ -64,7 +71,7 @@ def test_sensor_noise_is_seeded_and_quantization_applies():
 
 
 def test_pressure_sensor_at_the_valve_end_reads_the_tube_node():
-    sc = load_scenario("tube-10m")
+    sc = load_scenario("tube-10m", [IDEAL])
     params = scenario_params(sc)
     tw = Twin(params)
     tw.reset(pressures_pa=[3e5, 3e5])
@@ -78,13 +85,13 @@ def test_pressure_sensor_at_the_valve_end_reads_the_tube_node():
 
 def test_controller_errors_are_one_line():
     with pytest.raises(ScenarioError, match=r"controller.type = 'mpc': must be one of"):
-        run_scenario(load_scenario("square-4bar", ["controller.type=mpc"], duration_s=0.1), None)
+        run_scenario(load_scenario("square-4bar", [IDEAL, "controller.type=mpc"], duration_s=0.1), None)
     with pytest.raises(ScenarioError, match=r"controller.gpc_horizn: unknown key; did you mean 'gpc_horizon'"):
-        run_scenario(load_scenario("square-4bar", ["controller.gpc_horizn=10"], duration_s=0.1), None)
+        run_scenario(load_scenario("square-4bar", [IDEAL, "controller.gpc_horizn=10"], duration_s=0.1), None)
 
 
 def _nominal_inertia():
-    return nominal_plant(load_params(), payload_kg=2.0).inertia_kg_m2
+    return nominal_plant(load_params(PROFILES["ideal"]), payload_kg=2.0).inertia_kg_m2
 
 
 def _square(sets=(), tmp=None):
@@ -95,7 +102,7 @@ def _square(sets=(), tmp=None):
 
 def test_square_4bar_rests_without_chatter_and_keeps_pressures_in_range():
     rows, t = _square()
-    p = load_params()
+    p = load_params(PROFILES["ideal"])
     u = np.array([[r["u1_v"], r["u2_v"]] for r in rows])
     pr = np.array([[r["p1_pa"], r["p2_pa"]] for r in rows])
     rest = (t > 1.5) & (t < 4.0)     # settled on +10 deg, before the preview of the next step
@@ -110,13 +117,13 @@ def test_square_4bar_rests_without_chatter_and_keeps_pressures_in_range():
 
 @pytest.mark.parametrize("label,sets", [
     ("force law +20 %", ["controller.nominal.muscle.force_coeffs=[{}]".format(
-        ", ".join(repr(1.2 * c) for c in load_params().muscle.force_coeffs))]),
+        ", ".join(repr(1.2 * c) for c in load_params(PROFILES["ideal"]).muscle.force_coeffs))]),
     ("force law -20 %", ["controller.nominal.muscle.force_coeffs=[{}]".format(
-        ", ".join(repr(0.8 * c) for c in load_params().muscle.force_coeffs))]),
+        ", ".join(repr(0.8 * c) for c in load_params(PROFILES["ideal"]).muscle.force_coeffs))]),
     ("volume law +20 %", ["controller.nominal.muscle.volume_coeffs=[{}]".format(
-        ", ".join(repr(1.2 * c) for c in load_params().muscle.volume_coeffs))]),
+        ", ".join(repr(1.2 * c) for c in load_params(PROFILES["ideal"]).muscle.volume_coeffs))]),
     ("volume law -20 %", ["controller.nominal.muscle.volume_coeffs=[{}]".format(
-        ", ".join(repr(0.8 * c) for c in load_params().muscle.volume_coeffs))]),
+        ", ".join(repr(0.8 * c) for c in load_params(PROFILES["ideal"]).muscle.volume_coeffs))]),
     # the computed torque's whole moving inertia I (arm, pulley, 2 kg design load) 20 % off
     ("inertia +20 %", [f"controller.nominal_payload_kg={2.0 + 0.2 * _nominal_inertia() / 0.35 ** 2}"]),
     ("inertia -20 %", [f"controller.nominal_payload_kg={2.0 - 0.2 * _nominal_inertia() / 0.35 ** 2}"]),

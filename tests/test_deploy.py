@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 from pamtwin.cli import main
+from pamtwin.params import load_params
 
 RTOL = 1e-9
 MODES = {"free": 0, "shifted_mean": 1, "torque_saturated": 2}
@@ -283,7 +284,8 @@ def test_every_number_is_the_python_design(doc, twin_controller):
     assert doc["pressure_loop"]["feedforward"] is True
     assert v("rate_filter", "a") == 1.0 - math.exp(-2.0 * math.pi * 50.0 * 1e-3) == c.rate_filter.a
     assert v("computed_torque", "inertia_kg_m2") == n.inertia_kg_m2
-    assert v("computed_torque", "mass_kg") == n.mass_kg == 0.8 + 5.3 + 2.0
+    arm = load_params().arm
+    assert v("computed_torque", "mass_kg") == n.mass_kg == arm.arm_mass_kg + arm.pulley_mass_kg + 2.0
     assert v("computed_torque", "com_distance_m") == n.com_distance_m
     assert v("computed_torque", "gravity_m_s2") == n.gravity_m_s2 == 9.81
     assert v("geometry", "pulley_radius_m") == n.pulley_radius_m == 0.06

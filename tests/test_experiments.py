@@ -1,8 +1,10 @@
-"""The paper's Section IV experiments on the twin: metrics from the logs against the bands the report claims.
+"""The paper's Section IV experiments on the ideal twin: metrics from the logs against its documented bands.
 
-Each band is the one `docs/experiments.md` states for the twin (the paper's
-target where the twin meets it, the twin's own documented band where it does
-not).  Every scenario is run once, to an MCAP log, and measured from the log.
+Each band is the one `docs/experiments.md` states for the ideal profile
+(`--profile ideal`: the paper's target where the ideal twin meets it, its own
+documented band where it does not); the bench profile's scoreboard is
+tests/test_claims.py's.  Every scenario is run once, to an MCAP log, and
+measured from the log.
 """
 import math
 
@@ -10,6 +12,7 @@ import numpy as np
 import pytest
 
 from pamtwin.log import read_log
+from pamtwin.params import PROFILES
 from pamtwin.analysis.metrics import log_metrics
 from pamtwin.run.loop import run_scenario
 from pamtwin.run.scenario import bundled, load_scenario
@@ -24,7 +27,7 @@ def logs(tmp_path_factory):
     d = tmp_path_factory.mktemp("experiments")
     for name in EXPERIMENTS:
         path = d / f"{name}.mcap"
-        run_scenario(load_scenario(name), path, progress=False)
+        run_scenario(load_scenario(name), path, params=str(PROFILES["ideal"]), progress=False)
         out[name] = read_log(path)
     return out
 
@@ -83,7 +86,8 @@ def test_tube_degrades_tracking_but_stays_stable(logs):
     from pamtwin.analysis.metrics import MetricSettings, compute
     from pamtwin.analysis.report import TRACKING_START_S
     rows = []
-    run_scenario(load_scenario("tube-10m", ["params.line.tube_length_m=0"]), None, progress=False,
+    run_scenario(load_scenario("tube-10m", ["params.line.tube_length_m=0"]), None, params=str(PROFILES["ideal"]),
+                 progress=False,
                  on_sample=rows.append)
     free = compute([r["t_s"] for r in rows], np.degrees([r["angle_ref_rad"] for r in rows]),
                    np.degrees([r["angle_rad"] for r in rows]), MetricSettings(t_start_s=TRACKING_START_S))

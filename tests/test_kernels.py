@@ -13,11 +13,12 @@ import numpy as np
 import pytest
 
 from pamtwin import Twin, load_params
+from pamtwin.params import PROFILES
 from pamtwin.physics import gas, line, mechanics, muscle, valve
 from pamtwin.run.closed_loop import nominal_plant
 from pamtwin.twin.kernels import PRESSURE_SOURCE_TAU_S, ForeignDataError
 
-P = load_params()
+P = load_params(PROFILES["ideal"])   # the laws of the ideal twin (the bench's: test_bench_physics.py)
 N = 300
 REL = 1e-12
 TINY = 1e-300      # only so that exact zeros of either sign compare equal
@@ -39,7 +40,7 @@ def close(a, b):
 
 
 def _twin(name):
-    return Twin(overrides=CONFIGS[name])
+    return Twin(P, overrides=CONFIGS[name])
 
 
 def _valve_law(p):
@@ -280,7 +281,7 @@ def test_twin_readouts_match_the_laws(name):
 
 def test_twin_and_nominal_plant_lump_the_arm_with_the_mechanics_law():
     a = P.arm
-    tw = Twin()
+    tw = Twin(P)
     arm = mujoco.mj_name2id(tw.model, mujoco.mjtObj.mjOBJ_BODY, "arm")
     lump = mechanics.lumped_arm(a.arm_mass_kg, a.arm_com_m, a.arm_inertia_kg_m2, a.pulley_mass_kg, a.pulley_radius_m)
     assert close(float(tw.model.body_mass[arm]), lump.mass_kg)
@@ -297,7 +298,7 @@ def test_lumped_inertia_is_what_mujoco_composes():
     """The hinge inertia of arm + pulley + a 2 kg payload (MuJoCo's mass matrix) is the lumped law's,
     plus the payload sphere's own inertia."""
     a = P.arm
-    tw = Twin()
+    tw = Twin(P)
     tw.set_payload(2.0)
     mujoco.mj_forward(tw.model, tw.data)
     full = np.zeros((tw.model.nv, tw.model.nv))
@@ -314,7 +315,7 @@ def test_lumped_inertia_is_what_mujoco_composes():
 
 def test_a_foreign_mjdata_on_the_twin_model_is_refused():
     """The force goes through the model's biasprm: the physics evaluates only its twin's own MjData."""
-    tw = Twin()
+    tw = Twin(P)
     tw.reset(pressures_pa=[3e5, 3e5])
     other = mujoco.MjData(tw.model)
     with pytest.raises(ForeignDataError, match="MjData other than the twin's own"):
@@ -338,7 +339,7 @@ def test_two_twins_in_two_threads_give_the_sequential_results():
     The twins are built first: a compile removes the process-global hooks for its duration
     (pamtwin.twin.callbacks.compile_spec), so no twin may be built while another steps.
     """
-    twins = {"a": Twin(), "b": Twin()}
+    twins = {"a": Twin(P), "b": Twin(P)}
     scales = {"a": 2.0, "b": 3.5}
     seq: dict = {}
     for key, tw in twins.items():

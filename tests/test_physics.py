@@ -8,15 +8,16 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from pamtwin import Twin, load_params
+from pamtwin.params import PROFILES
 from pamtwin.physics import iso6358_mass_flow, polyval_asc, pressure_rate, valve_flow_iso, valve_flow_poly
 
-P = load_params()
+P = load_params(PROFILES["ideal"])   # the laws of the ideal twin (the bench's: test_bench_physics.py)
 P0, PS = P.gas.atmospheric_pa, P.valve.supply_pa
 
 
 def test_closed_valves_conserve_gas_and_polytropic_invariant():
     """Valves at 5 V, arm swinging between its gas springs for 10 s."""
-    tw = Twin()
+    tw = Twin(P)
     tw.reset(angle_rad=0.1, velocity_rad_s=2.0, pressures_pa=[3e5, 5e5])
     m0 = tw.gas_mass_kg()
     vol = lambda s: polyval_asc(P.muscle.volume_coeffs, s)  # noqa: E731
@@ -33,7 +34,7 @@ def test_closed_valves_conserve_gas_and_polytropic_invariant():
 
 def test_isothermal_limit_conserves_ideal_gas_mass():
     """With gamma = 1 the conserved quantity is the ideal-gas mass pV/(rT) of eq. (2)."""
-    tw = Twin(overrides={"gas.gamma": 1.0})
+    tw = Twin(P, overrides={"gas.gamma": 1.0})
     tw.reset(angle_rad=-0.1, velocity_rad_s=-1.5, pressures_pa=[4e5, 2.5e5])
     rt = P.gas.gas_constant_j_kg_k * P.gas.temperature_k
     mass = lambda: [p * polyval_asc(P.muscle.volume_coeffs, s) / rt for p, s in zip(tw.pressures_pa(), tw.lengths_m())]  # noqa
@@ -58,7 +59,7 @@ def _torque(alpha, p1, p2, p=P):
 
 @pytest.mark.parametrize("p1,p2,payload", [(4e5, 4e5, 0.0), (4.6e5, 3.4e5, 0.0), (3e5, 3.6e5, 2.0)])
 def test_constant_pressures_settle_at_independent_torque_balance(p1, p2, payload):
-    tw = Twin(overrides={"arm.coulomb_friction_nm": 0.0, "arm.viscous_friction_nm_s_rad": 1.0,
+    tw = Twin(P, overrides={"arm.coulomb_friction_nm": 0.0, "arm.viscous_friction_nm_s_rad": 1.0,
                          "arm.payload_kg": payload})
     tw.reset(angle_rad=0.0, pressures_pa=[p1, p2])
     for _ in range(12000):   # 12 s: the heavy pulley rings for a while before it rests
@@ -77,7 +78,7 @@ def _twin_chirp(dt_s=None, seconds=5.0):
     ov = {"arm.coulomb_friction_nm": 0.0}
     if dt_s:
         ov["sim.physics_dt_s"] = dt_s
-    tw = Twin(overrides=ov)
+    tw = Twin(P, overrides=ov)
     tw.reset(angle_rad=0.0, pressures_pa=[3.5e5, 3.5e5])
     n = int(round(seconds / P.sim.control_dt_s))
     out = np.zeros((n + 1, 3))
@@ -146,7 +147,7 @@ def test_pressures_stay_between_atmosphere_and_supply(u1, u2, angle, p1, p2):
     1e-8 m under the muscle and gravity torques, which moves the pressure by
     ~1e-4 Pa; the tolerance of 1 Pa covers that and nothing else.
     """
-    tw = Twin(overrides={"arm.arm_inertia_kg_m2": 1e7, "arm.viscous_friction_nm_s_rad": 1e7})
+    tw = Twin(P, overrides={"arm.arm_inertia_kg_m2": 1e7, "arm.viscous_friction_nm_s_rad": 1e7})
     tw.reset(angle_rad=angle, pressures_pa=[p1, p2])
     for _ in range(150):
         tw.step([u1, u2])

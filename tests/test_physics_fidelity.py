@@ -30,13 +30,14 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from pamtwin import Twin, load_params
+from pamtwin.params import PROFILES
 from pamtwin.physics import gas, muscle, valve
 from pamtwin.run.loop import run_scenario
 from pamtwin.run.scenario import load_scenario
 from pamtwin.twin.kernels import PRESSURE_SOURCE_TAU_S
 
 #: the one parameter set every twin and every reference of this file is built from
-P = load_params()
+P = load_params(PROFILES["ideal"])   # the laws of the ideal twin (the bench's: test_bench_physics.py)
 P0, PS = P.gas.atmospheric_pa, P.valve.supply_pa
 GAMMA, T = P.gas.gamma, P.gas.temperature_k
 RT = P.gas.gas_constant_j_kg_k * T

@@ -10,6 +10,8 @@ the ratio of the logged run to the same run unlogged.  Then the
 cascade: H-infinity and GPC synthesis times, the controller's cost per 1 kHz
 step (measured around the controller's step inside the closed-loop run), and the closed-loop
 ``square-4bar`` run with its ratio to bare stepping, unlogged and logged.
+Last, the two parameter profiles (``ideal``, ``bench``) side by side, per
+simulated second.
 """
 from __future__ import annotations
 
@@ -125,6 +127,70 @@ def measure_controller(seconds: float = 8.4) -> dict:
             "ratio_closed_loop_to_bare": per_phys / bare}
 
 
+def measure_profiles(seconds: float = 10.0) -> dict:
+    """Per simulated second and per physics step: bare MuJoCo, ``Twin.step`` and the closed loop, per profile.
+
+    The profiles differ in their physics step (the bench's is chosen by
+    measurement, docs/experiments.md), so the fair figure between them is the
+    cost per simulated second; each profile's ratio to bare stepping is taken
+    against bare stepping of its own model at its own step.
+    """
+    import pamtwin.twin.callbacks as callbacks
+    from pamtwin.params import PROFILES
+    from pamtwin.run.loop import run_scenario
+    from pamtwin.run.scenario import load_scenario
+    from pamtwin.twin.core import Twin
+
+    out = {}
+    for name, path in PROFILES.items():
+        tw = Twin(path)
+        m, d = tw.model, tw.data
+        n_ctrl = int(round(seconds / tw.control_dt_s))
+
+        def loop_twin():
+            tw.reset(pressures_pa=[3e5, 3e5])
+            t0 = time.perf_counter()
+            for k in range(n_ctrl):
+                tw.step([5.2, 4.8] if (k // 250) % 2 else [4.8, 5.2])
+            return (time.perf_counter() - t0) / seconds
+
+        def loop_bare():
+            mujoco.mj_resetData(m, d)
+            d.ctrl[:] = 5.0
+            steps = n_ctrl * tw.substeps
+            t0 = time.perf_counter()
+            mujoco.mj_step(m, d, steps)
+            return (time.perf_counter() - t0) / seconds
+        twin_s = _best(loop_twin)
+        callbacks.unregister(m)
+        bare_s = _best(loop_bare)
+        tw.close()
+        sc = load_scenario("square-4bar", duration_s=min(seconds, 8.4))
+        res = min((run_scenario(sc, None, params=str(path), progress=False) for _ in range(2)), key=lambda r: r.wall_s)
+        closed_s = res.wall_s / (res.samples * tw.control_dt_s)
+        out[name] = {"physics_dt_s": float(m.opt.timestep), "bare_s_per_sim_s": bare_s, "twin_s_per_sim_s": twin_s,
+                     "closed_loop_s_per_sim_s": closed_s, "ratio_twin_to_bare": twin_s / bare_s,
+                     "ratio_closed_loop_to_bare": closed_s / bare_s}
+    b, i = out["bench"], out["ideal"]
+    out["ratio_bench_to_ideal_twin"] = b["twin_s_per_sim_s"] / i["twin_s_per_sim_s"]
+    out["ratio_bench_to_ideal_closed_loop"] = b["closed_loop_s_per_sim_s"] / i["closed_loop_s_per_sim_s"]
+    return out
+
+
+def report_profiles(pr: dict) -> str:
+    lines = ["profiles (cost per simulated second; x bare = against bare mj_step of the same model at its own step):",
+             f"  {'':8s} {'step':>8s} {'bare':>10s} {'Twin.step':>18s} {'closed loop square-4bar':>26s}"]
+    for name in ("ideal", "bench"):
+        r = pr[name]
+        lines.append(f"  {name:8s} {r['physics_dt_s'] * 1e3:6.2f}ms {r['bare_s_per_sim_s'] * 1e3:8.2f}ms "
+                     f"{r['twin_s_per_sim_s'] * 1e3:9.2f}ms {r['ratio_twin_to_bare']:5.2f}x "
+                     f"{r['closed_loop_s_per_sim_s'] * 1e3:13.2f}ms {r['ratio_closed_loop_to_bare']:5.2f}x "
+                     f"({1.0 / r['closed_loop_s_per_sim_s']:.1f}x real time)")
+    lines.append(f"  bench / ideal: Twin.step {pr['ratio_bench_to_ideal_twin']:.2f}x, closed loop "
+                 f"{pr['ratio_bench_to_ideal_closed_loop']:.2f}x (target <= 1.5x)")
+    return "\n".join(lines)
+
+
 def report_controller(c: dict) -> str:
     return "\n".join([
         "cascade controller (square-4bar, GPC N = 300 with preview):",
@@ -169,9 +235,11 @@ def main(args) -> int:
         raise ScenarioError(f"--seconds = {seconds!r}: must be simulated seconds in [{lo:g}, {hi:g}]")
     r = measure(seconds)
     c = measure_controller()
+    pr = measure_profiles(seconds)
     if getattr(args, "json", False):
-        print(json.dumps({"twin": r, "controller": c}, indent=2))
+        print(json.dumps({"twin": r, "controller": c, "profiles": pr}, indent=2))
     else:
         print(report(r))
         print(report_controller(c))
+        print(report_profiles(pr))
     return 0

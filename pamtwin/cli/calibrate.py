@@ -58,7 +58,14 @@ def _cmd_calibrate(args) -> int:
                                                    lambda k, c: bar.update(k, f"cost {c:.3g}"), sets)
     result = {"base": str(base), "fitted": values, "evaluations": n, "cost": cost,
               "claims_held": sum(s.holds for s in scores), "claims": [s.__dict__ for s in scores], "sets": sets}
-    section = [f"Parameters: `{base.name}`" + (f", scenario settings {', '.join(f'`{x}`' for x in sets)}" if sets else "")
+    rel = base.resolve()
+    try:
+        from pamtwin.params import MODELS_DIR
+        shown = "models/" + str(rel.relative_to(pathlib.Path(MODELS_DIR).resolve()))
+    except ValueError:
+        shown = str(base)
+    tag = json.dumps({"params": shown, "sets": sets, "fitted": bool(values)})
+    section = [f"<!-- calibrate: {tag} -->", f"Parameters: `{base.name}`" + (f", scenario settings {', '.join(f'`{x}`' for x in sets)}" if sets else "")
                + (f"; calibrated ({n} evaluations, cost {cost:.3g}): "
                   + ", ".join(f"`{k}` = {v:.4g}" for k, v in values.items()) if values else "") + ".", "",
                claims.scoreboard_markdown(scores)]
