@@ -33,13 +33,36 @@ Groups: ``force`` (scale on ``muscle.force_coeffs``), ``force_poly`` (static
 only), ``volume`` (scale on ``muscle.volume_coeffs``), ``valve``
 (``valve.sonic_conductance_m3_s_pa`` and ``valve.critical_pressure_ratio``),
 ``friction`` (``arm.viscous_friction_nm_s_rad``, ``arm.coulomb_friction_nm``),
-``inertia`` (``arm.arm_inertia_kg_m2``), ``gamma`` (``gas.gamma``); or any
-numeric dotted parameter name.
+``inertia`` (``arm.arm_inertia_kg_m2``), ``gamma`` (``gas.gamma``); the
+optional non-idealities: ``hysteresis`` (the braid's Dahl friction
+``muscle.friction_n``, ``muscle.friction_n_per_pa``,
+``muscle.friction_stiffness_n_m``), ``damping`` (``muscle.damping_n_s_m``),
+``joint`` (the LuGre joint: ``arm.coulomb_friction_nm``, ``arm.stiction_nm``,
+``arm.stribeck_velocity_rad_s``, ``arm.bristle_stiffness_nm_rad``,
+``arm.bristle_damping_nm_s_rad``, ``arm.viscous_friction_nm_s_rad``; the base
+must have ``arm.friction_model: lugre``), ``tendon`` (``tendon.stiffness_n_m``,
+``tendon.damping_n_s_m``), ``offset`` (every muscle's
+``muscles.NAME.length_offset_m``); or any numeric dotted parameter name.
+
+Bounds: a parameter whose base file states a plausible range (``{value,
+range: [lo, hi]}``, :func:`stated_ranges`) is searched within it (the fitted
+file keeps the range).  Otherwise within the 0.05-20 scale box (tighter for
+``valve.critical_pressure_ratio``, ``gas.gamma``, the inertia) and within the
+field's own validation bounds.  A base of 0 cannot be scaled: it is searched
+over its bounds' width (``value = unit (theta - 1)``), which needs finite
+bounds (a range).
 
 Uncertainty: ``cov = s^2 (J^T J)^-1`` with ``s^2 = sum(r^2) / (m - n)``, at
-the solution, in scale-factor space, times the base value.  Samples 1 ms
-apart are not independent, so these are lower bounds on the real
-uncertainty (they assume white residuals).
+the solution, in scale-factor space, times the base value (or the unit of a
+zero base).  Samples 1 ms apart are not independent, so these are lower
+bounds on the real uncertainty (they assume white residuals); a parameter at
+its bound (``at_bound``) has no meaningful one.
+
+Held out: ``holdout=True`` (``pamtwin fit --holdout``) replays the whole
+recording from its first sample with the fitted parameters and scores the
+samples outside the fitted slice (``--start``/``--duration``), and, for
+comparison, those inside it; ``pamtwin replay --window START:END`` scores any
+replay over a window of the recording.
 
 The output is a parameter file the twin loads as it is: the base file's
 YAML with the fitted leaves replaced by ``{value, unit, source: "fit to
@@ -61,14 +84,14 @@ from scipy.optimize import least_squares
 
 from pamtwin.analysis.compare import Comparison, compare_signals, fit_percent
 from pamtwin.analysis.modes import FIT_MODES
-from pamtwin.analysis.replay import (mode_check, on_recording_times, prepare, replay_params, scenario_overrides,
-                                     simulate)
+from pamtwin.analysis.replay import (mode_check, on_recording_times, prepare, replay, replay_params,
+                                     scenario_overrides, simulate)
 from pamtwin.config import load_yaml, nearest, set_dotted
 from pamtwin.errors import ParameterError, PamtwinError, SimulationDiverged
 from pamtwin.log import RunLog, finite_signal, read_log
 from pamtwin.log.csvio import read_table
 from pamtwin.outputs import atomic_output, save_figure
-from pamtwin.params import DEFAULT_PARAMS, TestbedParams, load_params, with_overrides
+from pamtwin.params import DEFAULT_PARAMS, MuscleEntry, TestbedParams, load_params, params_from_dict, with_overrides
 from pamtwin.physics.muscle import force_gain_m2
 
 GROUPS: dict[str, tuple[str, ...]] = {
@@ -78,6 +101,19 @@ GROUPS: dict[str, tuple[str, ...]] = {
     "friction": ("arm.viscous_friction_nm_s_rad", "arm.coulomb_friction_nm"),
     "inertia": ("arm.arm_inertia_kg_m2",),
     "gamma": ("gas.gamma",),
+    # the optional non-idealities (pamtwin.physics.friction, pamtwin.physics.tendon)
+    "hysteresis": ("muscle.friction_n", "muscle.friction_n_per_pa", "muscle.friction_stiffness_n_m"),
+    "damping": ("muscle.damping_n_s_m",),
+    "joint": ("arm.coulomb_friction_nm", "arm.stiction_nm", "arm.stribeck_velocity_rad_s",
+              "arm.bristle_stiffness_nm_rad", "arm.bristle_damping_nm_s_rad", "arm.viscous_friction_nm_s_rad"),
+    "tendon": ("tendon.stiffness_n_m", "tendon.damping_n_s_m"),
+    # each muscle's length offset (``*``: every entry of the base's ``muscles``): the angle's zero and the
+    # pretension, for a recording whose encoder zero is not the twin's
+    "offset": ("muscles.*.length_offset_m",),
+}
+#: groups whose parameters act only with a setting of the base file: (dotted setting, value, why)
+REQUIRES: dict[str, tuple[str, str, str]] = {
+    "joint": ("arm.friction_model", "lugre", "the LuGre joint friction's parameters"),
 }
 STATIC_GROUPS = ("force", "force_poly")
 MAX_SAMPLES_PER_SIGNAL = 4000
@@ -93,6 +129,9 @@ class _FitResult:
 
     def to_json(self) -> dict:
         out = {k: getattr(self, k) for k in self.JSON_KEYS}
+        held = getattr(self, "holdout", None)
+        if held is not None:
+            out["holdout"] = {k: v for k, v in held.items() if k != "replay"}
         for k in ("plots", "output"):
             if getattr(self, k) is not None:
                 out[k] = getattr(self, k)
@@ -124,6 +163,7 @@ class DynamicFit(_FitResult):
     replay_after: dict = dataclasses.field(repr=False)             # the fitted twin on the recording's times
     plots: list[str] | None = None
     output: str | None = None
+    holdout: dict | None = None   # with holdout=True: the whole recording's replay scored outside the slice
     kind: ClassVar[str] = "dynamic"
     JSON_KEYS: ClassVar[tuple[str, ...]] = (
         "input", "kind", "mode", "scenario_overrides", "samples", "residuals", "signals_fitted", "parameters",
@@ -187,7 +227,18 @@ def expand_groups(spec: str | Sequence[str], base_dict: dict, static: bool = Fal
         if static and it not in STATIC_GROUPS:
             raise FitError(f"--fit {it}: a static force map can only fit force (a scale) or force_poly")
         if it in GROUPS:
-            names.extend(GROUPS[it])
+            if it in REQUIRES:
+                key, want, what = REQUIRES[it]
+                have = _get(base_dict, key)
+                if have != want:
+                    raise FitError(f"--fit {it}: fits {what}, which act only with {key} = {want}; the base has "
+                                   f"{key} = {have} (set it in the base file, or --set {key}={want})")
+            for n in GROUPS[it]:
+                if ".*." in n:
+                    head, tail = n.split(".*.")
+                    names.extend(f"{head}.{k}.{tail}" for k in base_dict[head])
+                else:
+                    names.append(n)
             continue
         try:
             v = _get(base_dict, it)
@@ -220,6 +271,135 @@ def _scaled(base, s: float):
     return [float(x) * s for x in base] if isinstance(base, (list, tuple)) else float(base) * s
 
 
+def stated_ranges(path=None) -> dict[str, tuple[float, float]]:
+    """The plausible ranges a parameter file states beside its values (``{value, range: [lo, hi]}``),
+    by dotted name (default file: ``models/testbed.yaml``)."""
+    raw = load_yaml(path or DEFAULT_PARAMS, ParameterError)
+    out: dict[str, tuple[float, float]] = {}
+
+    def walk(node, prefix):
+        if not isinstance(node, dict):
+            return
+        if "value" in node:
+            if "range" in node:
+                lo, hi = node["range"]
+                out[prefix] = (float(lo), float(hi))
+            return
+        for k, v in node.items():
+            walk(v, f"{prefix}.{k}" if prefix else str(k))
+    walk(raw, "")
+    return out
+
+
+def _field_of(name: str):
+    """The dataclass and field name of a dotted parameter (``sec.key`` or ``muscles.NAME.key``), or None."""
+    parts = name.split(".")
+    if len(parts) == 3 and parts[0] == "muscles":
+        return MuscleEntry, parts[2]
+    cls = typing.get_type_hints(TestbedParams).get(parts[0]) if len(parts) == 2 else None
+    return (cls, parts[1]) if cls is not None and dataclasses.is_dataclass(cls) else None
+
+
+def _with(base: TestbedParams, values: Mapping[str, Any]) -> TestbedParams:
+    """``with_overrides``, the per-muscle entries (``muscles.NAME.key``) set in the plain tree directly."""
+    tree = base.to_dict()
+    rest = {}
+    for k, v in values.items():
+        parts = k.split(".")
+        if len(parts) == 3 and parts[0] == "muscles":
+            tree["muscles"][parts[1]][parts[2]] = v
+        else:
+            rest[k] = v
+    return params_from_dict(tree, rest)
+
+
+def _field_limits(name: str) -> tuple[float, float]:
+    """The validation bounds of a dotted parameter (its dataclass field's ``lo``/``hi``), -inf/inf where none;
+    an open lower bound is moved up by a relative 1e-9 (or 1e-12 at 0) so that it is allowed."""
+    f = _field_of(name)
+    if f is None:
+        return -math.inf, math.inf
+    for g in dataclasses.fields(f[0]):
+        if g.name == f[1]:
+            lo, hi = g.metadata.get("lo"), g.metadata.get("hi")
+            lo = -math.inf if lo is None else float(lo)
+            if g.metadata.get("lo_open") and math.isfinite(lo):
+                lo = lo + (abs(lo) * 1e-9 if lo else 1e-12)
+            return lo, math.inf if hi is None else float(hi)
+    return -math.inf, math.inf
+
+
+@dataclasses.dataclass(frozen=True)
+class FitParameter:
+    """One fitted parameter: ``value = base + unit (theta - 1)``, theta starting at 1.
+
+    ``unit`` is the base value (so theta is the scale factor on it, as it always was) unless the base
+    is 0; then it is the width of the parameter's bounds, and theta - 1 the fraction of it.  ``lo``/``hi``
+    bound theta: the base file's stated range where it has one, else the field's validation bounds
+    within the scale box of :func:`_bounds`.
+    """
+    name: str
+    base: Any
+    unit: float
+    lo: float
+    hi: float
+    bounded_by: str            # "range" (the base file's), "field" (validation) or "scale" (the 0.05-20 box)
+    value_bounds: tuple[float, float] | None
+
+    @property
+    def scaled(self) -> bool:
+        return isinstance(self.base, (list, tuple)) or self.base != 0
+
+    def value(self, theta: float):
+        if isinstance(self.base, (list, tuple)):
+            return _scaled(self.base, theta)
+        b = float(self.base)
+        v = b * theta if self.unit == b else b + self.unit * (theta - 1.0)
+        if self.value_bounds is not None:   # theta's bound, mapped back, may be 1 ulp outside
+            v = min(max(v, self.value_bounds[0]), self.value_bounds[1])
+        return v
+
+    def std(self, sd_theta: float):
+        if isinstance(self.base, (list, tuple)):
+            return _scaled([abs(float(x)) for x in self.base], sd_theta)
+        return abs(self.unit) * sd_theta
+
+
+def fit_parameter(name: str, base, pdict: dict, ranges: Mapping[str, tuple[float, float]] | None = None) -> FitParameter:
+    """The parameterization and bounds of one fitted parameter (see :class:`FitParameter`)."""
+    if isinstance(base, (list, tuple)):
+        lo, hi = _bounds(name, base, pdict)
+        return FitParameter(name, base, 1.0, lo, hi, "scale", None)
+    b = float(base)
+    rng = (ranges or {}).get(name)
+    if rng is not None:
+        vlo, vhi = rng
+        how = "range"
+    else:
+        flo, fhi = _field_limits(name)
+        if b > 0:   # the scale box of _bounds, within the field's bounds (the box's own numbers where inside)
+            slo, shi = _bounds(name, b, pdict)
+            tlo = slo if b * slo >= flo else flo / b
+            thi = shi if b * shi <= fhi else fhi / b
+            how = "scale" if (tlo, thi) == (slo, shi) else "field"
+            return FitParameter(name, b, b, tlo, thi, how, (max(b * slo, flo), min(b * shi, fhi)))
+        if b < 0:
+            slo, shi = _bounds(name, b, pdict)
+            vlo, vhi = max(b * shi, flo), min(b * slo, fhi)
+            how = "field"
+        else:
+            vlo, vhi = flo, fhi
+            how = "field"
+    if not (math.isfinite(vlo) and math.isfinite(vhi) and vlo < vhi):
+        raise FitError(f"--fit {name}: its base value is {b:g} and it has no finite bounds to search: give it a "
+                       f"start value (--set {name}=...) or a range in the base file ({{value, range: [lo, hi]}})")
+    if not vlo <= b <= vhi:
+        raise FitError(f"--fit {name}: the base value {b:g} is outside the bounds searched [{vlo:g}, {vhi:g}]")
+    unit = b if b != 0 else vhi - vlo
+    t = sorted((1.0 + (vlo - b) / unit, 1.0 + (vhi - b) / unit))
+    return FitParameter(name, b, unit, t[0], t[1], how, (vlo, vhi))
+
+
 # ---- dynamic ----------------------------------------------------------------------
 #: The most replays a dynamic fit may ask for (each is one whole replay of the recording).
 MAX_NFEV = 10_000
@@ -246,19 +426,28 @@ def expected_replays(groups, params, max_nfev: int) -> int:
 
 
 def fit_log(log, groups, params=None, mode: str | None = None, max_nfev: int = 60,
-            start_s: float | None = None, duration_s: float | None = None, progress=None) -> DynamicFit:
+            start_s: float | None = None, duration_s: float | None = None, progress=None,
+            ranges: Mapping[str, tuple[float, float]] | None = None, holdout: bool = False) -> DynamicFit:
     """Fit ``groups`` to a run log (a :class:`RunLog` or a path) by least squares over replays; see the
     module docstring and :class:`DynamicFit` (its JSON: ``docs/hardware-data.md``).
 
+    ``ranges``: the plausible ranges by dotted name (:func:`stated_ranges`); by default those the
+    parameter file ``params`` states (none when ``params`` is a :class:`TestbedParams`).
+    ``holdout``: after the fit, replay the whole recording with the fitted parameters and score the
+    samples outside the fitted slice (``DynamicFit.holdout``).
     ``progress``: a :class:`pamtwin.progress.Progress` whose total is the expected number of
     replays (updated after each), or None."""
     w0 = time.perf_counter()
     check_fit_options(max_nfev=max_nfev, start_s=start_s, duration_s=duration_s)
     if not isinstance(log, RunLog):
         log = read_log(log)
+    if ranges is None:
+        ranges = {} if isinstance(params, TestbedParams) else stated_ranges(params)
     base = replay_params(log, params)  # + the recording's scenario overrides (its physical setup)
     bdict = base.to_dict()
     names = expand_groups(groups, bdict)
+    if holdout and start_s is None and duration_s is None:
+        raise FitError("--holdout: fit a slice (--start, --duration) so that the rest of the recording is held out")
     sig = _slice(log.signals, start_s, duration_s)
     has_u = all(finite_signal(sig, k, complete=True) is not None for k in ("u1_v", "u2_v"))
     mode = mode or ("open" if has_u else "pressure")
@@ -287,11 +476,12 @@ def fit_log(log, groups, params=None, mode: str | None = None, max_nfev: int = 6
     m_each = int(min(len(t_rec), MAX_SAMPLES_PER_SIGNAL))
     pick = np.unique(np.linspace(0, len(t_rec) - 1, m_each).round().astype(int))
     bases = [_get(bdict, n) for n in names]
-    lo, hi = zip(*(_bounds(n, b, bdict) for n, b in zip(names, bases)))
+    fps = [fit_parameter(n, b, bdict, ranges) for n, b in zip(names, bases)]
+    lo, hi = [f.lo for f in fps], [f.hi for f in fps]
     nfev = [0]
 
     def params_at(theta):
-        return with_overrides(base, {n: _scaled(b, s) for n, b, s in zip(names, bases, theta)})
+        return _with(base, {f.name: f.value(th) for f, th in zip(fps, theta)})
 
     def sim_at(theta):
         return on_recording_times(simulate(inp, params_at(theta)), t_rec)
@@ -332,14 +522,68 @@ def fit_log(log, groups, params=None, mode: str | None = None, max_nfev: int = 6
     cmp_a = compare_signals(sig_rec, after)
     pars = []
     pmeta = _units(names)
-    for nme, b, th, sd in zip(names, bases, theta, sd_theta):
-        pars.append({"name": nme, "base": b, "value": _scaled(b, th), "scale": float(th), "scale_std": float(sd),
-                     "std": _scaled(np.abs(np.asarray(b)).tolist() if isinstance(b, (list, tuple)) else abs(b), sd),
-                     "unit": pmeta.get(nme, "")})
-    return DynamicFit(str(log.path), mode, scenario_overrides(log), int(len(t_rec)), int(m), [f for f, *_ in targets],
-                      pars, corr.tolist() if corr is not None else None, float(0.5 * np.sum(r0 ** 2)),
-                      float(sol.cost), nfev[0], sol.message, bool(log.recovered), _short(cmp_b), _short(cmp_a),
-                      time.perf_counter() - w0, params=params_at(theta), recording=sig_rec, replay_after=after)
+    for f, th, sd in zip(fps, theta, sd_theta):
+        row = {"name": f.name, "base": f.base, "value": f.value(th)}
+        if f.scaled:
+            row.update(scale=float(th), scale_std=float(sd))
+        row.update(std=f.std(float(sd)), unit=pmeta.get(f.name, ""), bounds_by=f.bounded_by)
+        if f.value_bounds is not None:
+            row["bounds"] = list(f.value_bounds)
+            row["at_bound"] = bool(min(th - f.lo, f.hi - th) <= 1e-6 * max(1.0, f.hi - f.lo))
+        pars.append(row)
+    fitted = params_at(theta)
+    held = None
+    if holdout:
+        held = holdout_scores(log, fitted, mode, sig_rec["t_s"][0], sig_rec["t_s"][-1])
+    res = DynamicFit(str(log.path), mode, scenario_overrides(log), int(len(t_rec)), int(m), [f for f, *_ in targets],
+                     pars, corr.tolist() if corr is not None else None, float(0.5 * np.sum(r0 ** 2)),
+                     float(sol.cost), nfev[0], sol.message, bool(log.recovered), _short(cmp_b), _short(cmp_a),
+                     time.perf_counter() - w0, params=fitted, recording=sig_rec, replay_after=after)
+    res.holdout = held
+    return res
+
+
+def window_scores(recording: Mapping[str, np.ndarray], twin: Mapping[str, np.ndarray], keep: np.ndarray) -> dict:
+    """Per-signal RMSE and NRMSE fit of ``twin`` against ``recording`` (both on the recording's times)
+    over the samples ``keep``; gap-flagged samples left out."""
+    keep = np.asarray(keep, bool).copy()
+    if recording.get("gap") is not None:
+        keep &= ~(np.nan_to_num(np.asarray(recording["gap"], float)) > 0.5)
+    a = {k: np.asarray(v)[keep] for k, v in recording.items() if np.ndim(v) == 1 and len(v) == len(keep)}
+    b = {k: np.asarray(v)[keep] for k, v in twin.items() if np.ndim(v) == 1 and len(v) == len(keep)}
+    return _short(compare_signals(a, b))
+
+
+def parse_window(text: str, flag: str = "--window") -> tuple[float, float]:
+    """``"10:28"`` (seconds from the recording's start; either side may be empty) -> ``(start, end)``."""
+    lo, sep, hi = str(text).partition(":")
+    try:
+        a = float(lo) if lo.strip() else 0.0
+        b = float(hi) if hi.strip() else math.inf
+    except ValueError:
+        a = b = math.nan
+    if not sep or not (math.isfinite(a) and a >= 0 and b > a) or math.isnan(b):
+        raise FitError(f"{flag} {text!r}: must be START:END in seconds from the recording's start, "
+                       f"0 <= START < END (either may be left out), e.g. 10:28")
+    return a, b
+
+
+def holdout_scores(log, params, mode: str, fit_t0: float, fit_t1: float) -> dict:
+    """Replay the whole recording with ``params`` (from its first sample) and score the samples outside
+    the fitted slice ``[fit_t0, fit_t1]`` (absolute times) and, for comparison, those inside it."""
+    rep = replay(log, mode, params=params)
+    sig = log.signals
+    t = np.asarray(sig["t_s"], float)
+    inside = (t >= fit_t0 - 1e-12) & (t <= fit_t1 + 1e-12)
+    t_rel = t - t[0]
+    out_t = t_rel[~inside]
+    if out_t.size < 2:
+        raise FitError("--holdout: the fitted slice covers the whole recording; nothing is held out")
+    return {"fitted_window_s": [float(fit_t0 - t[0]), float(fit_t1 - t[0])],
+            "held_out_window_s": [float(out_t[0]), float(out_t[-1])], "held_out_samples": int(out_t.size),
+            "held_out": window_scores(sig, rep["signals"], ~inside),
+            "in_sample": window_scores(sig, rep["signals"], inside),
+            "replay_wall_s": float(rep["wall_s"]), "replay": rep["signals"]}
 
 
 def _short(c: Comparison) -> dict:
@@ -362,14 +606,12 @@ def _slice(sig: dict, start_s, duration_s) -> dict:
 
 def _units(names) -> dict[str, str]:
     """Units of dotted parameter names, from the parameter dataclasses' field metadata."""
-    hints = typing.get_type_hints(TestbedParams)
     out = {}
     for n in names:
-        parts = n.split(".")
-        cls = hints.get(parts[0]) if len(parts) == 2 else None
-        if cls is not None and dataclasses.is_dataclass(cls):
-            for g in dataclasses.fields(cls):
-                if g.name == parts[1]:
+        f = _field_of(n)
+        if f is not None:
+            for g in dataclasses.fields(f[0]):
+                if g.name == f[1]:
                     out[n] = g.metadata.get("unit") or ""
     return out
 
@@ -508,11 +750,17 @@ def write_params(res: DynamicFit | StaticFit, out, base_path=None,
     note = f", base overrides {', '.join(f'{k}={v}' for k, v in overrides.items())}" if overrides else ""
     src_name = pathlib.Path(res.input).name
     for par in res.parameters:
-        sec, key = par["name"].split(".", 1)
-        leaf = raw.setdefault(sec, {}).get(key)
+        path = par["name"].split(".")
+        sec = raw
+        for part in path[:-1]:
+            sec = sec.setdefault(part, {})
+        key = path[-1]
+        leaf = sec.get(key)
         unit = leaf.get("unit") if isinstance(leaf, dict) else par.get("unit") or None
         if "scale" in par:
             how = f"scale {par['scale']:.5g} +/- {par['scale_std']:.2g} (1 sigma) on the base value"
+        elif not isinstance(par["value"], (list, tuple)):
+            how = f"{par['value']:.6g} +/- {par['std']:.2g} (1 sigma), from a base of 0"
         else:
             how = "all coefficients refitted (centred basis); 1 sigma " + ", ".join(f"{x:.3g}" for x in par["std"])
         what = f"{res.kind} fit" + (f", {res.mode} replay" if res.mode else "")
@@ -520,8 +768,10 @@ def write_params(res: DynamicFit | StaticFit, out, base_path=None,
         new = {"value": [float(x) for x in val] if isinstance(val, (list, tuple)) else float(val)}
         if unit:
             new["unit"] = unit
+        if isinstance(leaf, dict) and "range" in leaf:
+            new["range"] = leaf["range"]   # still refused outside it
         new["source"] = f"fit to {src_name} ({what}{note}): {how}"
-        raw[sec][key] = new
+        sec[key] = new
     out = pathlib.Path(out)
     head = (f"# pamtwin parameters fitted by `pamtwin fit` to {src_name}\n"
             f"# base: {pathlib.Path(base_path or DEFAULT_PARAMS).name}; fitted: "
@@ -543,10 +793,14 @@ def format_fit(res: DynamicFit | StaticFit) -> str:
                                                  f" ({res.nonzero_points} non-zero of {res.points} points, "
                                                  f"L0 = {res.nominal_length_m} m)")]
     for p in res.parameters:
+        edge = " (at its bound)" if p.get("at_bound") else ""
         if "scale" in p:
             v = p["value"]
-            vs = f"[{', '.join(f'{x:.5g}' for x in v)}]" if isinstance(v, list) else f"{v:.6g}"
-            lines.append(f"  {p['name']}: scale {p['scale']:.5f} +/- {p['scale_std']:.2g} -> {vs} {p['unit']}")
+            vs = (f"[{', '.join(f'{x:.5g}' for x in v)}]" if isinstance(v, list)
+                  else f"{v:.6g} +/- {p['std']:.2g}")
+            lines.append(f"  {p['name']}: scale {p['scale']:.5f} +/- {p['scale_std']:.2g} -> {vs} {p['unit']}{edge}")
+        elif not isinstance(p["value"], list):
+            lines.append(f"  {p['name']}: {p['value']:.6g} +/- {p['std']:.2g} {p['unit']} (from 0){edge}")
         else:
             lines.append(f"  {p['name']}: [{', '.join(f'{x:.6g}' for x in p['value'])}] {p['unit']}")
     if isinstance(res, DynamicFit):
@@ -555,6 +809,15 @@ def format_fit(res: DynamicFit | StaticFit) -> str:
             b, a = res.before.get(k, {}), res.after[k]
             lines.append(f"  {k:8s} {b.get('fit_pct', math.nan):13.2f} {a['fit_pct']:8.2f} "
                          f"{b.get('rmse', math.nan):12.4g} {a['rmse']:10.4g} {a['unit']}")
+        if res.holdout is not None:
+            h = res.holdout
+            w0, w1 = h["held_out_window_s"]
+            f0, f1 = h["fitted_window_s"]
+            lines.append(f"  whole recording replayed with the fitted parameters ({h['replay_wall_s']:.1f} s): "
+                         f"fit % in sample ({f0:.3f}-{f1:.3f} s) / held out ({w0:.3f}-{w1:.3f} s)")
+            for k, a in h["held_out"].items():
+                i = h["in_sample"].get(k, {})
+                lines.append(f"  {k:8s} {i.get('fit_pct', math.nan):13.2f} {a['fit_pct']:8.2f}")
     else:
         b, a = res.before, res.after
         lines.append(f"  rms {b['rms_n']:.1f} -> {a['rms_n']:.1f} N, max {b['max_error_n']:.1f} -> "

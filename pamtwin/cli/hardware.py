@@ -124,19 +124,52 @@ def _overrides(sets):
 def _cmd_replay(args) -> int:
     from pamtwin.analysis.replay import replay
     check_log_output(args.output, inputs=[args.recording, args.params])
+    window = None
+    if args.window is not None:
+        from pamtwin.analysis.fit import parse_window
+        window = parse_window(args.window)
     log = read_log_noted(args.recording)
+    keep = _window_mask(log, window, args.recording) if window is not None else None   # checked before the work
     res = replay(log, args.mode, out=args.output, params=args.params, overrides=_overrides(args.set),
                  progress=False if args.no_progress else None)
     rate = res["simulated_s"] / res["wall_s"] if res["wall_s"] > 0 else math.inf
     line = (f"{args.recording}: {args.mode} replay, {res['samples']} samples, {res['simulated_s']:.3f} s simulated "
             f"in {res['wall_s']:.2f} s ({rate:.1f}x real time)")
+    scores = None
+    if keep is not None:
+        from pamtwin.analysis.fit import window_scores
+        tr = log.signals["t_s"] - log.signals["t_s"][0]
+        scores = {"window_s": [float(tr[keep][0]), float(tr[keep][-1])], "samples": int(keep.sum()),
+                  "signals": window_scores(log.signals, res["signals"], keep)}
     if args.json:
-        print(json.dumps({"recording": args.recording, "output": args.output, "mode": args.mode,
-                          "samples": res["samples"], "simulated_s": res["simulated_s"], "wall_s": res["wall_s"]}))
+        out = {"recording": args.recording, "output": args.output, "mode": args.mode,
+               "samples": res["samples"], "simulated_s": res["simulated_s"], "wall_s": res["wall_s"]}
+        if scores is not None:
+            out["window"] = scores
+        print(json.dumps(jsonable(out)))
     else:
         print(line)
+        if scores is not None:
+            w0, w1 = scores["window_s"]
+            print(f"against the recording over {w0:.3f}-{w1:.3f} s ({scores['samples']} samples):")
+            for k, v in scores["signals"].items():
+                print(f"  {k:8s} fit {v['fit_pct']:7.2f} %   RMSE {v['rmse']:.4g} {v['unit']}")
         print(f"log: {args.output}")
     return 0
+
+
+def _window_mask(log, window, name):
+    """The recording's samples within ``window`` (seconds from its start); at least 2 of them."""
+    import numpy as np
+
+    from pamtwin.analysis.fit import FitError
+    t = np.asarray(log.signals["t_s"], float)
+    tr = t - t[0]
+    keep = (tr >= window[0] - 1e-9) & (tr <= window[1] + 1e-9)
+    if keep.sum() < 2:
+        raise FitError(f"--window {window[0]:g}:{window[1]:g}: holds fewer than 2 samples of {name} "
+                       f"(0-{tr[-1]:.3f} s)")
+    return keep
 
 
 @interruptible("fit", lambda a: f"{a.output} was not written")
@@ -151,8 +184,13 @@ def _cmd_fit(args) -> int:
                       nominal_length_m=args.nominal_length)
     overrides = _overrides(args.set)
     base = load_params(args.params, overrides)
+    from pamtwin.analysis.fit import stated_ranges
+    ranges = stated_ranges(args.params)
     src = pathlib.Path(args.input)
     if src.suffix.lower() in (".csv", ".txt"):
+        if args.holdout:
+            from pamtwin.analysis.fit import FitError
+            raise FitError("--holdout: only for a dynamic fit (an MCAP recording), not a force map")
         res = fit_forcemap(src, args.fit, base, nominal_length_m=args.nominal_length)
         if args.plot:
             res.plots = [str(plot_forcemap(res, pathlib.Path(args.plot) / f"fit_{src.stem}.png"))]
@@ -163,7 +201,7 @@ def _cmd_fit(args) -> int:
         with Progress(expected_replays(args.fit, base, args.max_nfev), "fit",
                       enabled=False if args.no_progress else None) as bar:
             res = fit_log(log, args.fit, base, mode=args.mode, max_nfev=args.max_nfev, start_s=args.start,
-                          duration_s=args.duration, progress=bar)
+                          duration_s=args.duration, progress=bar, ranges=ranges, holdout=args.holdout)
         if args.plot:
             from pamtwin.analysis.compare import compare_logs
             from pamtwin.log import write_log
@@ -234,6 +272,9 @@ def add_parsers(sub) -> None:
                    help=mode_help())
     r.add_argument("--params", help="parameter file (default models/testbed.yaml)")
     r.add_argument("--set", action="append", metavar="KEY=VALUE", help="parameter override, e.g. arm.payload_kg=1")
+    r.add_argument("--window", metavar="START:END",
+                   help="print the replay's fit %% per signal against the recording over START:END, s from its "
+                        "start (e.g. 10:28, or 10: to the end), the held-out part of a fit")
     r.add_argument("--json", action="store_true")
     r.add_argument("-q", "--quiet", "--no-progress", dest="no_progress", action="store_true", help="no progress bar")
     r.set_defaults(func=_cmd_replay)
@@ -241,8 +282,9 @@ def add_parsers(sub) -> None:
     f = sub.add_parser("fit", help="fit twin parameters to a recording (MCAP) or a static force map (CSV)")
     f.add_argument("input", help="MCAP run log (dynamic fit) or force-map CSV (static fit)")
     f.add_argument("--fit", required=True, metavar="GROUPS",
-                   help="comma-separated: force, volume, valve, friction, inertia, gamma, force_poly (static), "
-                        "or dotted parameter names")
+                   help="comma-separated: force, volume, valve, friction, inertia, gamma, hysteresis, damping, "
+                        "joint (needs arm.friction_model lugre), tendon, force_poly (static), or dotted parameter "
+                        "names; a parameter the base file gives a range is fitted within it")
     f.add_argument("-o", "--output", required=True, help="output parameter file (YAML, loads as models/testbed.yaml)")
     f.add_argument("--params", help="base parameter file (default models/testbed.yaml)")
     f.add_argument("--set", action="append", metavar="KEY=VALUE", help="override of the base parameters")
@@ -250,6 +292,9 @@ def add_parsers(sub) -> None:
                    + mode_help(FIT_MODES))
     f.add_argument("--start", type=float, help="fit from this time on, s")
     f.add_argument("--duration", type=float, help="fit this many seconds")
+    f.add_argument("--holdout", action="store_true",
+                   help="then replay the whole recording with the fitted parameters and report the fit outside "
+                        "the fitted slice (--start/--duration): the held-out part")
     f.add_argument("--max-nfev", type=int, default=60, help="most residual evaluations of the optimizer (default 60); "
                    "each also costs one replay per fitted parameter for its Jacobian")
     f.add_argument("-q", "--quiet", "--no-progress", dest="no_progress", action="store_true", help="no progress bar")
