@@ -38,7 +38,8 @@ def steps_from(monkeypatch):
     return callers
 
 
-LOOP = f"{pathlib.Path(loop.__file__).name}:{run_loop.__name__}"
+# the body of the one loop: run_loop runs it to its end, an environment pauses it between two steps
+LOOP = f"{pathlib.Path(loop.__file__).name}:{loop.loop_steps.__name__}"
 
 
 def test_a_run_and_a_sweep_point_step_the_twin_only_in_the_loop(steps_from):

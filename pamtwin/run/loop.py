@@ -15,6 +15,10 @@ run's exit status: a failure or an interrupt (Ctrl-C, SIGTERM: caught by
 :func:`catch_signals`, raised as :class:`Interrupted` between two control
 periods) finalizes the log with a ``pamtwin.status`` record, so what was
 recorded stays readable.
+
+The loop's body is :func:`loop_steps`, a generator: :func:`run_loop` runs
+it to its end, a Gymnasium environment (:mod:`pamtwin.envs`) pauses it
+between two control periods to take its agent's action.
 """
 from __future__ import annotations
 
@@ -27,7 +31,7 @@ import pathlib
 import signal
 import sys
 import time
-from typing import Any, Callable, Iterator, Mapping, Protocol, Sequence
+from typing import Any, Callable, Generator, Iterator, Mapping, Protocol, Sequence
 
 import numpy as np
 
@@ -69,6 +73,10 @@ class RunResult:
 
 def exit_status(exc: BaseException) -> tuple[str, str]:
     """The ``pamtwin.status`` of a log whose run ended with ``exc``: (status, reason)."""
+    if isinstance(exc, StopLoop):
+        return exc.status, exc.reason
+    if isinstance(exc, GeneratorExit):
+        return "interrupted", "the loop was closed before its end"
     if isinstance(exc, SimulationDiverged):
         return "diverged", str(exc)
     if isinstance(exc, KeyboardInterrupt):
@@ -272,6 +280,74 @@ def _close_all(sinks: Sequence[Sink], status: str, reason: str, t_end_s: float) 
 
 
 # ---- the loop -------------------------------------------------------------------------
+class StopLoop(Exception):
+    """Thrown into a paused :func:`loop_steps` by its consumer: the loop ends, its sinks closed with ``status``.
+
+    ``status`` is one of the log's exit statuses (``complete``, ``interrupted``...), ``reason`` says why.
+    """
+
+    def __init__(self, status: str, reason: str):
+        super().__init__(reason)
+        self.status = status
+        self.reason = reason
+
+
+def loop_steps(twin: Twin, driver: Driver, n_steps: int, sinks: Sequence[Sink] = (),
+               progress: Progress | None = None, caught: CaughtSignals | None = None,
+               pause: bool = False) -> Generator[int, None, int]:
+    """The one loop, as a generator: ``n_steps`` control periods of ``twin`` with ``driver``'s commands.
+
+    Without ``pause`` it runs to its end at the first ``next`` (that is :func:`run_loop`).  With
+    ``pause`` it yields ``k`` before each control period ``k`` (the twin at ``t = k dt``, the driver
+    reset before the first), so that its consumer acts between two periods: a Gymnasium environment
+    (:mod:`pamtwin.envs`) reads the sensors and hands its driver the action there.  Throwing
+    :class:`StopLoop` into a paused loop ends it with that status; closing it (``close()``, or the
+    generator collected) ends it as ``interrupted``.  ``caught``: the signals of the enclosing
+    :func:`catch_signals`, checked between two periods; none: no signal is caught (an interrupt
+    raises where it lands).  Whatever ends the loop, the sinks are closed with its exit status
+    and the time reached.  Returns (as ``StopIteration.value``) the number of samples written.
+    """
+    dt = twin.control_dt_s
+    sample = sample_builder(twin.n_muscles)
+    writes = [s.write for s in sinks]
+    step = twin.step
+    if caught is None:
+        caught = CaughtSignals()      # no handler sets it: nothing to check
+    status, reason, k = "complete", "", 0
+    try:
+        driver.reset(twin)
+        for k in range(n_steps):
+            if pause:
+                yield k
+            if caught.signum:                              # an interrupt: stop between two steps
+                caught.check()
+            t = k * dt
+            p, s, f = twin.readout()                       # 1. the twin at t
+            cmd: Command = driver(t, twin)                 # 2. the command over [t, t + dt)
+            smp = sample(t, twin.angle_rad, twin.velocity_rad_s, p, s, f, twin.payload_kg, cmd)   # 3.
+            for write in writes:                           # 4.
+                write(smp)
+            if cmd.tau_ext_nm is not None:                 # 5. step with the command
+                twin.set_external_torque(cmd.tau_ext_nm)
+            if cmd.p_cmd_pa is not None:
+                step(pressures_pa=cmd.p_cmd_pa)
+            else:
+                step(cmd.u_v)
+            if progress is not None and k % PROGRESS_EVERY == 0:
+                progress.update(t)
+        k = n_steps
+    except BaseException as exc:
+        status, reason = exit_status(exc)
+        raise
+    finally:
+        caught.finalizing = True     # a signal from here on waits for the sinks to be closed
+        escaping = sys.exc_info()[1]
+        if status == "complete" and escaping is not None:   # raised before the except clause set it
+            status, reason = exit_status(escaping)
+        _close_all(sinks, status, reason, k * dt)
+    return k
+
+
 def run_loop(twin: Twin, driver: Driver, n_steps: int, sinks: Sequence[Sink] = (),
              progress: Progress | None = None) -> int:
     """Step ``twin`` ``n_steps`` control periods with ``driver``'s commands; each sample to every sink.
@@ -280,44 +356,13 @@ def run_loop(twin: Twin, driver: Driver, n_steps: int, sinks: Sequence[Sink] = (
     number of samples written.  Whatever ends the loop (completion, an
     exception from the twin, the driver or a sink, an interrupt), the sinks
     are closed with its exit status (:func:`exit_status`) and the time
-    reached, then the exception propagates.
+    reached, then the exception propagates.  The loop itself is
+    :func:`loop_steps`, here run to its end under :func:`catch_signals`.
     """
-    dt = twin.control_dt_s
-    sample = sample_builder(twin.n_muscles)
-    writes = [s.write for s in sinks]
-    step = twin.step
-    status, reason, k = "complete", "", 0
     with catch_signals() as caught:
-        try:
-            driver.reset(twin)
-            for k in range(n_steps):
-                if caught.signum:                              # an interrupt: stop between two steps
-                    caught.check()
-                t = k * dt
-                p, s, f = twin.readout()                       # 1. the twin at t
-                cmd: Command = driver(t, twin)                 # 2. the command over [t, t + dt)
-                smp = sample(t, twin.angle_rad, twin.velocity_rad_s, p, s, f, twin.payload_kg, cmd)   # 3.
-                for write in writes:                           # 4.
-                    write(smp)
-                if cmd.tau_ext_nm is not None:                 # 5. step with the command
-                    twin.set_external_torque(cmd.tau_ext_nm)
-                if cmd.p_cmd_pa is not None:
-                    step(pressures_pa=cmd.p_cmd_pa)
-                else:
-                    step(cmd.u_v)
-                if progress is not None and k % PROGRESS_EVERY == 0:
-                    progress.update(t)
-            k = n_steps
-        except BaseException as exc:
-            status, reason = exit_status(exc)
-            raise
-        finally:
-            caught.finalizing = True     # a signal from here on waits for the sinks to be closed
-            escaping = sys.exc_info()[1]
-            if status == "complete" and escaping is not None:   # raised before the except clause set it
-                status, reason = exit_status(escaping)
-            _close_all(sinks, status, reason, k * dt)
-    return k
+        for _ in loop_steps(twin, driver, n_steps, sinks, progress, caught):
+            pass                      # without pause it yields nothing: it runs to its end here
+    return n_steps
 
 
 def steps_of(duration_s: float, dt: float) -> int:
