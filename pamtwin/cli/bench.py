@@ -10,6 +10,9 @@ the ratio of the logged run to the same run unlogged.  Then the
 cascade: H-infinity and GPC synthesis times, the controller's cost per 1 kHz
 step (measured around the controller's step inside the closed-loop run), and the closed-loop
 ``square-4bar`` run with its ratio to bare stepping, unlogged and logged.
+Last, the Gymnasium environment (``pamtwin.envs``): its steps per second,
+alone and in a ``gymnasium.vector.AsyncVectorEnv`` of 2 workers, as a
+ratio to ``Twin.step`` alone.
 """
 from __future__ import annotations
 
@@ -156,6 +159,76 @@ def report(r: dict) -> str:
     return "\n".join(lines)
 
 
+def measure_env(seconds: float = 5.0) -> dict:
+    """Steps per second of ``Twin.step`` alone, of ``PamArmEnv.step`` and of an AsyncVectorEnv of 2 workers.
+
+    The environment runs ``square-4bar`` in the pressure mode (the cascade's H-infinity loops inside),
+    unlogged, with the valves' pressure references held at 4 bar gauge; an episode that ends is reset
+    (the vector env does it by itself), and the resets count.  The vector env's rate is the steps of
+    both workers together.
+    """
+    import functools
+
+    import gymnasium
+    import numpy as np
+
+    from pamtwin.envs import PamArmEnv
+    from pamtwin.twin.core import Twin
+
+    tw = Twin()
+    n = max(10, int(round(seconds / tw.control_dt_s)))
+
+    def loop_twin():
+        tw.reset(pressures_pa=[3e5, 3e5])
+        t0 = time.perf_counter()
+        for _ in range(n):
+            tw.step([5.2, 4.8])
+        return (time.perf_counter() - t0) / n
+    twin_s = _best(loop_twin)
+    tw.close()
+    make = functools.partial(PamArmEnv, "square-4bar", "pressure")
+    env = make()
+    p_ref = env.twin.params.gas.atmospheric_pa + 4e5
+    action = np.array([p_ref, p_ref])
+
+    def loop_env():
+        env.reset(seed=0)
+        t0 = time.perf_counter()
+        for _ in range(n):
+            _, _, term, trunc, _ = env.step(action)
+            if term or trunc:
+                env.reset()
+        return (time.perf_counter() - t0) / n
+    env_s = _best(loop_env)
+    env.close()
+    venv = gymnasium.vector.AsyncVectorEnv([make, make])
+    try:
+        actions = np.tile(action, (2, 1))
+        venv.reset(seed=0)
+        for _ in range(10):       # the workers warm
+            venv.step(actions)
+        t0 = time.perf_counter()
+        for _ in range(n):
+            venv.step(actions)
+        vec_s = (time.perf_counter() - t0) / (2 * n)
+    finally:
+        venv.close()
+    return {"steps": n, "twin_step_per_s": 1.0 / twin_s, "env_step_per_s": 1.0 / env_s,
+            "vector_env_step_per_s": 1.0 / vec_s, "ratio_env_to_twin_step": twin_s / env_s,
+            "ratio_vector_env_to_twin_step": twin_s / vec_s, "cpu_count": os.cpu_count()}
+
+
+def report_env(e: dict) -> str:
+    return "\n".join([
+        f"gymnasium environment (pamtwin/PamArm-v0, square-4bar, action=pressure, no log; {e['steps']} steps; "
+        f"{e['cpu_count']} CPU(s)):",
+        f"  {'':34s} {'steps/s':>9s} {'x Twin.step':>12s}",
+        f"  {'Twin.step alone (one period)':34s} {e['twin_step_per_s']:9.0f} {1.0:12.2f}",
+        f"  {'PamArmEnv.step':34s} {e['env_step_per_s']:9.0f} {e['ratio_env_to_twin_step']:12.2f}",
+        f"  {'AsyncVectorEnv, 2 workers (both)':34s} {e['vector_env_step_per_s']:9.0f} "
+        f"{e['ratio_vector_env_to_twin_step']:12.2f}"])
+
+
 #: Simulated seconds a bench measurement may ask for: at least ten control periods, at most an hour
 #: (minutes of wall time).
 SECONDS_RANGE = (0.01, 3600.0)
@@ -169,9 +242,11 @@ def main(args) -> int:
         raise ScenarioError(f"--seconds = {seconds!r}: must be simulated seconds in [{lo:g}, {hi:g}]")
     r = measure(seconds)
     c = measure_controller()
+    e = measure_env(seconds)
     if getattr(args, "json", False):
-        print(json.dumps({"twin": r, "controller": c}, indent=2))
+        print(json.dumps({"twin": r, "controller": c, "env": e}, indent=2))
     else:
         print(report(r))
         print(report_controller(c))
+        print(report_env(e))
     return 0
