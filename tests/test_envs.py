@@ -271,11 +271,15 @@ BAD = [
     (dict(tracking_weight=-1.0), "tracking_weight = -1.0: must be >= 0"),
     (dict(preview_stride=0), "preview_stride = 0: must be >= 1"),
     (dict(duration_s=0), "duration_s = 0: must be > 0"),
+    (dict(duration_s=0.0004), "duration_s = 0.0004: shorter than one control period"),
+    (dict(scenario=3), "scenario = int: must be a bundled scenario name or a scenario file"),
     (dict(colour="red"), "colour: unknown key"),
     (dict(scenario="square-4baz"), "square-4baz"),
     (dict(scenario="open-loop-steps"), "open-loop"),
     (dict(scenario="pid-square-4bar", action="residual"), "action = 'residual'"),
     (dict(scenario="valve-pid-square", action="pressure"), "action = 'pressure'"),
+    (dict(action="residual", randomize={"controller.type": {"choice": ["cascade", "pid-cascade"]}}),
+     "the scenario's controller.type is 'pid-cascade'"),
     (dict(render_mode="human"), "render_mode = 'human'"),
     (dict(camera="top"), "camera = 'top': the model has no such camera; cameras: front"),
     (dict(render_width=4000), "render_width x render_height = 4000x360: larger than"),
@@ -363,3 +367,25 @@ def test_render_rgb_array(gl, tmp_path):
     res = subprocess.run([sys.executable, "-c", RENDER], capture_output=True, text=True, env=env, cwd=tmp_path,
                          timeout=300)
     assert res.returncode == 0 and res.stdout.strip().endswith("ok"), res.stderr[-3000:]
+
+
+def test_a_fault_in_a_step_finalizes_the_log_and_needs_a_reset(tmp_path, monkeypatch):
+    import pamtwin.envs.driver as driver
+    real = driver.ActionDriver.__call__
+
+    def call(self, t, twin):
+        if round(t / self.dt) == 10:
+            raise RuntimeError("valve card lost")
+        return real(self, t, twin)
+    monkeypatch.setattr(driver.ActionDriver, "__call__", call)
+    env = PamArmEnv("square-4bar", "voltage", duration_s=0.05, log=str(tmp_path / "f.mcap"))
+    env.reset(seed=0)
+    with pytest.raises(RuntimeError, match="valve card lost"):
+        for _ in range(50):
+            env.step([5.0, 5.0])
+    with pytest.raises(gymnasium.error.ResetNeeded):
+        env.step([5.0, 5.0])
+    log = read_log(tmp_path / "f.mcap")
+    assert log.status == "failed" and "valve card lost" in log.metadata[STATUS_NAME]["reason"] and len(log) == 10
+    env.reset(seed=0)                       # and the environment goes on
+    env.close()

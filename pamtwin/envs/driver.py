@@ -33,22 +33,30 @@ from pamtwin.twin.core import Twin
 ACTIONS = ("voltage", "pressure", "residual")
 
 
+#: The controller types (scenario ``controller.type``) each mode can use: the pressure mode needs the
+#: H-infinity pressure loops, the residual mode the cascade's computed torque.
+CONTROLLERS = {"voltage": None, "pressure": ("cascade", "pid-cascade"), "residual": ("cascade",)}
+
+
+def check_mode(mode: str, controller_type: str) -> None:
+    """The action ``mode`` exists and can use a controller of ``controller_type`` (one-line ``ScenarioError``)."""
+    if mode not in ACTIONS:
+        raise ScenarioError(f"action = {mode!r}: must be one of {', '.join(ACTIONS)}")
+    allowed = CONTROLLERS[mode]
+    if allowed is not None and controller_type not in allowed:
+        what = "the H-infinity pressure loops" if mode == "pressure" else "the cascade's computed torque"
+        raise ScenarioError(f"action = {mode!r}: needs {what} (controller.type {' or '.join(allowed)}); "
+                            f"the scenario's controller.type is {controller_type!r}")
+
+
 class ActionDriver:
     """The loop's driver of an episode (see the module docstring); ``preview`` extra periods of reference."""
 
     def __init__(self, inner: ClosedLoopDriver, mode: str, preview: int):
-        from controllers.cascade import AngleRateFilter, CascadeController, PIDCascade, TorqueLoopSettings
+        from controllers.cascade import AngleRateFilter, TorqueLoopSettings
         from controllers.computed_torque import computed_torque_nm
-        if mode not in ACTIONS:
-            raise ScenarioError(f"action = {mode!r}: must be one of {', '.join(ACTIONS)}")
+        check_mode(mode, inner.cs.type)
         ctrl = inner.ctrl
-        kind = inner.cs.type
-        if mode == "pressure" and not isinstance(ctrl, (CascadeController, PIDCascade)):
-            raise ScenarioError(f"action = 'pressure': needs a controller with the H-infinity pressure loops "
-                                f"(controller.type cascade or pid-cascade); the scenario's is {kind!r}")
-        if mode == "residual" and not isinstance(ctrl, CascadeController):
-            raise ScenarioError(f"action = 'residual': needs the cascade's computed torque (controller.type "
-                                f"cascade); the scenario's is {kind!r}")
         self.inner = inner
         self.mode = mode
         self.ctrl = ctrl

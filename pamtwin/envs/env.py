@@ -58,11 +58,12 @@ import pathlib
 from typing import Any, Mapping
 
 import gymnasium
+import mujoco
 import numpy as np
 from gymnasium import spaces
 
 from pamtwin.config import build, field
-from pamtwin.envs.driver import ACTIONS, ActionDriver
+from pamtwin.envs.driver import ACTIONS, ActionDriver, check_mode
 from pamtwin.envs.randomization import Randomization
 from pamtwin.envs.reward import Reward
 from pamtwin.errors import ScenarioError, SimulationDiverged
@@ -147,19 +148,20 @@ class PamArmEnv(gymnasium.Env):
         self.render_mode = render_mode
         self.settings = build(EnvSettings, {"action": action, **settings}, "", ScenarioError)
         st = self.settings
+        if not isinstance(scenario, (str, pathlib.Path)):
+            raise ScenarioError(f"scenario = {type(scenario).__name__}: must be a bundled scenario name or a scenario "
+                                f"file (each episode is resolved from it, as a sweep point is)")
         self._rand = Randomization(scenario, sets, randomize, st.duration_s)
         self._sc, self._p = self._rand.resolve({})
+        self._check_task(self._sc, self._p)
         for point in self._rand.extremes():      # a bad range fails here, not in the thousandth episode
-            self._rand.resolve(point)
-        if self._sc.kind != "closed-loop":
-            raise ScenarioError(f"scenario {self._sc.name!r}: is {self._sc.kind}; the environment needs a closed-loop "
-                                f"scenario (its reference is the task)")
+            self._check_task(*self._rand.resolve(point))
         self._log = st.log
         if st.log is not None:
             check_log_output(self._log_path(0), flag="log")
         self._twin = Twin(self._p)
         self._check_view()
-        self._driver = self._make_driver(self._sc, self._p)   # validates the mode against the controller
+        self._driver = self._make_driver(self._sc, self._p)   # its allocation bounds the pressure mode
         p = self._p
         v = p.valve
         self.reward_spec = Reward(st.tracking_weight, st.effort_weight, v.closed_voltage_v, v.max_voltage_v,
@@ -188,9 +190,19 @@ class PamArmEnv(gymnasium.Env):
         self._point: dict = {}
         self._view = None
 
+    def _check_task(self, sc, p) -> None:
+        """A closed-loop scenario of at least one control period, whose controller the action mode can use."""
+        if sc.kind != "closed-loop":
+            raise ScenarioError(f"scenario {sc.name!r}: is {sc.kind}; the environment needs a closed-loop scenario "
+                                f"(its reference is the task)")
+        dt = p.sim.control_dt_s
+        if steps_of(sc.duration_s, dt) < 1:
+            raise ScenarioError(f"duration_s = {sc.duration_s:g}: shorter than one control period "
+                                f"(sim.control_dt_s = {dt:g} s)")
+        check_mode(self.settings.action, str(sc.controller.get("type", "cascade")))
+
     def _check_view(self) -> None:
         """The camera and the frame size fit the model (before any frame is asked for)."""
-        import mujoco
         m, st = self._twin.model, self.settings
         cams = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(m.ncam)]
         if st.camera not in cams:
@@ -290,6 +302,9 @@ class PamArmEnv(gymnasium.Env):
             self._k = k + 1
             reward = -rw.early_end(self._n - k)
             return self._obs.copy(), reward, True, False, {"t_s": self._k * self._dt, "diverged": str(exc)}
+        except BaseException:
+            self._steps = None           # the loop has ended (its sinks closed with the fault): reset() to go on
+            raise
         obs = self._observe()
         angle = self._twin.angle_rad
         ref = driver.ref_list[self._k]
