@@ -222,11 +222,11 @@ def report_env(e: dict) -> str:
     return "\n".join([
         f"gymnasium environment (pamtwin/PamArm-v0, square-4bar, action=pressure, no log; {e['steps']} steps; "
         f"{e['cpu_count']} CPU(s)):",
-        f"  {'':34s} {'steps/s':>9s} {'x Twin.step':>12s}",
-        f"  {'Twin.step alone (one period)':34s} {e['twin_step_per_s']:9.0f} {1.0:12.2f}",
-        f"  {'PamArmEnv.step':34s} {e['env_step_per_s']:9.0f} {e['ratio_env_to_twin_step']:12.2f}",
+        f"  {'':34s} {'steps/s':>9s} {'x Twin.step rate':>17s}",
+        f"  {'Twin.step alone (one period)':34s} {e['twin_step_per_s']:9.0f} {1.0:17.2f}",
+        f"  {'PamArmEnv.step':34s} {e['env_step_per_s']:9.0f} {e['ratio_env_to_twin_step']:17.2f}",
         f"  {'AsyncVectorEnv, 2 workers (both)':34s} {e['vector_env_step_per_s']:9.0f} "
-        f"{e['ratio_vector_env_to_twin_step']:12.2f}"])
+        f"{e['ratio_vector_env_to_twin_step']:17.2f}"])
 
 
 #: Simulated seconds a bench measurement may ask for: at least ten control periods, at most an hour
