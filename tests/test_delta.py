@@ -97,8 +97,8 @@ def test_kinematics_against_mujoco_over_the_workspace(delta):
     for p in workspace_points(24):
         th = kin.inverse(G, p)
         d.qpos[:] = delta.assembled_qpos(th)
-        assert delta.constraint_violation_m() < 1e-5
-        np.testing.assert_allclose(d.site_xpos[site] - delta.base_pos, p, atol=1e-5)
+        assert delta.constraint_violation_m() < 1e-9
+        np.testing.assert_allclose(d.site_xpos[site] - delta.base_pos, p, atol=1e-9)
         # and the rods are the forearm's length in MuJoCo's geometry
         for k in range(3):
             for j in "ab":
@@ -112,3 +112,127 @@ def test_bad_parameters_are_one_line_errors(tmp_path):
         load_delta(overrides={"delta.geometry.forearm_m": -1.0})
     with pytest.raises(ParameterError, match=r"angle_limit_rad = 1.2: muscle lengths"):
         load_delta(overrides={"delta.axes.axis_2.angle_limit_rad": 1.2, "arm.angle_limit_rad": 0.84})
+
+
+# ---- (2) the Delta twin, the one loop and the log topics -------------------------------------
+def test_the_twin_binds_its_physics_to_the_six_muscles_and_holds_the_chains(delta):
+    """An open-loop run that throws axis 1 to its stop and back (valves wide open, the harshest case): the
+    chains stay closed (< 0.1 mm; measured 0.015 mm at the impact on the stop), the plate parallel (< 0.5 deg;
+    measured 0.005 deg), and MuJoCo's plate where the numpy FK of MuJoCo's joint angles puts it to within the
+    chains' own give (the connect equalities are soft, time constant 1 ms): < 0.02 mm, measured 0.015 mm."""
+    assert delta.twin.n_muscles == 6 and delta.twin.physics.names == muscle_names()
+    delta.reset(pressures_pa=[4e5] * 6)
+    worst = tilt = fk = 0.0
+    for k in range(600):
+        u = [7.0, 3.0, 5.0, 5.0, 3.0, 7.0] if 50 <= k < 300 else [5.0] * 6
+        delta.step(u)
+        worst = max(worst, delta.constraint_violation_m())
+        tilt = max(tilt, delta.plate_tilt_rad())
+        fk = max(fk, float(np.abs(kin.forward(G, delta.angles_rad()) - delta.plate_m()).max()))
+    th = delta.angles_rad()
+    assert th[0] > MID[0] + 0.3 and th[2] < MID[2] - 0.1      # valves a open on axis 1 (its a muscle shortens)
+    p = delta.pressures_pa()
+    assert p[0] > 6e5 and p[1] < 1.5e5                          # axis 1: a filled near supply, b vented from 5 bar abs
+    assert worst < 1e-4 and math.degrees(tilt) < 0.5 and fk < 2e-5
+
+
+def test_payload_is_a_mass_at_the_plate(delta):
+    delta.reset(pressures_pa=[4e5] * 6, payload_kg=0.5)
+    m = delta.model
+    assert m.body_mass[m.body("payload").id] == 0.5 and delta.payload_kg == 0.5
+    assert m.geom_rgba[m.geom("payload").id][3] > 0
+    delta.set_payload(0.0)
+    assert m.geom_rgba[m.geom("payload").id][3] == 0.0
+    with pytest.raises(ParameterError, match="payload_kg = -1"):
+        delta.set_payload(-1)
+
+
+def test_one_dof_and_delta_twins_in_one_process_do_not_interfere():
+    """The 1-DOF twin's samples are bit-identical whether or not a Delta twin steps between its steps."""
+    from pamtwin import Twin
+    from pamtwin.delta.twin import DeltaTwin
+
+    def run(other):
+        tw = Twin()
+        tw.reset(angle_rad=0.1, pressures_pa=[4e5, 3e5])
+        out = []
+        for k in range(300):
+            tw.step([6.0, 4.5] if k < 150 else [4.0, 6.0])
+            if other is not None:
+                other.step([7.0, 3.0, 5.0, 5.0, 3.0, 7.0])
+            out.append((tw.angle_rad, *tw.pressures_pa()))
+        tw.close()
+        return np.array(out)
+    alone = run(None)
+    with DeltaTwin(SETUP) as d:
+        d.reset(pressures_pa=[4e5] * 6)
+        before = d.angles_rad()
+        mixed = run(d)
+        assert np.abs(d.angles_rad() - before).max() > 0.1      # the Delta moved meanwhile
+    np.testing.assert_array_equal(alone, mixed)
+
+
+def test_delta_run_log_keeps_pam_sample_and_adds_the_axis_and_plate_topics(tmp_path):
+    """Through the one loop: /pam/sample readable by the 1-DOF reader (axis 1 as the arm, six muscles),
+    /pam/axis/<name> and /pam/plate at every control period, and the metrics of the log equal the run's."""
+    from pamtwin.delta.log import AXIS_SCHEMA_NAME, PLATE_TOPIC, read_delta
+    from pamtwin.delta.metrics import delta_log_metrics
+    from pamtwin.delta.run import run_delta_scenario
+    from pamtwin.delta.scenario import delta_scenario_from_dict
+    from pamtwin.log.reader import read_log
+    sc = delta_scenario_from_dict({"name": "t", "robot": "delta", "trajectory": {"type": "hold", "hold_s": 0.2}})
+    res = run_delta_scenario(sc, tmp_path / "d.mcap", progress=False)
+    log = read_log(tmp_path / "d.mcap")
+    assert log.status == "complete" and len(log) == res.samples == 201
+    d = read_delta(log)
+    assert set(log.extra) >= {"/pam/axis/axis_1", "/pam/axis/axis_2", "/pam/axis/axis_3", PLATE_TOPIC}
+    np.testing.assert_array_equal(d.axes["axis_1"]["angle_rad"], log.signals["angle_rad"])
+    np.testing.assert_array_equal(d.axes["axis_2"]["pa_pa"], log.signals["p3_pa"])
+    np.testing.assert_array_equal(d.axes["axis_3"]["ub_v"], log.signals["u6_v"])
+    np.testing.assert_array_equal(d.plate["t_s"], log.signals["t_s"])
+    assert AXIS_SCHEMA_NAME.endswith(".v1")
+    m = delta_log_metrics(log)
+    for k in ("path_error_rms_mm", "placement_error_mm", "peak_pressure_bar_gauge", "closure_max_mm"):
+        assert m.as_dict()[k] == pytest.approx(res.summary[k], rel=1e-12), k
+
+
+# ---- (3) the nominal dynamics against MuJoCo's inverse dynamics --------------------------------
+def test_nominal_statics_equal_mujocos_where_the_lumping_is_exact(delta):
+    """At rest the rods' weight splits half and half (a uniform rod's centre of mass): with r = 1/2 the lumped
+    model's torques are MuJoCo's to 1e-9 N m, whatever the pose and payload (an empty payload body weighs
+    1 mg in the model: counted here)."""
+    from pamtwin.delta.inverse import mujoco_axis_torques
+    from pamtwin.delta.nominal import delta_model
+    from pamtwin.delta.trajectory import PlatePath
+    pts = np.array(workspace_points(5))
+    th = np.array([kin.inverse(G, p) for p in pts])
+    z = np.zeros_like(th)
+    path = PlatePath(np.arange(5) * 1e-3, pts, z, z, theta_rad=th, thetadot_rad_s=z, thetaddot_rad_s2=z)
+    for payload in (0.0, 0.5):
+        tm = mujoco_axis_torques(delta, path, payload)
+        model = delta_model(SETUP, max(payload, 1e-6), 0.5)
+        tn = np.array([model.inverse_dynamics(t, np.zeros(3), np.zeros(3)) for t in th])
+        np.testing.assert_allclose(tn, tm, atol=1e-9)
+        assert np.abs(tm).max() > 0.3
+
+
+def test_nominal_dynamics_against_mj_inverse_on_the_adept_cycle(delta):
+    """The lumped model (r = 2/3, forearm inertia neglected) on the fastest cycle's trajectory: its torque
+    error, per axis, stays under 2 % of the peak torque rms (measured 0.84 % of 25.5 N m on axis 1, 1.0 % of
+    13.2 N m on axes 2 and 3) and under 5 % at worst (measured 2.9 %, 3.3 %): docs/delta.md."""
+    from pamtwin.delta.inverse import mujoco_axis_torques
+    from pamtwin.delta.nominal import delta_model
+    from pamtwin.delta.trajectory import adept_cycle
+    path = adept_cycle(1e-3, 0.5).joints(G)
+    every = 10
+    tm = mujoco_axis_torques(delta, path, 0.5, every=every)
+    model = delta_model(SETUP, 0.5)
+    idx = range(0, len(path.t_s), every)
+    tn = np.array([model.inverse_dynamics(path.theta_rad[i], path.thetadot_rad_s[i], path.thetaddot_rad_s2[i])
+                   for i in idx])
+    peak = np.abs(tm).max(0)
+    rms = np.sqrt(((tn - tm) ** 2).mean(0))
+    assert np.all(rms < 0.02 * peak) and np.all(np.abs(tn - tm).max(0) < 0.05 * peak)
+    # and the comparison can tell: the arms' statics alone miss by over 10 times more
+    static_only = model.gravity_torque_nm(path.theta_rad[::every])
+    assert np.all(np.sqrt(((static_only - tm) ** 2).mean(0)) > 10 * rms)

@@ -25,7 +25,8 @@ import math
 
 import numpy as np
 
-__all__ = ["DeltaGeometry", "KinematicsError", "inverse", "forward", "jacobian", "jacobian_dot", "elbows"]
+__all__ = ["DeltaGeometry", "KinematicsError", "inverse", "forward", "jacobian", "jacobian_dot", "kinematic_state",
+           "elbows"]
 
 
 class KinematicsError(ValueError):
@@ -47,20 +48,26 @@ class DeltaGeometry:
     forearm_m: float
     azimuths_rad: tuple[float, float, float] = (0.0, 2 * math.pi / 3, 4 * math.pi / 3)
 
-    @property
-    def radial(self) -> np.ndarray:
-        """Rows ``u_i``: the radial unit vector of each axis."""
-        a = np.asarray(self.azimuths_rad)
-        return np.stack([np.cos(a), np.sin(a), np.zeros(3)], axis=1)
+    def __post_init__(self):
+        # the axes' unit vectors, computed once: every kinematic function uses them
+        a = np.asarray(self.azimuths_rad, float)
+        object.__setattr__(self, "radial", np.stack([np.cos(a), np.sin(a), np.zeros(3)], axis=1))
+        object.__setattr__(self, "tangent", np.stack([-np.sin(a), np.cos(a), np.zeros(3)], axis=1))
 
-    @property
-    def tangent(self) -> np.ndarray:
-        """Rows ``t_i``: the direction of each motor axis."""
-        a = np.asarray(self.azimuths_rad)
-        return np.stack([-np.sin(a), np.cos(a), np.zeros(3)], axis=1)
+    #: Rows ``u_i``: the radial unit vector of each axis.
+    radial: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
+    #: Rows ``t_i``: the direction of each motor axis.
+    tangent: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
 
 
 _Z = np.array([0.0, 0.0, 1.0])
+
+
+def _cross(a, b) -> np.ndarray:
+    """``a x b`` of two 3-vectors (numpy's cross costs ~20 us on vectors this small)."""
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def elbows(g: DeltaGeometry, theta: np.ndarray) -> np.ndarray:
@@ -102,23 +109,32 @@ def forward(g: DeltaGeometry, theta: np.ndarray) -> np.ndarray:
     """Plate centre (m) at joint angles ``theta`` (rad): the lower intersection of three spheres."""
     c = elbows(g, theta) - g.plate_radius_m * g.radial     # sphere centres
     lb = g.forearm_m
-    # subtract sphere 0 from 1 and 2: two planes n_k . p = h_k; p on their line p0 + s w
+    # subtract sphere 0 from 1 and 2: two planes n_k . p = h_k, whose line is p0 + s w
     n = 2 * (c[1:] - c[0])
     h = (c[1:] ** 2).sum(1) - (c[0] ** 2).sum()
-    w = np.cross(n[0], n[1])
-    if np.linalg.norm(w) < 1e-12:
+    w = _cross(n[0], n[1])
+    ww = float(w @ w)
+    if ww < 1e-24:
         raise KinematicsError(f"joint angles {np.asarray(theta).tolist()} rad: sphere centres are collinear")
-    # a point of the line: least norm solution of the two plane equations
-    p0 = np.linalg.lstsq(n, h, rcond=None)[0]
+    p0 = (h[0] * _cross(n[1], w) + h[1] * _cross(w, n[0])) / ww
     # |p0 + s w - c0|^2 = lb^2
     q = p0 - c[0]
-    aa, bb, cc = w @ w, 2 * (q @ w), q @ q - lb * lb
-    disc = bb * bb - 4 * aa * cc
+    bb, cc = 2 * float(q @ w), float(q @ q) - lb * lb
+    disc = bb * bb - 4 * ww * cc
     if disc < 0:
         raise KinematicsError(f"joint angles {np.asarray(theta).tolist()} rad: the legs do not meet")
-    roots = [(-bb + sgn * math.sqrt(disc)) / (2 * aa) for sgn in (1.0, -1.0)]
-    pts = [p0 + s * w for s in roots]
-    return min(pts, key=lambda x: x[2])
+    s1, s2 = (-bb + math.sqrt(disc)) / (2 * ww), (-bb - math.sqrt(disc)) / (2 * ww)
+    a, b = p0 + s1 * w, p0 + s2 * w
+    return a if a[2] < b[2] else b
+
+
+def _inv3(e: np.ndarray) -> np.ndarray:
+    """Inverse of a 3x3 matrix by its cofactors (rows e_i): columns e1 x e2, e2 x e0, e0 x e1 over det."""
+    c = np.stack([_cross(e[1], e[2]), _cross(e[2], e[0]), _cross(e[0], e[1])], axis=1)
+    det = float(e[0] @ c[:, 0])
+    if abs(det) < 1e-18:
+        raise KinematicsError("singular pose: the forearms' directions are coplanar")
+    return c / det
 
 
 def _constraint_rows(g: DeltaGeometry, theta: np.ndarray, p: np.ndarray):
@@ -133,7 +149,7 @@ def jacobian(g: DeltaGeometry, theta: np.ndarray, p: np.ndarray | None = None) -
     """``J`` with ``pdot = J thetadot`` (m/rad), from ``e_i . pdot = e_i . dB_i/dtheta_i thetadot_i``."""
     p = forward(g, theta) if p is None else p
     e, db = _constraint_rows(g, theta, p)
-    return np.linalg.solve(e, np.diag((e * db).sum(1)))
+    return _inv3(e) * (e * db).sum(1)[None, :]
 
 
 def jacobian_dot(g: DeltaGeometry, theta: np.ndarray, thetadot: np.ndarray, p: np.ndarray | None = None,
@@ -144,14 +160,21 @@ def jacobian_dot(g: DeltaGeometry, theta: np.ndarray, thetadot: np.ndarray, p: n
     ``Edot J + E Jdot = Dgdot`` with ``edot_i = pdot - b_i thetadot_i`` and
     ``d/dt (e_i . b_i) = edot_i . b_i + e_i . bdot_i``, ``bdot_i = -L_A thetadot_i (cos th u_i - sin th z)``.
     """
+    return kinematic_state(g, theta, thetadot, p)[2]
+
+
+def kinematic_state(g: DeltaGeometry, theta: np.ndarray, thetadot: np.ndarray, p: np.ndarray | None = None):
+    """``(p, J, Jdot)`` at ``theta, thetadot`` in one pass (the computed torque's every-period need)."""
     th = np.asarray(theta, float).reshape(3)
     thd = np.asarray(thetadot, float).reshape(3)
     p = forward(g, th) if p is None else np.asarray(p, float)
-    j = jacobian(g, th, p)
-    pdot = j @ thd if pdot is None else np.asarray(pdot, float)
     e, db = _constraint_rows(g, th, p)
+    einv = _inv3(e)
+    j = einv * (e * db).sum(1)[None, :]
+    pdot = j @ thd
     u = g.radial
     ddb = -g.upper_arm_m * (np.cos(th)[:, None] * u - np.sin(th)[:, None] * _Z) * thd[:, None]
     edot = pdot[None, :] - db * thd[:, None]
-    dg_dot = np.diag((edot * db).sum(1) + (e * ddb).sum(1))
-    return np.linalg.solve(e, dg_dot - edot @ j)
+    dg = (edot * db).sum(1) + (e * ddb).sum(1)
+    jd = einv * dg[None, :] - einv @ (edot @ j)
+    return p, j, jd

@@ -52,7 +52,8 @@ class DeltaTwin:
             raise ParameterError("overrides: give them to load_delta with the parameter file")
         self.setup = setup
         self.geometry = setup.delta.kinematics()
-        self.twin = Twin(setup.params, model=model or DELTA_MODEL)
+        self.model_path = pathlib.Path(model or DELTA_MODEL)
+        self.twin = Twin(setup.params, model=self.model_path)
         self.model, self.data = self.twin.model, self.twin.data
         m = self.model
         jid = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, a) for a in AXES]

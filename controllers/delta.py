@@ -1,0 +1,262 @@
+"""Control of the PAM Delta robot: the nominal lumped Delta model, computed torque, the per-axis cascade, a PID baseline.
+
+No MuJoCo: the nominal model is the classical simplified Delta of Codourey
+(1998) and Olsson (2009) (D1, D2 of the reference notes' section 4), written
+with numpy on the kinematics of :mod:`pamtwin.delta.kinematics`:
+
+* upper arms rigid about their axes; each forearm pair's mass ``m_fb`` split,
+  a share ``r`` (:attr:`DeltaModel.elbow_share`) at the elbow and ``1 - r``
+  on the plate; the forearms' own rotational inertia neglected; the plate
+  translates only;
+* ``I_b = I_axis + L_A^2 (m_elbow + r m_fb)`` with ``I_axis`` the pulley and
+  upper arm about the axis (``n^2 I_rotor + I_arm`` of D1 with n = 1: the
+  pulley is the "rotor");
+* ``m_nt = m_plate + m_payload + 3 (1 - r) m_fb``;
+* inverse dynamics by virtual work:
+  ``tau = I_b thetaddot + b thetadot + tau_g(theta) + J^T m_nt (xddot - g)``,
+  ``xddot = J thetaddot + Jdot thetadot``, ``tau_g = -(m_a L_A/2 + (m_elbow
+  + r m_fb) L_A) g cos theta`` (the joint angle is below the horizontal).
+
+:class:`DeltaCascade` runs the paper's cascade on each axis (Fig. 6 of Chikh
+et al. 2010): a GPC with preview per axis on the joint references from the
+inverse kinematics (-> ``v``, rad/s^2), the computed torque of the coupled
+model ``tau = M(theta) v + h(theta, thetadot)``, and each axis's torque loop
+(allocation, two H-infinity pressure loops, feedback linearization: the
+testbed's :class:`controllers.cascade.TorqueLoop` on that axis's pulley).
+:class:`DeltaPIDCascade` is the baseline: an independent PID per joint
+producing the torque, on the same torque loops, with no model.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import NamedTuple, Sequence
+
+import numpy as np
+
+from pamtwin.delta.kinematics import DeltaGeometry, forward, jacobian, kinematic_state
+
+from .cascade import AngleRateFilter, TorqueLoop
+from .errors import config_error
+from .gpc import GPC
+from .hinf import HinfResult
+from .nominal import NominalPlant
+from .pid import PID
+
+__all__ = ["DeltaModel", "DeltaOutput", "DeltaCascade", "DeltaCascadeConfig", "DeltaPIDCascade",
+           "DeltaPIDConfig"]
+
+
+@dataclasses.dataclass(frozen=True)
+class DeltaModel:
+    """The lumped Delta of D1/D2 (SI).  ``elbow_share`` is ``r``; ``axis_inertia_kg_m2`` is the pulley and
+    the upper arm about a motor axis (not the elbow lump, which ``r`` adds)."""
+    geometry: DeltaGeometry
+    axis_inertia_kg_m2: float
+    upper_arm_kg: float
+    elbow_kg: float
+    forearm_pair_kg: float
+    plate_kg: float
+    payload_kg: float = 0.0
+    elbow_share: float = 2.0 / 3.0
+    viscous_nm_s_rad: float = 0.0
+    gravity_m_s2: float = 9.81
+
+    def __post_init__(self):
+        if not 0.0 <= self.elbow_share <= 1.0:
+            raise config_error("elbow_share", self.elbow_share, "a share r in [0, 1]")
+        for name in ("axis_inertia_kg_m2", "upper_arm_kg", "plate_kg"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise config_error(name, v, "a finite number > 0")
+
+    @property
+    def arm_inertia_kg_m2(self) -> float:
+        """``I_b = I_axis + L_A^2 (m_elbow + r m_fb)``."""
+        la = self.geometry.upper_arm_m
+        return self.axis_inertia_kg_m2 + la * la * (self.elbow_kg + self.elbow_share * self.forearm_pair_kg)
+
+    @property
+    def plate_mass_kg(self) -> float:
+        """``m_nt = m_plate + m_payload + 3 (1 - r) m_fb``."""
+        return self.plate_kg + self.payload_kg + 3 * (1 - self.elbow_share) * self.forearm_pair_kg
+
+    def with_payload(self, payload_kg: float) -> "DeltaModel":
+        return dataclasses.replace(self, payload_kg=float(payload_kg))
+
+    def gravity_torque_nm(self, theta) -> np.ndarray:
+        """``tau_g(theta)``: the arms' share of the torque that holds them still, N m per axis."""
+        la = self.geometry.upper_arm_m
+        moment = self.upper_arm_kg * la / 2 + (self.elbow_kg + self.elbow_share * self.forearm_pair_kg) * la
+        return -moment * self.gravity_m_s2 * np.cos(np.asarray(theta, float))
+
+    def mass_matrix(self, theta, p=None) -> np.ndarray:
+        """``M(theta) = I_b 1 + m_nt J^T J``."""
+        j = jacobian(self.geometry, theta, p)
+        return self.arm_inertia_kg_m2 * np.eye(3) + self.plate_mass_kg * j.T @ j
+
+    def bias_torque_nm(self, theta, thetadot, p=None) -> np.ndarray:
+        """``h(theta, thetadot) = b thetadot + tau_g + J^T m_nt (Jdot thetadot - g)``."""
+        th, thd = np.asarray(theta, float), np.asarray(thetadot, float)
+        _, j, jd = kinematic_state(self.geometry, th, thd, p)
+        return self._bias(th, thd, j, jd)
+
+    def _bias(self, th, thd, j, jd):
+        g = np.array([0.0, 0.0, -self.gravity_m_s2])
+        return self.viscous_nm_s_rad * thd + self.gravity_torque_nm(th) + j.T @ (self.plate_mass_kg * (jd @ thd - g))
+
+    def inverse_dynamics(self, theta, thetadot, thetaddot) -> np.ndarray:
+        """The axis torques (N m) of the motion ``theta, thetadot, thetaddot``: ``M thetaddot + h``."""
+        th, thd = np.asarray(theta, float), np.asarray(thetadot, float)
+        _, j, jd = kinematic_state(self.geometry, th, thd)
+        m = self.arm_inertia_kg_m2 * np.eye(3) + self.plate_mass_kg * j.T @ j
+        return m @ np.asarray(thetaddot, float) + self._bias(th, thd, j, jd)
+
+
+class DeltaOutput(NamedTuple):
+    """One sample of a Delta controller: six valve voltages (axis order a, b), six pressure references (Pa),
+    three torque references (N m), three accelerations asked of the joints (rad/s^2; NaN for the PID)."""
+    u_v: tuple
+    p_ref_pa: tuple
+    tau_ref_nm: tuple
+    v_rad_s2: tuple
+    angle_rate_rad_s: tuple
+
+
+@dataclasses.dataclass(frozen=True)
+class DeltaCascadeConfig:
+    """Settings of :class:`DeltaCascade` (the testbed's :class:`controllers.CascadeConfig`, per axis)."""
+    sample_time_s: float = 1e-3
+    pm_pa: float = 101325.0 + 4.0e5
+    gpc_horizon: int = 100
+    gpc_lambda: float = 1e-5
+    gpc_error_units: str = "rad"
+    gpc_preview: bool = True
+    v_limit_rad_s2: float | None = None
+    pressure_feedforward: bool = True
+    rate_filter_hz: float = 50.0
+    computed_torque: bool = True    # False: tau = I_b v + tau_g only (no coupling), for comparison
+
+
+@dataclasses.dataclass(frozen=True)
+class DeltaPIDConfig:
+    """Gains of the baseline's independent joint PIDs (torque out, N m per rad)."""
+    sample_time_s: float = 1e-3
+    pm_pa: float = 101325.0 + 4.0e5
+    kp_nm_rad: float = 60.0
+    ki_nm_rad_s: float = 300.0
+    kd_nm_s_rad: float = 2.0
+    derivative_filter_s: float = 0.003
+    tau_limit_nm: float = 40.0
+    pressure_feedforward: bool = True
+    rate_filter_hz: float = 50.0
+
+
+class _Axes:
+    """The per-axis torque loops and rate filters shared by both Delta controllers."""
+
+    def __init__(self, axes: Sequence[NominalPlant], mid_angles_rad: Sequence[float], hinf: HinfResult, pm_pa: float,
+                 dt: float, feedforward: bool, rate_hz: float):
+        if len(axes) != 3 or len(mid_angles_rad) != 3:
+            raise config_error("axes", len(axes), "three axis plants and three mid angles")
+        self.mid = [float(x) for x in mid_angles_rad]
+        self.loops = [TorqueLoop(a, hinf, pm_pa, dt, feedforward) for a in axes]
+        self.rates = [AngleRateFilter(dt, rate_hz) for _ in range(3)]
+
+    def reset(self, theta) -> None:
+        for k in range(3):
+            self.loops[k].reset()
+            self.rates[k].reset(float(theta[k]))
+
+    def rest_pressures(self, tau, theta) -> list[float]:
+        """The allocation's pressures (Pa) for the torques ``tau`` at rest at ``theta``: six, axis order a, b."""
+        out = []
+        for k in range(3):
+            loop = self.loops[k]
+            s1, s2 = loop.nominal.muscle_lengths_m(float(theta[k]) - self.mid[k])
+            alloc = loop.allocator.step(float(tau[k]), s1, s2)
+            out += [alloc.p1_ref_pa, alloc.p2_ref_pa]
+        return out
+
+    def rate(self, theta) -> list[float]:
+        return [self.rates[k].step(float(theta[k])) for k in range(3)]
+
+    def valves(self, tau, theta, omega, p):
+        u, pref = [], []
+        for k in range(3):
+            # the testbed's torque loop on this axis's pulley: its angle is the joint's less the mid angle
+            alloc, _, _, u1, u2 = self.loops[k].step(float(tau[k]), float(theta[k]) - self.mid[k], omega[k],
+                                                     p[2 * k], p[2 * k + 1])
+            u += [u1, u2]
+            pref += [alloc.p1_ref_pa, alloc.p2_ref_pa]
+        return tuple(u), tuple(pref)
+
+
+class DeltaCascade:
+    """GPC per axis -> computed torque of the Delta -> per-axis allocation and H-infinity pressure loops -> valves.
+
+    ``axes``: each axis's :class:`NominalPlant` (its muscles, valves and pulley; its inertia is not used, the
+    Delta model holds the mechanics); ``mid_angles_rad``: the joint angles at which each axis's muscles have
+    ``length_at_zero_m``.
+    """
+
+    def __init__(self, model: DeltaModel, axes: Sequence[NominalPlant], mid_angles_rad: Sequence[float],
+                 hinf: HinfResult, config: DeltaCascadeConfig | None = None):
+        c = self.config = config or DeltaCascadeConfig()
+        self.model = model
+        self.axes = _Axes(axes, mid_angles_rad, hinf, c.pm_pa, c.sample_time_s, c.pressure_feedforward,
+                          c.rate_filter_hz)
+        self.gpc = [GPC(horizon=c.gpc_horizon, lam=c.gpc_lambda, error_units=c.gpc_error_units,
+                        preview=c.gpc_preview, v_limit_rad_s2=c.v_limit_rad_s2) for _ in range(3)]
+        self.horizon = c.gpc_horizon
+
+    def reset(self, theta, pressures_pa=None) -> None:
+        for k in range(3):
+            self.gpc[k].reset(float(theta[k]), 0.0)
+        self.axes.reset(theta)
+
+    def rest_pressures(self, theta) -> list[float]:
+        """The pressures (Pa) that hold the robot still at ``theta`` on the nominal model (a start without a kick)."""
+        return self.axes.rest_pressures(self.model.inverse_dynamics(theta, np.zeros(3), np.zeros(3)), theta)
+
+    def step(self, t_s: float, theta_ref, theta, pressures_pa, future_ref=None) -> DeltaOutput:
+        """``theta_ref`` (3,), ``theta`` (3,), ``pressures_pa`` (6,), ``future_ref`` (n, 3) or None."""
+        omega = self.axes.rate(theta)
+        v = [self.gpc[k].step(float(theta_ref[k]), float(theta[k]),
+                              None if future_ref is None else future_ref[:, k]) for k in range(3)]
+        if self.config.computed_torque:
+            tau = self.model.inverse_dynamics(theta, omega, v)
+        else:
+            tau = self.model.arm_inertia_kg_m2 * np.asarray(v) + self.model.gravity_torque_nm(theta)
+        u, pref = self.axes.valves(tau, theta, omega, pressures_pa)
+        return DeltaOutput(u, pref, tuple(float(x) for x in tau), tuple(v), tuple(omega))
+
+
+class DeltaPIDCascade:
+    """Independent joint PID cascades: a PID per joint -> torque -> the same per-axis torque loops (no model)."""
+
+    def __init__(self, axes: Sequence[NominalPlant], mid_angles_rad: Sequence[float], hinf: HinfResult,
+                 config: DeltaPIDConfig | None = None):
+        c = self.config = config or DeltaPIDConfig()
+        if not c.tau_limit_nm > 0:
+            raise config_error("tau_limit_nm", c.tau_limit_nm, "a number > 0")
+        self.axes = _Axes(axes, mid_angles_rad, hinf, c.pm_pa, c.sample_time_s, c.pressure_feedforward,
+                          c.rate_filter_hz)
+        self.pid = [PID(c.kp_nm_rad, c.ki_nm_rad_s, c.kd_nm_s_rad, c.sample_time_s, c.derivative_filter_s,
+                        -c.tau_limit_nm, c.tau_limit_nm) for _ in range(3)]
+        self.horizon = 0
+
+    def reset(self, theta, pressures_pa=None) -> None:
+        for pid in self.pid:
+            pid.reset()
+        self.axes.reset(theta)
+
+    def rest_pressures(self, theta) -> list[float]:
+        """The allocation's pressures (Pa) for zero torque at ``theta`` (the PID has no model of gravity)."""
+        return self.axes.rest_pressures(np.zeros(3), theta)
+
+    def step(self, t_s: float, theta_ref, theta, pressures_pa, future_ref=None) -> DeltaOutput:
+        omega = self.axes.rate(theta)
+        tau = [self.pid[k].step(float(theta_ref[k]), float(theta[k])) for k in range(3)]
+        u, pref = self.axes.valves(tau, theta, omega, pressures_pa)
+        return DeltaOutput(u, pref, tuple(tau), (math.nan,) * 3, tuple(omega))

@@ -1,0 +1,125 @@
+"""Drivers of the Delta twin for the one loop (:func:`pamtwin.run.loop.run_loop`).
+
+:class:`DeltaClosedLoopDriver` tracks the scenario's plate path: the joint
+references come from the inverse kinematics at every control period
+(precomputed), the controller is the per-axis cascade or the PID baseline
+of :mod:`controllers.delta`; it sees the encoder angles and the six
+pressure sensors.  Open-loop Delta scenarios use
+:class:`pamtwin.run.drivers.OpenLoopDriver` on their six valve signals.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import pathlib
+import time
+
+import numpy as np
+
+from pamtwin.delta.log import References
+from pamtwin.delta.nominal import axis_plants, delta_model
+from pamtwin.delta.scenario import DeltaScenario
+from pamtwin.delta.trajectory import PlatePath, adept_cycle, circle, hold
+from pamtwin.errors import ScenarioError
+from pamtwin.run.closed_loop import pressure_loop_synthesis
+from pamtwin.run.drivers import Command, OpenLoopDriver
+from pamtwin.units import bar_gauge_to_pa_abs
+
+
+def plate_path(sc: DeltaScenario, dt: float) -> PlatePath:
+    """The plate path of a scenario (positions, rates, the moves), without joint references."""
+    tr = sc.trajectory
+    try:
+        if tr.type == "adept":
+            return adept_cycle(dt, tr.cycle_time_s, tr.cycles, tr.centre_m, tr.across_m, tr.up_m, tr.direction_deg,
+                               tr.dwell_s, tr.vertical_share, tr.settle_s)
+        if tr.type == "circle":
+            return circle(dt, tr.radius_m, tr.period_s, tr.turns, tr.centre_m, settle_s=tr.settle_s)
+        return hold(dt, tr.hold_s, tr.centre_m)
+    except ValueError as exc:
+        raise ScenarioError(f"trajectory.{'cycle_time_s' if tr.type == 'adept' else 'turns'}: {exc}") from None
+
+
+def scenario_path(sc: DeltaScenario, geometry, dt: float) -> PlatePath:
+    """The plate path of a scenario with its joint references; a point out of reach is a ScenarioError."""
+    from pamtwin.delta.kinematics import KinematicsError
+    path = plate_path(sc, dt)
+    try:
+        return path.joints(geometry)
+    except KinematicsError as exc:
+        raise ScenarioError(f"trajectory: {exc}") from None
+
+
+def check_limits(path: PlatePath, limits: np.ndarray) -> None:
+    lo, hi = path.theta_rad.min(0), path.theta_rad.max(0)
+    for k in range(3):
+        if lo[k] < limits[k, 0] or hi[k] > limits[k, 1]:
+            raise ScenarioError(f"trajectory: axis_{k + 1} would need {math.degrees(lo[k]):.1f} to "
+                                f"{math.degrees(hi[k]):.1f} deg; its stops are {math.degrees(limits[k, 0]):.1f} to "
+                                f"{math.degrees(limits[k, 1]):.1f} deg")
+
+
+class DeltaClosedLoopDriver:
+    """The Delta's cascade (or PID baseline) on the twin's encoders and pressure sensors."""
+
+    def __init__(self, sc: DeltaScenario, twin, path: PlatePath):
+        from controllers.delta import DeltaCascade, DeltaCascadeConfig, DeltaPIDCascade, DeltaPIDConfig
+        cs = sc.controller
+        s = twin.setup
+        self.dt = twin.control_dt_s
+        self.path = path
+        atm = s.params.gas.atmospheric_pa
+        supply_bar = (s.params.valve.supply_pa - atm) / 1e5
+        if not 0.2 <= cs.pm_bar <= supply_bar - 0.2:
+            raise ScenarioError(f"controller.pm_bar = {cs.pm_bar}: must lie between 0.2 bar and the supply less "
+                                f"0.2 bar ({supply_bar - 0.2:.2f} bar gauge)")
+        pm = bar_gauge_to_pa_abs(cs.pm_bar, atm)
+        hinf = pressure_loop_synthesis(cs.disk_center, cs.disk_radius, self.dt)
+        plants = axis_plants(s)
+        if cs.type == "cascade":
+            payload = sc.payload_kg if cs.nominal_payload_kg is None else cs.nominal_payload_kg
+            self.ctrl = DeltaCascade(delta_model(s, payload, cs.elbow_share), plants, twin.mid_angles, hinf,
+                                     DeltaCascadeConfig(sample_time_s=self.dt, pm_pa=pm, gpc_horizon=cs.gpc_horizon,
+                                                        gpc_lambda=cs.gpc_lambda, gpc_preview=cs.preview,
+                                                        v_limit_rad_s2=cs.v_limit_rad_s2,
+                                                        computed_torque=cs.computed_torque))
+        else:
+            self.ctrl = DeltaPIDCascade(plants, twin.mid_angles, hinf, DeltaPIDConfig(
+                sample_time_s=self.dt, pm_pa=pm, kp_nm_rad=cs.kp, ki_nm_rad_s=cs.ki, kd_nm_s_rad=cs.kd))
+        self.horizon = self.ctrl.horizon if cs.preview else 0
+        th = path.theta_rad
+        # references padded with the last one to the end of the preview
+        self.refs = np.vstack([th, np.repeat(th[-1:], self.horizon + 2, axis=0)])
+        self.plate = np.vstack([path.x_m, np.repeat(path.x_m[-1:], 2, axis=0)])
+        self.n = len(th)
+        self.last: References | None = None
+        self.ctrl_time_s = 0.0
+        self.ctrl_steps = 0
+
+    def reset(self, twin) -> None:
+        self.ctrl.reset(twin.angles_rad(), twin.pressures_pa())
+        self.last = None
+
+    def __call__(self, t: float, twin) -> Command:
+        k = min(int(round(t / self.dt)), self.n - 1)
+        ref = self.refs[k]
+        future = self.refs[k + 1:k + 1 + self.horizon] if self.horizon else None
+        t0 = time.perf_counter()
+        out = self.ctrl.step(t, ref, twin.angles_rad(), twin.pressures_pa(), future)
+        self.ctrl_time_s += time.perf_counter() - t0
+        self.ctrl_steps += 1
+        self.last = References(tuple(ref.tolist()), tuple(self.plate[k].tolist()), out.tau_ref_nm)
+        return Command(list(out.u_v), None, float(ref[0]), list(out.p_ref_pa), float(out.tau_ref_nm[0]))
+
+
+@dataclasses.dataclass(frozen=True)
+class _OpenLoopSignals:
+    """The two fields of a scenario :class:`pamtwin.run.drivers.OpenLoopDriver` reads."""
+    valves: tuple
+    base_dir: str
+
+
+def make_delta_driver(sc: DeltaScenario, twin, path: PlatePath):
+    if sc.kind == "open-loop":
+        return OpenLoopDriver(_OpenLoopSignals(sc.valves, str(pathlib.Path(sc.base_dir))), twin)
+    return DeltaClosedLoopDriver(sc, twin, path)

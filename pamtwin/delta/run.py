@@ -1,0 +1,96 @@
+"""Running a Delta scenario through the one loop, logged with the many-axes extension of the contract.
+
+The loop is :func:`pamtwin.run.loop.run_loop`, unchanged: the Delta twin has
+the attributes it reads, the driver is a :mod:`pamtwin.delta.drivers` one,
+the sinks are the MCAP log (``/pam/sample``), the extension's topics
+(:class:`pamtwin.delta.log.DeltaTopics`) and a recorder for the metrics.
+"""
+from __future__ import annotations
+
+import math
+import pathlib
+import time
+from typing import Callable
+
+import numpy as np
+
+from pamtwin.delta.drivers import DeltaClosedLoopDriver, check_limits, make_delta_driver, scenario_path
+from pamtwin.delta.log import DeltaTopics
+from pamtwin.delta.metrics import DeltaRecorder, delta_metrics
+from pamtwin.delta.params import DELTA_PARAMS, load_delta
+from pamtwin.delta.scenario import DeltaScenario, resolved
+from pamtwin.delta.twin import DeltaTwin
+from pamtwin.errors import ScenarioError
+from pamtwin.outputs import check_log_output
+from pamtwin.progress import Progress
+from pamtwin.run.loop import CallbackSink, LogSink, RunResult, run_loop, steps_of
+from pamtwin.units import bar_gauge_to_pa_abs
+
+
+def delta_setup(sc: DeltaScenario, params: str | pathlib.Path | None = None):
+    path = params or (pathlib.Path(sc.base_dir) / sc.params_file if sc.params_file else DELTA_PARAMS)
+    return load_delta(path, sc.params)
+
+
+def prepare_delta(sc: DeltaScenario, twin: DeltaTwin):
+    """Put the twin at the start of the scenario's path (at rest, pressures at pm); return (path, driver, steps)."""
+    dt = twin.control_dt_s
+    path = scenario_path(sc, twin.geometry, dt)
+    check_limits(path, twin.limits)
+    atm = twin.setup.params.gas.atmospheric_pa
+    twin.reset(theta=path.theta_rad[0], payload_kg=sc.payload_kg)
+    driver = make_delta_driver(sc, twin, path)
+    if sc.initial.pressures_bar_gauge:
+        pres = [bar_gauge_to_pa_abs(x, atm) for x in sc.initial.pressures_bar_gauge]
+    elif isinstance(driver, DeltaClosedLoopDriver):
+        pres = driver.ctrl.rest_pressures(path.theta_rad[0])    # the controller's own holding pressures
+    else:
+        pres = [bar_gauge_to_pa_abs(sc.controller.pm_bar, atm)] * 6
+    twin.reset(theta=path.theta_rad[0], pressures_pa=pres, payload_kg=sc.payload_kg)
+    duration = sc.duration_s if sc.duration_s is not None else len(path.t_s) * dt
+    n = steps_of(duration, dt)
+    if n < 1:
+        raise ScenarioError(f"duration_s = {duration:g}: shorter than one control period")
+    return path, driver, n
+
+
+def run_delta_scenario(sc: DeltaScenario, out: str | pathlib.Path | None, params=None, progress: bool | None = None,
+                       on_sample: Callable[[dict], None] | None = None, sinks_extra=()) -> RunResult:
+    """Run a Delta scenario, logging to ``out`` (MCAP) if given; the summary holds the Delta metrics."""
+    if out is not None:
+        check_log_output(out, flag="output")
+    setup = delta_setup(sc, params)
+    twin = DeltaTwin(setup)
+    try:
+        path, driver, n = prepare_delta(sc, twin)
+        rec = DeltaRecorder(twin, driver)
+        sinks: list = []
+        if out is not None:
+            log = LogSink(out, dict(resolved(sc), robot="delta"), {**setup.params.to_dict(),
+                                                                    "delta": _plain(setup.delta)})
+            sinks += [log, DeltaTopics(log.writer, twin, driver)]
+        sinks.append(rec)
+        if on_sample is not None:
+            sinks.append(CallbackSink(on_sample))
+        sinks += list(sinks_extra)
+        dt = twin.control_dt_s
+        bar = Progress(n * dt, sc.name, enabled=progress if progress is not None else None)
+        if n < 3000 and progress is None:
+            bar.enabled = False
+        wall0 = time.perf_counter()
+        with bar:
+            run_loop(twin, driver, n, sinks, bar)
+        wall = time.perf_counter() - wall0
+        summary = {"scenario": sc.name, "samples": n, "duration_s": n * dt, "wall_s": wall,
+                   "real_time_factor": (n * dt / wall) if wall > 0 else math.inf}
+        if isinstance(driver, DeltaClosedLoopDriver) and driver.ctrl_steps:
+            summary["controller_us_per_step"] = 1e6 * driver.ctrl_time_s / driver.ctrl_steps
+        summary.update(delta_metrics(rec.arrays(), path, setup.params.gas.atmospheric_pa).as_dict())
+        return RunResult(pathlib.Path(out) if out else None, "complete", n, n * dt, wall, "", summary)
+    finally:
+        twin.close()
+
+
+def _plain(obj):
+    from pamtwin.config import to_plain
+    return to_plain(obj)

@@ -1,0 +1,145 @@
+"""Delta scenarios: a YAML file with ``robot: delta`` (or a bundled name such as ``delta-pick-place``).
+
+A Delta scenario names the plate trajectory (the Adept cycle, a circle, or a
+hold), the payload, the controller (the per-axis cascade or the PID
+baseline; or open-loop valve signals) and overrides of ``models/delta.yaml``.
+Edge units as in the 1-DOF scenarios: bar gauge, degrees; lengths in m.
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses
+import pathlib
+from typing import Any, Sequence
+
+from pamtwin.config import (build, field, file_fields, load_yaml, nearest, parse_key_value, parse_scalar,
+                            set_dotted, to_plain)
+from pamtwin.errors import ScenarioError
+from pamtwin.resources import data_path
+
+BUNDLED_DIR = data_path("delta", "scenarios")
+
+
+@dataclasses.dataclass(frozen=True)
+class Trajectory:
+    type: str = field(choices=("adept", "circle", "hold"), doc="the plate's path")
+    cycle_time_s: float = field("s", lo=0.1, hi=60, default=1.0, doc="adept: one cycle, there and back")
+    cycles: int = field("-", lo=1, hi=100, default=1, doc="adept: how many")
+    across_m: float = field("m", lo=0, lo_open=True, hi=1, default=0.305, doc="adept: 305 mm")
+    up_m: float = field("m", lo=0, lo_open=True, hi=0.2, default=0.025, doc="adept: 25 mm")
+    direction_deg: float = field("deg", lo=-360, hi=360, default=0.0, doc="adept: of the across move in the base plane")
+    dwell_s: float = field("s", lo=0, hi=5, default=0.035, doc="adept: at each end")
+    vertical_share: float = field("-", lo=0.05, hi=0.45, default=0.25, doc="adept: of a move's time, each vertical segment")
+    centre_m: tuple[float, float, float] = field("m", default=(0.0, 0.0, -0.36), doc="base frame; adept: of the pick/place line at the low level")
+    radius_m: float = field("m", lo=0, lo_open=True, hi=0.5, default=0.1, doc="circle")
+    period_s: float = field("s", lo=0.05, hi=60, default=1.0, doc="circle: one turn at full speed")
+    turns: int = field("-", lo=1, hi=100, default=2, doc="circle")
+    settle_s: float = field("s", lo=0, hi=10, default=0.3, doc="rest after the last move")
+    hold_s: float = field("s", lo=0, hi=60, default=1.0, doc="hold: duration")
+
+
+@dataclasses.dataclass(frozen=True)
+class DeltaController:
+    type: str = field(choices=("cascade", "pid-cascade"), default="cascade",
+                      doc="the per-axis cascade (GPC, computed torque of the Delta, allocation, H-infinity) or "
+                          "independent joint PID cascades")
+    pm_bar: float = field("bar", lo=0.1, hi=9, default=3.0, doc="average pressure, gauge")
+    gpc_horizon: int = field("-", lo=1, hi=2000, default=100)
+    gpc_lambda: float = field("-", lo=0, lo_open=True, default=1e-5,
+                              doc="in rad; the testbed's 0.09 tracks the Adept cycle 10x worse (docs/delta.md)")
+    v_limit_rad_s2: float | None = field("rad/s^2", lo=0, lo_open=True, default=None)
+    computed_torque: bool = field(default=True, doc="cascade: the coupled Delta model (false: I_b v + gravity only)")
+    preview: bool = field(default=True, doc="cascade: the GPC sees the future references")
+    disk_center: float = field("rad/s", hi=0, default=-100.0, doc="H-infinity pole disk: centre")
+    disk_radius: float = field("rad/s", lo=0, lo_open=True, default=15.0, doc="H-infinity pole disk: radius")
+    kp: float = field("N m/rad", lo=0, default=60.0, doc="pid-cascade")
+    ki: float = field("N m/(rad s)", lo=0, default=300.0, doc="pid-cascade")
+    kd: float = field("N m s/rad", lo=0, default=2.0, doc="pid-cascade")
+    nominal_payload_kg: float | None = field("kg", lo=0, hi=50, default=None, doc="cascade: default the true payload")
+    elbow_share: float | None = field("-", lo=0, hi=1, default=None, doc="cascade: r of the lumped model; default delta.yaml's")
+
+
+@dataclasses.dataclass(frozen=True)
+class DeltaInitial:
+    pressures_bar_gauge: tuple[float, ...] = field("bar", default=(), doc="one per muscle; default: pm_bar on all six")
+
+
+@dataclasses.dataclass(frozen=True)
+class DeltaScenario:
+    name: str = field()
+    robot: str = field(choices=("delta",), doc="marks a Delta scenario")
+    kind: str = field(choices=("open-loop", "closed-loop"), default="closed-loop")
+    duration_s: float | None = field("s", lo=0, lo_open=True, hi=36000, default=None,
+                                     doc="default: the trajectory's length")
+    description: str = field(default="")
+    payload_kg: float = field("kg", lo=0, hi=20, default=0.0, doc="at the plate")
+    trajectory: Trajectory = field(default=Trajectory(type="adept"))
+    controller: DeltaController = field(default=DeltaController())
+    valves: tuple[Any, ...] = field(default=(), doc="open loop: one signal (V) per muscle")
+    initial: DeltaInitial = field(default=DeltaInitial())
+    params: dict[str, Any] = field(default={}, doc="dotted overrides of delta.yaml (delta.* or the twin's keys)")
+    params_file: str | None = field(default=None, doc="default: models/delta.yaml")
+    raw: dict = dataclasses.field(default_factory=dict, compare=False, repr=False, metadata={"internal": True})
+    base_dir: str = field(default=".", internal=True)
+
+
+def bundled() -> dict[str, pathlib.Path]:
+    """The bundled Delta scenarios: name -> file."""
+    return {p.stem: p for p in sorted(BUNDLED_DIR.glob("*.yaml"))}
+
+
+def is_delta_scenario(name_or_path: str | pathlib.Path) -> bool:
+    """Whether ``name_or_path`` is a bundled Delta scenario or a YAML file that says ``robot: delta``."""
+    text = str(name_or_path)
+    if text in bundled():
+        return True
+    p = pathlib.Path(text)
+    if p.suffix in (".yaml", ".yml") and p.is_file():
+        try:
+            raw = load_yaml(p, ScenarioError)
+        except ScenarioError:
+            return False
+        return isinstance(raw, dict) and raw.get("robot") == "delta"
+    return False
+
+
+def load_delta_scenario(name_or_path: str | pathlib.Path, sets: Sequence[str] = (),
+                        duration_s: float | None = None) -> DeltaScenario:
+    """A bundled name or a file, with ``--set key=value`` overrides (as :func:`pamtwin.run.scenario.load_scenario`)."""
+    text = str(name_or_path)
+    table = bundled()
+    path = table[text] if text in table else pathlib.Path(text)
+    if text not in table and not path.exists():
+        raise ScenarioError(f"scenario {text!r}: not a bundled Delta scenario or a file{nearest(text, table)}")
+    raw = load_yaml(path, ScenarioError)
+    if not isinstance(raw, dict):
+        raise ScenarioError(f"{path}: must hold a mapping of scenario keys")
+    for item in sets:
+        key, value = parse_key_value(item, "--set", ScenarioError, "key=value")
+        val = parse_scalar(value)
+        if key.startswith("params."):
+            raw.setdefault("params", {})
+            raw["params"][key[len("params."):]] = val
+        else:
+            top = key.split(".")[0]
+            if top not in file_fields(DeltaScenario):
+                raise ScenarioError(f"--set {key}: unknown key '{top}'{nearest(top, file_fields(DeltaScenario))}")
+            set_dotted(raw, key, val, ScenarioError)
+    if duration_s is not None:
+        raw["duration_s"] = duration_s
+    return delta_scenario_from_dict(raw, path.resolve().parent)
+
+
+def delta_scenario_from_dict(raw: dict, base_dir: str | pathlib.Path = ".") -> DeltaScenario:
+    raw = copy.deepcopy(raw)
+    sc = build(DeltaScenario, raw, "", ScenarioError)
+    if sc.kind == "open-loop" and len(sc.valves) != 6:
+        raise ScenarioError(f"valves: an open-loop Delta scenario needs 6 valve signals, got {len(sc.valves)}")
+    if sc.initial.pressures_bar_gauge and len(sc.initial.pressures_bar_gauge) != 6:
+        raise ScenarioError(f"initial.pressures_bar_gauge = {list(sc.initial.pressures_bar_gauge)}: needs 6 values")
+    return dataclasses.replace(sc, raw=raw, base_dir=str(base_dir))
+
+
+def resolved(sc: DeltaScenario) -> dict:
+    """The scenario as logged: every field with its value."""
+    return {name: to_plain(getattr(sc, name)) for name in file_fields(DeltaScenario)}
