@@ -127,9 +127,9 @@ class DeltaOutput(NamedTuple):
 class DeltaCascadeConfig:
     """Settings of :class:`DeltaCascade` (the testbed's :class:`controllers.CascadeConfig`, per axis)."""
     sample_time_s: float = 1e-3
-    pm_pa: float = 101325.0 + 4.0e5
+    pm_pa: float = 101325.0 + 2.5e5
     gpc_horizon: int = 100
-    gpc_lambda: float = 1e-5
+    gpc_lambda: float = 1e-6
     gpc_error_units: str = "rad"
     gpc_preview: bool = True
     v_limit_rad_s2: float | None = None
@@ -142,10 +142,10 @@ class DeltaCascadeConfig:
 class DeltaPIDConfig:
     """Gains of the baseline's independent joint PIDs (torque out, N m per rad)."""
     sample_time_s: float = 1e-3
-    pm_pa: float = 101325.0 + 4.0e5
-    kp_nm_rad: float = 60.0
-    ki_nm_rad_s: float = 300.0
-    kd_nm_s_rad: float = 2.0
+    pm_pa: float = 101325.0 + 2.5e5
+    kp_nm_rad: float = 400.0
+    ki_nm_rad_s: float = 4000.0
+    kd_nm_s_rad: float = 6.0
     derivative_filter_s: float = 0.003
     tau_limit_nm: float = 40.0
     pressure_feedforward: bool = True

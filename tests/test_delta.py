@@ -120,7 +120,7 @@ def test_the_twin_binds_its_physics_to_the_six_muscles_and_holds_the_chains(delt
     chains stay closed (< 0.1 mm; measured 0.015 mm at the impact on the stop), the plate parallel (< 0.5 deg;
     measured 0.005 deg), and MuJoCo's plate where the numpy FK of MuJoCo's joint angles puts it to within the
     chains' own give (the connect equalities are soft, time constant 1 ms): < 0.02 mm, measured 0.015 mm."""
-    assert delta.twin.n_muscles == 6 and delta.twin.physics.names == muscle_names()
+    assert delta.core.n_muscles == 6 and delta.core.physics.names == muscle_names()
     delta.reset(pressures_pa=[4e5] * 6)
     worst = tilt = fk = 0.0
     for k in range(600):

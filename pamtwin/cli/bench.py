@@ -167,11 +167,14 @@ def main(args) -> int:
     if not (math.isfinite(seconds) and lo <= seconds <= hi):
         from pamtwin.errors import ScenarioError
         raise ScenarioError(f"--seconds = {seconds!r}: must be simulated seconds in [{lo:g}, {hi:g}]")
+    from pamtwin.delta.bench import measure_delta, report_delta
     r = measure(seconds)
     c = measure_controller()
+    dl = measure_delta(min(seconds, 2.0))
     if getattr(args, "json", False):
-        print(json.dumps({"twin": r, "controller": c}, indent=2))
+        print(json.dumps({"twin": r, "controller": c, "delta": dl}, indent=2))
     else:
         print(report(r))
         print(report_controller(c))
+        print(report_delta(dl))
     return 0

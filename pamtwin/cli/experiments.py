@@ -15,7 +15,12 @@ def _cmd_metrics(args) -> int:
         raise MetricsError(f"--band = {args.band}: must be a fraction in (0, 1), e.g. 0.05")
     if not math.isfinite(args.start):
         raise MetricsError(f"--start = {args.start}: must be a finite time in seconds")
-    m = log_metrics(read_log_noted(args.log), MetricSettings(settle_band=args.band, t_start_s=args.start))
+    log = read_log_noted(args.log)
+    from pamtwin.delta.log import PLATE_TOPIC
+    if PLATE_TOPIC in log.extra:      # a Delta run log: the plate's metrics (its /pam/sample is axis 1's)
+        from pamtwin.cli.delta import cmd_metrics_delta
+        return cmd_metrics_delta(log, args)
+    m = log_metrics(log, MetricSettings(settle_band=args.band, t_start_s=args.start))
     print(json.dumps(jsonable(m), indent=2) if args.json else format_metrics(m))
     return 0
 

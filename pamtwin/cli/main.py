@@ -31,6 +31,9 @@ class _Parser(argparse.ArgumentParser):
 
 @interruptible("run", lambda a: f"the log {a.output} was finalized" if a.output else "no log was written")
 def _cmd_run(args) -> int:
+    from pamtwin.cli.delta import cmd_run_delta, is_delta
+    if is_delta(args.scenario):
+        return cmd_run_delta(args)
     from pamtwin.run.loop import run_scenario
     from pamtwin.run.scenario import load_scenario
     sc = load_scenario(args.scenario, args.set or (), duration_s=args.duration)

@@ -26,6 +26,9 @@ child process; PAMTWIN_RENDER_BACKENDS=osmesa,egl changes the order.
 
 @interruptible("render", lambda a: f"{a.output} was not written")
 def _cmd_render(args) -> int:
+    from pamtwin.cli.delta import cmd_render_delta, is_delta
+    if args.compare is None and is_delta(args.source):
+        return cmd_render_delta(args)
     from pamtwin.render import RenderJob, parse_size, render
     width, height = parse_size(args.size)
     job = RenderJob(out=args.output, source=args.source, compare=tuple(args.compare) if args.compare else None,

@@ -43,18 +43,20 @@ class DeltaController:
     type: str = field(choices=("cascade", "pid-cascade"), default="cascade",
                       doc="the per-axis cascade (GPC, computed torque of the Delta, allocation, H-infinity) or "
                           "independent joint PID cascades")
-    pm_bar: float = field("bar", lo=0.1, hi=9, default=3.0, doc="average pressure, gauge")
+    pm_bar: float = field("bar", lo=0.1, hi=9, default=2.5, doc="average pressure, gauge (2.5: the valves saturate less than at 3-4 on the fast cycles)")
     gpc_horizon: int = field("-", lo=1, hi=2000, default=100)
-    gpc_lambda: float = field("-", lo=0, lo_open=True, default=1e-5,
+    gpc_lambda: float = field("-", lo=0, lo_open=True, default=1e-6,
                               doc="in rad; the testbed's 0.09 tracks the Adept cycle 10x worse (docs/delta.md)")
     v_limit_rad_s2: float | None = field("rad/s^2", lo=0, lo_open=True, default=None)
     computed_torque: bool = field(default=True, doc="cascade: the coupled Delta model (false: I_b v + gravity only)")
     preview: bool = field(default=True, doc="cascade: the GPC sees the future references")
     disk_center: float = field("rad/s", hi=0, default=-100.0, doc="H-infinity pole disk: centre")
     disk_radius: float = field("rad/s", lo=0, lo_open=True, default=15.0, doc="H-infinity pole disk: radius")
-    kp: float = field("N m/rad", lo=0, default=60.0, doc="pid-cascade")
-    ki: float = field("N m/(rad s)", lo=0, default=300.0, doc="pid-cascade")
-    kd: float = field("N m s/rad", lo=0, default=2.0, doc="pid-cascade")
+    # the baseline's gains: the highest tried that chatter the valves with neither payload on the 0.8 s cycle
+    # (600/6000/12 is better at 0.5 kg but saturates the valves 70 % of the time at 0 kg; docs/delta.md)
+    kp: float = field("N m/rad", lo=0, default=400.0, doc="pid-cascade")
+    ki: float = field("N m/(rad s)", lo=0, default=4000.0, doc="pid-cascade")
+    kd: float = field("N m s/rad", lo=0, default=6.0, doc="pid-cascade")
     nominal_payload_kg: float | None = field("kg", lo=0, hi=50, default=None, doc="cascade: default the true payload")
     elbow_share: float | None = field("-", lo=0, hi=1, default=None, doc="cascade: r of the lumped model; default delta.yaml's")
 

@@ -37,10 +37,10 @@ class DeltaTwin:
     Examples
     --------
     >>> tw = DeltaTwin()
-    >>> tw.reset(pressures_pa=[4e5] * 6)
-    >>> for _ in range(20):
-    ...     tw.step([5.0] * 6)
-    >>> bool(tw.constraint_violation_m() < 1e-4)
+    >>> tw.reset(plate_m=[0.1, 0.0, -0.36], pressures_pa=[4e5] * 6)
+    >>> [round(float(x), 6) for x in tw.plate_m()]
+    [0.1, 0.0, -0.36]
+    >>> bool(tw.constraint_violation_m() < 1e-9)
     True
     """
 
@@ -53,8 +53,8 @@ class DeltaTwin:
         self.setup = setup
         self.geometry = setup.delta.kinematics()
         self.model_path = pathlib.Path(model or DELTA_MODEL)
-        self.twin = Twin(setup.params, model=self.model_path)
-        self.model, self.data = self.twin.model, self.twin.data
+        self.core = Twin(setup.params, model=self.model_path)
+        self.model, self.data = self.core.model, self.core.data
         m = self.model
         jid = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, a) for a in AXES]
         if min(jid) < 0:
@@ -83,14 +83,14 @@ class DeltaTwin:
                                  setup.delta.axis(k).mid_angle_rad + setup.delta.axis(k).angle_limit_rad]
                                 for k in range(3)])
         self._scratch = mujoco.MjData(m)   # for mj_setConst only, which evaluates no actuation
-        self.n_muscles = self.twin.n_muscles
-        self.control_dt_s = self.twin.control_dt_s
+        self.n_muscles = self.core.n_muscles
+        self.control_dt_s = self.core.control_dt_s
         self.payload_kg = 0.0
         self.reset()
 
     # ---- lifecycle ----------------------------------------------------------------
     def close(self) -> None:
-        self.twin.close()
+        self.core.close()
 
     def __enter__(self):
         return self
@@ -129,11 +129,11 @@ class DeltaTwin:
             theta = inverse(self.geometry, np.asarray(plate_m, float))
         th = self.mid_angles if theta is None else np.asarray(theta, float)
         p = [self.setup.params.gas.atmospheric_pa] * self.n_muscles if pressures_pa is None else list(pressures_pa)
-        self.twin.reset(angle_rad=float(th[0]), pressures_pa=p)
+        self.core.reset(angle_rad=float(th[0]), pressures_pa=p)
         self.data.qpos[:] = self.assembled_qpos(th)
         self.data.qvel[:] = 0.0
         self.set_payload(self.setup.params.arm.payload_kg if payload_kg is None else payload_kg)
-        self.twin.set_pressures(p)    # the gas contents at the muscle lengths of this pose
+        self.core.set_pressures(p)    # the gas contents at the muscle lengths of this pose
 
     def set_payload(self, mass_kg: float) -> None:
         """The payload mass at the plate now (0 = none); ``mj_setConst`` on a scratch MjData."""
@@ -159,10 +159,10 @@ class DeltaTwin:
     # ---- stepping -----------------------------------------------------------------
     @property
     def time_s(self) -> float:
-        return self.twin.time_s
+        return self.core.time_s
 
     def step(self, u_v: Sequence[float] | None = None, pressures_pa: Sequence[float] | None = None) -> None:
-        self.twin.step(u_v, pressures_pa)
+        self.core.step(u_v, pressures_pa)
 
     # ---- reading -------------------------------------------------------------------
     @property
@@ -180,10 +180,10 @@ class DeltaTwin:
         return self.data.qvel[self.dadr].copy()
 
     def readout(self):
-        return self.twin.readout()
+        return self.core.readout()
 
     def pressures_pa(self) -> list[float]:
-        return self.twin.pressures_pa()
+        return self.core.pressures_pa()
 
     def plate_m(self) -> np.ndarray:
         """The plate centre in the base frame, m (the free body's position: exact after any step)."""
@@ -214,9 +214,9 @@ class DeltaTwin:
         return worst
 
     def get_state(self):
-        return self.twin.get_state(), self.payload_kg
+        return self.core.get_state(), self.payload_kg
 
     def set_state(self, st) -> None:
         tw_state, payload = st
         self.set_payload(payload)
-        self.twin.set_state(tw_state)
+        self.core.set_state(tw_state)

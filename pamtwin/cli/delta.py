@@ -1,0 +1,65 @@
+"""The Delta robot behind `pamtwin run`, `pamtwin render` and `pamtwin metrics` (see :mod:`pamtwin.delta`).
+
+`run` and `render` hand a Delta scenario (a bundled ``delta-*`` name, or a
+YAML file with ``robot: delta``) here; `metrics` a log with the
+``/pam/plate`` topic.
+"""
+from __future__ import annotations
+
+import json
+
+from pamtwin.errors import ScenarioError
+from pamtwin.outputs import jsonable
+
+
+def is_delta(source) -> bool:
+    from pamtwin.delta.scenario import is_delta_scenario
+    return source is not None and is_delta_scenario(source)
+
+
+def cmd_run_delta(args) -> int:
+    from pamtwin.delta.metrics import DeltaMetrics, format_delta_metrics
+    from pamtwin.delta.run import run_delta_scenario
+    from pamtwin.delta.scenario import load_delta_scenario
+    if getattr(args, "live", False):
+        raise ScenarioError("--live: not built for the Delta robot (its topics are written to the log)")
+    sc = load_delta_scenario(args.scenario, args.set or (), duration_s=args.duration)
+    if args.output is None:
+        args.output = f"{sc.name}.mcap"
+    res = run_delta_scenario(sc, args.output, params=args.params, progress=None if not args.no_progress else False)
+    s = res.summary
+    if args.json:
+        print(json.dumps(jsonable(s), indent=2))
+        return 0
+    m = DeltaMetrics(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in s.items()
+                        if k in DeltaMetrics.__dataclass_fields__})
+    print(f"{sc.name}: {res.samples} samples, {s['duration_s']:.3f} s simulated in {s['wall_s']:.2f} s "
+          f"({s['real_time_factor']:.2f}x real time)"
+          + (f"; controller {s['controller_us_per_step']:.0f} us per step" if "controller_us_per_step" in s else ""))
+    print(format_delta_metrics(m))
+    print(f"log: {args.output}")
+    return 0
+
+
+def cmd_render_delta(args) -> int:
+    from pamtwin.delta.render import render_delta
+    from pamtwin.render import RenderJob, parse_size
+    width, height = parse_size(args.size)
+    job = RenderJob(out=args.output, source=args.source, fps=args.fps, width=width, height=height,
+                    camera=args.camera, start=args.start, end=args.end, frame=args.frame, sets=tuple(args.set or ()),
+                    duration=args.duration, params=args.params, log_out=args.log, progress=False,
+                    caption=not args.no_caption)
+    res = render_delta(job)
+    if args.json:
+        import dataclasses
+        print(json.dumps(dataclasses.asdict(res), indent=2))
+    else:
+        print(res.line())
+    return 0
+
+
+def cmd_metrics_delta(log, args) -> int:
+    from pamtwin.delta.metrics import delta_log_metrics, format_delta_metrics
+    m = delta_log_metrics(log)
+    print(json.dumps(jsonable(m.as_dict()), indent=2) if args.json else format_delta_metrics(m))
+    return 0
