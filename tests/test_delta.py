@@ -236,3 +236,59 @@ def test_nominal_dynamics_against_mj_inverse_on_the_adept_cycle(delta):
     # and the comparison can tell: the arms' statics alone miss by over 10 times more
     static_only = model.gravity_torque_nm(path.theta_rad[::every])
     assert np.all(np.sqrt(((static_only - tm) ** 2).mean(0)) > 10 * rms)
+
+
+# ---- (4) control: pick and place -----------------------------------------------------------------
+def _adept(controller, cycle_time_s, payload_kg=0.0):
+    from pamtwin.delta.run import run_delta_scenario
+    from pamtwin.delta.scenario import delta_scenario_from_dict
+    sc = delta_scenario_from_dict({"name": "t", "robot": "delta", "payload_kg": payload_kg,
+                                   "trajectory": {"type": "adept", "cycle_time_s": cycle_time_s, "cycles": 2},
+                                   "controller": {"type": controller}})
+    return run_delta_scenario(sc, None, progress=False).summary
+
+
+def test_the_cascade_places_within_1_mm_at_its_fastest_cycle_where_the_pid_baseline_does_not():
+    """The fastest Adept cycle of the study (python -m pamtwin.delta.study, docs/delta.md), no payload: the
+    cascade at 0.4 s places every part within 1 mm (measured 0.61 mm), the chains closed (< 0.1 mm) and the
+    plate level (< 0.5 deg); the PID baseline misses 1 mm already at 0.45 s."""
+    s = _adept("cascade", 0.4)
+    assert len(s["placement_error_mm"]) == 4 and s["placement_error_max_mm"] < 1.0
+    assert s["closure_max_mm"] < 0.1 and s["tilt_max_deg"] < 0.5
+    assert max(s["valve_saturation"]) > 0.05          # it is the valves that limit it
+    pid = _adept("pid-cascade", 0.45)
+    assert pid["placement_error_max_mm"] > 1.0
+
+
+def test_a_scenario_out_of_reach_or_past_the_stops_is_a_one_line_error():
+    from pamtwin.delta.run import run_delta_scenario
+    from pamtwin.delta.scenario import delta_scenario_from_dict
+    from pamtwin.errors import ScenarioError
+    far = delta_scenario_from_dict({"name": "t", "robot": "delta",
+                                    "trajectory": {"type": "adept", "across_m": 0.6}})
+    with pytest.raises(ScenarioError, match=r"trajectory: (axis_\d would need|plate position)"):
+        run_delta_scenario(far, None, progress=False)
+    with pytest.raises(ScenarioError, match=r"trajectory.type = 'square': must be one of adept, circle, hold"):
+        delta_scenario_from_dict({"name": "t", "robot": "delta", "trajectory": {"type": "square"}})
+
+
+# ---- (5) command line ------------------------------------------------------------------------------
+def test_cli_runs_a_delta_scenario_and_reads_its_metrics(cli, tmp_path):
+    out = tmp_path / "d.mcap"
+    r = cli("run", "delta-pick-place", "-o", out, "--duration", "0.3", "-q")
+    assert r.returncode == 0, r.stderr
+    assert "placement error" in r.stdout and out.is_file()
+    m = cli("metrics", out, "--json")
+    assert m.returncode == 0, m.stderr
+    import json
+    d = json.loads(m.stdout)
+    assert d["cycle_time_s"] == 1.0 and d["closure_max_mm"] < 0.1
+
+
+def test_cli_renders_a_still_of_a_delta_scenario(cli, gl, tmp_path):
+    out = tmp_path / "d.png"
+    r = cli("render", "delta-pick-place", "-o", out, "--frame", "0.05", "--size", "320x180", "--camera", "side")
+    assert r.returncode == 0, r.stderr
+    from PIL import Image
+    img = np.asarray(Image.open(out))
+    assert img.shape == (180, 320, 3) and img.std() > 10
