@@ -34,7 +34,7 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
-from pamtwin.delta.kinematics import DeltaGeometry, forward, jacobian, kinematic_state
+from pamtwin.delta.kinematics import DeltaGeometry, jacobian, kinematic_state, kinematic_state_floats
 
 from .cascade import AngleRateFilter, TorqueLoop
 from .errors import config_error
@@ -106,11 +106,26 @@ class DeltaModel:
         return self.viscous_nm_s_rad * thd + self.gravity_torque_nm(th) + j.T @ (self.plate_mass_kg * (jd @ thd - g))
 
     def inverse_dynamics(self, theta, thetadot, thetaddot) -> np.ndarray:
-        """The axis torques (N m) of the motion ``theta, thetadot, thetaddot``: ``M thetaddot + h``."""
-        th, thd = np.asarray(theta, float), np.asarray(thetadot, float)
-        _, j, jd = kinematic_state(self.geometry, th, thd)
-        m = self.arm_inertia_kg_m2 * np.eye(3) + self.plate_mass_kg * j.T @ j
-        return m @ np.asarray(thetaddot, float) + self._bias(th, thd, j, jd)
+        """The axis torques (N m) of the motion ``theta, thetadot, thetaddot``: ``M thetaddot + h``.
+
+        In plain floats (it runs every control period): ``M = I_b 1 + m_nt J^T J``,
+        ``h = b thetadot + tau_g + J^T m_nt (Jdot thetadot - g)``; tests/test_delta.py checks it
+        against :meth:`mass_matrix` and :meth:`bias_torque_nm`.
+        """
+        th = [float(x) for x in np.ravel(theta)]
+        thd = [float(x) for x in np.ravel(thetadot)]
+        thdd = [float(x) for x in np.ravel(thetaddot)]
+        _, j, jd = kinematic_state_floats(self.geometry, th, thd)
+        mnt, g = self.plate_mass_kg, self.gravity_m_s2
+        # plate acceleration xddot - g (g = (0, 0, -g)), times m_nt
+        f = [mnt * (j[a][0] * thdd[0] + j[a][1] * thdd[1] + j[a][2] * thdd[2]
+                    + jd[a][0] * thd[0] + jd[a][1] * thd[1] + jd[a][2] * thd[2]) for a in range(3)]
+        f[2] += mnt * g
+        la = self.geometry.upper_arm_m
+        moment = (self.upper_arm_kg * la / 2 + (self.elbow_kg + self.elbow_share * self.forearm_pair_kg) * la) * g
+        ib, b = self.arm_inertia_kg_m2, self.viscous_nm_s_rad
+        return np.array([ib * thdd[i] + b * thd[i] - moment * math.cos(th[i])
+                         + j[0][i] * f[0] + j[1][i] * f[1] + j[2][i] * f[2] for i in range(3)])
 
 
 class DeltaOutput(NamedTuple):

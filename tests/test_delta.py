@@ -292,3 +292,20 @@ def test_cli_renders_a_still_of_a_delta_scenario(cli, gl, tmp_path):
     from PIL import Image
     img = np.asarray(Image.open(out))
     assert img.shape == (180, 320, 3) and img.std() > 10
+
+
+def test_the_float_kinematics_and_the_float_dynamics_are_the_numpy_ones():
+    """The controller's every-period versions (plain floats) against the numpy functions they copy."""
+    from pamtwin.delta.nominal import delta_model
+    model = delta_model(SETUP, 0.3)
+    rng = np.random.default_rng(5)
+    for p in workspace_points(8):
+        th = kin.inverse(G, p)
+        w, a = rng.normal(size=3), rng.normal(size=3) * 50
+        pp, j, jd = kin.kinematic_state_floats(G, list(th), list(w))
+        np.testing.assert_allclose(pp, kin.forward(G, th), atol=1e-12)
+        np.testing.assert_allclose(j, kin.jacobian(G, th), atol=1e-12)
+        h = 1e-6
+        np.testing.assert_allclose(jd, (kin.jacobian(G, th + h * w) - kin.jacobian(G, th - h * w)) / (2 * h), atol=1e-7)
+        tau = model.inverse_dynamics(th, w, a)
+        np.testing.assert_allclose(tau, model.mass_matrix(th) @ a + model.bias_torque_nm(th, w), rtol=1e-12, atol=1e-12)

@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 __all__ = ["DeltaGeometry", "KinematicsError", "inverse", "forward", "jacobian", "jacobian_dot", "kinematic_state",
-           "elbows"]
+           "kinematic_state_floats", "elbows"]
 
 
 class KinematicsError(ValueError):
@@ -53,11 +53,13 @@ class DeltaGeometry:
         a = np.asarray(self.azimuths_rad, float)
         object.__setattr__(self, "radial", np.stack([np.cos(a), np.sin(a), np.zeros(3)], axis=1))
         object.__setattr__(self, "tangent", np.stack([-np.sin(a), np.cos(a), np.zeros(3)], axis=1))
+        object.__setattr__(self, "_radial_floats", tuple(tuple(float(x) for x in row[:2]) for row in self.radial))
 
     #: Rows ``u_i``: the radial unit vector of each axis.
     radial: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
     #: Rows ``t_i``: the direction of each motor axis.
     tangent: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
+    _radial_floats: tuple = dataclasses.field(init=False, repr=False, compare=False)
 
 
 _Z = np.array([0.0, 0.0, 1.0])
@@ -164,17 +166,85 @@ def jacobian_dot(g: DeltaGeometry, theta: np.ndarray, thetadot: np.ndarray, p: n
 
 
 def kinematic_state(g: DeltaGeometry, theta: np.ndarray, thetadot: np.ndarray, p: np.ndarray | None = None):
-    """``(p, J, Jdot)`` at ``theta, thetadot`` in one pass (the computed torque's every-period need)."""
-    th = np.asarray(theta, float).reshape(3)
-    thd = np.asarray(thetadot, float).reshape(3)
-    p = forward(g, th) if p is None else np.asarray(p, float)
-    e, db = _constraint_rows(g, th, p)
-    einv = _inv3(e)
-    j = einv * (e * db).sum(1)[None, :]
-    pdot = j @ thd
-    u = g.radial
-    ddb = -g.upper_arm_m * (np.cos(th)[:, None] * u - np.sin(th)[:, None] * _Z) * thd[:, None]
-    edot = pdot[None, :] - db * thd[:, None]
-    dg = (edot * db).sum(1) + (e * ddb).sum(1)
-    jd = einv * dg[None, :] - einv @ (edot @ j)
-    return p, j, jd
+    """``(p, J, Jdot)`` at ``theta, thetadot`` in one pass (the computed torque's every-period need).
+
+    ``p`` given: the plate position to use (default: the forward kinematics).
+    """
+    pp, j, jd = kinematic_state_floats(g, [float(x) for x in np.ravel(theta)], [float(x) for x in np.ravel(thetadot)],
+                                       None if p is None else [float(x) for x in np.ravel(p)])
+    return np.array(pp), np.array(j), np.array(jd)
+
+
+def kinematic_state_floats(g: DeltaGeometry, th: list, thd: list, p: list | None = None):
+    """:func:`kinematic_state` in plain floats (nested lists): the same algebra as :func:`forward`,
+    :func:`jacobian` and :func:`jacobian_dot`, some ten times cheaper than numpy on 3-vectors, for the
+    controller's every period.  ``tests/test_delta.py`` checks it against the numpy functions and
+    against numerical derivatives."""
+    la, r = g.upper_arm_m, g.plate_radius_m
+    u = g._radial_floats
+    cs = [math.cos(x) for x in th]
+    sn = [math.sin(x) for x in th]
+    # sphere centres c_i = B_i - r u_i
+    c = []
+    for i in range(3):
+        rho = g.base_radius_m - r + la * cs[i]
+        c.append((rho * u[i][0], rho * u[i][1], -la * sn[i]))
+    if p is None:
+        p = _spheres(c, g.forearm_m, th)
+    px, py, pz = p
+    e = [(px - ci[0], py - ci[1], pz - ci[2]) for ci in c]                  # B_i -> C_i
+    db = [(-la * sn[i] * u[i][0], -la * sn[i] * u[i][1], -la * cs[i]) for i in range(3)]
+    einv = _inv3_floats(e)
+    dg = [e[i][0] * db[i][0] + e[i][1] * db[i][1] + e[i][2] * db[i][2] for i in range(3)]
+    j = [[einv[a][i] * dg[i] for i in range(3)] for a in range(3)]
+    pdot = [j[a][0] * thd[0] + j[a][1] * thd[1] + j[a][2] * thd[2] for a in range(3)]
+    edot = [(pdot[0] - db[i][0] * thd[i], pdot[1] - db[i][1] * thd[i], pdot[2] - db[i][2] * thd[i]) for i in range(3)]
+    ddb = [(-la * thd[i] * cs[i] * u[i][0], -la * thd[i] * cs[i] * u[i][1], la * thd[i] * sn[i]) for i in range(3)]
+    dgd = [edot[i][0] * db[i][0] + edot[i][1] * db[i][1] + edot[i][2] * db[i][2]
+           + e[i][0] * ddb[i][0] + e[i][1] * ddb[i][1] + e[i][2] * ddb[i][2] for i in range(3)]
+    # Jdot = E^-1 (diag(dgd) - Edot J)
+    ej = [[edot[i][0] * j[0][k] + edot[i][1] * j[1][k] + edot[i][2] * j[2][k] for k in range(3)] for i in range(3)]
+    rhs = [[(dgd[i] if i == k else 0.0) - ej[i][k] for k in range(3)] for i in range(3)]
+    jd = [[einv[a][0] * rhs[0][k] + einv[a][1] * rhs[1][k] + einv[a][2] * rhs[2][k] for k in range(3)]
+          for a in range(3)]
+    return [px, py, pz], j, jd
+
+
+def _spheres(c, lb, th):
+    """The lower intersection of the three spheres of radius ``lb`` about ``c`` (plain floats)."""
+    (a0, a1, a2), (b0, b1, b2), (d0, d1, d2) = c
+    n0 = (2 * (b0 - a0), 2 * (b1 - a1), 2 * (b2 - a2))
+    n1 = (2 * (d0 - a0), 2 * (d1 - a1), 2 * (d2 - a2))
+    ca = a0 * a0 + a1 * a1 + a2 * a2
+    h0 = b0 * b0 + b1 * b1 + b2 * b2 - ca
+    h1 = d0 * d0 + d1 * d1 + d2 * d2 - ca
+    w = (n0[1] * n1[2] - n0[2] * n1[1], n0[2] * n1[0] - n0[0] * n1[2], n0[0] * n1[1] - n0[1] * n1[0])
+    ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    if ww < 1e-24:
+        raise KinematicsError(f"joint angles {list(th)} rad: sphere centres are collinear")
+    x1 = (n1[1] * w[2] - n1[2] * w[1], n1[2] * w[0] - n1[0] * w[2], n1[0] * w[1] - n1[1] * w[0])
+    x2 = (w[1] * n0[2] - w[2] * n0[1], w[2] * n0[0] - w[0] * n0[2], w[0] * n0[1] - w[1] * n0[0])
+    p0 = [(h0 * x1[k] + h1 * x2[k]) / ww for k in range(3)]
+    q = (p0[0] - a0, p0[1] - a1, p0[2] - a2)
+    bb = 2 * (q[0] * w[0] + q[1] * w[1] + q[2] * w[2])
+    cc = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] - lb * lb
+    disc = bb * bb - 4 * ww * cc
+    if disc < 0:
+        raise KinematicsError(f"joint angles {list(th)} rad: the legs do not meet")
+    sq = math.sqrt(disc)
+    s1, s2 = (-bb + sq) / (2 * ww), (-bb - sq) / (2 * ww)
+    z1, z2 = p0[2] + s1 * w[2], p0[2] + s2 * w[2]
+    s = s1 if z1 < z2 else s2
+    return [p0[0] + s * w[0], p0[1] + s * w[1], p0[2] + s * w[2]]
+
+
+def _inv3_floats(e):
+    """Inverse of the 3x3 matrix with rows ``e`` (plain floats), by cofactors."""
+    (a, b, c), (d, f, h), (k, m, n) = e
+    c00, c01, c02 = f * n - h * m, h * k - d * n, d * m - f * k
+    det = a * c00 + b * c01 + c * c02
+    if abs(det) < 1e-18:
+        raise KinematicsError("singular pose: the forearms' directions are coplanar")
+    return [[c00 / det, (c * m - b * n) / det, (b * h - c * f) / det],
+            [c01 / det, (a * n - c * k) / det, (c * d - a * h) / det],
+            [c02 / det, (b * k - a * m) / det, (a * f - b * d) / det]]
