@@ -285,13 +285,19 @@ def test_cli_runs_a_delta_scenario_and_reads_its_metrics(cli, tmp_path):
     assert d["cycle_time_s"] == 1.0 and d["closure_max_mm"] < 0.1
 
 
-def test_cli_renders_a_still_of_a_delta_scenario(cli, gl, tmp_path):
-    out = tmp_path / "d.png"
-    r = cli("render", "delta-pick-place", "-o", out, "--frame", "0.05", "--size", "320x180", "--camera", "side")
-    assert r.returncode == 0, r.stderr
+def test_cli_renders_a_delta_scenario_and_its_log_alike(cli, gl, tmp_path):
+    """A still of a scenario (run to its first control instant at or after the frame time) and of its log
+    (interpolated at exactly that time, here a control instant): the same picture below the caption."""
     from PIL import Image
-    img = np.asarray(Image.open(out))
-    assert img.shape == (180, 320, 3) and img.std() > 10
+    log, a, b = tmp_path / "d.mcap", tmp_path / "a.png", tmp_path / "b.png"
+    r = cli("render", "delta-pick-place", "-o", a, "--frame", "0.05", "--size", "320x180", "--camera", "side",
+            "--duration", "0.1", "--log", log)
+    assert r.returncode == 0, r.stderr
+    r = cli("render", log, "-o", b, "--frame", "0.05", "--size", "320x180", "--camera", "side")
+    assert r.returncode == 0, r.stderr
+    ia, ib = (np.asarray(Image.open(x)).astype(float) for x in (a, b))
+    assert ia.shape == (180, 320, 3) and ia.std() > 10
+    assert np.abs(ia[40:] - ib[40:]).mean() < 1.0
 
 
 def test_the_float_kinematics_and_the_float_dynamics_are_the_numpy_ones():

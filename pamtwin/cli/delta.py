@@ -13,8 +13,25 @@ from pamtwin.outputs import jsonable
 
 
 def is_delta(source) -> bool:
+    """A Delta scenario (bundled name or ``robot: delta`` file), or a run log with the ``/pam/plate`` topic.
+
+    A log is read to tell (a render reads it anyway; the read is a small share of a render's time).
+    """
     from pamtwin.delta.scenario import is_delta_scenario
-    return source is not None and is_delta_scenario(source)
+    if source is None:
+        return False
+    if str(source).lower().endswith(".mcap"):
+        import pathlib
+        if not pathlib.Path(source).is_file():
+            return False
+        from pamtwin.delta.log import PLATE_TOPIC
+        from pamtwin.errors import LogError
+        from pamtwin.log.reader import read_log
+        try:
+            return PLATE_TOPIC in read_log(source).extra
+        except LogError:
+            return False      # the testbed's renderer says what is wrong with it
+    return is_delta_scenario(source)
 
 
 def cmd_run_delta(args) -> int:

@@ -5,11 +5,12 @@ the frame times (as :mod:`pamtwin.render` does for the testbed: frame ``k``
 is the first control instant ``t_j >= start + k / fps``) with the six
 muscles coloured and widened by pressure (the testbed's colour map), a
 translucent green sphere at the plate's reference and a caption (time,
-plate error, axis 1's pressures).  The GL backend is chosen as for the
-testbed: this process's if it is EGL or OSMesa, else a child process
-(``python -m pamtwin.delta.render``) with the first backend that renders.
-Rendering a Delta run *log* is not built (the testbed's log renderer draws
-one arm).
+plate error, axis 1's pressures).  A Delta run *log* (one with
+``/pam/plate``) is drawn at exactly the frame times: the joint angles and
+pressures of ``/pam/axis/*`` interpolated linearly, the robot assembled at
+those angles.  The GL backend is chosen as for the testbed: this process's
+if it is EGL or OSMesa, else a child process (``python -m
+pamtwin.delta.render``) with the first backend that renders.
 """
 from __future__ import annotations
 
@@ -129,8 +130,70 @@ class DeltaFrames:
         self.encode_s = self.frames.close(status == "complete")
 
 
+def run_delta_log_job(job: RenderJob, gl: str) -> RenderResult:
+    """Render a Delta run log in this process (its GL backend must work)."""
+    from pamtwin.delta.log import read_delta
+    from pamtwin.log.reader import read_log
+    wall0 = time.perf_counter()
+    log = read_log(job.source)
+    d = read_delta(log)
+    if d is None:
+        raise RenderError(f"{job.source}: no /pam/plate topic (not a Delta run log)")
+    logged = (log.json_meta("params") or {}).get("delta")
+    twin = DeltaTwin()
+    view = None
+    try:
+        from pamtwin.config import to_plain
+        if logged is not None and logged != to_plain(twin.setup.delta):
+            raise RenderError(f"{job.source}: its Delta parameters differ from models/delta.yaml's; drawing a "
+                              f"Delta of other dimensions from its log is not built")
+        t = d.plate["t_s"]
+        t0 = job.start if job.start is not None else float(t[0])
+        t1 = job.end if job.end is not None else float(t[-1])
+        times = np.array([job.frame]) if job.frame is not None else frame_times(t0, t1, job.fps)
+        if len(times) == 0 or times[0] < t[0] - 1e-9 or times[-1] > t[-1] + 1e-9:
+            raise RenderError(f"frame times {t0:g}..{t1:g} s: must lie in the log's {t[0]:g}..{t[-1]:g} s")
+        axes = list(d.axes.values())
+        th = np.stack([np.interp(times, ax["t_s"], ax["angle_rad"]) for ax in axes], 1)
+        pres = np.stack([np.interp(times, ax["t_s"], ax[f]) for ax in axes for f in ("pa_pa", "pb_pa")], 1)
+        ref = np.stack([np.interp(times, t, d.plate[f]) for f in ("x_ref_m", "y_ref_m", "z_ref_m")], 1)
+        err = 1e3 * np.linalg.norm(np.stack([np.interp(times, t, d.plate[f]) for f in ("x_m", "y_m", "z_m")], 1)
+                                   - ref, axis=1)
+        payload = np.interp(times, t, d.plate["payload_kg"])
+        p = twin.setup.params
+        atm = p.gas.atmospheric_pa
+        view = DeltaView(twin.model, job.width, job.height, job.camera, atm, p.valve.supply_pa - atm, job.caption)
+        frames = FrameOutput(job.out, job.width, job.height, job.fps, still=job.frame is not None)
+        m, dat = twin.model, twin.data
+        draw_s, ok = 0.0, False
+        try:
+            for i, tf in enumerate(times):
+                t_draw = time.perf_counter()
+                twin.set_payload(float(payload[i]))
+                dat.qpos[:] = twin.assembled_qpos(th[i])
+                mujoco.mj_kinematics(m, dat)
+                mujoco.mj_comPos(m, dat)
+                mujoco.mj_tendon(m, dat)
+                lines = ((f"{log.path.name}  (Delta {log.source or 'log'})", GREY),
+                         (f"t = {tf:.3f} s  plate error {err[i]:.2f} mm  axis 1: {(pres[i, 0] - atm) / 1e5:.2f} / "
+                          f"{(pres[i, 1] - atm) / 1e5:.2f} bar", WHITE))
+                frames.write(view.draw(dat, pres[i], ref[i] + twin.base_pos, lines))
+                draw_s += time.perf_counter() - t_draw
+            ok = True
+        finally:
+            encode_s = frames.close(ok)
+    finally:
+        if view is not None:
+            view.close()
+        twin.close()
+    return RenderResult(job.out, frames.n, job.width, job.height, job.fps, gl, time.perf_counter() - wall0,
+                        draw_s=draw_s, encode_s=encode_s, first_t_s=float(times[0]), last_t_s=float(times[-1]))
+
+
 def run_delta_job(job: RenderJob, gl: str) -> RenderResult:
-    """Render a Delta scenario in this process (its GL backend must work)."""
+    """Render a Delta scenario or a Delta run log in this process (its GL backend must work)."""
+    if str(job.source).lower().endswith(".mcap"):
+        return run_delta_log_job(job, gl)
     wall0 = time.perf_counter()
     sc = load_delta_scenario(job.source, job.sets, duration_s=job.duration)
     twin = DeltaTwin(delta_setup(sc, job.params))
