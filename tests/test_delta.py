@@ -147,6 +147,23 @@ def test_payload_is_a_mass_at_the_plate(delta):
         delta.set_payload(-1)
 
 
+def test_a_saved_state_resumes_bit_for_bit_payload_included(delta):
+    delta.reset(pressures_pa=[4e5] * 6, payload_kg=0.5)
+    for _ in range(20):
+        delta.step([6.0, 4.0, 5.0, 5.0, 4.0, 6.0])
+    st = delta.get_state()
+
+    def go():
+        for _ in range(30):
+            delta.step([6.5, 3.5, 5.5, 4.5, 4.0, 6.0])
+        return np.concatenate([delta.data.qpos, delta.pressures_pa()])
+    first = go()
+    delta.set_payload(0.0)
+    delta.set_state(st)
+    assert delta.payload_kg == 0.5
+    np.testing.assert_array_equal(go(), first)
+
+
 def test_one_dof_and_delta_twins_in_one_process_do_not_interfere():
     """The 1-DOF twin's samples are bit-identical whether or not a Delta twin steps between its steps."""
     from pamtwin import Twin
