@@ -24,6 +24,7 @@ import math
 from typing import Mapping
 
 import numpy as np
+import orjson
 
 from pamtwin.delta.params import AXES
 from pamtwin.log.reader import RunLog
@@ -84,7 +85,6 @@ class DeltaTopics:
         self._plate = writer.stream.channel(PLATE_TOPIC, PLATE_SCHEMA_NAME, PLATE_SCHEMA)
 
     def write(self, smp: dict) -> None:
-        import orjson
         t = smp["t_s"]
         ns = int(round(t * 1e9))
         tw = self.twin

@@ -121,8 +121,6 @@ def delta_log_metrics(log) -> DeltaMetrics:
     from pamtwin.delta.log import read_delta
     from pamtwin.delta.scenario import delta_scenario_from_dict
     from pamtwin.errors import LogError
-    from pamtwin.log.reader import RunLog
-    assert isinstance(log, RunLog)
     d = read_delta(log)
     if d is None:
         raise LogError(f"{log.path}: no /pam/plate topic (not a Delta run log)")

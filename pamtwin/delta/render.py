@@ -16,9 +16,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
-import os
-import pathlib
 import subprocess
 import sys
 import time

@@ -12,8 +12,6 @@ import pathlib
 import time
 from typing import Callable
 
-import numpy as np
-
 from pamtwin.delta.drivers import DeltaClosedLoopDriver, check_limits, make_delta_driver, scenario_path
 from pamtwin.delta.log import DeltaTopics
 from pamtwin.delta.metrics import DeltaRecorder, delta_metrics

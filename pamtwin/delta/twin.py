@@ -86,6 +86,7 @@ class DeltaTwin:
         self.n_muscles = self.core.n_muscles
         self.control_dt_s = self.core.control_dt_s
         self.payload_kg = 0.0
+        self._closure = None
         self.reset()
 
     # ---- lifecycle ----------------------------------------------------------------
@@ -202,6 +203,13 @@ class DeltaTwin:
 
     def constraint_violation_m(self) -> float:
         """The largest distance between a rod's end and its anchor on the plate, m (at the current state)."""
+        key = (self.core.step_count, self.data.qpos.tobytes())
+        if self._closure is not None and self._closure[0] == key:   # the log and the metrics both ask each period
+            return self._closure[1]
+        self._closure = (key, self._closure_now())
+        return self._closure[1]
+
+    def _closure_now(self) -> float:
         m, d = self.model, self.data
         with callbacks.LOCK:
             mujoco.mj_kinematics(m, d)
