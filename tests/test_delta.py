@@ -332,3 +332,18 @@ def test_the_float_kinematics_and_the_float_dynamics_are_the_numpy_ones():
         np.testing.assert_allclose(jd, (kin.jacobian(G, th + h * w) - kin.jacobian(G, th - h * w)) / (2 * h), atol=1e-7)
         tau = model.inverse_dynamics(th, w, a)
         np.testing.assert_allclose(tau, model.mass_matrix(th) @ a + model.bias_torque_nm(th, w), rtol=1e-12, atol=1e-12)
+
+
+def test_a_carried_part_is_picked_and_let_go_at_the_ends_of_the_dwells():
+    """carry: the payload (the part) is on from the start (at rest at the pick) to the end of the dwell after
+    the place, off until the end of the dwell after the pick; the log's payload_kg says so."""
+    from pamtwin.delta.run import run_delta_scenario
+    from pamtwin.delta.scenario import delta_scenario_from_dict
+    sc = delta_scenario_from_dict({"name": "t", "robot": "delta", "payload_kg": 0.5, "carry": True,
+                                   "trajectory": {"type": "adept", "cycle_time_s": 1.0, "settle_s": 0.05}})
+    seen = []
+    s = run_delta_scenario(sc, None, progress=False, on_sample=lambda smp: seen.append(smp["payload_kg"])).summary
+    on = np.array(seen) > 0
+    # half a cycle (0.5 s) ends with the 35 ms dwell at the place: let go at t = 0.5 s, picked again at 1.0 s
+    assert on[:500].all() and not on[500:1000].any() and on[1000:].all()
+    assert s["placement_error_max_mm"] < 1.0

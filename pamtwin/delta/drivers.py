@@ -59,6 +59,18 @@ def check_limits(path: PlatePath, limits: np.ndarray) -> None:
                                 f"{math.degrees(limits[k, 1]):.1f} deg")
 
 
+def payload_schedule(sc: DeltaScenario, path: PlatePath, dt: float) -> list[tuple[int, float]]:
+    """``(control step, mass)`` changes of a carried part (``carry: true``): none where it is held throughout.
+
+    The part is let go at the end of the dwell after each place and picked up at the end of the dwell after
+    each pick (the cycle starts holding it, at rest at the first pick)."""
+    if not sc.carry or sc.trajectory.type != "adept":
+        return []
+    ends = [m.t_end_s + sc.trajectory.dwell_s for m in path.moves if m.kind in ("place", "pick")]
+    kinds = [m.kind for m in path.moves if m.kind in ("place", "pick")]
+    return [(int(round(t / dt)), 0.0 if kind == "place" else sc.payload_kg) for t, kind in zip(ends, kinds)]
+
+
 class DeltaClosedLoopDriver:
     """The Delta's cascade (or PID baseline) on the twin's encoders and pressure sensors."""
 
@@ -95,13 +107,25 @@ class DeltaClosedLoopDriver:
         self.last: References | None = None
         self.ctrl_time_s = 0.0
         self.ctrl_steps = 0
+        # a carried part: the twin's payload changes at these steps, and the cascade's nominal one with it
+        # (the controller knows when it picks and places) unless a nominal payload is given
+        self.events = payload_schedule(sc, path, self.dt)
+        self.follow = cs.type == "cascade" and cs.nominal_payload_kg is None
+        self._next = 0
 
     def reset(self, twin) -> None:
         self.ctrl.reset(twin.angles_rad(), twin.pressures_pa())
         self.last = None
+        self._next = 0
 
     def __call__(self, t: float, twin) -> Command:
         k = min(int(round(t / self.dt)), self.n - 1)
+        while self._next < len(self.events) and self.events[self._next][0] <= k:
+            mass = self.events[self._next][1]
+            twin.set_payload(mass)
+            if self.follow:
+                self.ctrl.model = self.ctrl.model.with_payload(mass)
+            self._next += 1
         ref = self.refs[k]
         future = self.refs[k + 1:k + 1 + self.horizon] if self.horizon else None
         t0 = time.perf_counter()

@@ -75,6 +75,8 @@ class DeltaScenario:
                                      doc="default: the trajectory's length")
     description: str = field(default="")
     payload_kg: float = field("kg", lo=0, hi=20, default=0.0, doc="at the plate")
+    carry: bool = field(default=False, doc="adept: the payload is the part, picked up at the end of each pick's "
+                                           "dwell and let go at the end of each place's (else held throughout)")
     trajectory: Trajectory = field(default=Trajectory(type="adept"))
     controller: DeltaController = field(default=DeltaController())
     valves: tuple[Any, ...] = field(default=(), doc="open loop: one signal (V) per muscle")

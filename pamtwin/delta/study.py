@@ -20,9 +20,10 @@ TIMES = (1.0, 0.8, 0.7, 0.6, 0.55, 0.5, 0.45, 0.4, 0.35, 0.3)
 LIMIT_MM = 1.0
 
 
-def run_cycle(controller: str, payload_kg: float, cycle_time_s: float, cycles: int = 2, **ctrl) -> dict:
+def run_cycle(controller: str, payload_kg: float, cycle_time_s: float, cycles: int = 2, carry: bool = False,
+              **ctrl) -> dict:
     sc = delta_scenario_from_dict({"name": f"adept-{controller}-{payload_kg}-{cycle_time_s}", "robot": "delta",
-                                   "payload_kg": payload_kg,
+                                   "payload_kg": payload_kg, "carry": carry,
                                    "trajectory": {"type": "adept", "cycle_time_s": cycle_time_s, "cycles": cycles},
                                    "controller": {"type": controller, **ctrl}})
     try:
@@ -42,12 +43,13 @@ def main(argv=None) -> int:
     ap.add_argument("--times", type=float, nargs="*", default=TIMES)
     ap.add_argument("--controllers", nargs="*", default=["cascade", "pid-cascade"])
     ap.add_argument("--payloads", type=float, nargs="*", default=[0.0, 0.5])
+    ap.add_argument("--carry", action="store_true", help="the payload is a part picked and placed (scenario carry)")
     args = ap.parse_args(argv)
     best = {}
     for c in args.controllers:
         for m in args.payloads:
             for t in sorted(args.times, reverse=True):
-                r = run_cycle(c, m, t)
+                r = run_cycle(c, m, t, carry=args.carry)
                 print(json.dumps(r), flush=True)
                 if r["placement_error_max_mm"] < LIMIT_MM:
                     best[(c, m)] = r

@@ -1,8 +1,10 @@
 # The fastest Adept cycle the per-axis cascade holds with placement errors under 1 mm
-# with 0.5 kg at the plate (python -m pamtwin.delta.study; docs/delta.md).
+# carrying a 0.5 kg part from the pick to the place (python -m pamtwin.delta.study --carry;
+# docs/delta.md): picked at the end of each pick's dwell, let go at the end of each place's.
 name: delta-pick-place-fast
 robot: delta
-description: "Adept cycle 25/305/25 mm at 0.55 s per cycle, 2 cycles, 0.5 kg; the per-axis cascade"
+description: "Adept cycle 25/305/25 mm at 0.50 s per cycle, 2 cycles, a 0.5 kg part carried; the per-axis cascade"
 payload_kg: 0.5
-trajectory: {type: adept, cycle_time_s: 0.55, cycles: 2}
+carry: true
+trajectory: {type: adept, cycle_time_s: 0.5, cycles: 2}
 controller: {type: cascade}
