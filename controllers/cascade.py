@@ -166,7 +166,7 @@ class CascadeConfig(TorqueLoopSettings):
         docs/experiments.md).
     gpc_lambda : float
         GPC control weighting (0.09).
-    gpc_error_units : {'deg', 'rad'}
+    gpc_error_units : {'deg', 'rad', 'deg-as-rad'}
         GPC internal units ('deg': the faster loop on the bare double
         integrator; on the twin 'rad' reproduces the paper's timings).
     gpc_preview : bool
@@ -196,8 +196,8 @@ class CascadeConfig(TorqueLoopSettings):
     def __post_init__(self) -> None:
         if not (math.isfinite(self.sample_time_s) and self.sample_time_s > 0):
             raise config_error("sample_time_s", self.sample_time_s, "a finite number > 0")
-        if self.gpc_error_units not in ("deg", "rad"):
-            raise config_error("gpc_error_units", self.gpc_error_units, "'deg' or 'rad'")
+        if self.gpc_error_units not in ("deg", "rad", "deg-as-rad"):
+            raise config_error("gpc_error_units", self.gpc_error_units, "'deg', 'rad' or 'deg-as-rad'")
 
 
 class TorqueLoop:

@@ -31,6 +31,11 @@ With ``'deg'`` they are in degrees and the internal model gain is scaled,
 ``B_int = (180/pi) B``, so the prediction stays exact for ``v`` in rad/s^2;
 this is the radian GPC with ``lambda_eff = lambda (pi/180)^2`` (cost (33)
 multiplied by ``(180/pi)^2``), i.e. a much less penalised control effort.
+With ``'deg-as-rad'`` the GPC is the radian design (``B`` unscaled: the
+paper's ``B = Ts^2/2`` is a unit double integrator in its own units) fed
+the error in degrees, its output taken as rad/s^2: the radian loop with a
+57.3 times higher gain, the literal reading of a bench whose software
+works in degrees.
 """
 
 from __future__ import annotations
@@ -172,6 +177,10 @@ def _tf_zinv(control, num, den, dt: float):
     return control.tf(np.pad(num, (0, n - num.size)), np.pad(den, (0, n - den.size)), dt)
 
 
+#: The readings of the GPC's error (module docstring).
+ERROR_UNITS = ("rad", "deg", "deg-as-rad")
+
+
 @single_threaded
 def design_gpc(a=(1.0, -2.0, 1.0), b=(5e-7, 5e-7), horizon: int = 100, lam: float = 0.09,
                error_units: str = "rad") -> GPCDesign:
@@ -187,15 +196,15 @@ def design_gpc(a=(1.0, -2.0, 1.0), b=(5e-7, 5e-7), horizon: int = 100, lam: floa
         ``N = N2 = Nu`` (samples).
     lam : float
         ``lambda >= 0`` of cost (33).
-    error_units : {'rad', 'deg'}
+    error_units : {'rad', 'deg', 'deg-as-rad'}
         Units of the GPC's ``y`` and ``w`` (see module docstring).
 
     Returns
     -------
     GPCDesign
     """
-    if error_units not in ("rad", "deg"):
-        raise config_error("error_units", error_units, "'rad' or 'deg'")
+    if error_units not in ERROR_UNITS:
+        raise config_error("error_units", error_units, "'rad', 'deg' or 'deg-as-rad'")
     if not (isinstance(horizon, (int, np.integer)) and horizon >= 1):
         raise config_error("horizon", horizon, "an integer >= 1")
     if not (math.isfinite(lam) and lam >= 0):
@@ -203,8 +212,9 @@ def design_gpc(a=(1.0, -2.0, 1.0), b=(5e-7, 5e-7), horizon: int = 100, lam: floa
     a = np.asarray(a, dtype=float)
     if a.ndim != 1 or a.size < 1 or a[0] != 1.0:
         raise config_error("a", a.tolist(), "a monic polynomial with a[0] == 1")
-    scale = _DEG_PER_RAD if error_units == "deg" else 1.0
-    b = np.asarray(b, dtype=float) * scale
+    scale = 1.0 if error_units == "rad" else _DEG_PER_RAD
+    # 'deg' keeps the prediction exact (B in degrees per rad/s^2); 'deg-as-rad' keeps the unit B
+    b = np.asarray(b, dtype=float) * (scale if error_units == "deg" else 1.0)
     if b.ndim != 1 or b.size < 1 or not np.any(b):
         raise config_error("b", b.tolist(), "a non-zero polynomial")
     N = int(horizon)

@@ -10,9 +10,11 @@
   length is s0 - R*angle (muscle 1) and s0 + R*angle (muscle 2).
 
   The numbers here are what pamtwin.Twin writes from the defaults of
-  testbed.yaml (tests/test_model_files.py checks that they agree): the arm's
-  inertial is the link (0.8 kg) plus the solid steel pulley (5.3 kg) about
-  their common centre of mass; the anchor and side sites follow from the
+  testbed.yaml, the bench profile (tests/test_model_files.py checks that they
+  agree): the arm's inertial is the aluminium link (0.756 kg) plus the
+  aluminium pulley (1.2215 kg) about their common centre of mass; the joint's
+  friction is pamtwin's LuGre law on an actuator the twin adds, so MuJoCo's
+  damping and frictionloss are 0; the anchor and side sites follow from the
   pulley radius and the muscle length at angle 0.  Twin rewrites them from
   the parameter file it is given when it loads the model, so a changed
   parameter file needs no change here.  Actuators of class "pam" get the
@@ -67,8 +69,8 @@
       <site name="muscle_2_side" pos="0.0593969696 0.015 0.5593969696"/>
 
       <body name="arm" pos="0 0 0.5">
-        <joint name="hinge" class="hinge" range="-0.698 0.698" damping="0.05" frictionloss="0.02"/>
-        <inertial pos="0.0229508197 0 0" mass="6.1" diaginertia="0.0390268852 0.0390268852 0.0390268852"/>
+        <joint name="hinge" class="hinge" range="-0.698 0.698" damping="0" frictionloss="0"/>
+        <inertial pos="0.06690265487 0 0" mass="1.9775" diaginertia="0.02421747876 0.02421747876 0.02421747876"/>
         <geom name="pulley" type="cylinder" size="0.06 0.03" zaxis="0 1 0" material="pulley"/>
         <geom name="hub" class="aluminium" type="cylinder" size="0.012 0.045" zaxis="0 1 0"/>
         <geom name="link" class="aluminium" type="box" size="0.175 0.012 0.008" pos="0.175 -0.045 0"/>

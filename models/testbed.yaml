@@ -29,10 +29,10 @@ muscle:
       eq. (6) c0..c5: least squares on the DMSP-20-300 force map (Martens & Boblan 2017, Table A1)
       moved to the 450 mm muscle at equal contraction (s = 0.45 (1 - L/0.300)), constrained to
       0 <= g(s) <= -dV/ds and g' >= 0 on [0.33, 0.45] m; rms residual 85 N; tools/derive_params.py
-  friction_n: {value: 5.0, unit: N, range: [0.5, 20.0], source: "braid dry friction at 0 bar gauge: no number for Festo muscles (ref. F row 'gap'); bounded at < 2 % of the 1 bar force (271 N, ref. F1)"}
-  friction_n_per_pa: {value: 2.0e-05, unit: N/Pa, range: [0.0, 1.35e-04], source: "pressure-proportional dry friction (Tondu & Lopez 2000); gap for MAS-20: bounded at 5 % of the force per Pa at 0 % contraction (2.7e-3 N/Pa, ref. F1)"}
+  friction_n: {value: 0.9967, unit: N, range: [0.5, 20.0], source: "braid dry friction at 0 bar gauge: no number for Festo muscles (ref. F row 'gap'); bounded at < 2 % of the 1 bar force (271 N, ref. F1); calibrated within the range by pamtwin calibrate (docs/experiments.md)"}
+  friction_n_per_pa: {value: 7.073e-06, unit: N/Pa, range: [0.0, 1.35e-04], source: "pressure-proportional dry friction (Tondu & Lopez 2000); gap for MAS-20: bounded at 5 % of the force per Pa at 0 % contraction (2.7e-3 N/Pa, ref. F1); calibrated within the range by pamtwin calibrate (docs/experiments.md)"}
   friction_stiffness_n_m: {value: 2.0e+05, unit: N/m, range: [2.0e+04, 1.0e+06], source: "Dahl slope after reversal: gap; bounded between the muscle's own axial stiffness (19 kN/m at 4 bar, ref. F1/D) and 50x it"}
-  damping_n_s_m: {value: 100.0, unit: N s/m, range: [0.0, 3000.0], source: "viscous braid damping: Reynolds et al. 2003 give 300-2900 N s/m for another muscle (ref. F4/Q1, low confidence); bounded by it"}
+  damping_n_s_m: {value: 1145.9, unit: N s/m, range: [0.0, 3000.0], source: "viscous braid damping: Reynolds et al. 2003 give 300-2900 N s/m for another muscle (ref. F4/Q1, low confidence); bounded by it; calibrated within the range by pamtwin calibrate (docs/experiments.md)"}
 
 valve:
   model: iso6358
@@ -94,7 +94,7 @@ sensors:
   pressure_time_constant_s: {value: 0.0014, unit: s, range: [0.001, 0.002], source: "SPAU-P10R rise time 3 ms (ref. P1, DS) as a first-order lag (10-90 % = 2.2 tau)"}
 
 sim:
-  physics_dt_s: {value: 0.00025, unit: s, source: "4 physics steps per control period: chosen by measurement (docs/experiments.md, integrator table); at 0.5 ms Euler errs 1.4 deg on open-loop-steps with the braid friction and the elastic attachment"}
+  physics_dt_s: {value: 0.0005, unit: s, source: "2 physics steps per control period, chosen by measurement: Euler at 0.5 ms errs 0.014 deg against RK4 at 0.1 ms on open-loop-steps with every component on (docs/experiments.md, integrator table)"}
   control_dt_s: {value: 0.001, unit: s, source: "1 kHz loop (paper, xPC Target)"}
   integrator: euler
 

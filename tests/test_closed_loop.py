@@ -18,11 +18,12 @@ from pamtwin.twin.core import Twin
 
 
 IDEAL = f"params_file={PROFILES['ideal']}"
+RAD = "controller.gpc_error_units=rad"     # the ideal twin's numbers here were measured with the radian GPC
 
 
 def _run(name, sets=(), duration=1.5):
     rows = []
-    run_scenario(load_scenario(name, [IDEAL, *sets], duration_s=duration), None, progress=False, on_sample=rows.append)
+    run_scenario(load_scenario(name, [IDEAL, RAD, *sets], duration_s=duration), None, progress=False, on_sample=rows.append)
     return rows
 
 
@@ -33,7 +34,7 @@ def test_nominal_model_is_separate_from_the_twin():
     assert nom.inertia_kg_m2 == pytest.approx(a.arm_inertia_kg_m2 + 0.5 * a.pulley_mass_kg * a.pulley_radius_m ** 2
                                               + 2.0 * a.payload_distance_m ** 2)
     assert nom.valve_psi_coeffs == p.valve.psi_coeffs   # the controller inverts the polynomial valve
-    sc = load_scenario("square-4bar", [IDEAL, "controller.nominal.arm.arm_inertia_kg_m2=0.1"])
+    sc = load_scenario("square-4bar", [IDEAL, RAD, "controller.nominal.arm.arm_inertia_kg_m2=0.1"])
     params = scenario_params(sc)
     tw = Twin(params)
     drv = ClosedLoopDriver(sc, tw, params)
@@ -58,7 +59,7 @@ def test_sensor_noise_is_seeded_and_quantization_applies():
     b = _run("square-4bar", sets + ["controller.noise.seed=1"], duration=0.6)
     c = _run("square-4bar", sets + ["controller.noise.seed=2"], duration=0.6)
     assert a == b and a != c
-    sc = load_scenario("square-4bar", [IDEAL, "controller.noise.encoder_counts_per_rev=4096"])
+    sc = load_scenario("square-4bar", [IDEAL, RAD, "controller.noise.encoder_counts_per_rev=4096"])
     params = scenario_params(sc)
     tw = Twin(params)
     tw.reset(angle_rad=0.01234, pressures_pa=[4e5, 4e5])
@@ -71,7 +72,7 @@ def test_sensor_noise_is_seeded_and_quantization_applies():
 
 
 def test_pressure_sensor_at_the_valve_end_reads_the_tube_node():
-    sc = load_scenario("tube-10m", [IDEAL])
+    sc = load_scenario("tube-10m", [IDEAL, RAD])
     params = scenario_params(sc)
     tw = Twin(params)
     tw.reset(pressures_pa=[3e5, 3e5])
@@ -85,9 +86,9 @@ def test_pressure_sensor_at_the_valve_end_reads_the_tube_node():
 
 def test_controller_errors_are_one_line():
     with pytest.raises(ScenarioError, match=r"controller.type = 'mpc': must be one of"):
-        run_scenario(load_scenario("square-4bar", [IDEAL, "controller.type=mpc"], duration_s=0.1), None)
+        run_scenario(load_scenario("square-4bar", [IDEAL, RAD, "controller.type=mpc"], duration_s=0.1), None)
     with pytest.raises(ScenarioError, match=r"controller.gpc_horizn: unknown key; did you mean 'gpc_horizon'"):
-        run_scenario(load_scenario("square-4bar", [IDEAL, "controller.gpc_horizn=10"], duration_s=0.1), None)
+        run_scenario(load_scenario("square-4bar", [IDEAL, RAD, "controller.gpc_horizn=10"], duration_s=0.1), None)
 
 
 def _nominal_inertia():

@@ -22,6 +22,7 @@ import pytest
 
 from pamtwin.cli import main
 from pamtwin.params import load_params
+from pamtwin.run.closed_loop import ControllerSettings
 
 RTOL = 1e-9
 MODES = {"free": 0, "shifted_mean": 1, "torque_saturated": 2}
@@ -270,13 +271,14 @@ def test_every_number_is_the_python_design(doc, twin_controller):
     assert v("pressure_loop", "hinf_gamma") == h["gamma"]
     assert v("gpc", "K") == g["K"] and v("gpc", "horizon") == g["horizon"] == 300
     assert v("gpc", "KF") == g["R"] and v("gpc", "KGp") == g["S"][1:]
-    assert v("gpc", "lambda") == g["lambda"] and doc["gpc"]["error_units"] == g["error_units"] == "rad"
+    assert v("gpc", "lambda") == g["lambda"] and doc["gpc"]["error_units"] == g["error_units"] == ControllerSettings().gpc_error_units
     assert doc["gpc"]["preview"] is g["preview"] is True
 
     c = twin_controller
     n, d = c.nominal, c.gpc.design
     assert v("gpc", "K") == d.K.tolist()
-    assert v("gpc", "K_sum") == float(np.sum(d.K)) and v("gpc", "scale") == d.scale == 1.0
+    assert v("gpc", "K_sum") == float(np.sum(d.K))
+    assert v("gpc", "scale") == d.scale == (math.degrees(1.0) if d.error_units == "deg" else 1.0)
     assert v("gpc", "KF") == (d.K @ d.F).tolist() and v("gpc", "KGp") == (d.K @ d.Gp).tolist()
     assert v("gpc", "v_limit_rad_s2") is None
     assert np.array(v("pressure_loop", "Ad")).tolist() == c.torque_loop.loop1.A.tolist()

@@ -17,6 +17,8 @@ from pamtwin.analysis.metrics import log_metrics
 from pamtwin.run.loop import run_scenario
 from pamtwin.run.scenario import bundled, load_scenario
 
+#: The ideal twin's bands were measured with the GPC reading its error in radians (its setting then).
+RAD = ["controller.gpc_error_units=rad"]
 EXPERIMENTS = ["square-4bar", "square-2bar", "square-no-load", "sine-2s", "wide-25deg-arm", "tube-10m",
                "mass-1kg", "mass-5kg"]
 
@@ -27,7 +29,7 @@ def logs(tmp_path_factory):
     d = tmp_path_factory.mktemp("experiments")
     for name in EXPERIMENTS:
         path = d / f"{name}.mcap"
-        run_scenario(load_scenario(name), path, params=str(PROFILES["ideal"]), progress=False)
+        run_scenario(load_scenario(name, RAD), path, params=str(PROFILES["ideal"]), progress=False)
         out[name] = read_log(path)
     return out
 
@@ -86,7 +88,7 @@ def test_tube_degrades_tracking_but_stays_stable(logs):
     from pamtwin.analysis.metrics import MetricSettings, compute
     from pamtwin.analysis.report import TRACKING_START_S
     rows = []
-    run_scenario(load_scenario("tube-10m", ["params.line.tube_length_m=0"]), None, params=str(PROFILES["ideal"]),
+    run_scenario(load_scenario("tube-10m", ["params.line.tube_length_m=0", *RAD]), None, params=str(PROFILES["ideal"]),
                  progress=False,
                  on_sample=rows.append)
     free = compute([r["t_s"] for r in rows], np.degrees([r["angle_ref_rad"] for r in rows]),

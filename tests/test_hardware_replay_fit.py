@@ -4,6 +4,7 @@ import json
 import numpy as np
 import pytest
 
+from pamtwin.params import PROFILES
 from pamtwin.analysis.compare import compare_signals
 from pamtwin.log.csvio import export_csv, import_csv
 from pamtwin.log import read_log, write_log
@@ -11,6 +12,9 @@ from pamtwin.params import load_params
 from pamtwin.analysis.replay import ReplayError, replay
 from pamtwin.run.loop import run_scenario
 from pamtwin.run.scenario import load_scenario
+
+#: The fits here start from the ideal twin (no braid friction, engine joint friction) and add to it.
+IDEAL = PROFILES["ideal"]
 
 
 @pytest.fixture(scope="module")
@@ -62,12 +66,12 @@ def test_closed_replay_runs_the_recorded_controller(cli, tmp_path):
 
 def test_fit_recovers_a_perturbed_noisy_twin(tmp_path, capsys):
     """(b) +12 % valve conductance, -13 % viscous friction, +10 % force; noise; fitted back within 3 %."""
-    base = load_params()
+    base = load_params(IDEAL)
     true = {"valve.sonic_conductance_m3_s_pa": base.valve.sonic_conductance_m3_s_pa * 1.12,
             "arm.viscous_friction_nm_s_rad": base.arm.viscous_friction_nm_s_rad * 0.87,
             "muscle.force_coeffs": [c * 1.10 for c in base.muscle.force_coeffs]}
     run_scenario(load_scenario("open-loop-chirp", duration_s=3.0), tmp_path / "true.mcap",
-                 params=load_params(None, true), progress=False)
+                 params=load_params(IDEAL, true), progress=False)
     s = dict(read_log(tmp_path / "true.mcap").signals)
     rng = np.random.default_rng(7)
     n = len(s["t_s"])
@@ -81,7 +85,7 @@ def test_fit_recovers_a_perturbed_noisy_twin(tmp_path, capsys):
     export_csv(tmp_path / "noisy.mcap", tmp_path / "noisy.csv")  # treated as hardware: through CSV
     import_csv(tmp_path / "noisy.csv", None, None, tmp_path / "hw.mcap")
     from pamtwin.analysis.fit import fit_log, format_fit, write_params
-    res = fit_log(tmp_path / "hw.mcap", "force,valve.sonic_conductance_m3_s_pa,arm.viscous_friction_nm_s_rad")
+    res = fit_log(tmp_path / "hw.mcap", "force,valve.sonic_conductance_m3_s_pa,arm.viscous_friction_nm_s_rad", base)
     with capsys.disabled():
         print("\n" + format_fit(res))
     scales = {p["name"]: p for p in res.parameters}
@@ -94,7 +98,7 @@ def test_fit_recovers_a_perturbed_noisy_twin(tmp_path, capsys):
     assert res.after["angle"]["fit_pct"] > res.before["angle"]["fit_pct"]
     assert np.array_equal(res.replay_after["t_s"], res.recording["t_s"])
     assert res.params.valve.sonic_conductance_m3_s_pa == pytest.approx(scales["valve.sonic_conductance_m3_s_pa"]["value"])
-    out = write_params(res, tmp_path / "fitted.yaml")
+    out = write_params(res, tmp_path / "fitted.yaml", base_path=IDEAL)
     p = load_params(out)
     assert p.valve.sonic_conductance_m3_s_pa == pytest.approx(scales["valve.sonic_conductance_m3_s_pa"]["value"])
     assert "fit to hw.mcap" in out.read_text()
@@ -131,7 +135,7 @@ def _pressure_recording(tmp_path, true, seconds=3.0, noise_deg=0.02):
     difference of +/-0.6 bar) and an external torque, with ``true`` parameters; angle noise added,
     saved as a hardware recording of what a real bench would measure (pressures, torque, angle)."""
     from pamtwin.analysis.replay import ReplayInputs, simulate
-    p = load_params(None, true)
+    p = load_params(IDEAL, true)
     dt = p.sim.control_dt_s
     n = int(round(seconds / dt)) + 1
     t = np.arange(n) * dt
@@ -155,7 +159,7 @@ def test_fit_recovers_braid_hysteresis_within_its_uncertainty(tmp_path, capsys):
             "arm.gravity_m_s2": 0.0}
     rec = _pressure_recording(tmp_path, true)
     from pamtwin.analysis.fit import fit_log, format_fit, write_params
-    start = load_params(None, {"muscle.friction_n": 3.0, "muscle.friction_n_per_pa": 1.3e-5,
+    start = load_params(IDEAL, {"muscle.friction_n": 3.0, "muscle.friction_n_per_pa": 1.3e-5,
                                "muscle.friction_stiffness_n_m": 1.0e5, "arm.gravity_m_s2": 0.0})
     res = fit_log(rec, "hysteresis", start, mode="pressure", max_nfev=12, start_s=0.0, duration_s=2.0,
                   holdout=True)
@@ -203,7 +207,7 @@ def test_fit_parameters_bounds_ranges_and_requirements(tmp_path):
         fit_parameter("arm.coulomb_friction_nm", 2.0, d, ranges)
     assert expand_groups("joint", d)[:2] == ["arm.coulomb_friction_nm", "arm.stiction_nm"]
     with pytest.raises(FitError, match="arm.friction_model = lugre"):
-        expand_groups("joint", load_params().to_dict())
+        expand_groups("joint", load_params(IDEAL).to_dict())
     assert expand_groups("hysteresis,damping,tendon", d) == [
         "muscle.friction_n", "muscle.friction_n_per_pa", "muscle.friction_stiffness_n_m", "muscle.damping_n_s_m",
         "tendon.stiffness_n_m", "tendon.damping_n_s_m"]

@@ -1,19 +1,23 @@
-"""The MJCF model: structure, tendon geometry, and clean stepping."""
+"""The MJCF model: structure, tendon geometry, and clean stepping (on the ideal profile: rigid attachments,
+so a muscle's length is its tendon path; the bench's elastic attachment is tests/test_bench_physics.py's)."""
 import math
 
 import mujoco
 import numpy as np
 
 from pamtwin import Twin, load_params
+from pamtwin.params import PROFILES
 from pamtwin.twin.core import DEFAULT_MODEL
 
-P = load_params()
+P = load_params(PROFILES["ideal"])
 
 
 def test_model_structure_is_pinned():
-    tw = Twin()
+    tw = Twin(P)
     m = tw.model
     assert (m.nq, m.nv, m.nu, m.na, m.ntendon) == (1, 1, 2, 2, 2)
+    bench = Twin().model    # the bench adds the joint's LuGre actuator and 5 states per muscle (test_bench_physics)
+    assert (bench.nu, bench.na) == (3, 2 * 6 + 1)
     names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SENSOR, i) for i in range(m.nsensor)]
     assert names == ["angle", "velocity", "muscle_1_length", "muscle_2_length", "muscle_1_force", "muscle_2_force",
                      "muscle_1_pressure", "muscle_2_pressure"]
@@ -31,7 +35,7 @@ def test_plain_mujoco_loads_the_file():
 
 def test_tendon_lengths_are_s0_minus_plus_R_alpha_over_the_range():
     for overrides in ({}, {"arm.pulley_radius_m": 0.04, "arm.length_at_zero_m": 0.42}):
-        tw = Twin(overrides=overrides)
+        tw = Twin(P, overrides=overrides)
         a = tw.params.arm
         for alpha in np.linspace(-a.angle_limit_rad, a.angle_limit_rad, 41):
             tw.reset(angle_rad=float(alpha), pressures_pa=[2e5, 2e5])
@@ -44,7 +48,7 @@ def test_tendon_lengths_are_s0_minus_plus_R_alpha_over_the_range():
 
 
 def test_random_controls_step_without_warnings():
-    tw = Twin()
+    tw = Twin(P)
     rng = np.random.default_rng(1)
     tw.reset(pressures_pa=[3e5, 3e5])
     for k in range(3000):
@@ -56,7 +60,7 @@ def test_random_controls_step_without_warnings():
 
 
 def test_muscle_force_sensor_matches_force_law():
-    tw = Twin()
+    tw = Twin(P)
     tw.reset(angle_rad=0.2, pressures_pa=[5e5, 2e5])
     sens = tw.sensors()
     g = lambda s: sum(c * s ** i for i, c in enumerate(P.muscle.force_coeffs))  # noqa: E731

@@ -4,7 +4,7 @@ import pathlib
 
 import pytest
 
-from pamtwin.params import load_params
+from pamtwin.params import PROFILES, load_params
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("derive_params", ROOT / "tools" / "derive_params.py")
@@ -25,9 +25,15 @@ def test_volume_law_is_the_ideal_braid_through_fig3_end_points():
 
 
 def test_sonic_conductance_and_polynomial_valve_are_the_datasheet_fit():
+    ideal = load_params(PROFILES["ideal"])       # the G1/8 valve from its 700 l/min
     c = derive.sonic_conductance()
-    assert P.valve.sonic_conductance_m3_s_pa == pytest.approx(c, rel=1e-5)    # printed with 6 digits
-    phi, psi, _rms, _qmax = derive.valve_fit(c, P.valve.critical_pressure_ratio)   # as main() does
+    assert ideal.valve.sonic_conductance_m3_s_pa == pytest.approx(c, rel=1e-5)    # printed with 6 digits
+    phi, psi, _rms, _qmax = derive.valve_fit(c, ideal.valve.critical_pressure_ratio)   # as main() does
+    assert ideal.valve.psi_coeffs == pytest.approx(psi, rel=PRINTED)
+    assert ideal.valve.phi_coeffs == pytest.approx(phi, rel=PRINTED)
+    # the bench: the G1/4 valve's data-sheet C and b, and the controller's eq. (5) fitted to it
+    assert (P.valve.sonic_conductance_m3_s_pa, P.valve.critical_pressure_ratio) == (6.25e-8, 0.23)
+    phi, psi, _rms, _qmax = derive.valve_fit(P.valve.sonic_conductance_m3_s_pa, P.valve.critical_pressure_ratio)
     assert P.valve.psi_coeffs == pytest.approx(psi, rel=PRINTED)
     assert P.valve.phi_coeffs == pytest.approx(phi, rel=PRINTED)
 

@@ -14,6 +14,7 @@ import sys
 import numpy as np
 import pytest
 
+from pamtwin.params import PROFILES
 from pamtwin.analysis.compare import compare_logs
 from pamtwin.analysis.metrics import log_metrics
 from pamtwin.errors import ScenarioError
@@ -68,7 +69,8 @@ def samples(sc, tmp_path, name):
 
 @pytest.fixture(scope="module")
 def cascade_log(tmp_path_factory):
-    return samples(closed({"type": "cascade"}), tmp_path_factory.mktemp("cascade"), "cascade")
+    # the plug-ins below build the radian GPC
+    return samples(closed({"type": "cascade", "gpc_error_units": "rad"}), tmp_path_factory.mktemp("cascade"), "cascade")
 
 
 @pytest.mark.parametrize("factory", [CascadeByTorque, built_in_cascade], ids=["torque-command", "cascade-object"])
@@ -97,8 +99,9 @@ class Recorder:
 
 
 def test_valve_command_applies_the_voltages_and_the_plugin_sees_only_the_sensors(tmp_path):
+    # the ideal profile: its sensors read the twin's pressures exactly, which the last checks compare
     sc = closed({"type": "python", "entry": Recorder, "settings": {"u": [6.5, 3.5]}, "gpc_horizon": 5,
-                 "noise": {"angle_std_deg": 0.1, "seed": 3}})
+                 "noise": {"angle_std_deg": 0.1, "seed": 3}}, params_file=str(PROFILES["ideal"]))
     log = samples(sc, tmp_path, "valves")
     rec = Recorder.last
     assert np.all(log.signals["u1_v"] == 6.5) and np.all(log.signals["u2_v"] == 3.5)
@@ -130,7 +133,7 @@ def test_pressure_command_is_tracked_by_the_built_in_pressure_loops(tmp_path):
 
 
 def test_worked_example_from_the_scenario_file_and_from_python(tmp_path):
-    sc = load_scenario(EXAMPLE / "lqr-square.yaml", duration_s=4.4)
+    sc = load_scenario(EXAMPLE / "lqr-square.yaml", [f"params_file={PROFILES['ideal']}"], duration_s=4.4)
     out = tmp_path / "lqr.mcap"
     run_scenario(sc, out, progress=False)
     m = log_metrics(read_log(out))

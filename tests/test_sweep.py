@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
+from pamtwin.params import PROFILES
 from pamtwin import cli
 from pamtwin.analysis.report import run_one
 from pamtwin.campaigns import (ResultsTable, load_results, load_sweep, make_plan, points, resolve_point, run_id_of,
@@ -107,7 +108,9 @@ def test_a_worker_log_is_bit_identical_to_a_direct_run(scheduler, tmp_path):
 
 # ------------------------------------------------------------------------------------------------ (b)
 
-FRICTION = {"base": "open-loop-steps", "duration_s": 0.5,
+#: the ideal profile: its engine friction takes any Coulomb torque (the bench's LuGre needs it under its stiction)
+IDEAL = [f"params_file={PROFILES['ideal']}"]
+FRICTION = {"base": "open-loop-steps", "duration_s": 0.5, "sets": IDEAL,
             "grid": {"params.arm.coulomb_friction_nm": [0.01, 0.02, 0.03, 0.04, 0.05, 0.06]}}
 
 
@@ -156,7 +159,7 @@ def test_cli_interrupted_sweep_resumes(scheduler, tmp_path):
 # ------------------------------------------------------------------------------------------------ (c)
 
 def test_diverged_and_failed_runs_are_recorded_and_the_sweep_goes_on(scheduler, tmp_path):
-    spec = {"base": "open-loop-steps", "duration_s": 1.0,
+    spec = {"base": "open-loop-steps", "duration_s": 1.0, "sets": IDEAL,     # values outside the bench's ranges
             "grid": [{"study": "valve", "params.valve.sonic_conductance_m3_s_pa": [2.75e-8, "1e-4"]},
                      {"study": "bad", "initial.pressures_bar_gauge": [[3.0, 3.0, 3.0]]}]}
     out = run_sweep(spec, tmp_path / "o", scheduler=scheduler, progress=False)

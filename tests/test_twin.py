@@ -6,6 +6,10 @@ import numpy as np
 import pytest
 
 from pamtwin import ParameterError, Twin, load_params
+from pamtwin.params import PROFILES
+
+#: The ideal twin's mechanics (the bench's components: tests/test_bench_physics.py).
+P = load_params(PROFILES["ideal"])
 
 THREE_MUSCLES = """
 <mujoco model="three">
@@ -37,7 +41,7 @@ def _three(tmp_path, **overrides):
     import yaml
     xml = tmp_path / "three.xml"
     xml.write_text(THREE_MUSCLES)
-    raw = yaml.safe_load(open(load_params.__globals__["DEFAULT_PARAMS"]))
+    raw = yaml.safe_load(open(PROFILES["ideal"]))
     raw["muscles"] = {"m1": {}, "m2": {}, "m3": {}}
     pfile = tmp_path / "three.yaml"
     pfile.write_text(yaml.safe_dump(raw))
@@ -62,7 +66,7 @@ def test_missing_muscle_entry_is_an_error(tmp_path):
     import yaml
     xml = tmp_path / "three.xml"
     xml.write_text(THREE_MUSCLES)
-    raw = yaml.safe_load(open(load_params.__globals__["DEFAULT_PARAMS"]))
+    raw = yaml.safe_load(open(PROFILES["ideal"]))
     raw["muscles"] = {"m1": {}, "m2": {}}
     pfile = tmp_path / "p.yaml"
     pfile.write_text(yaml.safe_dump(raw))
@@ -71,9 +75,9 @@ def test_missing_muscle_entry_is_an_error(tmp_path):
 
 
 def test_two_twins_in_one_process_do_not_share_physics():
-    weak = Twin(overrides={"valve.sonic_conductance_m3_s_pa": 0.5e-8})
-    strong = Twin()
-    solo = Twin()
+    weak = Twin(P, overrides={"valve.sonic_conductance_m3_s_pa": 0.5e-8})
+    strong = Twin(P)
+    solo = Twin(P)
     for tw in (weak, strong, solo):
         tw.reset(pressures_pa=[2e5, 2e5])
     for _ in range(200):   # interleaved stepping
@@ -86,7 +90,7 @@ def test_two_twins_in_one_process_do_not_share_physics():
 
 
 def test_save_and_restore_state_resumes_bit_for_bit():
-    tw = Twin(overrides={"line.tube_length_m": 3.0})
+    tw = Twin(P, overrides={"line.tube_length_m": 3.0})
     tw.reset(angle_rad=0.05, pressures_pa=[3e5, 3.5e5])
     for k in range(300):
         tw.step([5.0 + 2 * math.sin(k / 30), 5.0])
@@ -99,7 +103,7 @@ def test_save_and_restore_state_resumes_bit_for_bit():
 
 
 def test_payload_change_at_runtime_changes_dynamics_and_keeps_pose():
-    tw = Twin(overrides={"arm.coulomb_friction_nm": 0.0})
+    tw = Twin(P, overrides={"arm.coulomb_friction_nm": 0.0})
     tw.reset(angle_rad=0.0, pressures_pa=[4e5, 4e5])
     for _ in range(2000):
         tw.step(pressures_pa=[4e5, 4e5])
@@ -119,7 +123,7 @@ def test_payload_change_at_runtime_changes_dynamics_and_keeps_pose():
 def test_lumped_tube_adds_delay_and_volume():
     """Lumped line, 10 m: nothing of a valve step reaches the muscle before L/c = 29 ms."""
     lumped = {"line.tube_length_m": 10.0, "line.model": "lumped"}
-    slow, ref, fast = Twin(overrides=lumped), Twin(overrides=lumped), Twin()
+    slow, ref, fast = Twin(P, overrides=lumped), Twin(P, overrides=lumped), Twin(P)
     for tw in (slow, ref, fast):
         tw.reset(pressures_pa=[2e5, 2e5])
     p_slow, p_ref, p_fast = [], [], []
@@ -144,7 +148,7 @@ def test_lumped_tube_adds_delay_and_volume():
 def test_two_node_tube_conserves_gas_and_equalizes():
     """Two-node line, isothermal: closed valves conserve muscle + tube gas; the nodes equalize."""
     # joint damping so the arm comes to rest and the two nodes can equalize within the run
-    tw = Twin(overrides={"line.tube_length_m": 10.0, "gas.gamma": 1.0, "arm.viscous_friction_nm_s_rad": 1.0})
+    tw = Twin(P, overrides={"line.tube_length_m": 10.0, "gas.gamma": 1.0, "arm.viscous_friction_nm_s_rad": 1.0})
     assert tw.model.na == 4   # two states per muscle
     tw.reset(pressures_pa=[3e5, 3e5])
     for _ in range(100):
@@ -160,7 +164,7 @@ def test_two_node_tube_conserves_gas_and_equalizes():
 
 def test_tube_flow_law_limits():
     """Laminar at small pressure differences (Hagen-Poiseuille), Blasius turbulent at large ones."""
-    tw = Twin(overrides={"line.tube_length_m": 10.0})
+    tw = Twin(P, overrides={"line.tube_length_m": 10.0})
     ph, ln = tw.physics, tw.params.line
     d, L, mu, rt = ln.tube_inner_diameter_m, 10.0, ln.air_viscosity_pa_s, ph.rt
     pa, pb = 3.0e5 + 1.0, 3.0e5
@@ -183,7 +187,7 @@ def test_control_hook_fallback_gives_the_same_trajectory():
     from pamtwin.twin import callbacks
 
     def traj():
-        tw = Twin()
+        tw = Twin(P)
         tw.reset(angle_rad=0.1, pressures_pa=[3e5, 4e5])
         out = []
         for k in range(300):
@@ -193,7 +197,7 @@ def test_control_hook_fallback_gives_the_same_trajectory():
         return out
 
     fast = traj()
-    assert Twin().model.actuator_biastype.tolist() == [int(mujoco.mjtBias.mjBIAS_AFFINE)] * 2   # no bias callback
+    assert Twin(P).model.actuator_biastype.tolist() == [int(mujoco.mjtBias.mjBIAS_AFFINE)] * 2   # no bias callback
     saved = callbacks._ORDER
     try:
         callbacks._ORDER = False
@@ -203,7 +207,7 @@ def test_control_hook_fallback_gives_the_same_trajectory():
         original = callbacks.dyn_runs_before_bias
         callbacks.dyn_runs_before_bias = lambda: False
         slow = traj()
-        assert Twin().model.actuator_biastype.tolist() == [int(mujoco.mjtBias.mjBIAS_USER)] * 2
+        assert Twin(P).model.actuator_biastype.tolist() == [int(mujoco.mjtBias.mjBIAS_USER)] * 2
     finally:
         callbacks.dyn_runs_before_bias = original
         PamPhysics.eval_in_dyn = True
@@ -214,7 +218,7 @@ def test_control_hook_fallback_gives_the_same_trajectory():
 
 def test_readings_after_a_step_match_a_full_forward_pass():
     """The cheap position refresh behind the readings gives what mj_forward gives."""
-    tw = Twin()
+    tw = Twin(P)
     tw.reset(angle_rad=0.1, pressures_pa=[3e5, 4e5])
     for _ in range(50):
         tw.step([7.0, 3.0])

@@ -137,6 +137,11 @@ def main():
     print(f"# valve poly fit rms {rms:.3g} kg/s (max |q| {qmax:.3g})")
     print(f"phi_coeffs: [{', '.join(repr(v) for v in phi)}]")
     print(f"psi_coeffs: [{', '.join(f'{v:.10g}' for v in psi)}]")
+    # the bench profile: the G1/4 body's data-sheet C = 6.25 l/(s bar), b = 0.23
+    phi, psi, rms, qmax = valve_fit(6.25e-8, 0.23)
+    print(f"# bench profile (G1/4): valve poly fit rms {rms:.3g} kg/s (max |q| {qmax:.3g})")
+    print(f"phi_coeffs: [{', '.join(repr(v) for v in phi)}]")
+    print(f"psi_coeffs: [{', '.join(f'{v:.10g}' for v in psi)}]")
 
 
 if __name__ == "__main__":

@@ -13,7 +13,9 @@ bit for bit::
     python tools/hash_scenarios.py | diff before.txt -
 
 ``--profile ideal`` runs every scenario on the ideal parameter profile, the
-twin before the bench's non-idealities: its hashes are those of that twin.
+twin before the bench's non-idealities, with the GPC reading its error in
+radians as it did then (``controller.gpc_error_units=rad`` on the
+closed-loop scenarios): its hashes are those of that twin.
 
 The decoder here uses the ``mcap`` package directly, not pamtwin's reader,
 so that it does not move when pamtwin does.
@@ -51,9 +53,11 @@ def sample_hash(path: str) -> tuple[str, int]:
     return h.hexdigest(), n
 
 
-def bundled() -> list[str]:
-    out = subprocess.run([sys.executable, "-m", "pamtwin", "scenarios"], check=True, capture_output=True, text=True)
-    return [line.split()[0] for line in out.stdout.splitlines() if line.strip()]
+def bundled() -> dict[str, str]:
+    """Bundled scenario names and their kinds."""
+    out = subprocess.run([sys.executable, "-m", "pamtwin", "scenarios", "--json"], check=True, capture_output=True,
+                         text=True)
+    return {s["name"]: s["kind"] for s in json.loads(out.stdout)}
 
 
 def main(argv=None) -> int:
@@ -62,11 +66,14 @@ def main(argv=None) -> int:
     ap.add_argument("--profile", choices=("bench", "ideal"), help="parameter profile (default: the scenario's own)")
     args = ap.parse_args(argv)
     extra = ["--profile", args.profile] if args.profile else []
-    names = args.scenarios or bundled()
+    kinds = bundled()
+    names = args.scenarios or list(kinds)
     with tempfile.TemporaryDirectory() as tmp:
         for name in names:
             out = os.path.join(tmp, f"{name}.mcap")
-            r = subprocess.run([sys.executable, "-m", "pamtwin", "run", name, "-o", out, "--no-progress", *extra],
+            rad = ["--set", "controller.gpc_error_units=rad"] if args.profile == "ideal" and kinds.get(name) == "closed-loop" \
+                else []
+            r = subprocess.run([sys.executable, "-m", "pamtwin", "run", name, "-o", out, "--no-progress", *extra, *rad],
                                capture_output=True, text=True)
             if not os.path.exists(out):
                 print(f"{name:20s} no log (exit {r.returncode}): {r.stderr.strip()}")

@@ -101,9 +101,11 @@ def leaf_schema(tp, md: dict) -> dict:
 
 
 def wrapped(value: dict, unit: str | None) -> dict:
-    """A leaf may also be written ``{value: x, unit: u, source: s, note: n}`` (parameter files do)."""
+    """A leaf may also be written ``{value: x, unit: u, source: s, note: n, range: [lo, hi]}`` (parameter files do;
+    ``range`` is the value's plausible range, which the loader enforces)."""
     props: dict = {"value": value, "unit": {"const": unit} if unit else {"type": "string"},
-                   "source": {}, "note": {}}
+                   "source": {}, "note": {},
+                   "range": {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2}}
     return {"anyOf": [value, {"type": "object", "properties": props, "required": ["value"],
                               "additionalProperties": False}]}
 

@@ -40,7 +40,9 @@ class ControllerSettings:
     pm_bar: float = field("bar", lo=0.1, hi=9, default=4.0, doc="average pressure, gauge")
     gpc_horizon: int = field("-", lo=1, hi=2000, default=300, doc="also the preview length given to a python plug-in")
     gpc_lambda: float = field("-", lo=0, lo_open=True, default=0.09, doc="GPC control weighting")
-    gpc_error_units: str = field(choices=("deg", "rad"), default="rad", doc="units of the GPC's internal error")
+    gpc_error_units: str = field(choices=("deg", "rad", "deg-as-rad"), default="deg",
+                                 doc="units of the GPC's internal error (deg: the paper's B = Ts^2/2 read in degrees "
+                                     "while its output drives the computed torque in rad/s^2; docs/experiments.md)")
     preview: bool = field(default=True, doc="GPC (or a python plug-in) sees the future reference")
     pressure_feedforward: bool = field(default=True, doc="feed dp_ref/dt forward in the pressure loops")
     v_limit_rad_s2: float | None = field("rad/s^2", lo=0, lo_open=True, default=None, doc="clip of the GPC's acceleration")

@@ -42,7 +42,7 @@ from pamtwin.config import nearest
 from pamtwin.errors import ParameterError, SimulationDiverged
 from pamtwin.params import MODELS_DIR, TestbedParams, load_params, with_overrides
 from pamtwin.physics import elements, line, muscle
-from pamtwin.twin.kernels import PamPhysics
+from pamtwin.twin.kernels import make_physics
 from pamtwin.twin.model import PAM_CLASS, add_joint_friction, configure_pam_actuators, pam_actuators, testbed_mechanics
 
 DEFAULT_MODEL = MODELS_DIR / "scene.xml"
@@ -127,7 +127,7 @@ class Twin:
         self.model = callbacks.compile_spec(spec)
         self.data = mujoco.MjData(self.model)
         self._scratch = mujoco.MjData(self.model)   # for mj_setConst only, which evaluates no actuation
-        self.physics = PamPhysics(self.model, self.data, params, names)
+        self.physics = make_physics(self.model, self.data, params, names)
         callbacks.register(self.model, self.physics)
         self.physics.eval_in_dyn = dyn_first
         self.n_muscles = len(names)

@@ -196,9 +196,8 @@ class PamPhysics:
         self._jf_force = 0.0
         self._rates = [[0.0] * n for n in (lay.size for lay in self.layout)]
         self.nonideal = self.spool or self.leak or self.sensor_lag or self.braid or self.elastic or self.lugre
-        if self.nonideal:
-            # bound once, so the ideal twin's path is exactly today's code
-            self.control, self.act_dot, self.bias = self.control_bench, self.act_dot_bench, self.bias_bench
+        if self.nonideal and not isinstance(self, BenchPhysics):
+            raise ValueError("these parameters switch non-idealities on: build the physics with make_physics")
 
     # ---- laws (scalar) -------------------------------------------------
     def volume(self, s):
@@ -543,3 +542,24 @@ class PamPhysics:
         lengths = d.actuator_length.tolist()
         for adr, k in self.sensor_adr:
             d.sensordata[adr] = self.pressure(act[self.actadr[k]], lengths[self.ids[k]] - self.offset[k], k)
+
+
+class BenchPhysics(PamPhysics):
+    """:class:`PamPhysics` with the bench's non-idealities: the callbacks are the ``*_bench`` kernels.
+
+    A class of its own (not methods rebound on the instance), so the ideal
+    twin runs exactly the ideal code and a twin is freed, and its hooks
+    removed, as soon as its last reference goes.
+    """
+    control = PamPhysics.control_bench
+    act_dot = PamPhysics.act_dot_bench
+    bias = PamPhysics.bias_bench
+
+
+def make_physics(model: mujoco.MjModel, data: mujoco.MjData, params: TestbedParams,
+                 actuator_names: Sequence[str]) -> PamPhysics:
+    """The physics for a twin's model: :class:`BenchPhysics` where the parameters switch a non-ideality on."""
+    names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in range(model.nu)]
+    bench = (any(nonideal_flags(params)) or JOINT_FRICTION in names
+             or (params.valve.model == "iso6358" and params.valve.leak_conductance_m3_s_pa > 0))
+    return (BenchPhysics if bench else PamPhysics)(model, data, params, actuator_names)
