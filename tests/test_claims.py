@@ -103,7 +103,7 @@ def test_the_documented_scoreboard_is_what_the_bench_measures():
     for (num, twin, holds), s in zip(rows, scores):
         assert int(num) == s.number
         assert (holds == "yes") == s.holds, s
-        if twin.strip() == "diverged":
+        if twin.strip() == "n/a":
             assert not math.isfinite(s.twin)
         else:
             assert float(twin) == pytest.approx(s.twin, rel=1e-3, abs=1e-6), s

@@ -47,7 +47,7 @@ def main(argv=None) -> int:
         cases = {"ideal, light pulley": light_ideal(pathlib.Path(tmp)), "bench": PROFILES["bench"]}
         cols, boards = [], []
         for label, path in cases.items():
-            for units in ("rad", "deg"):
+            for units in ("rad", "deg", "deg-as-rad"):
                 for n in horizons:
                     sets = [f"controller.gpc_error_units={units}", f"controller.gpc_horizon={n}"]
                     boards.append(claims.score(claims.measure(path, sets, workers=args.workers)))
@@ -59,7 +59,7 @@ def main(argv=None) -> int:
         cells = []
         for b in boards:
             s = b[i]
-            v = "div." if not math.isfinite(s.twin) else f"{s.twin:.3g}"
+            v = "n/a" if not math.isfinite(s.twin) else f"{s.twin:.3g}"
             cells.append(f"{v}{' ✓' if s.holds else ''}")
         print(f"| {c.number} | {c.text} | {c.paper:g} | " + " | ".join(cells) + " |")
     print("| | claims held | | " + " | ".join(str(sum(s.holds for s in b)) for b in boards) + " |")

@@ -169,11 +169,16 @@ def cost(scores: Sequence[Score]) -> float:
     return float(sum(s.residual ** 2 for s in scores))
 
 
+def _fmt(x: float) -> str:
+    """A claim's number; ``n/a`` where there is none (the run never settles, or diverged)."""
+    return "n/a" if not math.isfinite(x) else f"{x:.4g}"
+
+
 def scoreboard_markdown(scores: Sequence[Score]) -> str:
-    """The scoreboard as a markdown table: claim, paper, twin, holds."""
+    """The scoreboard as a markdown table: claim, paper, twin (``n/a``: never settles or diverged), holds."""
     lines = ["| # | claim | paper | twin | holds |", "| --- | --- | --- | --- | --- |"]
     for s in scores:
-        twin = "diverged" if not math.isfinite(s.twin) else f"{s.twin:.4g}"
+        twin = _fmt(s.twin)
         lines.append(f"| {s.number} | {s.text} | {s.paper:g} | {twin} | {'yes' if s.holds else 'no'} |")
     lines.append(f"\n{sum(s.holds for s in scores)} of {len(scores)} claims hold.")
     return "\n".join(lines)
@@ -307,8 +312,9 @@ def ablation_markdown(table: dict[str, list[Score]]) -> str:
     base = {s.number: s for s in table["all on"]}
     lines = ["| switched off | claims held | claims that change (twin value with it off) |", "| --- | --- | --- |"]
     for label, scores in table.items():
-        moved = [f"{s.number}: {'holds' if s.holds else 'fails'} ({s.twin:.3g} vs {base[s.number].twin:.3g})"
+        moved = [f"{s.number}: {'holds' if s.holds else 'fails'} ({_fmt(s.twin)} vs {_fmt(base[s.number].twin)})"
                  for s in scores if label != "all on" and (s.holds != base[s.number].holds or
-                                                          not np.isclose(s.twin, base[s.number].twin, rtol=0.05))]
+                                                          not np.isclose(s.twin, base[s.number].twin, rtol=0.05,
+                                                                         equal_nan=True))]
         lines.append(f"| {label} | {sum(s.holds for s in scores)} | {'; '.join(moved) or '-'} |")
     return "\n".join(lines)
