@@ -278,7 +278,7 @@ def test_every_number_is_the_python_design(doc, twin_controller):
     n, d = c.nominal, c.gpc.design
     assert v("gpc", "K") == d.K.tolist()
     assert v("gpc", "K_sum") == float(np.sum(d.K))
-    assert v("gpc", "scale") == d.scale == (math.degrees(1.0) if d.error_units == "deg" else 1.0)
+    assert v("gpc", "scale") == d.scale == (1.0 if ControllerSettings().gpc_error_units == "rad" else math.degrees(1.0))
     assert v("gpc", "KF") == (d.K @ d.F).tolist() and v("gpc", "KGp") == (d.K @ d.Gp).tolist()
     assert v("gpc", "v_limit_rad_s2") is None
     assert np.array(v("pressure_loop", "Ad")).tolist() == c.torque_loop.loop1.A.tolist()
@@ -356,8 +356,10 @@ def replay(exported):
 #: Outputs that are differences of large terms: the pressure loops' v = K (p - p_ref) + dp_ref/dt, whose
 #: feedforward divides the change of a reference of ~5e5 Pa by Ts = 1 ms, so it carries the references'
 #: absolute rounding (a few 1e-10 Pa) times 1000.  They are compared normwise, max|c - py| <= RTOL max|py|
-#: over the run; every other output sample by sample, |c - py| <= RTOL |py|.
-NORMWISE = ("v1_pa_s", "v2_pa_s")
+#: over the run; every other output sample by sample, |c - py| <= RTOL |py|.  The GPC's acceleration ``v``
+#: is one too: ``scale (K w - K f)`` with the degree reading's terms 57.3 times larger than the output,
+#: so near its zero crossings the last bits of the sum are relative errors of 1e-9 and more.
+NORMWISE = ("v1_pa_s", "v2_pa_s", "v")
 
 
 def assert_same_outputs(c, py):

@@ -25,7 +25,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 MODES = ("voltage", "pressure", "residual")
 #: the noise and parameters an episode draws: payload (twin), friction (twin, a new compile), valve model (controller)
 NOISY = {"noise.angle_std_deg": 0.02, "noise.pressure_std_bar": 0.005, "noise.encoder_counts_per_rev": 20000}
-RANDOM = {"payload.mass_kg": {"uniform": [0.5, 3.0]}, "params.arm.coulomb_friction_nm": {"uniform": [0.0, 0.2]},
+RANDOM = {"payload.mass_kg": {"uniform": [0.5, 3.0]}, "params.arm.coulomb_friction_nm": {"uniform": [0.005, 0.0135]},
           "mismatch.valve_pct": {"choice": [-10, 0, 10]}}
 
 
@@ -241,7 +241,7 @@ def test_domain_randomization_sets_the_episodes_parameters(tmp_path):
         _, info = env.reset(seed=seed)
         env.step([0.0])
         pt = info["randomized"]
-        assert 0.5 <= pt["payload.mass_kg"] <= 3.0 and 0.0 <= pt["params.arm.coulomb_friction_nm"] <= 0.2
+        assert 0.5 <= pt["payload.mass_kg"] <= 3.0 and 0.005 <= pt["params.arm.coulomb_friction_nm"] <= 0.0135
         assert pt["mismatch.valve_pct"] in (-10, 0, 10)
         assert env.twin.payload_kg == pt["payload.mass_kg"]
         assert env.twin.params.arm.coulomb_friction_nm == pt["params.arm.coulomb_friction_nm"]

@@ -345,7 +345,9 @@ def test_polynomial_valve_twin_under_the_cascade(name, sets):
     the 20 deg step of square-4bar (at 0.5 s) is inside its 5 % settling band (1 deg) 0.4 s later and stays
     there (a 1 m tube changes little), and the 10 m tube's sine tracks within the paper's 1 deg (claim 13)
     once its start-up transient (0.5 s) is over."""
-    sc = load_scenario(name, sets=["params.valve.model=polynomial", *sets], duration_s=1.5)
+    # the radian GPC, the ideal twin's setting these bands were measured with
+    sc = load_scenario(name, sets=["params.valve.model=polynomial", "controller.gpc_error_units=rad", *sets],
+                       duration_s=1.5)
     rows = []
     res = run_scenario(sc, None, P, on_sample=lambda s: rows.append((s["t_s"], s["angle_rad"], s["angle_ref_rad"])))
     assert res.status == "complete"
