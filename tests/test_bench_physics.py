@@ -304,3 +304,58 @@ def test_bench_kernels_are_the_laws():
         assert sdot == pytest.approx(sd, rel=1e-12, abs=1e-15)
         assert t == pytest.approx(tendon.cable_tension_n(path - s, rate, sd, td.stiffness_n_m, td.damping_n_s_m),
                                   rel=1e-12, abs=1e-9)
+
+
+def test_bench_callback_rates_are_the_laws_at_random_states():
+    """The inlined kernel (control_bench) against the law functions, state by state."""
+    import mujoco
+
+    from pamtwin.twin import callbacks
+    tw = Twin(BENCH)
+    ph, d, m = tw.physics, tw.data, tw.model
+    rng = np.random.default_rng(5)
+    v, mu, a = PB.valve, PB.muscle, PB.arm
+    for _ in range(40):
+        tw.reset(angle_rad=rng.uniform(-0.5, 0.5), velocity_rad_s=rng.uniform(-3, 3),
+                 pressures_pa=list(rng.uniform(1.5e5, 6.5e5, 2)))
+        for k in range(2):
+            lay, adr = ph.layout[k], ph.actadr[k]
+            d.act[adr + lay.spool] = rng.uniform(0, 10)
+            d.act[adr + lay.spool + 1] = rng.uniform(-500, 500)
+            d.act[adr + lay.braid] = rng.uniform(-5, 5)
+            d.act[adr + lay.sensor] = rng.uniform(1.5e5, 6.5e5)
+            d.act[adr + lay.length] = d.act[adr + lay.length] + rng.uniform(-2e-4, 2e-4)
+        d.act[ph.jf_adr] = rng.uniform(-1e-4, 1e-4)
+        d.ctrl[:2] = rng.uniform(0, 10, 2)
+        with callbacks.LOCK:
+            mujoco.mj_forward(m, d)
+        act = d.act.tolist()
+        for k, i in enumerate(ph.ids):
+            lay, adr = ph.layout[k], ph.actadr[k]
+            p, s, sdot, t, _ = ph.muscle_state(act, d.actuator_length[i] - ph.offset[k], d.actuator_velocity[i], k)
+            rate = d.act_dot[adr:adr + lay.size]
+            x, xd = act[adr + lay.spool], act[adr + lay.spool + 1]
+            assert tuple(rate[lay.spool:lay.spool + 2]) == pytest.approx(
+                elements.second_order_rates(x, xd, d.ctrl[i], 2 * math.pi * v.spool_bandwidth_hz, v.spool_damping_ratio),
+                rel=1e-12)
+            q = valve.valve_flow_leaky(x, p, v.supply_pa, PB.gas.atmospheric_pa, v.sonic_conductance_m3_s_pa,
+                                       v.critical_pressure_ratio, v.leak_conductance_m3_s_pa, PB.gas.temperature_k)
+            vol = polyval_asc(mu.volume_coeffs, s)
+            assert rate[0] == pytest.approx(PB.gas.gamma * PB.gas.gas_constant_j_kg_k * PB.gas.temperature_k * q
+                                            * act[adr] / (p * vol), rel=1e-9, abs=1e-9)
+            assert rate[lay.sensor] == pytest.approx(elements.first_order_rate(act[adr + lay.sensor], p,
+                                                                               PB.sensors.pressure_time_constant_s))
+            target, r = friction.dahl_target(sdot, mu.friction_stiffness_n_m, friction.braid_friction_limit_n(
+                p, PB.gas.atmospheric_pa, mu.friction_n, mu.friction_n_per_pa))
+            assert rate[lay.braid] == pytest.approx(elements.relaxation_rate(act[adr + lay.braid], target, r,
+                                                                             PB.sim.physics_dt_s), rel=1e-12, abs=1e-12)
+            assert rate[lay.length] == pytest.approx(sdot, rel=1e-12, abs=1e-15)
+            assert -d.actuator_force[i] == pytest.approx(t, rel=1e-12)
+        jv = float(d.qvel[0])
+        g = friction.lugre_g(jv, a.coulomb_friction_nm, a.stiction_nm, a.stribeck_velocity_rad_s)
+        target, r = friction.lugre_target(jv, a.bristle_stiffness_nm_rad, g)
+        zd = elements.relaxation_rate(act[ph.jf_adr], target, r, PB.sim.physics_dt_s)
+        assert d.act_dot[ph.jf_adr] == pytest.approx(zd, rel=1e-12, abs=1e-15)
+        assert d.actuator_force[ph.jf_id] == pytest.approx(friction.lugre_torque_nm(
+            act[ph.jf_adr], zd, jv, a.bristle_stiffness_nm_rad, a.bristle_damping_nm_s_rad,
+            a.viscous_friction_nm_s_rad), rel=1e-12, abs=1e-15)

@@ -44,7 +44,7 @@ from typing import NamedTuple, Sequence
 import mujoco
 
 from pamtwin.params import TestbedParams
-from pamtwin.physics import elements, friction, line, muscle, tendon, valve
+from pamtwin.physics import line, muscle, tendon, valve
 
 #: Time constant of the pressure source used when pressures are prescribed (valves bypassed).
 PRESSURE_SOURCE_TAU_S = 0.002
@@ -427,16 +427,27 @@ class PamPhysics:
                 "the PAM physics of this twin's model was evaluated with an MjData other than the twin's own "
                 "(the force goes through the model's biasprm, so one model serves one MjData); "
                 "build one Twin per simulation instead")
+        # the laws named in the docstring, inlined in the same order of operations (bit for bit what
+        # the law functions and muscle_state give; tests/test_bench_physics.py pins them): the calls
+        # were half the cost of a bench evaluation
         act = d.act.tolist()
         lengths = d.actuator_length.tolist()
         vel = d.actuator_velocity.tolist()
         ctrl = d.ctrl.tolist()
-        gamma, rt, h = self.gamma, self.rt, self.h
+        gamma, rt, h, p0 = self.gamma, self.rt, self.h, self.p0
+        vc, fc = self.vc, self.fc
+        kt, ct, cv = self.kt, self.ct, self.cv
+        expm1 = math.expm1
         for k, i in enumerate(self.ids):
             lay = self.layout[k]
             a = self.actadr[k]
             rates = self._rates[k]
-            p, s, sdot, t, fm = self.muscle_state(act, lengths[i] - self.offset[k], vel[i], k)
+            length = lengths[i] - self.offset[k]
+            length_rate = vel[i]
+            s = act[a + lay.length] if lay.length >= 0 else length
+            v = (((vc[3] * s + vc[2]) * s + vc[1]) * s + vc[0]) + self.vtube[k]
+            theta = act[a]
+            p = theta * (self.vref[k] / v) ** gamma
             if not p > 0.0:
                 for j in range(lay.size):
                     rates[j] = 0.0
@@ -444,12 +455,25 @@ class PamPhysics:
                 if self._bp is not None:
                     self._bp[self._bp_idx[k]] = 0.0
                 continue
-            theta = act[a]
-            v = self.volume(s) + self.vtube[k]
+            f6 = (p - p0) * (((((fc[5] * s + fc[4]) * s + fc[3]) * s + fc[2]) * s + fc[1]) * s + fc[0])
+            fm = (f6 if f6 > 0.0 else 0.0) + (act[a + lay.braid] if lay.braid >= 0 else 0.0)
+            if lay.length >= 0:
+                e = length - s
+                sdot = (kt * e + ct * length_rate - fm) / (cv + ct)
+                if not kt * e + ct * (length_rate - sdot) > 0.0:
+                    sdot = -fm / cv          # slack
+                t = kt * e + ct * (length_rate - sdot)
+                t = t if t > 0.0 else 0.0
+            else:
+                sdot = length_rate
+                t = fm + cv * sdot
+                t = t if t > 0.0 else 0.0
             u = ctrl[i]
             if lay.spool >= 0:
                 x, xd = act[a + lay.spool], act[a + lay.spool + 1]
-                rates[lay.spool], rates[lay.spool + 1] = elements.second_order_rates(x, xd, u, self.wn, self.zeta)
+                wn = self.wn
+                rates[lay.spool] = xd
+                rates[lay.spool + 1] = wn * wn * (u - x) - 2.0 * self.zeta * wn * xd
                 u = x
             cmd = self.p_cmd[k]
             if lay.node >= 0:
@@ -469,10 +493,18 @@ class PamPhysics:
                 rates[0] = theta / p * (dp + gamma * p * self.volume_slope(s) * sdot / v)
                 p_sensed = p
             if lay.sensor >= 0:
-                rates[lay.sensor] = elements.first_order_rate(act[a + lay.sensor], p_sensed, self.tau_sensor)
+                rates[lay.sensor] = (p_sensed - act[a + lay.sensor]) / self.tau_sensor
             if lay.braid >= 0:
-                target, r = friction.dahl_target(sdot, self.kh, friction.braid_friction_limit_n(p, self.p0, self.f0, self.f1))
-                rates[lay.braid] = elements.relaxation_rate(act[a + lay.braid], target, r, h)
+                if sdot == 0.0:
+                    rates[lay.braid] = 0.0
+                else:
+                    g = p - p0
+                    limit = self.f0 + self.f1 * (g if g > 0.0 else 0.0)
+                    target = limit if sdot > 0.0 else -limit
+                    r = self.kh * abs(sdot) / limit
+                    ar = r * h
+                    fh = act[a + lay.braid]
+                    rates[lay.braid] = r * (target - fh) if ar < 1e-9 else (target - fh) * (-expm1(-ar)) / h
             if lay.length >= 0:
                 rates[lay.length] = sdot
             self._fneg[k] = -t
@@ -481,10 +513,17 @@ class PamPhysics:
         if self.lugre:
             jv = vel[self.jf_id]
             z = act[self.jf_adr]
-            g = friction.lugre_g(jv, self.tc, self.ts, self.vs)
-            target, r = friction.lugre_target(jv, self.s0, g)
-            self._zdot = elements.relaxation_rate(z, target, r, h)
-            self._jf_force = friction.lugre_torque_nm(z, self._zdot, jv, self.s0, self.s1, self.s2)
+            if jv == 0.0:
+                zdot = 0.0
+            else:
+                rv = jv / self.vs
+                g = self.tc + (self.ts - self.tc) * math.exp(-rv * rv)
+                target = (g if jv > 0.0 else -g) / self.s0
+                r = self.s0 * abs(jv) / g
+                ar = r * h
+                zdot = r * (target - z) if ar < 1e-9 else (target - z) * (-expm1(-ar)) / h
+            self._zdot = zdot
+            self._jf_force = -(self.s0 * z + self.s1 * zdot + self.s2 * jv)
             if self._bp is not None:
                 self._bp[self._jf_bp] = self._jf_force
 
@@ -500,8 +539,7 @@ class PamPhysics:
         rates = self._rates[k]
         if len(rates) > 1:
             adr = self.actadr[k]
-            for j, r in enumerate(rates):
-                d.act_dot[adr + j] = r
+            d.act_dot[adr:adr + len(rates)] = rates
         return rates[0]
 
     def bias_bench(self, d, i):
