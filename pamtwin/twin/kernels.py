@@ -54,6 +54,14 @@ class ForeignDataError(RuntimeError):
     """The twin's physics was evaluated with an MjData that is not its twin's own."""
 
 
+def foreign_data() -> ForeignDataError:
+    """The error of an evaluation with an MjData that is not the twin's own (see the module docstring)."""
+    return ForeignDataError(
+        "the PAM physics of this twin's model was evaluated with an MjData other than the twin's own "
+        "(the force goes through the model's biasprm, so one model serves one MjData); "
+        "build one Twin per simulation instead")
+
+
 #: Name of the actuator that carries the joint's LuGre friction (added by the twin, see ``pamtwin.twin.model``).
 JOINT_FRICTION = "joint_friction"
 
@@ -322,10 +330,7 @@ class PamPhysics:
         :func:`pamtwin.physics.gas.content_rate_for_pressure_rate`); the tension (:meth:`tension`).
         """
         if d is not self.data:
-            raise ForeignDataError(
-                "the PAM physics of this twin's model was evaluated with an MjData other than the twin's own "
-                "(the force goes through the model's biasprm, so one model serves one MjData); "
-                "build one Twin per simulation instead")
+            raise foreign_data()
         act = d.act.tolist()
         lengths = d.actuator_length.tolist()
         vel = d.actuator_velocity.tolist()
@@ -423,10 +428,7 @@ class PamPhysics:
         (:func:`pamtwin.physics.friction.lugre_torque_nm`) goes to its own actuator.
         """
         if d is not self.data:
-            raise ForeignDataError(
-                "the PAM physics of this twin's model was evaluated with an MjData other than the twin's own "
-                "(the force goes through the model's biasprm, so one model serves one MjData); "
-                "build one Twin per simulation instead")
+            raise foreign_data()
         # the laws named in the docstring, inlined in the same order of operations (bit for bit what
         # the law functions and muscle_state give; tests/test_bench_physics.py pins them): the calls
         # were half the cost of a bench evaluation
