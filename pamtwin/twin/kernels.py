@@ -439,6 +439,8 @@ class PamPhysics:
         gamma, rt, h, p0 = self.gamma, self.rt, self.h, self.p0
         vc, fc = self.vc, self.fc
         kt, ct, cv = self.kt, self.ct, self.cv
+        umax, u0, span, ps, kflow, kleak = self.umax, self.u0, self.span, self.ps, self.kflow, self.kleak
+        b_crit, r_lam, f_lam = self.b, self.r_lam, self.f_lam
         expm1 = math.expm1
         for k, i in enumerate(self.ids):
             lay = self.layout[k]
@@ -488,7 +490,33 @@ class PamPhysics:
                 rates[0] = gamma * rt * q_line * theta / (p * v)
                 p_sensed = pa if self.sensor_at_valve else p
             elif cmd is None:
-                rates[0] = gamma * rt * self.flow_bench(u, p) * theta / (p * v)
+                # flow_bench, inlined (the same operations): both metering edges of the leaky valve
+                if u > umax:
+                    u = umax
+                elif u < 0.0:
+                    u = 0.0
+                x = (u - u0) / span
+                if x > 1.0:
+                    x = 1.0
+                elif x < -1.0:
+                    x = -1.0
+                q = 0.0
+                for port, frac in ((ps, x if x > 0.0 else 0.0), (p0, -x if x < 0.0 else 0.0)):
+                    kq = frac * kflow + kleak
+                    if kq == 0.0 or p == port:
+                        continue
+                    up, down = (port, p) if p < port else (p, port)
+                    r = down / up
+                    kk = kq / kflow * kflow * up
+                    if r <= b_crit:
+                        f = kk
+                    elif r >= r_lam:
+                        f = kk * f_lam * (1.0 - r) / (1.0 - r_lam)
+                    else:
+                        xx = (r - b_crit) / (1.0 - b_crit)
+                        f = kk * math.sqrt(1.0 - xx * xx)
+                    q = q + f if p < port else q - f
+                rates[0] = gamma * rt * q * theta / (p * v)
                 p_sensed = p
             else:
                 dp = (cmd - p) / PRESSURE_SOURCE_TAU_S
