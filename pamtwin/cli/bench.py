@@ -144,34 +144,38 @@ def measure_profiles(seconds: float = 10.0) -> dict:
     from pamtwin.twin.core import Twin
 
     out = {}
+    twins = {name: Twin(path) for name, path in PROFILES.items()}
+
+    def loop_twin(tw):
+        n_ctrl = int(round(seconds / tw.control_dt_s))
+        tw.reset(pressures_pa=[3e5, 3e5])
+        t0 = time.perf_counter()
+        for k in range(n_ctrl):
+            tw.step([5.2, 4.8] if (k // 250) % 2 else [4.8, 5.2])
+        return (time.perf_counter() - t0) / seconds
+
+    # the two profiles take turns, best of 5 each: they see the same machine load
+    twin_s = {name: min(x) for name, x in zip(twins, zip(*[[loop_twin(tw) for tw in twins.values()]
+                                                           for _ in range(5)]))}
     for name, path in PROFILES.items():
-        tw = Twin(path)
+        tw = twins[name]
         m, d = tw.model, tw.data
         n_ctrl = int(round(seconds / tw.control_dt_s))
-
-        def loop_twin():
-            tw.reset(pressures_pa=[3e5, 3e5])
-            t0 = time.perf_counter()
-            for k in range(n_ctrl):
-                tw.step([5.2, 4.8] if (k // 250) % 2 else [4.8, 5.2])
-            return (time.perf_counter() - t0) / seconds
 
         def loop_bare():
             mujoco.mj_resetData(m, d)
             d.ctrl[:] = 5.0
-            steps = n_ctrl * tw.substeps
             t0 = time.perf_counter()
-            mujoco.mj_step(m, d, steps)
+            mujoco.mj_step(m, d, n_ctrl * tw.substeps)
             return (time.perf_counter() - t0) / seconds
-        twin_s = _best(loop_twin)
         callbacks.unregister(m)
         bare_s = _best(loop_bare)
         tw.close()
         sc = load_scenario("square-4bar", duration_s=min(seconds, 8.4))
-        res = min((run_scenario(sc, None, params=str(path), progress=False) for _ in range(2)), key=lambda r: r.wall_s)
+        res = min((run_scenario(sc, None, params=str(path), progress=False) for _ in range(3)), key=lambda r: r.wall_s)
         closed_s = res.wall_s / (res.samples * tw.control_dt_s)
-        out[name] = {"physics_dt_s": float(m.opt.timestep), "bare_s_per_sim_s": bare_s, "twin_s_per_sim_s": twin_s,
-                     "closed_loop_s_per_sim_s": closed_s, "ratio_twin_to_bare": twin_s / bare_s,
+        out[name] = {"physics_dt_s": float(m.opt.timestep), "bare_s_per_sim_s": bare_s, "twin_s_per_sim_s": twin_s[name],
+                     "closed_loop_s_per_sim_s": closed_s, "ratio_twin_to_bare": twin_s[name] / bare_s,
                      "ratio_closed_loop_to_bare": closed_s / bare_s}
     b, i = out["bench"], out["ideal"]
     out["ratio_bench_to_ideal_twin"] = b["twin_s_per_sim_s"] / i["twin_s_per_sim_s"]
