@@ -487,18 +487,30 @@ def test_bad_export_folder_is_one_line_exit_2(tmp_path, capsys):
     assert err.count("\n") == 1 and "empty folder name" in err
 
 
-@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0, reason="root may write into any folder")
+def _unwritable_folder(tmp_path):
+    """A folder this process cannot write into: a read-only one of its own, or, as root (who may write
+    anywhere), a process folder of /proc, which the kernel keeps unwritable even for root."""
+    if not (hasattr(os, "geteuid") and os.geteuid() == 0):
+        ro = tmp_path / "ro"
+        ro.mkdir()
+        ro.chmod(0o500)
+        return ro
+    proc = pathlib.Path("/proc/1")
+    if proc.is_dir() and not os.access(proc, os.W_OK):
+        return proc
+    pytest.skip("running as root with no folder that root cannot write into (no /proc)")
+
+
 def test_unwritable_export_folder_is_one_line_exit_2(tmp_path, capsys):
-    ro = tmp_path / "ro"
-    ro.mkdir()
-    ro.chmod(0o500)
+    ro = _unwritable_folder(tmp_path)
     try:
         for target in (ro, ro / "sub"):
             assert main(["synth", "--export", str(target)]) == 2
             err = capsys.readouterr().err
             assert err.count("\n") == 1 and "not writable" in err
     finally:
-        ro.chmod(0o700)
+        if ro.is_relative_to(tmp_path):
+            ro.chmod(0o700)
 
 
 def test_export_of_another_controller_type_is_refused(tmp_path, capsys):
