@@ -4,7 +4,7 @@ The parameters are the bench profile's (``models/testbed-bench.yaml``): every
 component on.  The independent integration writes the whole model out again
 in plain numpy (eq. (3) in the pressure, not the twin's polytropic content;
 the spool, sensor, Dahl, tendon and LuGre laws from their stated equations)
-and integrates it with classical RK4 at 0.1 ms.
+and integrates it with LSODA (scipy), the valve commands held over each control period.
 """
 import math
 
@@ -159,8 +159,8 @@ def test_sensor_reads_its_lag_and_offset():
 
 
 # ---- the whole twin against an independent integration ----------------------------
-def _independent(p, u_rows, x0, dt_ctrl, h=None):
-    """RK4 of the bench model, every law written out here from its equation (see the module docstring)."""
+def _independent(p, u_rows, x0, dt_ctrl):
+    """LSODA of the bench model, every law written out here from its equation (see the module docstring)."""
     g_, mu, v, a, td = p.gas, p.muscle, p.valve, p.arm, p.tendon
     p0, ps, gam, rt = g_.atmospheric_pa, v.supply_pa, g_.gamma, g_.gas_constant_j_kg_k * g_.temperature_k
     R, L0 = a.pulley_radius_m, a.length_at_zero_m
@@ -218,27 +218,14 @@ def _independent(p, u_rows, x0, dt_ctrl, h=None):
         tf = -(a.bristle_stiffness_nm_rad * z + a.bristle_damping_nm_s_rad * zd + a.viscous_friction_nm_s_rad * w)
         dx[1] = (torque + tf - mgd * math.cos(al)) / J
         return dx
-    if h is None:
-        # LSODA over each control period (the valve command is held over it): it switches to its
-        # stiff method where the friction states relax fast
-        n = len(u_rows)
-        u_of = lambda t: u_rows[min(n - 1, int(t / dt_ctrl + 1e-9))]   # noqa: E731  zero-order hold
-        sol = solve_ivp(lambda t, y: rhs(y, u_of(t)), (0.0, n * dt_ctrl), np.array(x0, float), method="LSODA",
-                        t_eval=np.arange(n + 1) * dt_ctrl, rtol=1e-8, atol=atol, max_step=dt_ctrl)
-        assert sol.success, sol.message
-        return sol.y.T
-    n_sub = int(round(dt_ctrl / h))
-    x = np.array(x0, float)
-    out = [x.copy()]
-    for u in u_rows:
-        for _ in range(n_sub):
-            k1 = rhs(x, u)
-            k2 = rhs(x + 0.5 * h * k1, u)
-            k3 = rhs(x + 0.5 * h * k2, u)
-            k4 = rhs(x + h * k3, u)
-            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        out.append(x.copy())
-    return np.array(out)
+    # LSODA over the run, the valve command held over each control period: it switches to its stiff
+    # method where the friction states relax fast (classical RK4 needed a 25 us step to converge)
+    n = len(u_rows)
+    u_of = lambda t: u_rows[min(n - 1, int(t / dt_ctrl + 1e-9))]   # noqa: E731  zero-order hold
+    sol = solve_ivp(lambda t, y: rhs(y, u_of(t)), (0.0, n * dt_ctrl), np.array(x0, float), method="LSODA",
+                    t_eval=np.arange(n + 1) * dt_ctrl, rtol=1e-8, atol=atol, max_step=dt_ctrl)
+    assert sol.success, sol.message
+    return sol.y.T
 
 
 @pytest.mark.parametrize("scenario", ["open-loop-steps", "open-loop-chirp"])

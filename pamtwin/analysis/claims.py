@@ -205,8 +205,12 @@ def bounds_of(raw: dict, dotted: str) -> tuple[float, float]:
     return float(lo), float(hi)
 
 
-def with_values(raw: dict, values: dict[str, float], drop_range: Sequence[str] = ()) -> dict:
-    """A copy of the raw mapping with new values (units, sources and ranges kept)."""
+def with_values(raw: dict, values: dict[str, float]) -> dict:
+    """A copy of the raw mapping with new values (units, sources and ranges kept).
+
+    A component switched off by 0 passes its range check (``zero_is_off`` fields), so an ablation
+    needs no other edit.
+    """
     import copy
     out = copy.deepcopy(raw)
     for dotted, v in values.items():
@@ -217,9 +221,6 @@ def with_values(raw: dict, values: dict[str, float], drop_range: Sequence[str] =
         e = cur.get(parts[-1])
         if isinstance(e, dict) and "value" in e:
             e["value"] = v
-            if dotted in drop_range:
-                e.pop("range", None)
-                e["note"] = "switched off (ablation)"
         else:
             cur[parts[-1]] = v
     return out
@@ -301,7 +302,7 @@ def ablation(base: pathlib.Path, workers: int = 1, sets: Sequence[str] = (),
     with tempfile.TemporaryDirectory(prefix="pamtwin-ablation-") as tmp:
         for label, off in ABLATION.items():
             path = pathlib.Path(tmp) / "p.yaml"
-            write_params(with_values(raw, off, drop_range=list(off)), path, "")
+            write_params(with_values(raw, off), path, "")
             out[label] = score(measure(path, sets, workers=workers))
             if progress:
                 progress(len(out))
