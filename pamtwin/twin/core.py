@@ -265,7 +265,7 @@ class Twin:
             p = [act[ph.actadr[k] + ph.layout[k].sensor] for k in range(self.n_muscles)]
         else:
             p = self.valve_end_pressures_pa() if at_valve else self.pressures_pa()
-        if any(ph.sensor_offset):
+        if ph.any_sensor_offset:
             p = [x + o for x, o in zip(p, ph.sensor_offset)]
         return p
 

@@ -185,6 +185,7 @@ class PamPhysics:
         self.sensor_lag = self.tau_sensor > 0
         self.sensor_at_valve = params.line.pressure_sensor == "valve"
         self.sensor_offset = tuple(params.muscles[n].pressure_offset_pa for n in self.names)
+        self.any_sensor_offset = any(self.sensor_offset)
         self.braid = mu.friction_n > 0
         self.f0, self.f1, self.kh, self.cv = mu.friction_n, mu.friction_n_per_pa, mu.friction_stiffness_n_m, mu.damping_n_s_m
         self.elastic = td.stiffness_n_m > 0
