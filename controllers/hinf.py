@@ -74,6 +74,7 @@ from dataclasses import dataclass, field
 import cvxpy as cp
 import numpy as np
 import scipy.linalg as sla
+from scipy.optimize import minimize_scalar
 from scipy.signal import cont2discrete
 
 from .errors import SynthesisInfeasible, config_error
@@ -354,26 +355,110 @@ class HinfResult:
 
 
 # =========================================================================== LMIs
-def _solve(problem: cp.Problem) -> str:
-    """Solve with Clarabel, falling back to SCS; return the solver name or raise."""
-    last = None
-    for solver in ("CLARABEL", "SCS"):
+#: SDP solvers in the order they are tried.  Clarabel (interior point) is the
+#: accurate one; SCS (first order) is the fallback; the commercial ones are used
+#: where installed.
+SDP_SOLVERS = ("CLARABEL", "SCS", "MOSEK", "CVXOPT", "COPT")
+_SOLVER_OPTIONS = {"SCS": {"eps": 1e-9, "max_iters": 200000}}
+
+
+def sdp_solvers() -> tuple[str, ...]:
+    """The installed solvers of :data:`SDP_SOLVERS`, in the order they are tried."""
+    installed = set(cp.installed_solvers())
+    return tuple(s for s in SDP_SOLVERS if s in installed)
+
+
+def _run_solver(problem: cp.Problem, solver: str) -> str:
+    """One solve; return cvxpy's status (the seam the tests use to force a status)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        problem.solve(solver=solver, **_SOLVER_OPTIONS.get(solver, {}))
+    return problem.status
+
+
+def _solve(problem: cp.Problem, certify=None, solvers=None) -> str:
+    """Solve with each solver in turn until one gives an accepted solution.
+
+    A solution is accepted when the solver reports ``optimal`` and ``certify``
+    (if given) passes, or when it reports ``optimal_inaccurate`` and
+    ``certify`` passes: an inaccurate solve is kept only on an independent
+    check of what it produced.  ``certify()`` reads the variables' values and
+    returns ``None`` when they pass, or the reason they fail.  Returns the
+    solver's name (with ``optimal_inaccurate, certified`` where that applies);
+    raises :class:`SynthesisInfeasible` naming every attempt.
+    """
+    attempts = []
+    for solver in (sdp_solvers() if solvers is None else tuple(solvers)):
         try:
-            kwargs = {"eps": 1e-9, "max_iters": 200000} if solver == "SCS" else {}
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", UserWarning)
-                problem.solve(solver=solver, **kwargs)
-        except (cp.error.SolverError, ArithmeticError, ValueError) as exc:  # pragma: no cover
-            last = exc
+            status = _run_solver(problem, solver)
+        except (cp.error.SolverError, ArithmeticError, ValueError) as exc:
+            attempts.append(f"{solver}: {type(exc).__name__}")
             continue
-        if problem.status == cp.OPTIMAL:
-            return solver
-        last = problem.status
-        if problem.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
-            # a clean infeasibility certificate from Clarabel is trusted
-            if solver == "CLARABEL" and problem.status == cp.INFEASIBLE:
-                break
-    raise SynthesisInfeasible(f"LMI problem not solved: last status/error {last!r}")
+        if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+            reason = None if certify is None and status == cp.OPTIMAL else (
+                "no independent check" if certify is None else certify())
+            if reason is None:
+                return solver if status == cp.OPTIMAL else f"{solver} ({status}, certified)"
+            attempts.append(f"{solver}: {status}, rejected: {reason}")
+            continue
+        attempts.append(f"{solver}: {status}")
+        # a clean infeasibility certificate from an interior-point solver is trusted
+        if status == cp.INFEASIBLE and solver in ("CLARABEL", "MOSEK"):
+            break
+    if not attempts:
+        raise SynthesisInfeasible(f"LMI problem not solved: no SDP solver installed (one of {', '.join(SDP_SOLVERS)})")
+    raise SynthesisInfeasible(f"LMI problem not solved: {'; '.join(attempts)}")
+
+
+def hinf_norm_sweep(A, B, C, D, n_points: int = 4000) -> float:
+    """H-infinity norm of a stable ``(A, B, C, D)`` by a frequency sweep.
+
+    The grid spans three decades below the slowest and above the fastest
+    pole (plus ``w = 0`` and ``w -> inf``), and the peak is refined by a
+    bounded scalar search around the best grid point.  A sweep gives a lower
+    bound that converges to the norm; it is independent of any LMI.
+    """
+    A, B, C, D = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, C, D))
+    n = A.shape[0]
+
+    def sigma(w):
+        return np.linalg.svd(C @ np.linalg.solve(1j * w * np.eye(n) - A, B) + D, compute_uv=False)[0]
+
+    mags = np.abs(np.linalg.eigvals(A))
+    mags = mags[mags > 0]
+    lo = math.log10(mags.min()) - 3 if mags.size else -3.0
+    hi = math.log10(mags.max()) + 3 if mags.size else 3.0
+    lws = np.linspace(lo, hi, n_points)
+    vals = np.array([sigma(10.0 ** lw) for lw in lws])
+    k = int(np.argmax(vals))
+    ref = minimize_scalar(lambda lw: -sigma(10.0 ** lw), bounds=(lws[max(k - 1, 0)], lws[min(k + 1, n_points - 1)]),
+                          method="bounded", options={"xatol": 1e-10})
+    dc = np.linalg.svd(D - C @ np.linalg.solve(A, B), compute_uv=False)[0]
+    return float(max(vals.max(), -ref.fun, dc, np.linalg.svd(D, compute_uv=False)[0]))
+
+
+def certificate(plant: "HinfPlant", AK, BK, CK, DK, region: "LMIRegion | None", gamma: float,
+                rel_tol: float = 1e-6) -> str | None:
+    """Check a controller independently of the LMIs that produced it.
+
+    The closed loop's poles (eigenvalues of its state matrix) must lie in
+    ``region`` (the open left half plane if ``None``) and its H-infinity
+    norm, by :func:`hinf_norm_sweep`, must not exceed ``gamma (1 + rel_tol)``.
+    Returns ``None`` when both hold, else the reason.
+    """
+    mats = [np.asarray(M, dtype=float) for M in (AK, BK, CK, DK)]
+    if not all(np.all(np.isfinite(M)) for M in mats):
+        return "the controller has non-finite entries"
+    Acl, Bcl, Ccl, Dcl = closed_loop_matrices(plant, *mats)
+    poles = np.linalg.eigvals(Acl)
+    outside = [z for z in poles if not (region.contains(z) if region is not None else z.real < 0)]
+    if outside:
+        where = region.description if region is not None else "the open left half plane"
+        return f"closed-loop pole {complex(outside[0]):.6g} outside {where}"
+    norm = hinf_norm_sweep(Acl, Bcl, Ccl, Dcl)
+    if not norm <= gamma * (1.0 + rel_tol):
+        return f"H-infinity norm {norm:.6g} by frequency sweep exceeds gamma {gamma:.6g}"
+    return None
 
 
 def _sym(M):
@@ -385,13 +470,13 @@ def _build_lmis(plant: HinfPlant, region: LMIRegion | None, eps: float):
     n = p.n
     m1, m2 = p.B1.shape[1], p.B2.shape[1]
     p1, p2 = p.C1.shape[0], p.C2.shape[0]
-    R = cp.Variable((n, n), symmetric=True)
-    S = cp.Variable((n, n), symmetric=True)
-    Ah = cp.Variable((n, n))
-    Bh = cp.Variable((n, p2))
-    Ch = cp.Variable((m2, n))
-    DK = cp.Variable((m2, p2))
-    gamma = cp.Variable(nonneg=True)
+    R = cp.Variable((n, n), symmetric=True, name="R")
+    S = cp.Variable((n, n), symmetric=True, name="S")
+    Ah = cp.Variable((n, n), name="Ahat")
+    Bh = cp.Variable((n, p2), name="Bhat")
+    Ch = cp.Variable((m2, n), name="Chat")
+    DK = cp.Variable((m2, p2), name="DK")
+    gamma = cp.Variable(nonneg=True, name="gamma")
     I = np.eye(n)
     X = cp.bmat([[R, I], [I, S]])
     Phi = cp.bmat([[p.A @ R + p.B2 @ Ch, p.A + p.B2 @ DK @ p.C2], [Ah, S @ p.A + Bh @ p.C2]])
@@ -497,6 +582,7 @@ def synthesize_hinf(
     gamma_margin: float = 0.02,
     coupling_margin: float = 0.05,
     eps: float = 1e-8,
+    solvers: tuple[str, ...] | None = None,
 ) -> HinfResult:
     """H-infinity synthesis with LMI pole placement (Theorem 1, eqs. 21-24).
 
@@ -517,6 +603,10 @@ def synthesize_hinf(
         ``beta - 1`` of the stage-2 coupling constraint.
     eps : float
         Strictness margin used for the ``< 0`` LMIs.
+    solvers : tuple of str, optional
+        SDP solvers to try, in order; default every installed one of
+        :data:`SDP_SOLVERS`.  The one that produced the design is
+        ``HinfResult.solver``.
 
     Returns
     -------
@@ -554,10 +644,18 @@ def synthesize_hinf(
     n = plant.n
 
     # ---------------- stage 1: optimal gamma
+    # Its value is only the level stage 2 aims at: an inaccurate stage-1 solve
+    # is kept if it gives a finite level, because stage 2's controller is what
+    # gets certified, and stage 2 fails loudly if that level is out of reach.
     v, cons, X = _build_lmis(plant, tight, eps)
     prob1 = cp.Problem(cp.Minimize(v["gamma"]), cons + [_sym(X) >> eps * np.eye(2 * n)])
+
+    def level_is_finite():
+        g = v["gamma"].value
+        return None if g is not None and math.isfinite(float(g)) and float(g) >= 0 else f"gamma = {g}"
+
     try:
-        _solve(prob1)
+        _solve(prob1, certify=level_is_finite, solvers=solvers)
     except SynthesisInfeasible as exc:
         raise SynthesisInfeasible(
             f"no controller of order {n} places the closed-loop poles in {region.description} "
@@ -568,6 +666,8 @@ def synthesize_hinf(
     # ---------------- stage 2: conditioning guard
     gamma2 = gamma_opt * (1.0 + gamma_margin) + eps
     beta = 1.0 + coupling_margin
+    # Every stage-2 solution, accurate or not, is certified independently:
+    # closed-loop poles by eigenvalues, the norm by a frequency sweep.
     solver = ""
     while True:
         v, cons, X = _build_lmis(plant, tight, eps)
@@ -575,13 +675,23 @@ def synthesize_hinf(
         coup = cp.bmat([[v["R"], beta * I], [beta * I, v["S"]]])
         prob2 = cp.Problem(cp.Minimize(cp.trace(v["R"]) + cp.trace(v["S"])),
                            cons + [_sym(coup) >> 0, v["gamma"] <= gamma2])
+
+        def controller_passes():
+            if any(v[k].value is None for k in ("R", "S", "Ah", "Bh", "Ch", "DK")):
+                return "no solution values"
+            try:
+                AK, BK, CK, DK, _ = _extract(plant, v)
+            except np.linalg.LinAlgError as exc:
+                return f"controller reconstruction failed ({exc})"
+            return certificate(plant, AK, BK, CK, DK, region, gamma2)
+
         try:
-            solver = _solve(prob2)
+            solver = _solve(prob2, certify=controller_passes, solvers=solvers)
             break
-        except SynthesisInfeasible:
+        except SynthesisInfeasible as exc:
             if beta - 1.0 < 1e-4:
                 raise SynthesisInfeasible(
-                    f"stage-2 re-solve at gamma={gamma2:.6g} failed for every coupling margin"
+                    f"stage-2 re-solve at gamma={gamma2:.6g} failed for every coupling margin ({exc})"
                 ) from None
             beta = 1.0 + 0.5 * (beta - 1.0)
 

@@ -195,3 +195,85 @@ def test_gamma_no_better_than_python_control_hinfsyn(paper):
     _, _, gam, _ = control.hinfsyn(control.ss(p.A, B, C, D), p.C2.shape[0], p.B2.shape[1])
     assert gam == pytest.approx(unconstrained_hinf_gamma(p), rel=1e-4)   # two methods agree
     assert paper.gamma >= gam * (1 - 1e-6)
+
+
+# --------------------------------------------------------------------------- solvers
+LAGGED = dict(A=[[0, 0], [200, -200]], B1=[[1, 0], [0, 0]], B2=[[1], [0]], C1=[[-1, 0], [0, 0]],
+              C2=[[0, 1]], D11=[[1, 0], [0, 0]], D12=[[0], [1]], D21=[[0, 1]])   # (37) with a sensor lag
+
+
+def _check_design(plant, region, res):
+    """Poles by eigenvalues, the norm by this file's own sweep: no LMI involved."""
+    from controllers.hinf import closed_loop_matrices
+    A, B, C, D = closed_loop_matrices(plant, res.AK, res.BK, res.CK, res.DK)
+    assert all(region.contains(z) for z in np.linalg.eigvals(A))
+    assert _hinf_norm_sweep(A, B, C, D) <= res.gamma * (1 + 1e-6)
+
+
+@pytest.mark.parametrize("solver", __import__("controllers.hinf", fromlist=["sdp_solvers"]).sdp_solvers())
+@pytest.mark.parametrize("case", ["paper", "lagged"])
+def test_synthesis_under_each_installed_solver(solver, case):
+    plant = HinfPlant.paper_pressure_plant() if case == "paper" else HinfPlant(**LAGGED)
+    region = LMIRegion.disk() if case == "paper" else LMIRegion.half_plane(20.0)
+    res = synthesize_hinf(plant, region, solvers=(solver,))
+    assert res.solver.split()[0] == solver
+    _check_design(plant, region, res)
+
+
+def test_inaccurate_solve_kept_only_when_certified(monkeypatch):
+    """A solver that says optimal_inaccurate: its design is kept when it passes the certificate."""
+    import controllers.hinf as hinf
+    real = hinf._run_solver
+
+    def inaccurate(problem, solver):
+        real(problem, solver)
+        return "optimal_inaccurate"
+
+    monkeypatch.setattr(hinf, "_run_solver", inaccurate)
+    plant, region = HinfPlant(**LAGGED), LMIRegion.half_plane(20.0)
+    res = synthesize_hinf(plant, region, solvers=("CLARABEL",))
+    assert res.solver == "CLARABEL (optimal_inaccurate, certified)"
+    _check_design(plant, region, res)
+
+
+def test_inaccurate_solve_that_fails_the_certificate_falls_to_the_next_solver(monkeypatch):
+    """Clarabel's stage-2 answer is spoiled (DK destabilises the loop): rejected, SCS designs it."""
+    import controllers.hinf as hinf
+    if "SCS" not in hinf.sdp_solvers():
+        pytest.skip("SCS is not installed")
+    real = hinf._run_solver
+    calls = []
+
+    def spoiled(problem, solver):
+        status = real(problem, solver)
+        calls.append(solver)
+        stage2 = "trace" in str(problem.objective).lower()
+        if solver == "CLARABEL" and stage2:
+            next(v for v in problem.variables() if v.name() == "DK").value = np.array([[1e6]])
+            return "optimal_inaccurate"
+        return status
+
+    monkeypatch.setattr(hinf, "_run_solver", spoiled)
+    plant, region = HinfPlant.paper_pressure_plant(), LMIRegion.disk()
+    res = synthesize_hinf(plant, region, solvers=("CLARABEL", "SCS"))
+    assert res.solver.split()[0] == "SCS"
+    assert "SCS" in calls
+    _check_design(plant, region, res)
+
+
+def test_every_solver_rejected_names_each_attempt(monkeypatch):
+    import controllers.hinf as hinf
+    monkeypatch.setattr(hinf, "_run_solver", lambda problem, solver: "infeasible_inaccurate")
+    with pytest.raises(SynthesisInfeasible, match="CLARABEL: infeasible_inaccurate; SCS: infeasible_inaccurate"):
+        synthesize_hinf(solvers=("CLARABEL", "SCS"))
+
+
+def test_certificate_sweep_matches_a_first_order_norm():
+    """||1/(s+a)||_inf = 1/a at w = 0; ||s/(s+a)||_inf = 1 as w -> inf; a resonance 1/(2 zeta sqrt(1-zeta^2))."""
+    from controllers.hinf import hinf_norm_sweep
+    assert hinf_norm_sweep([[-4.0]], [[1.0]], [[1.0]], [[0.0]]) == pytest.approx(0.25, rel=1e-9)
+    assert hinf_norm_sweep([[-4.0]], [[1.0]], [[-4.0]], [[1.0]]) == pytest.approx(1.0, rel=1e-9)
+    wn, zeta = 30.0, 0.05
+    A = [[0.0, 1.0], [-wn**2, -2 * zeta * wn]]
+    peak = 1.0 / (2 * zeta * np.sqrt(1 - zeta**2))
+    assert hinf_norm_sweep(A, [[0.0], [wn**2]], [[1.0, 0.0]], [[0.0]]) == pytest.approx(peak, rel=1e-8)
