@@ -16,7 +16,7 @@ from scipy.optimize import brentq
 from pamtwin import Twin, load_params
 from pamtwin.errors import ParameterError
 from pamtwin.params import MODELS_DIR
-from pamtwin.physics import elements, friction, tendon, valve
+from pamtwin.physics import elements, friction, muscle, tendon, valve
 from pamtwin.physics.poly import polyval_asc
 
 BENCH = MODELS_DIR / "testbed.yaml"
@@ -336,7 +336,12 @@ def test_bench_callback_rates_are_the_laws_at_random_states():
                 p, PB.gas.atmospheric_pa, mu.friction_n, mu.friction_n_per_pa))
             assert rate[lay.braid] == pytest.approx(elements.relaxation_rate(act[adr + lay.braid], target, r,
                                                                              PB.sim.physics_dt_s), rel=1e-12, abs=1e-12)
-            assert rate[lay.length] == pytest.approx(sdot, rel=1e-12, abs=1e-15)
+            f6 = muscle.tension_n(p, s, PB.gas.atmospheric_pa, mu.force_coeffs)
+            km = (p - PB.gas.atmospheric_pa) * muscle.force_gain_slope_m(s, mu.force_coeffs) if f6 > 0 else 0.0
+            assert rate[lay.length] == pytest.approx(tendon.muscle_length_step_rate(
+                d.actuator_length[i] - ph.offset[k] - s, d.actuator_velocity[i], f6 + act[adr + lay.braid], km,
+                PB.tendon.stiffness_n_m, PB.tendon.damping_n_s_m, mu.damping_n_s_m, PB.sim.physics_dt_s),
+                rel=1e-12, abs=1e-15)
             assert -d.actuator_force[i] == pytest.approx(t, rel=1e-12)
         jv = float(d.qvel[0])
         g = friction.lugre_g(jv, a.coulomb_friction_nm, a.stiction_nm, a.stribeck_velocity_rad_s)
@@ -346,3 +351,40 @@ def test_bench_callback_rates_are_the_laws_at_random_states():
         assert d.actuator_force[ph.jf_id] == pytest.approx(friction.lugre_torque_nm(
             act[ph.jf_adr], zd, jv, a.bristle_stiffness_nm_rad, a.bristle_damping_nm_s_rad,
             a.viscous_friction_nm_s_rad), rel=1e-12, abs=1e-15)
+
+
+def test_braid_damping_alone_reaches_the_kernel():
+    """The ideal profile with only braid damping on: the tension carries c_v sdot (it was dropped)."""
+    ideal = str(MODELS_DIR / "testbed-ideal.yaml")
+    for c in (400.0, 2000.0):
+        tw = Twin(ideal, overrides={"muscle.damping_n_s_m": c})
+        tw.reset(angle_rad=0.1, velocity_rad_s=2.0, pressures_pa=[4.5e5, 3.5e5])
+        f = tw.forces_n()
+        p, s = tw.pressures_pa(), tw.lengths_m()
+        sdot = [float(tw.data.actuator_velocity[i]) for i in tw.physics.ids]
+        for k in range(2):
+            law = muscle.tension_n(p[k], s[k], tw.params.gas.atmospheric_pa, tw.params.muscle.force_coeffs) + c * sdot[k]
+            assert f[k] == pytest.approx(law, rel=1e-9)
+            assert abs(c * sdot[k]) > 10.0        # the term is there to be seen
+
+
+def test_elastic_attachment_is_stable_at_low_damping():
+    """A stiff cable with little damping (lambda h > 2 for Euler at 0.5 ms): the length's exact step keeps
+    the cable tension on the solution that RK4 at 0.02 ms gives, where a plain Euler step chatters."""
+    over = {"muscle.damping_n_s_m": 10.0, "tendon.damping_n_s_m": 0.0, "tendon.stiffness_n_m": 3.0e5}
+    lam_h = (3.0e5 / 10.0) * PB.sim.physics_dt_s
+    assert lam_h > 2.0                       # the mode an explicit step cannot follow
+
+    def run(extra):
+        tw = Twin(BENCH, overrides={**over, **extra})
+        tw.reset(angle_rad=0.0, pressures_pa=[4.0e5, 4.0e5])
+        out = []
+        for k in range(300):
+            tw.step([5.6, 4.4] if k < 150 else [4.4, 5.6])
+            out.append(tw.forces_n())
+        return np.array(out)
+    euler = run({})                          # a plain Euler step of the length diverges here
+    fine = run({"sim.integrator": "rk4", "sim.physics_dt_s": 2e-5})
+    assert np.all(euler > 50.0)              # no slack chatter
+    # within Euler's own first-order error on this run (3 % at 0.5 ms, 2 % at 0.1 ms, from the valves' edges)
+    np.testing.assert_allclose(euler, fine, rtol=0.05)

@@ -34,12 +34,13 @@ def test_error_measure():
     assert err["rms_angle_deg"] == pytest.approx(math.sqrt(((n - 1) * 0.003 ** 2 + 0.01 ** 2) / n), rel=1e-9)
     assert err["max_pressure_kpa"] == pytest.approx(2.0, rel=1e-9)
 
-    # explicit Euler is first order: halving the step halves every error
+    # explicit Euler is first order: halving the step about halves every error (the muscle length's
+    # exact relaxation step, pamtwin.physics.tendon, adds a part of higher order: 0.45 on the angle)
     coarse = table.trajectory_error(ref, table.run("open-loop-steps", "euler", 0.5e-3, duration_s=0.8))
     fine = table.trajectory_error(ref, table.run("open-loop-steps", "euler", 0.25e-3, duration_s=0.8))
     for key in zero:
         assert coarse[key] > 0.0
-        assert 0.45 < fine[key] / coarse[key] < 0.55, key
+        assert 0.4 < fine[key] / coarse[key] < 0.6, key     # first order (second would give 0.25)
 
     with pytest.raises(ValueError, match="same time grid"):
         table.trajectory_error(ref, dataclasses.replace(ref, t_s=ref.t_s[:-1]))

@@ -28,6 +28,11 @@ def force_gain_m2(s_m, force_coeffs: Sequence[float]):
     return polyval_asc(force_coeffs, s_m)
 
 
+def force_gain_slope_m(s_m, force_coeffs: Sequence[float]):
+    """``dg/ds`` of eq. (6), N/(Pa m): times the gauge pressure, the muscle's stiffness ``dF/ds``."""
+    return polyval_asc(polyder_asc(force_coeffs), s_m)
+
+
 def force_n(p_pa, s_m, atmospheric_pa: float, force_coeffs: Sequence[float]):
     """Muscle force of eq. (6), ``F = (p - p0) g(s)``, N, as the fitted law gives it (any sign)."""
     return (p_pa - atmospheric_pa) * force_gain_m2(s_m, force_coeffs)

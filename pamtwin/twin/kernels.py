@@ -204,7 +204,8 @@ class PamPhysics:
         self._zdot = 0.0
         self._jf_force = 0.0
         self._rates = [[0.0] * n for n in (lay.size for lay in self.layout)]
-        self.nonideal = self.spool or self.leak or self.sensor_lag or self.braid or self.elastic or self.lugre
+        self.nonideal = (self.spool or self.leak or self.sensor_lag or self.braid or self.elastic or self.lugre
+                         or self.cv > 0)
         if self.nonideal and not isinstance(self, BenchPhysics):
             raise ValueError("these parameters switch non-idealities on: build the physics with make_physics")
 
@@ -465,10 +466,24 @@ class PamPhysics:
             if lay.length >= 0:
                 e = length - s
                 sdot = (kt * e + ct * length_rate - fm) / (cv + ct)
-                if not kt * e + ct * (length_rate - sdot) > 0.0:
+                km = (p - p0) * ((((5.0 * fc[5] * s + 4.0 * fc[4]) * s + 3.0 * fc[3]) * s + 2.0 * fc[2]) * s + fc[1]) \
+                    if f6 > 0.0 else 0.0
+                km = km if km > 0.0 else 0.0
+                if kt * e + ct * (length_rate - sdot) > 0.0:
+                    lam = (kt + km) / (cv + ct)
+                    r_eq = length_rate * kt / (kt + km)
+                else:
                     sdot = -fm / cv          # slack
+                    lam = km / cv
+                    r_eq = 0.0
                 t = kt * e + ct * (length_rate - sdot)
                 t = t if t > 0.0 else 0.0
+                a_s = lam * h            # the length's exact relaxation step (physics.tendon.muscle_length_step_rate)
+                if a_s < 1e-9:
+                    s_rate = sdot
+                else:
+                    phi = -expm1(-a_s) / a_s
+                    s_rate = phi * sdot + (1.0 - phi) * r_eq
             else:
                 sdot = length_rate
                 t = fm + cv * sdot
@@ -537,7 +552,7 @@ class PamPhysics:
                     fh = act[a + lay.braid]
                     rates[lay.braid] = r * (target - fh) if ar < 1e-9 else (target - fh) * (-expm1(-ar)) / h
             if lay.length >= 0:
-                rates[lay.length] = sdot
+                rates[lay.length] = s_rate
             self._fneg[k] = -t
             if self._bp is not None:
                 self._bp[self._bp_idx[k]] = -t
@@ -629,6 +644,7 @@ def make_physics(model: mujoco.MjModel, data: mujoco.MjData, params: TestbedPara
                  actuator_names: Sequence[str]) -> PamPhysics:
     """The physics for a twin's model: :class:`BenchPhysics` where the parameters switch a non-ideality on."""
     names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in range(model.nu)]
-    bench = (any(nonideal_flags(params)) or JOINT_FRICTION in names
+    # braid damping alone needs the bench kernel too: the ideal kernel's tension is eq. (6) only
+    bench = (any(nonideal_flags(params)) or JOINT_FRICTION in names or params.muscle.damping_n_s_m > 0
              or (params.valve.model == "iso6358" and params.valve.leak_conductance_m3_s_pa > 0))
     return (BenchPhysics if bench else PamPhysics)(model, data, params, actuator_names)
