@@ -15,6 +15,7 @@ import contextlib
 import math
 import os
 import pathlib
+import re
 import signal
 import tempfile
 from typing import Iterable, Iterator
@@ -94,6 +95,39 @@ def check_log_output(path: str | os.PathLike, inputs: Iterable[str | os.PathLike
     if p.is_file() and p.stat().st_size > 0 and not is_mcap(p):
         raise OutputError(f"{flag} {p}: exists and is not an MCAP file; a run log replaces only an MCAP file "
                           f"(choose another output or remove it)")
+    return p
+
+
+_CSV_NAME = re.compile(r"[^\s,\"]+\Z")
+
+
+def is_export_csv(path: str | os.PathLike) -> bool:
+    """Does ``path`` begin like a CSV that ``pamtwin export`` writes: a first line ``t_s,FIELD,...`` of field names?"""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.readline(64 * 1024)
+    except OSError:
+        return False
+    try:
+        names = head.decode("utf-8-sig").rstrip("\r\n").split(",")
+    except UnicodeDecodeError:
+        return False
+    return len(names) >= 2 and names[0] == "t_s" and all(_CSV_NAME.match(n) for n in names)
+
+
+def check_csv_output(path: str | os.PathLike, inputs: Iterable[str | os.PathLike | None] = (),
+                     flag: str = "-o") -> pathlib.Path:
+    """:func:`check_output` for a CSV export: an existing file is replaced only if it is a CSV export (or empty).
+
+    The rule of :func:`check_log_output` for CSV: ``export -o notes.txt`` never
+    replaces a file that the export could not have written; one that it could
+    (first line ``t_s,...``, field names only) is replaced by a complete file,
+    written beside it and renamed (:func:`atomic_output`).
+    """
+    p = check_output(path, inputs, flag)
+    if p.is_file() and p.stat().st_size > 0 and not is_export_csv(p):
+        raise OutputError(f"{flag} {p}: exists and is not a CSV export (its first line is not a header "
+                          f"t_s,FIELD,...); an export replaces only such a file (choose another output or remove it)")
     return p
 
 

@@ -14,7 +14,7 @@ import sys
 
 from pamtwin.cli.params_option import add_params_options, params_file
 from pamtwin.cli.signals import interruptible
-from pamtwin.outputs import check_log_output, check_output, jsonable
+from pamtwin.outputs import check_csv_output, check_log_output, check_output, jsonable
 
 
 def read_log_noted(path, label: str = ""):
@@ -82,7 +82,7 @@ def _cmd_import(args) -> int:
 @interruptible("export", lambda a: f"{a.output} was not written")
 def _cmd_export(args) -> int:
     from pamtwin.log.csvio import export_csv
-    check_output(args.output, inputs=[args.log])
+    check_csv_output(args.output, inputs=[args.log])
     log = read_log_noted(args.log)
     export_csv(log, args.output)
     if log.skipped_fields:   # a CSV of numbers cannot hold them: said, not silently dropped
@@ -228,13 +228,15 @@ def add_parsers(sub) -> None:
     """Add `import`, `export`, `compare`, `replay` and `fit`."""
     from pamtwin.analysis.modes import FIT_MODES, mode_help
     i = sub.add_parser("import", help="import a CSV recording into a run log (source = hardware)")
-    i.add_argument("csv", help="CSV file (header row optional; , ; tab or space separated)")
+    i.add_argument("csv", help="CSV file (header row optional; , ; tab or space separated, sniffed; quoted cells, "
+                                "a BOM and CRLF accepted)")
     i.add_argument("--map", action="append", metavar="COLUMN=FIELD",
                    help="map a column (header name, or 1-based number without a header) to a log field; "
-                        "-FIELD flips the sign; repeat or comma-separate")
+                        "-FIELD flips the sign; repeat or comma-separate; the field follows the last =, and a "
+                        "column name holding a comma is quoted: --map '\"Druck, Kammer 1\"=p1_pa'")
     i.add_argument("--units", action="append", metavar="COLUMN=UNIT",
-                   help="unit of a column: bar kPa Pa psi (gauge), bar_abs kPa_abs Pa_abs psi_abs, deg rad, m@R, "
-                        "V, ms s, N, Nm, N@R, ... (default SI, pressures absolute Pa)")
+                   help="unit of a column (COLUMN as in --map): bar kPa Pa psi (gauge), bar_abs kPa_abs Pa_abs "
+                        "psi_abs, deg rad, m@R, V, ms s, N, Nm, N@R, ... (default SI, pressures absolute Pa)")
     i.add_argument("--const", action="append", metavar="FIELD=VALUE", help="a constant field (SI), e.g. payload_kg=0")
     i.add_argument("-o", "--output", required=True, help="output MCAP run log")
     add_params_options(i, "parameter file (atmospheric pressure for gauge units; stored in the log)")
@@ -250,7 +252,9 @@ def add_parsers(sub) -> None:
 
     e = sub.add_parser("export", help="export a run log as CSV (SI, header = field names)")
     e.add_argument("log", help="MCAP run log")
-    e.add_argument("-o", "--output", required=True, help="output CSV")
+    e.add_argument("-o", "--output", required=True, help="output CSV; an existing file is replaced only if it is a "
+                                                         "CSV export (its first line a header of log fields), and "
+                                                         "only by a complete file")
     e.add_argument("--json", action="store_true", help="print what was written as JSON")
     e.set_defaults(func=_cmd_export)
 

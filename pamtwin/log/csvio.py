@@ -11,8 +11,14 @@ fields) is documented in ``docs/hardware-data.md``; in short:
   name, or a 1-based column number for files without a header row (a file
   has a header when a cell of its first row is not a number).  ``-field``
   flips the sign.  Columns whose header is exactly a contract field are
-  mapped to it unless ``mapping`` maps something else there.  Delimiters
-  ``,`` ``;`` tab or white space are detected from the first line.
+  mapped to it unless ``mapping`` maps something else there.  The file is
+  read with the standard library's :mod:`csv`: the delimiter (``,`` ``;``
+  tab or white space) is sniffed from the first lines, cells may be quoted
+  (``"t_s","angle_rad"``, as ``csv.writer`` quotes them), a byte-order
+  mark and CRLF line ends are accepted.  On the command line (``--map``,
+  ``--units``: :func:`split_pairs`) a column name holding a comma is
+  quoted, ``"Druck, Kammer 1"=p1_pa``, and the field or unit is what
+  follows the last ``=``.
 * **Units** (``units = {column: unit}``; default: the field's SI unit, with
   pressures *absolute* Pa): see :data:`UNITS`.  Pressure units without
   ``_abs`` are **gauge** (``bar``, ``kPa``, ``Pa``, ``psi``, ``MPa``,
@@ -43,10 +49,12 @@ fields) is documented in ``docs/hardware-data.md``; in short:
 """
 from __future__ import annotations
 
+import codecs
+import csv
 import dataclasses
+import io
 import math
 import pathlib
-import re
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -57,7 +65,7 @@ from pamtwin.log.contract import ALL_FIELDS, HOLD_FIELDS, contract_order, field_
 from pamtwin.log.reader import RunLog, read_log
 from pamtwin.log.signals import resample
 from pamtwin.log.writer import write_log
-from pamtwin.outputs import atomic_output
+from pamtwin.outputs import atomic_output, check_csv_output
 from pamtwin.params import TestbedParams, load_params
 from pamtwin.units import BAR_PA
 
@@ -135,14 +143,10 @@ def _allowed(kind: str) -> str:
 
 # ---- CSV reading ------------------------------------------------------------------
 _MISSING = {"", "nan", "NaN", "NAN", "NA", "N/A", "null", "None"}
-
-
-def _split_fn(line: str):
-    if "," in line:
-        return lambda s: [c.strip() for c in s.split(",")]
-    if ";" in line:
-        return lambda s: [c.strip() for c in s.split(";")]
-    return lambda s: s.split()
+#: The delimiters a recording may use; ``" "`` stands for white space (runs of spaces or tabs are one delimiter).
+DELIMITERS = (",", ";", "\t", " ")
+_SNIFF_LINES = 64          # the first data lines the dialect is guessed from
+_SNIFF_CHARS = 64 * 1024
 
 
 def _number(cell: str) -> float:
@@ -158,6 +162,68 @@ def _number(cell: str) -> float:
         raise
 
 
+def _is_number(cell: str) -> bool:
+    try:
+        _number(cell)
+    except ValueError:
+        return False
+    return True
+
+
+def _reader(lines, delimiter: str):
+    """``csv.reader`` over ``lines`` with ``delimiter`` (``" "``: white space), double-quote quoting."""
+    if delimiter == " ":   # white space: tabs as spaces, no leading/trailing blank, runs of blanks are one
+        lines = (ln.replace("\t", " ").strip() + "\n" for ln in lines)
+    return csv.reader(lines, delimiter=delimiter, quotechar='"', doublequote=True, skipinitialspace=True,
+                      strict=False)
+
+
+def _widths(lines: Sequence[str], delimiter: str) -> list[int]:
+    try:
+        return [len(r) for r in _reader(lines, delimiter) if r and not (len(r) == 1 and not r[0].strip())]
+    except csv.Error:
+        return []
+
+
+def sniff_delimiter(lines: Sequence[str]) -> str:
+    """The delimiter of a recording from its first data lines: one of :data:`DELIMITERS`.
+
+    :class:`csv.Sniffer` proposes one; the choice is the delimiter that splits the
+    first line into more than one cell and the most of the sample lines into as
+    many (the Sniffer's proposal first, then ``,`` ``;`` tab, white space last).
+    """
+    sample = "".join(lines)[:_SNIFF_CHARS]
+    try:
+        proposed = csv.Sniffer().sniff(sample, delimiters="".join(DELIMITERS)).delimiter
+    except csv.Error:      # the Sniffer found no delimiter it is sure of
+        proposed = None
+    order = [d for d in ([proposed] if proposed in DELIMITERS[:3] else []) + list(DELIMITERS[:3])]
+    order = list(dict.fromkeys(order)) + [" "]
+    best, best_score = ",", -1
+    for d in order:
+        w = _widths(lines, d)
+        if not w or w[0] < 2:
+            continue
+        score = sum(x == w[0] for x in w)
+        if score > best_score:
+            best, best_score = d, score
+        if score == len(w):   # every sample line as wide as the first: this one
+            return d
+    return best
+
+
+def _decode(path: pathlib.Path) -> str:
+    data = path.read_bytes()
+    if data[:2] in (codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE):
+        enc = "utf-16"
+    else:
+        enc = "utf-8-sig"             # a UTF-8 byte-order mark (Excel's "CSV UTF-8") is dropped
+    try:
+        return data.decode(enc, errors="strict")
+    except UnicodeDecodeError as exc:
+        raise HardwareImportError(f"{path.name}: not a text file ({exc.reason} at byte {exc.start})") from None
+
+
 @dataclasses.dataclass
 class Table:
     """Columns of a CSV file: ``names`` (header or "1".."N"), ``rows`` (text cells), ``line_no`` per row."""
@@ -166,13 +232,16 @@ class Table:
     has_header: bool
     rows: list[list[str]]
     line_no: list[int]
+    delimiter: str = ","
 
     def column(self, name: str) -> tuple[int, str]:
+        name = name.strip()
         if name in self.names:
             return self.names.index(name), name
         if not self.has_header and name.isdigit() and 1 <= int(name) <= len(self.names):
             return int(name) - 1, name
-        hint = ", ".join(self.names) if self.has_header else f"1..{len(self.names)} (the file has no header row)"
+        hint = (", ".join(map(_show_column, self.names)) if self.has_header
+                else f"1..{len(self.names)} (the file has no header row)")
         raise HardwareImportError(f"{self.path.name}: no column {name!r}; columns: {hint}")
 
     def numbers(self, idx: int, label: str) -> np.ndarray:
@@ -186,40 +255,68 @@ class Table:
         return out
 
 
+def _show_column(name: str) -> str:
+    """A column name as ``--map`` takes it: quoted (``"a, b"``) where it holds a comma, ``=`` or a quote."""
+    return '"' + name.replace('"', '""') + '"' if any(c in name for c in ',="') or not name else name
+
+
 def read_table(path: str | pathlib.Path) -> Table:
-    """Read a delimited text file (header row optional, ``#`` comments, CRLF accepted)."""
+    """Read a delimited text file with the standard library's :mod:`csv`.
+
+    The delimiter (``,`` ``;`` tab or white space) is sniffed from the first
+    data lines (:func:`sniff_delimiter`); cells may be quoted with ``"``
+    (a ``"`` inside doubled, a delimiter or a line end inside kept), as
+    ``csv.writer`` writes them; a UTF-8 (or UTF-16) byte-order mark, CRLF or
+    CR line ends, blank lines and ``#`` comment lines are accepted.  The
+    header row is optional: a file has one when a cell of its first row is
+    not a number.  Cells are stripped of surrounding blanks.
+    """
     path = pathlib.Path(path)
     if not path.is_file():
         raise HardwareImportError(f"{path}: file not found")
-    try:
-        text = path.read_text(encoding="utf-8-sig", errors="strict")
-    except UnicodeDecodeError as exc:
-        raise HardwareImportError(f"{path.name}: not a text file ({exc.reason} at byte {exc.start})") from None
-    lines = [(i + 1, ln) for i, ln in enumerate(text.splitlines()) if ln.strip() and not ln.lstrip().startswith("#")]
-    if not lines:
+    text = _decode(path)
+    # physical lines with their ends (CRLF, LF or CR), numbered from 1; '#' comment lines left out
+    lines = [(i + 1, ln) for i, ln in enumerate(io.StringIO(text, newline=""))
+             if not ln.lstrip().startswith("#")]
+    sample = [ln for _, ln in lines if ln.strip()][:_SNIFF_LINES]
+    if not sample:
         raise HardwareImportError(f"{path.name}: no data rows")
-    split = _split_fn(lines[0][1])
-    first = split(lines[0][1])
-    has_header = False
-    for c in first:
-        try:
-            _number(c)
-        except ValueError:
-            has_header = True
-            break
-    names = first if has_header else [str(i + 1) for i in range(len(first))]
-    body = lines[1:] if has_header else lines
-    if not body:
-        raise HardwareImportError(f"{path.name}: a header but no data rows")
+    delimiter = sniff_delimiter(sample)
+    pos = 0
+
+    def feed():
+        nonlocal pos
+        while pos < len(lines):
+            ln = lines[pos][1]
+            pos += 1
+            yield ln
+    reader = _reader(feed(), delimiter)
     rows, nos = [], []
-    for no, ln in body:
-        cells = split(ln)
-        if len(cells) != len(names):
-            raise HardwareImportError(f"{path.name}: row {no} has {len(cells)} cells, the {'header' if has_header else 'first row'} "
-                               f"has {len(names)}")
-        rows.append(cells)
-        nos.append(no)
-    return Table(path, names, has_header, rows, nos)
+    while True:
+        first_no = lines[pos][0] if pos < len(lines) else 0
+        try:
+            row = next(reader)
+        except StopIteration:
+            break
+        except csv.Error as exc:
+            raise HardwareImportError(f"{path.name}: row {first_no}: {exc}") from None
+        if not row or (len(row) == 1 and not row[0].strip()):   # a blank line
+            continue
+        rows.append([c.strip() for c in row])
+        nos.append(first_no)
+    first = rows[0]
+    has_header = not all(_is_number(c) for c in first)
+    names = first if has_header else [str(i + 1) for i in range(len(first))]
+    if has_header:
+        rows, nos = rows[1:], nos[1:]
+    if not rows:
+        raise HardwareImportError(f"{path.name}: a header but no data rows")
+    n = len(names)
+    for cells, no in zip(rows, nos):
+        if len(cells) != n:
+            raise HardwareImportError(f"{path.name}: row {no} has {len(cells)} cells, the "
+                                      f"{'header' if has_header else 'first row'} has {n}")
+    return Table(path, names, has_header, rows, nos, delimiter)
 
 
 # ---- import -----------------------------------------------------------------------
@@ -234,16 +331,18 @@ def _resolve_mapping(table: Table, mapping: Mapping[str, str] | None) -> dict[st
     """``{field: (column, sign)}``."""
     out: dict[str, tuple[str, float]] = {}
     for col, fld in (mapping or {}).items():
-        fld = str(fld).strip()
+        col, fld = str(col).strip(), str(fld).strip()
         sign = 1.0
         if fld.startswith("-"):
             sign, fld = -1.0, fld[1:]
         if fld not in FIELD_KINDS:
-            raise HardwareImportError(f"--map {col}={fld}: unknown field {fld!r}{nearest(fld, FIELD_KINDS)}")
+            raise HardwareImportError(f"--map {_show_column(col)}={fld}: unknown field {fld!r}"
+                                      f"{nearest(fld, FIELD_KINDS)}")
         if fld in out:
-            raise HardwareImportError(f"--map {col}={fld}: field {fld} is already mapped from column {out[fld][0]!r}")
-        table.column(str(col))
-        out[fld] = (str(col), sign)
+            raise HardwareImportError(f"--map {_show_column(col)}={fld}: field {fld} is already mapped from column "
+                                      f"{out[fld][0]!r}")
+        table.column(col)
+        out[fld] = (col, sign)
     if table.has_header:
         used = {c for c, _ in out.values()}
         for name in table.names:
@@ -290,11 +389,12 @@ def import_csv(path, mapping: Mapping[str, str] | None = None, units: Mapping[st
     atm = p.gas.atmospheric_pa
     table = read_table(path)
     fmap = _resolve_mapping(table, mapping)
-    units = {str(k): str(v) for k, v in (units or {}).items()}
+    units = {str(k).strip(): str(v) for k, v in (units or {}).items()}
     mapped_cols = {c for c, _ in fmap.values()}
     for col in units:
         if col not in mapped_cols:
-            raise HardwareImportError(f"--units {col}={units[col]}: column {col!r} is not mapped to a field (use --map {col}=FIELD)")
+            raise HardwareImportError(f"--units {_show_column(col)}={units[col]}: column {col!r} is not mapped to a field "
+                                      f"(use --map {_show_column(col)}=FIELD)")
     constants = dict(constants or {})
     for k, v in constants.items():
         if k not in FIELD_KINDS or k == "t_s":
@@ -305,15 +405,15 @@ def import_csv(path, mapping: Mapping[str, str] | None = None, units: Mapping[st
             raise HardwareImportError(f"--const {k}={v}: {k} is also mapped from column {fmap[k][0]!r}")
     name = table.path.name
     if "t_s" not in fmap:
-        raise HardwareImportError(f"{name}: no time column: map one with --map COLUMN=t_s (columns: {', '.join(table.names)})")
+        raise HardwareImportError(f"{name}: no time column: map one with --map COLUMN=t_s (columns: {', '.join(map(_show_column, table.names))})")
     if "angle_rad" not in fmap and "p1_pa" not in fmap and "p2_pa" not in fmap:
         raise HardwareImportError(f"{name}: needs an angle column (--map COLUMN=angle_rad) or a pressure column "
-                           f"(--map COLUMN=p1_pa); columns: {', '.join(table.names)}")
+                           f"(--map COLUMN=p1_pa); columns: {', '.join(map(_show_column, table.names))}")
     raw: dict[str, np.ndarray] = {}
     for fld, (col, sign) in fmap.items():
         idx, label = table.column(col)
         unit = units.get(col, "Pa_abs" if FIELD_KINDS[fld] == "pressure" else _si_unit(fld))
-        scale, offset = unit_factor(unit, fld, atm, f"--units {col}={unit}" if col in units else f"column {col!r}")
+        scale, offset = unit_factor(unit, fld, atm, f"--units {_show_column(col)}={unit}" if col in units else f"column {col!r}")
         raw[fld] = sign * (scale * table.numbers(idx, label) + offset) if fld != "t_s" else scale * table.numbers(idx, label)
     t = raw.pop("t_s")
     tcol = fmap["t_s"][0]
@@ -342,7 +442,7 @@ def import_csv(path, mapping: Mapping[str, str] | None = None, units: Mapping[st
             continue
         if not ok.any():
             col = fmap[fld][0]
-            raise HardwareImportError(f"{name}: column {col!r} (--map {col}={fld}) holds no number in any row; "
+            raise HardwareImportError(f"{name}: column {col!r} (--map {_show_column(col)}={fld}) holds no number in any row; "
                                       f"map only columns with values (an unmapped field is absent: NaN)")
         missing_cells[fld] = int((~ok).sum())
         raw[fld] = np.interp(t, t[ok], x[ok])
@@ -429,12 +529,16 @@ def _si_unit(fld: str) -> str:
 
 # ---- export -----------------------------------------------------------------------
 def export_csv(log, out) -> pathlib.Path:
-    """Write a run log (path or :class:`RunLog`) as CSV: header = field names, SI units, ``%.17g``."""
+    """Write a run log (path or :class:`RunLog`) as CSV: header = field names, SI units, ``%.17g``.
+
+    An existing ``out`` is replaced only if it is a CSV export itself
+    (:func:`~pamtwin.outputs.check_csv_output`), and only by a complete file.
+    """
     if not isinstance(log, RunLog):
         log = read_log(log)
     keys = contract_order(log.signals)
     arr = np.column_stack([log.signals[k] for k in keys])
-    out = pathlib.Path(out)
+    out = check_csv_output(out, inputs=[log.path], flag="export")   # never over a file it could not have written
     with atomic_output(out) as tmp:   # an existing file is replaced only by a complete export
         np.savetxt(tmp, arr, delimiter=",", header=",".join(keys), comments="", fmt="%.17g")
     return out
@@ -445,14 +549,86 @@ def import_info(log) -> dict | None:
     return sc.get("import") if isinstance(sc, dict) else None
 
 
+def split_pairs(text: str, what: str, form: str = "COLUMN=FIELD") -> list[tuple[str, str]]:
+    """One ``--map``/``--units`` value as ``[(column, value), ...]``.
+
+    The value is one ``COLUMN=VALUE`` or several separated by commas.  The
+    value (a field or a unit) is what follows the last ``=``, so a column
+    name may hold ``=``; a column name that holds a comma (or a ``"``, or
+    begins or ends with a blank) is quoted as a CSV cell is, ``"..."`` with a
+    ``"`` inside doubled: ``"Druck, Kammer 1"=p1_pa``.
+
+    >>> split_pairs('t=t_s, "p, bar"=p1_pa,a=b=angle_rad', "--map")
+    [('t', 't_s'), ('p, bar', 'p1_pa'), ('a=b', 'angle_rad')]
+    """
+    out: list[tuple[str, str]] = []
+    i, n = 0, len(text)
+    while True:
+        while i < n and text[i] in " \t":
+            i += 1
+        if i < n and text[i] == '"':                   # a quoted column name
+            j, name = i + 1, []
+            while True:
+                k = text.find('"', j)
+                if k < 0:
+                    raise HardwareImportError(f"{what} {text!r}: the quote opened at character {i + 1} is not "
+                                              f"closed; quote a column as \"NAME\" (a \" inside doubled: \"\")")
+                name.append(text[j:k])
+                if text.startswith('""', k):
+                    name.append('"')
+                    j = k + 2
+                    continue
+                break
+            col, rest = "".join(name).strip(), text[k + 1:]
+            eq = len(rest) - len(rest.lstrip(" \t"))
+            if not rest[eq:].startswith("="):
+                raise HardwareImportError(f"{what} {text!r}: the quoted column \"{col}\" must be followed by "
+                                          f"=VALUE (the form is {form})")
+            rest = rest[eq + 1:]
+            value, sep, after = rest.partition(",")
+            if "=" in value or '"' in value:
+                raise HardwareImportError(f"{what} {text!r}: {value.strip()!r} after \"{col}\"= is not one value "
+                                          f"(the form is {form}, pairs separated by commas)")
+            i = n - len(after) if sep else n
+        else:
+            k = text.find(",", i)
+            item = text[i:] if k < 0 else text[i:k]
+            col, eq, value = item.rpartition("=")
+            col = col.strip()
+            if not eq or not col:
+                hint = ""
+                if k >= 0 and "=" in text[k:]:     # a comma in a column name, most likely
+                    name, _, v = text[i:].rpartition("=")
+                    hint = (f"; a column name that holds a comma is quoted: {what} "
+                            f"'\"{name.strip().replace(chr(34), 2 * chr(34))}\"={v.strip()}'")
+                raise HardwareImportError(f"{what} {text!r}: {item.strip()!r} is not {form}{hint}")
+            sep = "," if k >= 0 else ""
+            i = k + 1 if k >= 0 else n
+        value = value.strip()
+        if not value:
+            raise HardwareImportError(f"{what} {text!r}: no value after {col!r}= (the form is {form})")
+        out.append((col, value))
+        if not sep:
+            return out
+
+
 def parse_pairs(items: Sequence[str] | None, what: str) -> dict[str, str]:
-    """``["a=b", ...]`` -> ``{a: b}`` (one-line error otherwise)."""
+    """The values of a repeated option as ``{key: value}`` (one-line error otherwise).
+
+    ``--map`` and ``--units`` take :func:`split_pairs`' syntax (comma-separated
+    pairs, the value after the last ``=``, a column quoted as ``"..."``);
+    other options one ``KEY=VALUE`` each, split at the first ``=``.
+    """
     out: dict[str, str] = {}
     for it in items or ():
-        for part in [it] if what != "--map" else re.split(r"\s*,\s*(?=[^=,]+=)", it):
-            k, v = parse_key_value(part, what, HardwareImportError, "COLUMN=VALUE")
+        if what in ("--map", "--units"):
+            pairs = split_pairs(it, what, "COLUMN=FIELD" if what == "--map" else "COLUMN=UNIT")
+        else:
+            pairs = [parse_key_value(it, what, HardwareImportError, "COLUMN=VALUE")]
+        for k, v in pairs:
             out[k] = v
     return out
 
 
-__all__ = ["import_csv", "export_csv", "read_table", "UNITS", "HardwareImportError", "import_info", "parse_pairs"]
+__all__ = ["import_csv", "export_csv", "read_table", "sniff_delimiter", "UNITS", "HardwareImportError", "import_info",
+           "parse_pairs", "split_pairs"]
