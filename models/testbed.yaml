@@ -57,6 +57,14 @@ valve:
   spool_damping_ratio: {value: 0.7071, unit: "-", range: [0.5, 1.0], source: "not published (gap): 1/sqrt(2) puts the -3 dB corner at wn; bound 0.5-1 (ref. A)"}
   leak_conductance_m3_s_pa: {value: 7.0e-10, unit: m^3/(s Pa), range: [0.0, 1.0e-09], source: "centre leakage <= 30 l/min (ref. V2, DS) ~ 0.07 l/(s bar) (ref. D); per metering edge"}
   hysteresis_v: {value: 0.04, unit: V, range: [0.0, 0.04], source: "max. hysteresis 0.4 % of the spool stroke (ref. V1, DS) = 0.04 V of the 0-10 V set-point"}
+  opening_curve_v:
+    value: [0.0, 0.36, 2.88, 3.67, 4.2, 4.49, 4.66, 4.81, 4.91, 5.0, 5.21, 5.43, 5.58, 7.0, 9.68, 10.0]
+    unit: V
+    source: "MPYE-5-...-010-B flow at 6 -> 5 bar against the set-point (ref. V4, DS*: Festo catalogue 2006/03 p. 1.5-5, digitised); 0 and 10 V: full opening"
+  opening_curve:
+    value: [-1.0, -0.97, -0.5, -0.3, -0.135, -0.045, -0.015, -0.005, -0.002, 0.0, 0.002, 0.006, 0.022, 0.42, 0.97, 1.0]
+    unit: "-"
+    source: "the same curve as a signed fraction of the nominal flow: soft, near-zero-lap centre, < 1 % within about +/-0.3 V, mildly asymmetric (ref. V4, D); the muscle on the work port fed above 5 V"
 
 line:
   model: two-node

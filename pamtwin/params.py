@@ -12,6 +12,8 @@ import math
 import pathlib
 from typing import Any, Mapping
 
+import numpy as np
+
 from pamtwin.config import build, field, load_yaml, set_dotted, to_plain
 from pamtwin.errors import ParameterError
 from pamtwin.resources import data_path
@@ -73,6 +75,8 @@ class Valve:
     leak_conductance_m3_s_pa: float = field("m^3/(s Pa)", lo=0, default=0.0, zero_is_off=True,
                                             doc="ISO 6358 C of each metering edge's leak (centre leakage)")
     hysteresis_v: float = field("V", lo=0, hi=1, default=0.0, zero_is_off=True, doc="width of the spool's play against its set-point")
+    opening_curve_v: tuple[float, ...] = field("V", default=(), doc="set-points of the measured flow curve (empty: linear opening)")
+    opening_curve: tuple[float, ...] = field("-", default=(), doc="signed flow fraction at each of opening_curve_v (-1 exhaust .. 1 supply)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -165,7 +169,28 @@ class TestbedParams:
         return to_plain(self)
 
 
+def _check_opening_curve(v: Valve) -> None:
+    cv, co = v.opening_curve_v, v.opening_curve
+    if len(cv) != len(co):
+        raise ParameterError(f"valve.opening_curve: {len(co)} values for {len(cv)} set-points in valve.opening_curve_v")
+    if not cv:
+        return
+    if v.model != "iso6358":
+        raise ParameterError("valve.opening_curve: only for valve.model iso6358 (the polynomial valve has its own law)")
+    if len(cv) < 3 or any(b <= a for a, b in zip(cv, cv[1:])):
+        raise ParameterError(f"valve.opening_curve_v = {list(cv)}: must be at least 3 increasing set-points")
+    if abs(cv[0]) > 1e-12 or abs(cv[-1] - v.max_voltage_v) > 1e-12:
+        raise ParameterError(f"valve.opening_curve_v = {list(cv)}: must run from 0 to valve.max_voltage_v = {v.max_voltage_v:g} V")
+    if any(b < a for a, b in zip(co, co[1:])) or co[0] != -1.0 or co[-1] != 1.0:
+        raise ParameterError(f"valve.opening_curve = {list(co)}: must rise from -1 to 1 (never falling)")
+    closed = float(np.interp(v.closed_voltage_v, cv, co))
+    if closed != 0.0:
+        raise ParameterError(f"valve.opening_curve: opens {closed:g} at valve.closed_voltage_v = {v.closed_voltage_v:g} V; "
+                             "the valve is closed there (0)")
+
+
 def _check_consistency(p: TestbedParams) -> None:
+    _check_opening_curve(p.valve)
     m, a = p.muscle, p.arm
     if m.min_length_m >= m.rest_length_m:
         raise ParameterError(f"muscle.min_length_m = {m.min_length_m}: must be < muscle.rest_length_m = {m.rest_length_m}")

@@ -183,8 +183,8 @@ def _independent(p, u_rows, x0, dt_ctrl):
             return k * pu * math.sqrt(1 - ((0.999 - b) / (1 - b)) ** 2) * (1 - r) / 0.001
         return k * pu * math.sqrt(1 - ((r - b) / (1 - b)) ** 2)
 
-    def flow(uv, pm):
-        xo = min(1.0, max(-1.0, (min(10.0, max(0.0, uv)) - 5.0) / 5.0))
+    def flow(uv, pm):              # the opening read off the datasheet's flow curve (ref. V4)
+        xo = float(np.interp(min(10.0, max(0.0, uv)), v.opening_curve_v, v.opening_curve))
         q = 0.0
         for port, k in ((ps, max(xo, 0) * kflow + kleak), (p0, max(-xo, 0) * kflow + kleak)):
             if k > 0 and pm != port:
@@ -271,7 +271,8 @@ def test_bench_kernels_are_the_laws():
     for u, p in zip(rng.uniform(-1, 11, 500), rng.uniform(0.8 * g.atmospheric_pa, 1.2 * v.supply_pa, 500)):
         assert ph.flow_bench(u, p) == pytest.approx(valve.valve_flow_leaky(
             u, p, v.supply_pa, g.atmospheric_pa, v.sonic_conductance_m3_s_pa, v.critical_pressure_ratio,
-            v.leak_conductance_m3_s_pa, g.temperature_k), rel=1e-12, abs=1e-18)
+            v.leak_conductance_m3_s_pa, g.temperature_k, opening_curve=(v.opening_curve_v, v.opening_curve)),
+            rel=1e-12, abs=1e-18)
     lay = ph.layout[0]
     for _ in range(300):
         act = [0.0] * (lay.size + 1)
@@ -326,7 +327,8 @@ def test_bench_callback_rates_are_the_laws_at_random_states():
                 elements.second_order_rates(x, xd, d.ctrl[i], 2 * math.pi * v.spool_bandwidth_hz, v.spool_damping_ratio),
                 rel=1e-12)
             q = valve.valve_flow_leaky(x, p, v.supply_pa, PB.gas.atmospheric_pa, v.sonic_conductance_m3_s_pa,
-                                       v.critical_pressure_ratio, v.leak_conductance_m3_s_pa, PB.gas.temperature_k)
+                                       v.critical_pressure_ratio, v.leak_conductance_m3_s_pa, PB.gas.temperature_k,
+                                       opening_curve=(v.opening_curve_v, v.opening_curve))
             vol = polyval_asc(mu.volume_coeffs, s)
             assert rate[0] == pytest.approx(PB.gas.gamma * PB.gas.gas_constant_j_kg_k * PB.gas.temperature_k * q
                                             * act[adr] / (p * vol), rel=1e-9, abs=1e-9)
@@ -388,3 +390,35 @@ def test_elastic_attachment_is_stable_at_low_damping():
     assert np.all(euler > 50.0)              # no slack chatter
     # within Euler's own first-order error on this run (3 % at 0.5 ms, 2 % at 0.1 ms, from the valves' edges)
     np.testing.assert_allclose(euler, fine, rtol=0.05)
+
+
+def test_valve_opening_follows_the_datasheet_curve():
+    """The MPYE's soft centre (Festo V4 curve): the bench valve's flow near 5 V against its full flow,
+    with the flow ratio taken at 6 -> 5 bar as the catalogue measures it."""
+    v, g = PB.valve, PB.gas
+    tw = Twin(BENCH)
+    ph = tw.physics
+    up = g.atmospheric_pa + 6e5
+    full_fill = ph.flow_bench(10.0, up - 1e5) - ph.flow_bench(5.0, up - 1e5)
+    for u_v, pct in ((5.21, 0.2), (5.43, 0.6), (5.58, 2.2), (7.0, 42.0)):
+        q = ph.flow_bench(u_v, up - 1e5) - ph.flow_bench(5.0, up - 1e5)     # less the centre leakage
+        assert 100 * q / full_fill == pytest.approx(pct, rel=0.02), u_v
+    # limits and the centre: closed at 5 V, saturated outside 0..10 V, never falling
+    assert valve.curve_opening(5.0, v.opening_curve_v, v.opening_curve) == 0.0
+    assert valve.curve_opening(-3.0, v.opening_curve_v, v.opening_curve) == -1.0
+    assert valve.curve_opening(12.0, v.opening_curve_v, v.opening_curve) == 1.0
+    xs = [valve.curve_opening(u, v.opening_curve_v, v.opening_curve) for u in np.linspace(0, 10, 1001)]
+    assert all(b >= a for a, b in zip(xs, xs[1:]))
+    # a linear opening would give 4.2 % at 5.21 V: the soft centre is several times less
+    assert valve.spool_opening(5.21) / valve.curve_opening(5.21, v.opening_curve_v, v.opening_curve) > 10
+
+
+@pytest.mark.parametrize("over, match", [
+    ({"valve.opening_curve": [-1.0, 0.0, 1.0]}, "3 values for 16 set-points"),
+    ({"valve.opening_curve_v": [0.0, 6.0, 10.0], "valve.opening_curve": [-1.0, 0.0, 1.0]}, "opens -0.166667 at"),
+    ({"valve.opening_curve_v": [0.0, 5.0, 9.0], "valve.opening_curve": [-1.0, 0.0, 1.0]}, "must run from 0 to"),
+    ({"valve.opening_curve_v": [0.0, 5.0, 10.0], "valve.opening_curve": [-1.0, 0.2, 0.1]}, "must rise from -1 to 1"),
+])
+def test_opening_curve_is_checked(over, match):
+    with pytest.raises(ParameterError, match=match):
+        load_params(BENCH, over)

@@ -73,6 +73,18 @@ def spool_opening(u_v: float, closed_v: float = 5.0, span_v: float = 5.0) -> flo
     return min(1.0, max(-1.0, (u_v - closed_v) / span_v))
 
 
+def curve_opening(u_v: float, curve_v: Sequence[float], curve_opening: Sequence[float]) -> float:
+    """Spool opening read off a measured flow-versus-set-point curve, ``x`` in ``[-1, 1]``.
+
+    ``curve_v`` (increasing, V) and ``curve_opening`` (the flow at each
+    set-point as a signed fraction of the full flow) are interpolated
+    linearly; outside the curve its end values hold.  The MPYE's curve
+    (Festo catalogue, flow at 6 -> 5 bar against the set-point) has a soft
+    centre: 0.2 % of the flow at 4.91 V where a linear opening gives 1.8 %.
+    """
+    return float(np.interp(u_v, curve_v, curve_opening))
+
+
 def valve_flow_iso(u_v, p_pa, supply_pa, exhaust_pa, conductance_m3_s_pa, critical_ratio,
                    temperature_k=T_ANR_K, closed_v=5.0, span_v=5.0):
     """Mass flow into a muscle through a 5/3 proportional valve (ISO 6358 model), kg/s.
@@ -130,7 +142,7 @@ def valve_flow_poly(u_v, p_pa, phi_coeffs: Sequence[float], psi_coeffs: Sequence
 
 
 def valve_flow_leaky(u_v, p_pa, supply_pa, exhaust_pa, conductance_m3_s_pa, critical_ratio, leak_m3_s_pa,
-                     temperature_k=T_ANR_K, closed_v=5.0, span_v=5.0, u_max_v=10.0):
+                     temperature_k=T_ANR_K, closed_v=5.0, span_v=5.0, u_max_v=10.0, opening_curve=None):
     """Mass flow into a muscle through a closed-centre 5/3 valve whose metering edges leak, kg/s.
 
     Both edges are ISO 6358 restrictions, the supply edge (port 1 to the
@@ -140,8 +152,11 @@ def valve_flow_leaky(u_v, p_pa, supply_pa, exhaust_pa, conductance_m3_s_pa, crit
     ``C_leak = 0`` it is :func:`valve_flow_iso`; at the centre (5 V) the two
     leaks hold the muscle at the pressure where they balance, as the
     MPYE's centre leakage (at most 30 l/min, Festo) does on the bench.
+    ``opening_curve``: ``(volts, openings)`` of :func:`curve_opening` in
+    place of the linear opening (``None``: linear).
     """
-    x = spool_opening(saturate_voltage(u_v, 0.0, u_max_v), closed_v, span_v)
+    u = saturate_voltage(u_v, 0.0, u_max_v)
+    x = spool_opening(u, closed_v, span_v) if opening_curve is None else curve_opening(u, *opening_curve)
     q = 0.0
     for port, opening in ((supply_pa, max(x, 0.0)), (exhaust_pa, max(-x, 0.0))):
         c = opening * conductance_m3_s_pa + leak_m3_s_pa

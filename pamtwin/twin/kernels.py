@@ -38,6 +38,7 @@ the actuator count and moves the force off the PAM actuators' own
 """
 from __future__ import annotations
 
+import bisect
 import math
 from typing import NamedTuple, Sequence
 
@@ -180,6 +181,12 @@ class PamPhysics:
         self.zeta = v.spool_damping_ratio
         self.kleak = valve.sonic_flow_constant(v.leak_conductance_m3_s_pa, params.gas.temperature_k) \
             if self.iso else 0.0
+        # the measured flow-versus-set-point curve (soft centre) in place of the linear opening
+        self.curve = bool(self.iso and v.opening_curve_v)
+        self.curve_v = tuple(v.opening_curve_v)
+        self.curve_x = tuple(v.opening_curve)
+        self.curve_slope = tuple((x1 - x0) / (u1 - u0) for u0, u1, x0, x1 in
+                                 zip(self.curve_v, self.curve_v[1:], self.curve_x, self.curve_x[1:]))
         self.leak = self.kleak > 0.0
         self.tau_sensor = params.sensors.pressure_time_constant_s
         self.sensor_lag = self.tau_sensor > 0
@@ -205,7 +212,7 @@ class PamPhysics:
         self._jf_force = 0.0
         self._rates = [[0.0] * n for n in (lay.size for lay in self.layout)]
         self.nonideal = (self.spool or self.leak or self.sensor_lag or self.braid or self.elastic or self.lugre
-                         or self.cv > 0)
+                         or self.cv > 0 or self.curve)
         if self.nonideal and not isinstance(self, BenchPhysics):
             raise ValueError("these parameters switch non-idealities on: build the physics with make_physics")
 
@@ -368,6 +375,17 @@ class PamPhysics:
             if self._bp is not None:
                 self._bp[self._bp_idx[k]] = fneg[k]
 
+    def opening(self, u):
+        """Spool opening at the (saturated) voltage ``u``: :func:`pamtwin.physics.valve.curve_opening` on the
+        measured curve, else :func:`pamtwin.physics.valve.spool_opening` (linear)."""
+        if self.curve:
+            cv = self.curve_v
+            i = bisect.bisect_right(cv, u) - 1
+            i = 0 if i < 0 else (len(cv) - 2 if i > len(cv) - 2 else i)
+            return self.curve_x[i] + (u - cv[i]) * self.curve_slope[i]
+        x = (u - self.u0) / self.span
+        return 1.0 if x > 1.0 else (-1.0 if x < -1.0 else x)
+
     def flow_bench(self, u, p):
         """Valve mass flow into the muscle with the real valve's centre leakage, kg/s:
         :func:`pamtwin.physics.valve.valve_flow_leaky` (ISO 6358 edges; ``u`` is the spool's voltage)."""
@@ -375,11 +393,7 @@ class PamPhysics:
             u = self.umax
         elif u < 0.0:
             u = 0.0
-        x = (u - self.u0) / self.span
-        if x > 1.0:
-            x = 1.0
-        elif x < -1.0:
-            x = -1.0
+        x = self.opening(u)
         q = 0.0
         for port, frac in ((self.ps, x if x > 0.0 else 0.0), (self.p0, -x if x < 0.0 else 0.0)):
             k = frac * self.kflow + self.kleak
@@ -444,6 +458,7 @@ class PamPhysics:
         umax, u0, span, ps, kflow, kleak = self.umax, self.u0, self.span, self.ps, self.kflow, self.kleak
         b_crit, r_lam, f_lam = self.b, self.r_lam, self.f_lam
         expm1 = math.expm1
+        curve, opening = self.curve, self.opening
         for k, i in enumerate(self.ids):
             lay = self.layout[k]
             a = self.actadr[k]
@@ -511,11 +526,14 @@ class PamPhysics:
                     u = umax
                 elif u < 0.0:
                     u = 0.0
-                x = (u - u0) / span
-                if x > 1.0:
-                    x = 1.0
-                elif x < -1.0:
-                    x = -1.0
+                if curve:
+                    x = opening(u)
+                else:
+                    x = (u - u0) / span
+                    if x > 1.0:
+                        x = 1.0
+                    elif x < -1.0:
+                        x = -1.0
                 q = 0.0
                 for port, frac in ((ps, x if x > 0.0 else 0.0), (p0, -x if x < 0.0 else 0.0)):
                     kq = frac * kflow + kleak
@@ -646,5 +664,6 @@ def make_physics(model: mujoco.MjModel, data: mujoco.MjData, params: TestbedPara
     names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in range(model.nu)]
     # braid damping alone needs the bench kernel too: the ideal kernel's tension is eq. (6) only
     bench = (any(nonideal_flags(params)) or JOINT_FRICTION in names or params.muscle.damping_n_s_m > 0
-             or (params.valve.model == "iso6358" and params.valve.leak_conductance_m3_s_pa > 0))
+             or (params.valve.model == "iso6358" and (params.valve.leak_conductance_m3_s_pa > 0
+                                                      or len(params.valve.opening_curve_v) > 0)))
     return (BenchPhysics if bench else PamPhysics)(model, data, params, actuator_names)
