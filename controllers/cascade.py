@@ -46,10 +46,11 @@ from .allocation import TorqueAllocator
 from .computed_torque import computed_torque_nm
 from .errors import config_error
 from .gpc import GPC
-from .hinf import HinfResult, LMIRegion, PressureLoop, synthesize_hinf
 from .linearization import FeedbackLinearization
 from .nominal import NominalPlant
 from .pid import PID, ValvePIDLaw
+from .pressure_loop import HinfResult, LMIRegion, PressureLoop
+from .pressure_loop import design_pressure_loop as synthesize_hinf  # the shipped design, else a synthesis
 
 __all__ = [
     "CascadeConfig",

@@ -78,9 +78,14 @@ def nominal_plant(p: TestbedParams, payload_kg: float = 0.0, include_tube: bool 
 
 @functools.lru_cache(maxsize=16)
 def pressure_loop_synthesis(center: float, radius: float, dt: float):
-    """The pressure-loop synthesis depends only on the region and the period: solve it once per process."""
-    from controllers import LMIRegion, synthesize_hinf
-    return synthesize_hinf(region=LMIRegion.disk(center, radius), sample_time_s=dt)
+    """The pressure loop's design, which depends only on the region and the period: one per process.
+
+    The paper's disk (centre -100, radius 15 rad/s) at 1 ms ships with the package
+    (:func:`controllers.pressure_loop.design_pressure_loop`), so a run with it imports no
+    cvxpy; any other disk or period is synthesized here, once.
+    """
+    from controllers.pressure_loop import LMIRegion, design_pressure_loop
+    return design_pressure_loop(region=LMIRegion.disk(center, radius), sample_time_s=dt)
 
 
 def make_controller(cs: ControllerSettings, nominal, dt: float, atmospheric_pa: float, base_dir: str = "."):
