@@ -3,9 +3,6 @@ from __future__ import annotations
 
 
 def python_control():
-    """The ``control`` module, or an ImportError that names the package to install."""
-    try:
-        import control
-    except ImportError:  # pragma: no cover - a dependency of the package
-        raise ImportError("python-control is needed for this: pip install control") from None
-    return control
+    """The ``control`` module, or :class:`~pamtwin.extras.MissingExtra` naming the ``control`` extra."""
+    from pamtwin.extras import require
+    return require("control", "control", "a design as a python-control object")

@@ -9,9 +9,14 @@ from pamtwin.outputs import save_figure
 from pamtwin.units import pa_abs_to_bar_gauge, rad_to_deg
 
 
-def pyplot():
-    """``matplotlib.pyplot`` on the Agg backend (imported here, on first use: light imports stay free of it)."""
-    import matplotlib
+def pyplot(what: str = "drawing a figure", extra: str = "plots"):
+    """``matplotlib.pyplot`` on the Agg backend (imported here, on first use: light imports stay free of it).
+
+    matplotlib is an extra (``plots``, also in ``sweep``); without it this raises
+    :class:`~pamtwin.extras.MissingExtra`: "``what`` needs the ``extra`` extra".
+    """
+    from pamtwin.extras import require
+    matplotlib = require("matplotlib", extra, what)
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     return plt

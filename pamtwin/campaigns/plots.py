@@ -24,7 +24,7 @@ def plot_name(key: str) -> str:
 
 def summary_plots(rows: list[dict], spec: SweepSpec, outdir: pathlib.Path) -> list[pathlib.Path]:
     """Write ``DIR/plots/max_error-vs-<key>.png`` for every swept key with numbers; returns the paths."""
-    plt = pyplot()
+    plt = pyplot("sweep", "sweep")
     out = []
     pdir = pathlib.Path(outdir) / "plots"
     for key in spec.swept_keys():

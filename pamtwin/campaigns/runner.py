@@ -24,6 +24,7 @@ from pamtwin.campaigns.report import write_report
 from pamtwin.campaigns.spec import SweepError, SweepSpec, check_count, load_sweep
 from pamtwin.campaigns.table import HEAD_COLUMNS, STATUSES, TABLE, ResultsTable, columns_for, load_results, parse_cell
 from pamtwin.campaigns.worker import PointResult, run_point, warm
+from pamtwin.extras import check
 from pamtwin.outputs import check_output, write_text
 from pamtwin.progress import Progress
 
@@ -138,6 +139,10 @@ def run_sweep(spec: SweepSpec | str | pathlib.Path, outdir: str | pathlib.Path, 
     that holds another sweep's (:func:`check_table_owner`).
     """
     t_all = time.perf_counter()
+    if client is None:
+        check("distributed", "sweep", "sweep")      # before any work: Dask is the 'sweep' extra
+    if plots:
+        check("matplotlib", "sweep", "sweep")       # and so is the figures' matplotlib
     if not isinstance(spec, SweepSpec):
         spec = load_sweep(spec, density=density)
     if workers is not None:

@@ -25,6 +25,10 @@ import time
 
 import mujoco
 
+from pamtwin.extras import check
+
+check("gymnasium", "gym", "bench")   # its environment measurement: the 'gym' extra, asked before any measurement
+
 
 def _best(fn, repeats=3):
     return min(fn() for _ in range(repeats))

@@ -44,9 +44,8 @@ def inscribed_radius(g: DeltaGeometry, limits: np.ndarray, z: float, n_dirs: int
 
 
 def plot_workspace(out: str) -> dict:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from pamtwin.analysis.plots import pyplot
+    plt = pyplot("the workspace figure")
     from pamtwin.delta.params import load_delta
     from pamtwin.delta.trajectory import adept_cycle
     s = load_delta()

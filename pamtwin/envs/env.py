@@ -57,16 +57,15 @@ import math
 import pathlib
 from typing import Any, Mapping
 
-import gymnasium
 import mujoco
 import numpy as np
-from gymnasium import spaces
 
 from pamtwin.config import build, field
 from pamtwin.envs.driver import ACTIONS, ActionDriver, check_mode
 from pamtwin.envs.randomization import Randomization
 from pamtwin.envs.reward import Reward
 from pamtwin.errors import ScenarioError, SimulationDiverged
+from pamtwin.extras import require
 from pamtwin.log.scene import TestbedScene
 from pamtwin.outputs import check_log_output
 from pamtwin.run.drivers import ClosedLoopDriver
@@ -74,6 +73,9 @@ from pamtwin.run.loop import LogSink, StopLoop, loop_steps, prepare, steps_of
 from pamtwin.run.scenario import resolved
 from pamtwin.twin.core import Twin
 from pamtwin.units import rad_to_deg
+
+gymnasium = require("gymnasium", "gym", "pamtwin.envs")   # the 'gym' extra
+from gymnasium import spaces  # noqa: E402
 
 RENDER_MODES = ("rgb_array",)
 

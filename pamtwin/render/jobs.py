@@ -27,7 +27,7 @@ from pamtwin.outputs import check_log_output, check_output
 from pamtwin.progress import Progress
 from pamtwin.render import backend
 from pamtwin.render.backend import GLUnavailable, RenderError
-from pamtwin.render.video import STILL_SUFFIXES, VIDEO_SUFFIXES, FrameOutput
+from pamtwin.render.video import STILL_SUFFIXES, VIDEO_SUFFIXES, FrameOutput, check_encoder
 from pamtwin.render.view import COMPARE_GHOST_RGBA, GREY, ORANGE, WHITE, ArmView, values_line
 from pamtwin.run.loop import LogSink, Sink, catch_signals, prepare, run_loop, scenario_params, steps_of
 from pamtwin.run.scenario import load_scenario, resolved
@@ -136,6 +136,7 @@ def _check_options(job: RenderJob, offsize: tuple[int, int], cameras: Sequence[s
     if suffix not in allowed:
         what = "--frame writes a PNG still" if job.frame is not None else "a video is H.264 MP4"
         raise RenderError(f"-o {job.out}: {what}; the file name must end in {', '.join(allowed)}")
+    check_encoder(still=job.frame is not None)
     if (job.source is None) == (job.compare is None):
         raise RenderError("render: give either a SCENARIO or LOG.mcap, or --compare A.mcap B.mcap (not both)")
     if job.compare is not None or _is_log(job.source):

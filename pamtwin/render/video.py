@@ -1,4 +1,8 @@
-"""Where frames go: an H.264 MP4 (through imageio-ffmpeg's bundled ffmpeg) or one PNG still."""
+"""Where frames go: an H.264 MP4 (through imageio-ffmpeg's bundled ffmpeg) or one PNG still.
+
+Both libraries are the ``video`` extra (:mod:`pamtwin.extras`): without them, importing this module
+(and so :mod:`pamtwin.render`) raises :class:`~pamtwin.extras.MissingExtra`, which names it.
+"""
 from __future__ import annotations
 
 import os
@@ -6,10 +10,12 @@ import pathlib
 import time
 
 import numpy as np
-from PIL import Image
 
+from pamtwin.extras import check, require
 from pamtwin.outputs import atomic_output
 from pamtwin.render.backend import RenderError
+
+Image = require("PIL.Image", "video", "render")
 
 VIDEO_SUFFIXES = (".mp4",)
 STILL_SUFFIXES = (".png",)
@@ -19,10 +25,7 @@ class Mp4Writer:
     """H.264 (yuv420p) through imageio-ffmpeg's bundled ffmpeg; written to a temporary name, then renamed."""
 
     def __init__(self, path: pathlib.Path, width: int, height: int, fps: float):
-        try:
-            import imageio_ffmpeg
-        except ImportError:
-            raise RenderError("video output needs the package imageio-ffmpeg (pip install imageio-ffmpeg)") from None
+        imageio_ffmpeg = require("imageio_ffmpeg", "video", "render")
         self.path = path
         self.tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
         self.gen = imageio_ffmpeg.write_frames(str(self.tmp), (width, height), fps=fps, codec="libx264",
@@ -51,6 +54,12 @@ class Mp4Writer:
                     self.tmp.unlink()
                 except OSError:
                     pass
+
+
+def check_encoder(still: bool) -> None:
+    """Before any work: an MP4 needs imageio-ffmpeg (a PNG still only Pillow, imported above)."""
+    if not still:
+        check("imageio_ffmpeg", "video", "render")
 
 
 class FrameOutput:

@@ -7,10 +7,13 @@ from typing import Sequence
 
 import mujoco
 import numpy as np
-from PIL import Image, ImageDraw, ImageFont
 
+from pamtwin.extras import require
 from pamtwin.render.backend import GLUnavailable, RenderError, process_backend
 from pamtwin.units import pa_abs_to_bar_gauge, rad_to_deg
+
+require("PIL", "video", "render")   # Pillow draws the captions: the 'video' extra
+from PIL import Image, ImageDraw, ImageFont  # noqa: E402
 
 #: Muscle colour (a cool-warm map): blue at 0 bar gauge, violet at half, red at the supply pressure.
 LOW_RGBA = np.array([0.15, 0.30, 0.95, 1.0], dtype=np.float32)
