@@ -83,6 +83,21 @@ def is_mcap(path: str | os.PathLike) -> bool:
         return False
 
 
+def is_finished_mcap(path: str | os.PathLike) -> bool:
+    """Does ``path`` begin and end like a finished MCAP file (its footer closed by the magic again)?"""
+    try:
+        with open(path, "rb") as fh:
+            if fh.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+                return False
+            fh.seek(0, os.SEEK_END)
+            if fh.tell() < 2 * len(MCAP_MAGIC):
+                return False
+            fh.seek(-len(MCAP_MAGIC), os.SEEK_END)
+            return fh.read(len(MCAP_MAGIC)) == MCAP_MAGIC
+    except OSError:
+        return False
+
+
 def check_log_output(path: str | os.PathLike, inputs: Iterable[str | os.PathLike | None] = (),
                      flag: str = "-o") -> pathlib.Path:
     """:func:`check_output` for a run log: an existing file is replaced only if it is an MCAP file (or empty).

@@ -20,7 +20,7 @@ import json
 import sys
 
 from pamtwin.cli.params_option import add_params_options, params_file
-from pamtwin.cli.signals import interruptible
+from pamtwin.cli.signals import UNKNOWN, interruptible, log_outcome, snapshot
 from pamtwin.errors import PamtwinError, SimulationDiverged
 
 
@@ -30,8 +30,12 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(2)
 
 
-@interruptible("run", lambda a: f"the log {a.output} was finalized" if a.output else "no log was written")
+@interruptible("run", lambda a: log_outcome(a.output, getattr(a, "log_before", UNKNOWN)))
 def _cmd_run(args) -> int:
+    if args.wait or args.wait_timeout is not None:
+        args.live = True                          # waiting is for a live viewer
+    if args.output is not None:
+        args.log_before = snapshot(args.output)   # to say, if interrupted, what this run left there
     from pamtwin.cli.delta import cmd_run_delta, is_delta
     if is_delta(args.scenario):
         return cmd_run_delta(args)
@@ -40,10 +44,22 @@ def _cmd_run(args) -> int:
     sc = load_scenario(args.scenario, args.set or (), duration_s=args.duration)
     if args.output is None:
         args.output = f"{sc.name}.mcap"
+        args.log_before = snapshot(args.output)
     live = None
     if args.live:
         from pamtwin.log.live import LiveOptions
-        live = LiveOptions(args.host, args.port, args.pace)
+        wait = args.wait or args.wait_timeout is not None
+        # the address goes to stdout, as soon as the server listens (stderr with --json: stdout is one document)
+        shown = sys.stderr if args.json else sys.stdout
+
+        def announce(url: str) -> None:
+            waiting = ""
+            if wait:
+                waiting = "; waiting for a viewer to subscribe" + (
+                    f" (up to {args.wait_timeout:g} s)" if args.wait_timeout is not None else " (Ctrl-C to stop)")
+            print(f"live: {url} (Foxglove: Open connection, Foxglove WebSocket){waiting}", file=shown, flush=True)
+        live = LiveOptions(args.host, args.port, args.pace, wait=wait, wait_timeout_s=args.wait_timeout,
+                           announce=announce)
     res = run_scenario(sc, args.output, params=params_file(args), progress=None if not args.no_progress else False, live=live)
     s = res.summary
     if args.json:
@@ -98,10 +114,19 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--json", action="store_true", help="print the summary as JSON")
     r.add_argument("-q", "--quiet", "--no-progress", dest="no_progress", action="store_true", help="no progress bar")
     r.add_argument("--live", action="store_true",
-                   help="also stream the run over the Foxglove WebSocket protocol while the log is written")
+                   help="also stream the run over the Foxglove WebSocket protocol (subprotocol foxglove.sdk.v1) "
+                        "while the log is written; prints 'live: ws://HOST:PORT' once it listens (on stderr "
+                        "with --json)")
     r.add_argument("--host", default="127.0.0.1", help="--live: address to serve on (default loopback only)")
-    r.add_argument("--port", type=int, default=8765, help="--live: port (default 8765; 0 = any free port)")
+    r.add_argument("--port", type=int, default=8765, help="--live: port (default 8765; 0 = any free port, the "
+                                                          "one bound is printed)")
     r.add_argument("--pace", type=float, default=1.0, help="--live: simulated s per wall s (1.0 = real time, 0 = no wait)")
+    r.add_argument("--wait", action="store_true",
+                   help="--live: start the run only once a viewer has subscribed (no log is written before; "
+                        "implies --live)")
+    r.add_argument("--wait-timeout", type=float, metavar="S",
+                   help="--live --wait: give up after S seconds without a viewer: exit 2, nothing run "
+                        "(implies --live --wait; default: wait until one comes or Ctrl-C)")
     r.set_defaults(func=_cmd_run)
     s = sub.add_parser("scenarios", help="list the bundled scenarios")
     s.add_argument("--json", action="store_true", help="print the list as JSON")

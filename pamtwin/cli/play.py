@@ -3,23 +3,34 @@
 The log's samples go out on ``/pam/sample`` as recorded (NaN = absent, as
 ``null``), with ``/tf``, ``/scene`` and ``/events`` drawn from the testbed
 model of the log's parameters, over the Foxglove WebSocket protocol, paced
-by the samples' times (``--pace`` 1.0 = real time).  It ends at the end of
-the log, when the last client leaves, or on Ctrl-C.
+by the samples' times (``--pace`` 1.0 = real time).  The address actually
+bound (``ws://127.0.0.1:PORT``; ``--port 0`` takes a free one) is printed as
+soon as the server listens; ``--wait`` holds the first sample until a viewer
+has subscribed (``--wait-timeout S``: exit 2 after S seconds without one).
+It ends at the end of the log (exit status 0), or when the last client
+leaves or on Ctrl-C or SIGTERM (exit status 130, as every interrupted
+command).  It writes no file.
 """
 from __future__ import annotations
 
 import math
 import sys
 
+from pamtwin.cli.signals import interruptible
 from pamtwin.log.contract import contract_order, fill_required
 from pamtwin.log.live import DEFAULT_HOST, DEFAULT_PORT, LiveOptions, LiveServer
 
 
 def play(path, options: LiveOptions, on_ready=None, wait_for_client_s: float = 0.0) -> dict:
-    """Stream the log at ``path``; returns ``{"samples": n, "status": ..., "port": ...}``.
+    """Stream the log at ``path``; returns ``{"samples": n, "status": ..., "reason": ..., "port": ..., "t_end_s": ...}``.
 
-    ``on_ready(port)`` is called once the server listens; ``wait_for_client_s``
-    waits that long for a first subscription before the first sample.
+    ``status`` is ``complete`` (the whole log was played) or ``interrupted``
+    (Ctrl-C, SIGTERM inside the loop, or the last client left: ``reason``
+    says which).  ``on_ready(port)`` is called once the server listens (and,
+    with ``options.wait``, a viewer has subscribed); ``wait_for_client_s``
+    then waits up to that long for a first subscription and plays anyway.
+    An interrupt before the first sample (while the log is read or while
+    waiting for a viewer) propagates as ``KeyboardInterrupt``, the server stopped.
     """
     from pamtwin.log import read_log
     from pamtwin.log.scene import TestbedScene
@@ -38,18 +49,23 @@ def play(path, options: LiveOptions, on_ready=None, wait_for_client_s: float = 0
     finally:
         twin.close()
     scenario = log.json_meta("scenario") or {}
-    stream = RunStream(scene, label=f"play {getattr(log.path, 'name', path)}"
-                       + (f" ({scenario['name']})" if isinstance(scenario, dict) and scenario.get("name") else ""))
-    server = LiveServer(stream.context, options)
-    if on_ready is not None:
-        on_ready(server.port)
     signals = dict(log.signals)
     fill_required(signals, len(log))      # a field the log has as null throughout is read as absent
     keys = contract_order(signals)
     cols = [signals[k].tolist() for k in keys]
+    stream = RunStream(scene, label=f"play {getattr(log.path, 'name', path)}"
+                       + (f" ({scenario['name']})" if isinstance(scenario, dict) and scenario.get("name") else ""))
     n, status, reason, t_end = 0, "complete", "", 0.0
     try:
-        server.wait_for_client(wait_for_client_s)
+        server = LiveServer(stream.context, options)   # announces its address, waits for a viewer if asked
+    except BaseException as exc:
+        stream.close("interrupted" if isinstance(exc, KeyboardInterrupt) else "failed", str(exc), 0.0)
+        raise
+    try:
+        if on_ready is not None:
+            on_ready(server.port)
+        if wait_for_client_s:
+            server.wait_for_client(wait_for_client_s)
         with catch_signals() as caught:
             for row in zip(*cols):
                 if caught.signum:
@@ -61,36 +77,62 @@ def play(path, options: LiveOptions, on_ready=None, wait_for_client_s: float = 0
                 t_end = smp["t_s"]
                 n += 1
                 server.check(t_end)
-    except KeyboardInterrupt as exc:   # Ctrl-C or the client left (ClientDisconnected)
-        status, reason = "interrupted", str(exc) or "interrupted"
+    except KeyboardInterrupt as exc:   # Ctrl-C, SIGTERM or the client left (ClientDisconnected)
+        status, reason = "interrupted", str(exc) or "interrupted by signal 2 (SIGINT)"
     finally:
-        stream.close(status, reason, t_end)
-        server.close()
+        try:
+            stream.close(status, reason, t_end)
+        finally:
+            server.close()
     return {"samples": n, "status": status, "reason": reason, "port": server.port,
             "t_end_s": t_end if math.isfinite(t_end) else None}
 
 
+def _played(args) -> str:
+    res = getattr(args, "played", None)
+    if res is None:
+        return "no sample was played"
+    return f"{res['samples']} samples were played (to t = {res['t_end_s'] or 0.0:.3f} s); no file is written"
+
+
+@interruptible("play", _played)
 def _cmd_play(args) -> int:
-    if not args.live:
+    if not args.live and not (args.wait or args.wait_timeout is not None):
         sys.stderr.write("pamtwin: error: play: --live is required (the only output of play is the live view)\n")
         return 2
-    opts = LiveOptions(args.host, args.port, args.pace)
+    wait = args.wait or args.wait_timeout is not None
 
-    def ready(port):
-        print(f"serving {args.log} on ws://{opts.host}:{port} (Foxglove: open connection, Foxglove WebSocket)",
-              flush=True)
-    res = play(args.log, opts, on_ready=ready)
-    print(f"played {res['samples']} samples: {res['status']}{': ' + res['reason'] if res['reason'] else ''}")
+    def announce(url: str) -> None:
+        waiting = ""
+        if wait:
+            waiting = "; waiting for a viewer to subscribe" + (
+                f" (up to {args.wait_timeout:g} s)" if args.wait_timeout is not None else " (Ctrl-C to stop)")
+        print(f"serving {args.log} on {url} (Foxglove: Open connection, Foxglove WebSocket){waiting}", flush=True)
+    opts = LiveOptions(args.host, args.port, args.pace, wait=wait, wait_timeout_s=args.wait_timeout,
+                       announce=announce)
+    res = play(args.log, opts)
+    if res["status"] != "complete":      # the client left, or Ctrl-C/SIGTERM: 130, as every interrupted command
+        args.played = res
+        raise KeyboardInterrupt(res["reason"])
+    print(f"played {res['samples']} samples: {res['status']}", flush=True)
     return 0
 
 
 def add_parsers(sub) -> None:
     """Add this module's subcommands to the `pamtwin` parser."""
-    r = sub.add_parser("play", help="stream a run log (twin or hardware) to Foxglove over WebSocket")
+    r = sub.add_parser("play", help="stream a run log (twin or hardware) to Foxglove over WebSocket",
+                       epilog="exit status: 0 the whole log was played; 130 interrupted (Ctrl-C, SIGTERM) or the "
+                              "last viewer left; 2 bad input, or no viewer within --wait-timeout")
     r.add_argument("log", metavar="LOG.mcap", help="run log to play")
-    r.add_argument("--live", action="store_true", help="serve the log over the Foxglove WebSocket protocol")
+    r.add_argument("--live", action="store_true", help="serve the log over the Foxglove WebSocket protocol "
+                                                       "(subprotocol foxglove.sdk.v1); prints its ws:// address")
     r.add_argument("--host", default=DEFAULT_HOST, help="address to serve on (default loopback only)")
-    r.add_argument("--port", type=int, default=DEFAULT_PORT, help="port (default 8765; 0 = any free port)")
+    r.add_argument("--port", type=int, default=DEFAULT_PORT, help="port (default 8765; 0 = any free port, the one "
+                                                                  "bound is printed)")
     r.add_argument("--pace", type=float, default=1.0, help="log s per wall s (1.0 = real time, 0 = no wait)")
+    r.add_argument("--wait", action="store_true", help="hold the first sample until a viewer has subscribed "
+                                                       "(implies --live)")
+    r.add_argument("--wait-timeout", type=float, metavar="S",
+                   help="--wait: give up after S seconds without a viewer: exit 2 (implies --live --wait; "
+                        "default: wait until one comes or Ctrl-C)")
     r.set_defaults(func=_cmd_play)
-

@@ -7,14 +7,75 @@ Around the rest of a command, :func:`interruptible` turns SIGTERM into the
 same ``KeyboardInterrupt`` as Ctrl-C, so that ``finally`` blocks close what
 was opened, and prints one line with the reason instead of a traceback; once
 a command is interrupted, further interrupts are ignored until the process
-exits (status 130, never killed by the second signal).
+exits (status 130, never killed by the second signal).  What the line says
+was left behind is found out, not assumed: :func:`log_outcome` reads the
+log back, :func:`file_outcome` compares the output with its
+:func:`snapshot` from the command's start.
 """
 from __future__ import annotations
 
 import functools
+import os
 import signal
 import sys
 from typing import Callable
+
+
+#: :func:`snapshot` of a path whose state at the command's start is not known.
+UNKNOWN = ("unknown",)
+
+
+def snapshot(path) -> tuple | None:
+    """What is at ``path`` now (device, inode, size, modification time), None if nothing: compared with a later
+    snapshot, it tells whether a command wrote there."""
+    if path is None:
+        return None
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
+
+
+def file_outcome(path, before=UNKNOWN) -> str:
+    """What an interrupted command left at the output ``path``: "PATH was not written" or "PATH was written"
+    (``before``: its :func:`snapshot` when the command started)."""
+    now = snapshot(path)
+    if now is None or (before is not UNKNOWN and now == before):
+        return f"{path} was not written"
+    if before is UNKNOWN:
+        return f"{path} exists (from before the command, or written by it)"
+    return f"{path} was written"
+
+
+def log_outcome(path, before=UNKNOWN) -> str:
+    """What an interrupted command left at the run log ``path``, read back (not what it meant to do).
+
+    ``before``: the :func:`snapshot` of ``path`` when the command started.
+    "no log was written", "the log PATH was finalized (status S, N samples)",
+    "the log PATH was not finalized: N samples ... recoverable", or why it cannot be read.
+    """
+    if path is None:
+        return "no log was written"
+    now = snapshot(path)
+    if now is None:
+        return "no log was written"
+    if before is not UNKNOWN and now == before:
+        return f"no log was written ({path} is as it was)"
+    from pamtwin.errors import PamtwinError
+    from pamtwin.log import read_log
+    try:
+        log = read_log(path)
+    except PamtwinError as exc:
+        if "no messages on" in str(exc):       # a log made, then stopped before its first sample
+            from pamtwin.outputs import is_finished_mcap
+            how = "was finalized" if is_finished_mcap(path) else "was not finalized"
+            return f"the log {path} {how} and holds no sample (it stopped before its first control period)"
+        return f"the log {path} cannot be read back ({' '.join(str(exc).split())})"
+    if log.recovered or log.status == "unfinished":
+        return (f"the log {path} was not finalized (no status record): {len(log)} samples can be recovered "
+                f"from its chunks")
+    return f"the log {path} was finalized (status {log.status}, {len(log)} samples)"
 
 
 def _term_as_interrupt(signum, frame):
@@ -40,7 +101,13 @@ def interruptible(command: str, after: Callable[[object], str]):
                 return fn(args)
             except KeyboardInterrupt as exc:
                 ignore_further_interrupts()
-                sys.stderr.write(f"pamtwin: {command} {reason(exc)}; {after(args)}\n")
+                why = reason(exc)
+                why = why if why.startswith("interrupted") else f"interrupted: {why}"
+                try:
+                    left = after(args)
+                except Exception as err:  # noqa: BLE001 - the line must still be printed
+                    left = f"what was left behind could not be checked ({type(err).__name__}: {err})"
+                sys.stderr.write(f"pamtwin: {command} {why}; {' '.join(str(left).split())}\n")
                 return 130
             finally:
                 if old is not None and signal.getsignal(signal.SIGTERM) is _term_as_interrupt:

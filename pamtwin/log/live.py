@@ -1,18 +1,30 @@
 """Live view: a run's topics served over the Foxglove WebSocket protocol, at a chosen pace.
 
-:class:`LiveServer` attaches the Foxglove SDK's WebSocket server
-(subprotocol ``foxglove.websocket.v1``) to a :class:`~pamtwin.log.writer.RunStream`'s
-context, so that every message the run logs (to its MCAP file too) is sent
-to the clients subscribed to its channel.  Loopback (``127.0.0.1``) unless
-another host is asked for.  :meth:`LiveServer.check` paces the run (``pace``
-1.0 = real time, 0 = as fast as possible) and raises
-:class:`ClientDisconnected` once every client that had subscribed has left,
-so the run ends with its log finalized (status ``interrupted``).
+:class:`LiveServer` attaches the Foxglove SDK's WebSocket server to a
+:class:`~pamtwin.log.writer.RunStream`'s context, so that every message the
+run logs (to its MCAP file too) is sent to the clients subscribed to its
+channel.  The SDK's server (``foxglove-sdk`` 0.30) negotiates the
+subprotocol ``foxglove.sdk.v1`` (or ``foxglove.sdk.v1.1``) only: a client
+that offers only the older ``foxglove.websocket.v1`` (Foxglove releases
+before the SDK protocol, Lichtblick before its December 2025 release) is
+refused in the handshake (HTTP 400), and the SDK has no option to accept
+it; ``docs/live.md`` lists which viewers connect.  Loopback
+(``127.0.0.1``) unless another host is asked for; port 0 takes any free
+port, and :attr:`LiveServer.url` is the address actually bound, which
+``LiveOptions.announce`` is handed as soon as the server listens.  With
+``LiveOptions.wait`` the server then waits for a first subscription (up
+to ``wait_timeout_s``, else :class:`NoViewer`) before the run starts.
+:meth:`LiveServer.check` paces the run (``pace`` 1.0 = real time, 0 = as
+fast as possible) and raises :class:`ClientDisconnected` once every client
+that had subscribed has left, so the run ends with its log finalized
+(status ``interrupted``).
 """
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
+from typing import Callable
 
 import foxglove
 
@@ -22,22 +34,51 @@ DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8765
 
 
+#: The WebSocket subprotocols the SDK's server accepts (``foxglove.websocket.v1`` is not among them).
+SUBPROTOCOLS = ("foxglove.sdk.v1", "foxglove.sdk.v1.1")
+#: After the first subscription, how long a waiting server lets a viewer's other subscriptions come in.
+SETTLE_S = 0.25
+
+
 class ClientDisconnected(KeyboardInterrupt):
     """The live view's last client left: the run stops between two control periods, like on Ctrl-C."""
 
 
+class NoViewer(LogError):
+    """``--wait-timeout`` passed and no viewer subscribed: nothing was run."""
+
+
+def ws_url(host: str, port: int) -> str:
+    """``ws://HOST:PORT`` (an IPv6 host in brackets)."""
+    return f"ws://[{host}]:{port}" if ":" in host else f"ws://{host}:{port}"
+
+
 @dataclasses.dataclass(frozen=True)
 class LiveOptions:
-    """Where and how fast to stream: ``host``, ``port`` (0 = any free port), ``pace`` (1.0 = real time, 0 = no wait)."""
+    """Where and how fast to stream, and whether to wait for a viewer first.
+
+    ``host``, ``port`` (0 = any free port), ``pace`` (1.0 = real time, 0 = no
+    wait); ``wait``: once the server listens, wait for a first client's
+    subscription before the first sample, up to ``wait_timeout_s`` seconds
+    (None: until one comes or Ctrl-C), after which :class:`NoViewer` is
+    raised (exit status 2, nothing run); ``announce(url)`` is called with the
+    bound address (``ws://127.0.0.1:PORT``) as soon as the server listens.
+    """
     host: str = DEFAULT_HOST
     port: int = DEFAULT_PORT
     pace: float = 1.0
+    wait: bool = False
+    wait_timeout_s: float | None = None
+    announce: Callable[[str], None] | None = dataclasses.field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
         if not self.pace >= 0.0:
             raise LogError(f"--pace = {self.pace}: must be >= 0 (1.0 = real time, 0 = as fast as possible)")
         if not 0 <= self.port <= 65535:
             raise LogError(f"--port = {self.port}: must be in 0..65535 (0 = any free port)")
+        if self.wait_timeout_s is not None and not (self.wait_timeout_s > 0 and math.isfinite(self.wait_timeout_s)):
+            raise LogError(f"--wait-timeout = {self.wait_timeout_s}: must be a finite number of seconds > 0 "
+                           f"(leave it out to wait until a viewer comes)")
 
 
 class _Listener:
@@ -46,9 +87,11 @@ class _Listener:
     def __init__(self):
         self.subscriptions: set[tuple[int, int]] = set()
         self.left = False
+        self.changed = 0.0        # time.monotonic() of the last subscription
 
     def on_subscribe(self, client, channel) -> None:
         self.subscriptions.add((client.id, channel.id))
+        self.changed = time.monotonic()
 
     def on_unsubscribe(self, client, channel) -> None:
         self.subscriptions.discard((client.id, channel.id))
@@ -57,7 +100,13 @@ class _Listener:
 
 
 class LiveServer:
-    """The Foxglove WebSocket server of one run or playback (on ``context``)."""
+    """The Foxglove WebSocket server of one run or playback (on ``context``).
+
+    Listens once made; :attr:`port` and :attr:`url` are the address actually
+    bound (``port=0`` picks a free one).  ``options.announce`` is called with
+    :attr:`url`, then, with ``options.wait``, the server waits for a viewer
+    (:meth:`wait_for_viewer`); an interrupt or a timeout there stops the server.
+    """
 
     def __init__(self, context: foxglove.Context, options: LiveOptions = LiveOptions(), name: str = "pamtwin"):
         self.options = options
@@ -67,10 +116,19 @@ class LiveServer:
                                                 server_listener=self._listener)
         except Exception as exc:  # the SDK reports a port in use or a bad address as a RuntimeError
             raise LogError(f"--host {options.host} --port {options.port}: cannot serve there ({exc})") from None
-        self.port = int(self.server.port)
+        self.port = int(self.server.port)      # the bound port, also when 0 asked for any
+        self.url = ws_url(options.host, self.port)
         self._pace = float(options.pace)
         self._wall0: float | None = None
         self._t0 = 0.0
+        try:
+            if options.announce is not None:
+                options.announce(self.url)
+            if options.wait:
+                self.wait_for_viewer(options.wait_timeout_s)
+        except BaseException:
+            self.close()
+            raise
 
     def check(self, t_s: float) -> None:
         """Wait until ``t_s`` of simulated time is due at the pace; raise :class:`ClientDisconnected` when the clients left."""
@@ -95,6 +153,16 @@ class LiveServer:
         while not self.subscribed and time.monotonic() < deadline:
             time.sleep(0.02)
         return self.subscribed
+
+    def wait_for_viewer(self, timeout_s: float | None = None) -> None:
+        """Wait for a first subscription (``None``: as long as it takes), then :data:`SETTLE_S` for the viewer's
+        other subscriptions; :class:`NoViewer` (one line, exit status 2) when ``timeout_s`` passes first."""
+        if not self.wait_for_client(math.inf if timeout_s is None else timeout_s):
+            raise NoViewer(f"--wait-timeout = {timeout_s:g}: no viewer subscribed to {self.url} within "
+                           f"{timeout_s:g} s, so nothing was run (connect a viewer sooner, or allow longer)")
+        first = time.monotonic()
+        while time.monotonic() - self._listener.changed < SETTLE_S and time.monotonic() - first < 4 * SETTLE_S:
+            time.sleep(0.02)
 
     def close(self) -> None:
         try:
