@@ -5,6 +5,7 @@ import pathlib
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -65,7 +66,153 @@ def test_render_interrupted_in_the_parent_alone(gl, tmp_path, signum):
     deadline = time.monotonic() + 10     # the encoder (ffmpeg, a process of its own) may still be closing
     while [p for p in tmp_path.iterdir() if p.name.startswith(".")] and time.monotonic() < deadline:
         time.sleep(0.05)
-    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]   # nor beside it
+    left = [p.name for p in tmp_path.iterdir() if p.name.startswith(".")]
+    assert not left, left                                      # nor beside it
+
+
+@pytest.fixture
+def busy_machine():
+    """Two busy-loop processes for the length of a test: the machine's cores are taken, as under load."""
+    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    yield
+    for p in procs:
+        p.kill()
+        p.wait()
+
+
+def _finalized_mcap(path) -> dict | None:
+    """The ``pamtwin.status`` record of a finalized MCAP file (summary and footer there), else None."""
+    from mcap.reader import make_reader
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        if reader.get_summary() is None:
+            return None
+        return next((dict(m.metadata) for m in reader.iter_metadata() if m.name == "pamtwin.status"), None)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.parametrize("where,when,existing", [("child", "loop", False), ("child", "log made", False),
+                                                 ("child", "log made", True), ("in process", "log made", False)])
+def test_render_interrupted_under_load_reports_the_logs_real_state(gl, tmp_path, busy_machine, where, when,
+                                                                     existing):
+    """On a busy machine, a SIGINT as soon as the log file appears (the job may still be setting up) or once it
+    is in the loop: the log is finalized (read back, not assumed), and the one line says what is there."""
+    out, log = tmp_path / "v.mp4", tmp_path / "run.mcap"
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    env["PAMTWIN_RENDER_BACKENDS"] = gl
+    if where == "in process":
+        env["MUJOCO_GL"] = gl
+    before = None
+    if existing:                      # a log of an earlier run at that path: not to be taken for this one's
+        _write(log, 10).close()
+        before = log.stat().st_mtime_ns, log.stat().st_ino
+    proc = subprocess.Popen([sys.executable, "-m", "pamtwin", "render", "open-loop-chirp", "--duration", "60",
+                             "--size", "320x240", "-o", str(out), "--log", str(log), "--no-progress"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            start_new_session=True)
+    try:
+        deadline = time.monotonic() + 240
+
+        def started() -> bool:     # the run's log exists: a new one in place, or beside an existing one
+            made = list(tmp_path.glob(".run.mcap.*.part")) if existing else [log]
+            try:
+                return bool(made) and made[0].exists() and (when != "loop" or made[0].stat().st_size > 64 * 1024)
+            except FileNotFoundError:
+                return False
+        while not started():
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "the render never started its run"
+            time.sleep(0.01)
+        os.kill(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "render interrupted by signal 2" in lines[0], err
+    line = lines[0]
+    assert f"{out} was not written" in line and not out.exists()
+    if existing and (log.stat().st_mtime_ns, log.stat().st_ino) == before:
+        assert f"no log was written ({log} is as it was)" in line, line   # the old log is not this run's
+        return
+    assert log.exists(), line
+    status = _finalized_mcap(log)
+    assert status is not None and status["status"] == "interrupted", (line, status)   # finalized, under load too
+    n = int(status["samples"])
+    if n:
+        r = read_log(log)
+        assert not r.recovered and r.status == "interrupted" and len(r) == n
+        assert f"the log {log} was finalized (status interrupted, {n} samples)" in line, line
+    else:                             # interrupted before its first sample: finalized, but holds none
+        assert f"the log {log} was finalized and holds no sample" in line, line
+
+
+_SLOW_CHILD = """
+import json, signal, sys, time
+def stop(signum, frame):
+    time.sleep(2.5)                            # a finalization that takes a while (a busy machine)
+    open(sys.argv[-1], "w").write(json.dumps({"kind": "interrupted", "error": "finalized after 2.5 s"}))
+    sys.exit(130)
+signal.signal(signal.SIGINT, stop)
+time.sleep(60)
+"""
+
+
+def test_the_render_parent_gives_its_child_the_whole_grace_period(monkeypatch):
+    """The parent passes an interrupt on and waits up to CHILD_GRACE_S for the child to finalize; it killed
+    the child after about 1 s instead (the wait under way kept its own timeout), which a loaded machine hit."""
+    from pamtwin.render import backend
+    real = subprocess.Popen
+
+    def slow_child(cmd, **kw):                 # the render child, replaced by one slow to finalize
+        return real([sys.executable, "-c", _SLOW_CHILD, cmd[-1]], **kw)
+    monkeypatch.setattr(backend.subprocess, "Popen", slow_child)
+    timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    t0 = time.monotonic()
+    try:
+        report, signum = backend.run_child("{}", "egl")
+    finally:
+        timer.cancel()
+    assert signum == signal.SIGINT
+    assert report == {"kind": "interrupted", "error": "finalized after 2.5 s"}, report
+    assert 2.5 < time.monotonic() - t0 < backend.CHILD_GRACE_S
+
+
+_SIGNAL_WHILE = """
+import os, signal, sys
+import pamtwin.log.writer as writer
+import pamtwin.render.jobs as jobs
+where = sys.argv.pop(1)
+cls = writer.RunStream if where == "log being made" else jobs.FrameGrabber
+made = cls.__init__
+def init(self, *a, **k):
+    os.kill(os.getpid(), signal.SIGINT)          # the interrupt lands here, once
+    cls.__init__ = made
+    made(self, *a, **k)
+cls.__init__ = init
+from pamtwin.cli.main import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.parametrize("where", ["log being made", "before the loop"])
+def test_render_interrupted_while_it_sets_up_its_log(gl, tmp_path, where):
+    """A SIGINT while the log is being made, or just after (before the loop): the log is finished anyway,
+    and the line says what it holds; before, the interrupt left a half-made file the line called finalized."""
+    out, log = tmp_path / "v.mp4", tmp_path / "run.mcap"
+    env = dict(os.environ, MUJOCO_GL=gl, PAMTWIN_RENDER_BACKENDS=gl)
+    proc = subprocess.run([sys.executable, "-c", _SIGNAL_WHILE, where, "render", "open-loop-chirp", "--duration", "2",
+                           "--size", "64x48", "-o", str(out), "--log", str(log), "--no-progress"],
+                          capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 130, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("pamtwin: render interrupted by signal 2"), proc.stderr
+    status = _finalized_mcap(log)
+    assert status is not None and (status["status"], status["samples"]) == ("interrupted", "0"), status
+    assert f"{out} was not written; the log {log} was finalized and holds no sample" in lines[0], lines[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap"]
 
 
 def _write(path, n, status="complete"):

@@ -15,7 +15,7 @@ import argparse
 import json
 
 from pamtwin.cli.params_option import add_params_options, params_file
-from pamtwin.cli.signals import interruptible
+from pamtwin.cli.signals import UNKNOWN, file_outcome, interruptible, log_outcome, snapshot
 
 _EPILOG = """\
 frames: nominal times start + k/fps below end (D*fps frames for D seconds); a scenario frame shows the state at
@@ -25,8 +25,17 @@ child process; PAMTWIN_RENDER_BACKENDS=osmesa,egl changes the order.
 """
 
 
-@interruptible("render", lambda a: f"{a.output} was not written")
+def _left_behind(args) -> str:
+    """What an interrupted render left: the video (compared with what was there before) and the log, read back."""
+    said = file_outcome(args.output, getattr(args, "out_before", UNKNOWN))
+    if args.log:
+        said += "; " + log_outcome(args.log, getattr(args, "log_before", UNKNOWN))
+    return said
+
+
+@interruptible("render", _left_behind)
 def _cmd_render(args) -> int:
+    args.out_before, args.log_before = snapshot(args.output), snapshot(args.log)
     from pamtwin.cli.delta import cmd_render_delta, is_delta
     if args.compare is None and is_delta(args.source):
         return cmd_render_delta(args)

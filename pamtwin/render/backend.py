@@ -15,6 +15,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import time
 
 import mujoco
 
@@ -128,12 +129,12 @@ def run_child(job_json: str, backend: str) -> tuple[dict, int]:
     os.close(fd)
     caught: list[int] = []
     proc: subprocess.Popen | None = None
-    forwarded = False
+    forwarded_at: float | None = None   # time.monotonic() when the child was told
 
     def forward() -> None:
-        nonlocal forwarded
-        if caught and proc is not None and not forwarded and proc.poll() is None:
-            forwarded = True
+        nonlocal forwarded_at
+        if caught and proc is not None and forwarded_at is None and proc.poll() is None:
+            forwarded_at = time.monotonic()
             proc.send_signal(caught[0])
 
     def handler(signum, frame):
@@ -154,10 +155,12 @@ def run_child(job_json: str, backend: str) -> tuple[dict, int]:
         forward()                       # a signal that came while the child was starting
         while proc.poll() is None:
             try:
-                proc.wait(timeout=CHILD_GRACE_S if forwarded else 1.0)
+                # short waits, each against the grace period from the moment the child was told: a signal
+                # handled during a wait must not cut that wait's own timeout to the child's deadline
+                proc.wait(timeout=1.0)
             except subprocess.TimeoutExpired:
-                if forwarded:           # the child did not finalize in time
-                    proc.kill()
+                if forwarded_at is not None and time.monotonic() - forwarded_at > CHILD_GRACE_S:
+                    proc.kill()         # the child did not finalize in time
         try:
             report = json.loads(pathlib.Path(res_path).read_text() or "{}")
         except ValueError:

@@ -29,7 +29,8 @@ from pamtwin.render import backend
 from pamtwin.render.backend import GLUnavailable, RenderError
 from pamtwin.render.video import STILL_SUFFIXES, VIDEO_SUFFIXES, FrameOutput, check_encoder
 from pamtwin.render.view import COMPARE_GHOST_RGBA, GREY, ORANGE, WHITE, ArmView, values_line
-from pamtwin.run.loop import LogSink, Sink, catch_signals, prepare, run_loop, scenario_params, steps_of
+from pamtwin.run.loop import (LogSink, Sink, catch_signals, exit_status, loop_steps, prepare, scenario_params,
+                              steps_of)
 from pamtwin.run.scenario import load_scenario, resolved
 from pamtwin.twin.core import DEFAULT_MODEL, Twin
 
@@ -194,8 +195,9 @@ def _run_child(job: RenderJob, gl: str) -> RenderResult:
         job = dataclasses.replace(job, progress=sys.stderr.isatty())
     out, signum = backend.run_child(job.to_json(), gl)
     if signum:   # this process was interrupted: the child was told, and has stopped
-        what = f"; the log {job.log_out} was finalized" if job.log_out and pathlib.Path(job.log_out).exists() else ""
-        raise KeyboardInterrupt(f"interrupted by signal {signum} ({signal.Signals(signum).name}){what}")
+        # what the child left (the log finalized or not, none at all) is for the caller to read back
+        # (pamtwin.cli.signals.log_outcome), not to be assumed here
+        raise KeyboardInterrupt(f"interrupted by signal {signum} ({signal.Signals(signum).name})")
     if "result" in out:
         return RenderResult(**out["result"])
     kind, msg = out.get("kind", "error"), out.get("error", f"render child (MUJOCO_GL={gl}) failed without a report")
@@ -310,10 +312,33 @@ class FrameGrabber:
             self.busy_s += time.perf_counter() - t_draw
 
     def close(self, status: str, reason: str, t_end_s: float) -> None:
-        self.encode_s = self.frames.close(status == "complete")
+        self.encode_s = _close_frames(self.frames, status == "complete")
+
+
+def _close_frames(frames: FrameOutput, ok: bool) -> float:
+    """``frames.close(ok)``; a video dropped before its first frame (an early interrupt) without the encoder's
+    warning on stderr ("No frames have been written"): it is not written, and the command's one line says so."""
+    if ok or frames.n:
+        return frames.close(ok)
+    import logging
+    quiet = logging.getLogger("imageio_ffmpeg")
+    level = quiet.level
+    quiet.setLevel(logging.ERROR)
+    try:
+        return frames.close(ok)
+    finally:
+        quiet.setLevel(level)
 
 
 def _render_scenario(job: RenderJob, gl: str) -> RenderResult:
+    # Signals are caught from the start: one that comes while the job is set up (a busy machine makes
+    # that last) is only recorded, and stops the job before the log is made, or, once the log exists,
+    # between two control periods with the log finalized; never halfway through the log's creation.
+    with catch_signals() as caught:
+        return _render_scenario_caught(job, gl, caught)
+
+
+def _render_scenario_caught(job: RenderJob, gl: str, caught) -> RenderResult:
     wall0 = time.perf_counter()
     sc = load_scenario(job.source, job.sets, duration_s=job.duration)
     p = scenario_params(sc, job.params)
@@ -333,19 +358,26 @@ def _render_scenario(job: RenderJob, gl: str) -> RenderResult:
         view = ArmView(twin.model, job.width, job.height, job.camera, atm, p.valve.supply_pa - atm,
                        caption_lines=2 if job.caption else 0, widest_caption=widest)
         driver = prepare(sc, twin, p)
+        caught.check()               # a signal during the set-up: stop before any output exists
         frames = FrameOutput(job.out, job.width, job.height, job.fps, still=job.frame is not None)
+        sinks: list[Sink] = []
         try:
-            sinks: list[Sink] = [LogSink(job.log_out, resolved(sc), p.to_dict())] if job.log_out else []
-        except BaseException:
-            frames.close(False)
+            caught.check()
+            if job.log_out:
+                sinks.append(LogSink(job.log_out, resolved(sc), p.to_dict()))
+            bar = Progress(len(times), f"render {sc.name}", enabled=job.progress)
+            grab = FrameGrabber(twin, view, frames, take, f"{sc.name}  (twin, {sc.kind})", atm,
+                                sc.kind == "closed-loop", bar)
+        except BaseException as exc:
+            _close_frames(frames, False)
+            for s in sinks:          # the log, if it was made: finalized with why it stopped
+                s.close(*exit_status(exc), 0.0)
             raise
-        bar = Progress(len(times), f"render {sc.name}", enabled=job.progress)
-        grab = FrameGrabber(twin, view, frames, take, f"{sc.name}  (twin, {sc.kind})", atm,
-                            sc.kind == "closed-loop", bar)
         sinks.append(grab)
         t_loop = time.perf_counter()
-        with bar:
-            run_loop(twin, driver, n_run, sinks)
+        with bar:                    # the one loop, under the signals caught above (run_loop's own catch)
+            for _ in loop_steps(twin, driver, n_run, sinks, caught=caught):
+                pass
         sim_s = time.perf_counter() - t_loop - grab.busy_s
     finally:
         if view is not None:
@@ -443,7 +475,7 @@ def _render_logs(job: RenderJob, path_a: str, path_b: str | None, gl: str) -> Re
                 bar.update(i + 1, f"{i + 1}/{len(times)} frames")
         ok = True
     finally:
-        enc_s = sink.close(ok) if sink is not None else 0.0
+        enc_s = _close_frames(sink, ok) if sink is not None else 0.0
         if view is not None:
             view.close()
         twin.close()
