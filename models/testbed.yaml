@@ -33,6 +33,15 @@ muscle:
   friction_n_per_pa: {value: 7.073e-06, unit: N/Pa, range: [0.0, 1.35e-04], source: "pressure-proportional dry friction (Tondu & Lopez 2000); gap for MAS-20: bounded at 5 % of the force per Pa at 0 % contraction (2.7e-3 N/Pa, ref. F1); calibrated within the range by pamtwin calibrate (docs/experiments.md)"}
   friction_stiffness_n_m: {value: 2.0e+05, unit: N/m, range: [2.0e+04, 1.0e+06], source: "Dahl slope after reversal: gap; bounded between the muscle's own axial stiffness (19 kN/m at 4 bar, ref. F1/D) and 50x it"}
   damping_n_s_m: {value: 1145.9, unit: N s/m, range: [0.0, 3000.0], source: "viscous braid damping: Reynolds et al. 2003 give 300-2900 N s/m for another muscle (ref. F4/Q1, low confidence); bounded by it; calibrated within the range by pamtwin calibrate (docs/experiments.md)"}
+  force_law: map
+  map_pressure_coeffs:
+    value: [-0.256145426804, 1.88829114814, -4.64194418415, 3.83274634592]
+    unit: "N/Pa, s in m"
+    source: "the twin's force law (p - p0) G(s) + H(s): measured DMSP-20-300 static force map, Martens & Boblan, Actuators 2017, 6(4), 33, Table A1 (CC BY 4.0), read as contraction 1 - s/0.45 m for the MAS-20-450N (the same 20 mm muscle); censored least squares, RMS 12.6 N on the 60 non-zero points (tools/force_map_fit.py). The controller keeps eq. (6), force_coeffs"
+  map_offset_coeffs:
+    value: [12783.0495437, -67009.4060328, 85469.0097133]
+    unit: "N, s in m"
+    source: "the same fit: the force the muscle lacks before it pulls at a contraction (the map's zeros)"
 
 valve:
   model: iso6358
@@ -77,7 +86,7 @@ line:
 arm:
   pulley_radius_m: {value: 0.06, unit: m, source: "chosen: +/-40 deg keeps both muscles within 0-25 % contraction"}
   length_at_zero_m: {value: 0.405, unit: m, source: "chosen: 10 % pre-contraction at angle 0"}
-  pulley_mass_kg: {value: 1.2215, unit: kg, source: "aluminium (2700 kg/m^3) disc R 60 mm x 40 mm wide (two cable grooves 30 mm apart): pi R^2 w rho; geometry, not a knob"}
+  pulley_mass_kg: {value: 1.2215, unit: kg, range: [1.2215, 5.33], source: "the paper gives neither the pulley's size nor its material: the drawn disc R 60 mm, 40 to 60 mm wide (two cable grooves 30 mm apart), pi R^2 w rho, spans 1.22 kg (aluminium, 2700 kg/m^3, 40 mm) to 5.33 kg (steel, 7850 kg/m^3, 60 mm); an uncertain parameter of the calibration within that range"}
   arm_mass_kg: {value: 0.756, unit: kg, source: "aluminium bar 350 x 40 x 20 mm (2700 kg/m^3), the link of Fig. 1"}
   arm_length_m: {value: 0.35, unit: m, source: "estimate from Fig. 1"}
   arm_com_m: {value: 0.175, unit: m, source: "uniform link: half its length"}
@@ -109,5 +118,9 @@ sim:
 muscles:
   muscle_1:
     pressure_offset_pa: {value: 0.0, unit: Pa, range: [-15000.0, 15000.0], source: "SPAU-P10R accuracy +/-1.5 % of its 10 bar span (ref. P1, DS): the sensor's offset, unknown in sign"}
+    force_gain: {value: 1.0, unit: "-", range: [0.95, 1.05], source: "muscle-to-muscle spread of the force law: no Festo number (gap); bounded by the map fit's 12.6 N RMS at the operating force (about 3 %), rounded up"}
+    force_length_offset_m: {value: 0.0, unit: m, range: [-0.002, 0.002], source: "length tolerance of the muscle and its fittings against the law: gap; bounded at about 0.5 % of the 450 mm length"}
   muscle_2:
     pressure_offset_pa: {value: 0.0, unit: Pa, range: [-15000.0, 15000.0], source: "as muscle_1's sensor"}
+    force_gain: {value: 1.0, unit: "-", range: [0.95, 1.05], source: "as muscle_1's"}
+    force_length_offset_m: {value: 0.0, unit: m, range: [-0.002, 0.002], source: "as muscle_1's"}

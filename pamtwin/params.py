@@ -38,23 +38,28 @@ class Gas:
     """Air and ambient conditions."""
     atmospheric_pa: float = field("Pa", lo=1e4, hi=2e5)
     temperature_k: float = field("K", lo=200, hi=400)
-    gas_constant_j_kg_k: float = field("J/(kg K)", lo=1, lo_open=True)
+    gas_constant_j_kg_k: float = field("J/(kg K)", lo=1, lo_open=True, hi=1e4)
     gamma: float = field("-", lo=1.0, hi=1.67, doc="polytropic exponent")
 
 
 @dataclasses.dataclass(frozen=True)
 class Muscle:
     """The PAM law: volume eq. (4) and force eq. (6)."""
-    rest_length_m: float = field("m", lo=0, lo_open=True)
-    min_length_m: float = field("m", lo=0, lo_open=True)
+    rest_length_m: float = field("m", lo=0, lo_open=True, hi=5)
+    min_length_m: float = field("m", lo=0, lo_open=True, hi=5)
     volume_coeffs: tuple[float, float, float, float] = field("m^3, s in m")
     force_coeffs: tuple[float, float, float, float, float, float] = field("N/Pa, s in m")
     # braid friction and force hysteresis (pamtwin.physics.friction): 0 = none (the ideal muscle)
-    friction_n: float = field("N", lo=0, default=0.0, zero_is_off=True, doc="Dahl limit at atmospheric pressure, f_0")
-    friction_n_per_pa: float = field("N/Pa", lo=0, default=0.0, zero_is_off=True, doc="Dahl limit's growth with gauge pressure, f_1")
-    friction_stiffness_n_m: float = field("N/m", lo=0, lo_open=True, default=2.0e5,
+    friction_n: float = field("N", lo=0, hi=1e3, default=0.0, zero_is_off=True, doc="Dahl limit at atmospheric pressure, f_0")
+    friction_n_per_pa: float = field("N/Pa", lo=0, hi=1e-2, default=0.0, zero_is_off=True, doc="Dahl limit's growth with gauge pressure, f_1")
+    friction_stiffness_n_m: float = field("N/m", lo=0, lo_open=True, hi=1e8, default=2.0e5,
                                           doc="Dahl slope after a reversal, k_h")
-    damping_n_s_m: float = field("N s/m", lo=0, default=0.0, zero_is_off=True, doc="viscous braid damping c_v on the length rate")
+    damping_n_s_m: float = field("N s/m", lo=0, hi=1e5, default=0.0, zero_is_off=True, doc="viscous braid damping c_v on the length rate")
+    # the twin's own force law (the controller keeps eq. (6), force_coeffs): eq6, or the fit to a measured map
+    force_law: str = field(choices=("eq6", "map"), default="eq6",
+                           doc="the twin's muscle force: eq6 (force_coeffs) or map ((p - p0) G(s) + H(s))")
+    map_pressure_coeffs: tuple[float, ...] = field("N/Pa, s in m", default=(), doc="G(s) of the map law, ascending")
+    map_offset_coeffs: tuple[float, ...] = field("N, s in m", default=(), doc="H(s) of the map law, ascending")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,17 +67,17 @@ class Valve:
     """The proportional valve: ISO 6358 model and the paper's polynomial fit, eq. (5)."""
     model: str = field(choices=("iso6358", "polynomial"))
     supply_pa: float = field("Pa", lo=1.2e5, hi=1.2e6)
-    sonic_conductance_m3_s_pa: float = field("m^3/(s Pa)", lo=0, lo_open=True)
+    sonic_conductance_m3_s_pa: float = field("m^3/(s Pa)", lo=0, lo_open=True, hi=1e-3)
     critical_pressure_ratio: float = field("-", lo=0.0, hi=0.99)
     closed_voltage_v: float = field("V", lo=0, hi=10)
-    max_voltage_v: float = field("V", lo=0, lo_open=True)
+    max_voltage_v: float = field("V", lo=0, lo_open=True, hi=24)
     phi_coeffs: tuple[float, float, float, float, float, float] = field("kg/s, p in Pa")
     psi_coeffs: tuple[float, float, float, float, float, float] = field("kg/(s V), p in Pa")
     # non-idealities of the real valve (iso6358 model): 0 = off (the ideal valve)
     spool_bandwidth_hz: float = field("Hz", lo=0, hi=1000, default=0.0, zero_is_off=True,
                                       doc="-3 dB corner of the spool's 2nd-order lag; 0 = the spool follows at once")
     spool_damping_ratio: float = field("-", lo=0.1, hi=2.0, default=0.7071, doc="of the spool's 2nd-order lag")
-    leak_conductance_m3_s_pa: float = field("m^3/(s Pa)", lo=0, default=0.0, zero_is_off=True,
+    leak_conductance_m3_s_pa: float = field("m^3/(s Pa)", lo=0, hi=1e-6, default=0.0, zero_is_off=True,
                                             doc="ISO 6358 C of each metering edge's leak (centre leakage)")
     hysteresis_v: float = field("V", lo=0, hi=1, default=0.0, zero_is_off=True, doc="width of the spool's play against its set-point")
     opening_curve_v: tuple[float, ...] = field("V", default=(), doc="set-points of the measured flow curve (empty: linear opening)")
@@ -94,15 +99,15 @@ class Line:
     pressure_sensor: str = field(choices=("muscle", "valve"))
     tube_length_m: float = field("m", lo=0, hi=100)
     tube_inner_diameter_m: float = field("m", lo=0, lo_open=True, hi=0.05)
-    sound_speed_m_s: float = field("m/s", lo=1, lo_open=True)
-    air_viscosity_pa_s: float = field("Pa s", lo=0, lo_open=True)
+    sound_speed_m_s: float = field("m/s", lo=1, lo_open=True, hi=2000)
+    air_viscosity_pa_s: float = field("Pa s", lo=0, lo_open=True, hi=1e-3)
 
 
 @dataclasses.dataclass(frozen=True)
 class Tendon:
     """The muscle's attachment and cable in series with it (pamtwin.physics.tendon); stiffness 0 = rigid."""
-    stiffness_n_m: float = field("N/m", lo=0, default=0.0, zero_is_off=True, doc="0 = rigid (the ideal attachment)")
-    damping_n_s_m: float = field("N s/m", lo=0, default=0.0, zero_is_off=True)
+    stiffness_n_m: float = field("N/m", lo=0, hi=1e9, default=0.0, zero_is_off=True, doc="0 = rigid (the ideal attachment)")
+    damping_n_s_m: float = field("N s/m", lo=0, hi=1e5, default=0.0, zero_is_off=True)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -115,24 +120,24 @@ class Sensors:
 class Arm:
     """Mechanics: pulley, arm link, payload and joint friction."""
     pulley_radius_m: float = field("m", lo=0, lo_open=True, hi=0.5)
-    length_at_zero_m: float = field("m", lo=0, lo_open=True)
-    pulley_mass_kg: float = field("kg", lo=0, lo_open=True)
-    arm_mass_kg: float = field("kg", lo=0, lo_open=True)
-    arm_length_m: float = field("m", lo=0, lo_open=True)
-    arm_com_m: float = field("m", lo=0)
-    arm_inertia_kg_m2: float = field("kg m^2", lo=0, lo_open=True, doc="about the hinge")
+    length_at_zero_m: float = field("m", lo=0, lo_open=True, hi=5)
+    pulley_mass_kg: float = field("kg", lo=0, lo_open=True, hi=100)
+    arm_mass_kg: float = field("kg", lo=0, lo_open=True, hi=100)
+    arm_length_m: float = field("m", lo=0, lo_open=True, hi=5)
+    arm_com_m: float = field("m", lo=0, hi=5)
+    arm_inertia_kg_m2: float = field("kg m^2", lo=0, lo_open=True, hi=100, doc="about the hinge")
     payload_kg: float = field("kg", lo=0, hi=50)
-    payload_distance_m: float = field("m", lo=0, lo_open=True)
-    viscous_friction_nm_s_rad: float = field("N m s/rad", lo=0)
-    coulomb_friction_nm: float = field("N m", lo=0)
+    payload_distance_m: float = field("m", lo=0, lo_open=True, hi=5)
+    viscous_friction_nm_s_rad: float = field("N m s/rad", lo=0, hi=100)
+    coulomb_friction_nm: float = field("N m", lo=0, hi=100)
     angle_limit_rad: float = field("rad", lo=0, lo_open=True, hi=1.5)
-    gravity_m_s2: float = field("m/s^2", lo=0)
+    gravity_m_s2: float = field("m/s^2", lo=0, hi=30, doc="9.81 on Earth; up to 30 (Jupiter 24.8)")
     friction_model: str = field(choices=("engine", "lugre"), default="engine",
                                 doc="engine: MuJoCo's joint damping and frictionloss; lugre: pamtwin.physics.friction")
-    stiction_nm: float = field("N m", lo=0, default=0.0, doc="lugre: breakaway torque (>= coulomb_friction_nm)")
-    stribeck_velocity_rad_s: float = field("rad/s", lo=0, lo_open=True, default=0.01, doc="lugre: v_s")
-    bristle_stiffness_nm_rad: float = field("N m/rad", lo=0, lo_open=True, default=100.0, doc="lugre: sigma0")
-    bristle_damping_nm_s_rad: float = field("N m s/rad", lo=0, default=0.0, doc="lugre: sigma1")
+    stiction_nm: float = field("N m", lo=0, hi=100, default=0.0, doc="lugre: breakaway torque (>= coulomb_friction_nm)")
+    stribeck_velocity_rad_s: float = field("rad/s", lo=0, lo_open=True, hi=100, default=0.01, doc="lugre: v_s")
+    bristle_stiffness_nm_rad: float = field("N m/rad", lo=0, lo_open=True, hi=1e6, default=100.0, doc="lugre: sigma0")
+    bristle_damping_nm_s_rad: float = field("N m s/rad", lo=0, hi=1e3, default=0.0, doc="lugre: sigma1")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -146,9 +151,12 @@ class Sim:
 @dataclasses.dataclass(frozen=True)
 class MuscleEntry:
     """Per-actuator settings; every PAM actuator of the model needs one (may be empty)."""
-    length_offset_m: float = field("m", default=0.0, doc="muscle length = actuator length - offset")
+    length_offset_m: float = field("m", lo=-1, hi=1, default=0.0, doc="muscle length = actuator length - offset")
     tube_length_m: float | None = field("m", lo=0, hi=100, default=None, doc="overrides line.tube_length_m")
     pressure_offset_pa: float = field("Pa", lo=-1e5, hi=1e5, default=0.0, doc="added to its pressure sensor's reading")
+    force_gain: float = field("-", lo=0.5, hi=1.5, default=1.0, doc="this muscle's force against the law (map law only)")
+    force_length_offset_m: float = field("m", lo=-0.01, hi=0.01, default=0.0,
+                                         doc="this muscle's law sits this much longer (map law only)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -189,8 +197,22 @@ def _check_opening_curve(v: Valve) -> None:
                              "the valve is closed there (0)")
 
 
+def _check_force_law(p: TestbedParams) -> None:
+    m = p.muscle
+    if m.force_law == "map":
+        if not (1 <= len(m.map_pressure_coeffs) <= 6 and 1 <= len(m.map_offset_coeffs) <= 3):
+            raise ParameterError(f"muscle.map_pressure_coeffs / map_offset_coeffs: {len(m.map_pressure_coeffs)} and "
+                                 f"{len(m.map_offset_coeffs)} values; the map law needs 1 to 6 and 1 to 3")
+    else:
+        for name, e in p.muscles.items():
+            if e.force_gain != 1.0 or e.force_length_offset_m != 0.0:
+                raise ParameterError(f"muscles.{name}.force_gain / force_length_offset_m: only with "
+                                     "muscle.force_law = map (eq. (6) is the controller's own law)")
+
+
 def _check_consistency(p: TestbedParams) -> None:
     _check_opening_curve(p.valve)
+    _check_force_law(p)
     m, a = p.muscle, p.arm
     if m.min_length_m >= m.rest_length_m:
         raise ParameterError(f"muscle.min_length_m = {m.min_length_m}: must be < muscle.rest_length_m = {m.rest_length_m}")

@@ -7,6 +7,7 @@ the spool, sensor, Dahl, tendon and LuGre laws from their stated equations)
 and integrates it with LSODA (scipy), the valve commands held over each control period.
 """
 import math
+import pathlib
 
 import numpy as np
 import pytest
@@ -144,7 +145,7 @@ def test_elastic_attachment_carries_the_muscle_force_at_rest():
     for k in range(2):
         path = float(tw.data.actuator_length[ph.ids[k]] - ph.offset[k])
         s = tw.lengths_m()[k]
-        f = (4e5 - p0) * polyval_asc(PB.muscle.force_coeffs, s)
+        f = muscle.map_force_n(4e5, s, p0, PB.muscle.map_pressure_coeffs, PB.muscle.map_offset_coeffs)
         assert PB.tendon.stiffness_n_m * (path - s) == pytest.approx(f, rel=1e-9)
         assert tw.forces_n()[k] == pytest.approx(f, rel=1e-9)
 
@@ -173,7 +174,8 @@ def _independent(p, u_rows, x0, dt_ctrl):
     atol = np.array([1e-8, 1e-6, 1e-9] + [1.0, 1e-6, 1e-4, 1.0, 1e-5, 1e-10] * 2)
     V = lambda s: np.polyval(mu.volume_coeffs[::-1], s)            # noqa: E731
     dV = lambda s: np.polyval(np.polyder(mu.volume_coeffs[::-1]), s)  # noqa: E731
-    G = lambda s: np.polyval(mu.force_coeffs[::-1], s)              # noqa: E731
+    G = lambda s: np.polyval(mu.map_pressure_coeffs[::-1], s)       # noqa: E731  the map law's G and H
+    H = lambda s: np.polyval(mu.map_offset_coeffs[::-1], s)         # noqa: E731
 
     def iso(pu, pd, k):             # ISO 6358 with the laminar end at r = 0.999
         r = pd / pu
@@ -199,7 +201,7 @@ def _independent(p, u_rows, x0, dt_ctrl):
         for i, sgn in ((0, -1.0), (1, 1.0)):
             pm, xs, vs, y, fh, s = x[3 + 6 * i:9 + 6 * i]
             L, Ld = L0 + sgn * R * al, sgn * R * w
-            f6 = max(0.0, (pm - p0) * G(s))
+            f6 = max(0.0, (pm - p0) * G(s) + H(s))
             fm = f6 + fh
             sd = (td.stiffness_n_m * (L - s) + td.damping_n_s_m * Ld - fm) / (mu.damping_n_s_m + td.damping_n_s_m)
             tension = td.stiffness_n_m * (L - s) + td.damping_n_s_m * (Ld - sd)
@@ -284,7 +286,7 @@ def test_bench_kernels_are_the_laws():
         act[lay.length] = s
         rate = rng.uniform(-0.3, 0.3)
         pk, sk, sdot, t, fm = ph.muscle_state(act, path, rate, 0)
-        f6 = max(0.0, (p - g.atmospheric_pa) * polyval_asc(mu.force_coeffs, s))
+        f6 = max(0.0, muscle.map_force_n(p, s, g.atmospheric_pa, mu.map_pressure_coeffs, mu.map_offset_coeffs))
         sd = tendon.muscle_length_rate(path - s, rate, f6 + act[lay.braid], td.stiffness_n_m, td.damping_n_s_m,
                                        mu.damping_n_s_m)
         assert pk == pytest.approx(p, rel=1e-12) and sk == s
@@ -338,8 +340,9 @@ def test_bench_callback_rates_are_the_laws_at_random_states():
                 p, PB.gas.atmospheric_pa, mu.friction_n, mu.friction_n_per_pa))
             assert rate[lay.braid] == pytest.approx(elements.relaxation_rate(act[adr + lay.braid], target, r,
                                                                              PB.sim.physics_dt_s), rel=1e-12, abs=1e-12)
-            f6 = muscle.tension_n(p, s, PB.gas.atmospheric_pa, mu.force_coeffs)
-            km = (p - PB.gas.atmospheric_pa) * muscle.force_gain_slope_m(s, mu.force_coeffs) if f6 > 0 else 0.0
+            f6 = max(0.0, muscle.map_force_n(p, s, PB.gas.atmospheric_pa, mu.map_pressure_coeffs, mu.map_offset_coeffs))
+            km = muscle.map_stiffness_n_m(p, s, PB.gas.atmospheric_pa, mu.map_pressure_coeffs,
+                                          mu.map_offset_coeffs) if f6 > 0 else 0.0
             assert rate[lay.length] == pytest.approx(tendon.muscle_length_step_rate(
                 d.actuator_length[i] - ph.offset[k] - s, d.actuator_velocity[i], f6 + act[adr + lay.braid], km,
                 PB.tendon.stiffness_n_m, PB.tendon.damping_n_s_m, mu.damping_n_s_m, PB.sim.physics_dt_s),
@@ -422,3 +425,59 @@ def test_valve_opening_follows_the_datasheet_curve():
 def test_opening_curve_is_checked(over, match):
     with pytest.raises(ParameterError, match=match):
         load_params(BENCH, over)
+
+
+def test_shifted_law_is_the_law_moved_and_scaled():
+    """shifted_coeffs(c, d, g)(s) = g c(s - d), checked at random points against numpy's own polynomial."""
+    rng = np.random.default_rng(8)
+    c = tuple(rng.normal(size=4))
+    for d, gain in ((0.002, 1.03), (-0.0015, 0.96), (0.0, 1.0)):
+        sc = muscle.shifted_coeffs(c, d, gain)
+        for s in rng.uniform(0.3, 0.5, 20):
+            assert polyval_asc(sc, s) == pytest.approx(gain * np.polynomial.polynomial.polyval(s - d, c), rel=1e-10)
+
+
+def test_each_muscles_tolerances_reach_the_kernel():
+    """A muscle 3 % stronger and one whose law sits 1 mm longer: each tension is its own law's."""
+    over = {"muscles.muscle_1.force_gain": 1.03, "muscles.muscle_2.force_length_offset_m": 0.001,
+            "tendon.stiffness_n_m": 0.0, "tendon.damping_n_s_m": 0.0, "muscle.damping_n_s_m": 0.0,
+            "muscle.friction_n": 0.0, "muscle.friction_n_per_pa": 0.0}
+    tw = Twin(BENCH, overrides=over)
+    tw.reset(angle_rad=0.05, pressures_pa=[5e5, 4.5e5])
+    p, s, f = tw.readout()
+    mu, p0 = PB.muscle, PB.gas.atmospheric_pa
+    law = lambda k, pk, sk: muscle.map_force_n(pk, sk, p0, mu.map_pressure_coeffs, mu.map_offset_coeffs)  # noqa
+    assert f[0] == pytest.approx(1.03 * law(0, p[0], s[0]), rel=1e-12)
+    assert f[1] == pytest.approx(law(1, p[1], s[1] - 0.001), rel=1e-12)
+    with pytest.raises(ParameterError, match="only with muscle.force_law = map"):
+        load_params(MODELS_DIR / "testbed-ideal.yaml", {"muscles.muscle_1.force_gain": 1.02})
+    with pytest.raises(ParameterError, match="outside its plausible range"):
+        load_params(BENCH, {"muscles.muscle_1.force_gain": 1.2})
+
+
+DMSP = MODELS_DIR.parent.parent / "shared" / "data" / "martens2017-festo-dmsp-forcemap"
+if not DMSP.is_dir():
+    DMSP = pathlib.Path(__file__).resolve().parents[2] / "shared" / "data" / "martens2017-festo-dmsp-forcemap"
+
+
+@pytest.mark.skipif(not DMSP.is_dir(), reason="the public DMSP-20 force map (../shared/data) is not on this machine")
+def test_bench_force_law_is_the_fit_to_the_measured_map():
+    """testbed.yaml's map law is a fresh censored fit of the DMSP-20 map (tools/force_map_fit.py), and it meets
+    the map: 12.6 N RMS on the measured forces, at most 2 of the 66 zeros predicted above 10 N."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("force_map_fit", pathlib.Path(__file__).resolve().parents[1]
+                                                  / "tools" / "force_map_fit.py")
+    fmf = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fmf)
+    kappa, p, F = fmf.load(DMSP)
+    g, h = fmf.in_length(fmf.fit(kappa, p, F))
+    np.testing.assert_allclose(g, PB.muscle.map_pressure_coeffs, rtol=1e-9)
+    np.testing.assert_allclose(h, PB.muscle.map_offset_coeffs, rtol=1e-9)
+    s = PB.muscle.rest_length_m * (1.0 - kappa)
+    model = muscle.map_force_n(p + PB.gas.atmospheric_pa, s, PB.gas.atmospheric_pa, g, h)
+    nz = F > 0
+    assert np.sqrt(np.mean((model[nz] - F[nz]) ** 2)) < 13.0
+    assert np.sum(model[~nz] > 10.0) <= 2
+    # eq. (6), the controller's law, is the coarser fit of the same map (its source: rms 85 N)
+    eq6 = muscle.force_n(p + PB.gas.atmospheric_pa, s, PB.gas.atmospheric_pa, PB.muscle.force_coeffs)
+    assert np.sqrt(np.mean((eq6[nz] - F[nz]) ** 2)) > 3 * np.sqrt(np.mean((model[nz] - F[nz]) ** 2))

@@ -72,13 +72,13 @@ def test_calibration_edits_keep_units_sources_and_ranges(tmp_path):
     claims.write_params(out, path, "# test\n")
     assert load_params(path).muscle.damping_n_s_m == 0.5 * (lo + hi)
     with pytest.raises(ParameterError, match="states no plausible range"):
-        claims.bounds_of(raw, "arm.pulley_mass_kg")       # geometry is not calibrated
+        claims.bounds_of(raw, "arm.pulley_radius_m")      # stated geometry is not calibrated
     with pytest.raises(ParameterError, match="outside its plausible range"):
         load_params(path, {"muscle.damping_n_s_m": hi * 2})
 
 
 def test_calibrate_refuses_bad_requests_in_one_line(cli, tmp_path):
-    for args, needle in ((["--fit", "arm.pulley_mass_kg"], "states no plausible range"),
+    for args, needle in ((["--fit", "arm.pulley_radius_m"], "states no plausible range"),
                          (["--fit", "muscle.nope"], "no such entry"),
                          (["--max-evals", "0"], "--max-evals = 0"),
                          (["--profile", "ideal", "--fit", "muscle.damping_n_s_m"], "no such entry")):

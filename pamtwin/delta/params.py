@@ -44,11 +44,11 @@ class Geometry:
 
 @dataclasses.dataclass(frozen=True)
 class Masses:
-    upper_arm_kg: float = field("kg", lo=0, lo_open=True, doc="uniform rod, motor axis to elbow")
-    elbow_kg: float = field("kg", lo=0, doc="upper bar of the parallelogram, a point at the elbow")
-    forearm_rod_kg: float = field("kg", lo=0, lo_open=True, doc="each of the six rods, uniform")
-    plate_kg: float = field("kg", lo=0, lo_open=True, doc="travelling plate")
-    pulley_kg: float = field("kg", lo=0, lo_open=True, doc="each axis's pulley, solid disc")
+    upper_arm_kg: float = field("kg", lo=0, lo_open=True, hi=100, doc="uniform rod, motor axis to elbow")
+    elbow_kg: float = field("kg", lo=0, hi=100, doc="upper bar of the parallelogram, a point at the elbow")
+    forearm_rod_kg: float = field("kg", lo=0, lo_open=True, hi=100, doc="each of the six rods, uniform")
+    plate_kg: float = field("kg", lo=0, lo_open=True, hi=100, doc="travelling plate")
+    pulley_kg: float = field("kg", lo=0, lo_open=True, hi=100, doc="each axis's pulley, solid disc")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,8 +57,8 @@ class Axis:
     pulley_radius_m: float = field("m", lo=0, lo_open=True, hi=0.5)
     mid_angle_rad: float = field("rad", lo=-1.5, hi=1.5, doc="joint angle at which both muscles have length_at_zero_m")
     angle_limit_rad: float = field("rad", lo=0, lo_open=True, hi=1.5, doc="stops at mid_angle +/- this")
-    viscous_friction_nm_s_rad: float = field("N m s/rad", lo=0, default=0.0)
-    coulomb_friction_nm: float = field("N m", lo=0, default=0.0)
+    viscous_friction_nm_s_rad: float = field("N m s/rad", lo=0, hi=100, default=0.0)
+    coulomb_friction_nm: float = field("N m", lo=0, hi=100, default=0.0)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -6,6 +6,8 @@ joined to it (m^3).
 """
 from __future__ import annotations
 
+import math
+
 from typing import Sequence
 
 import numpy as np
@@ -36,6 +38,34 @@ def force_gain_slope_m(s_m, force_coeffs: Sequence[float]):
 def force_n(p_pa, s_m, atmospheric_pa: float, force_coeffs: Sequence[float]):
     """Muscle force of eq. (6), ``F = (p - p0) g(s)``, N, as the fitted law gives it (any sign)."""
     return (p_pa - atmospheric_pa) * force_gain_m2(s_m, force_coeffs)
+
+
+def shifted_coeffs(coeffs: Sequence[float], offset_m: float, gain: float = 1.0) -> tuple[float, ...]:
+    """Ascending coefficients of ``gain * c(s - offset_m)`` (a muscle whose law sits ``offset_m`` longer)."""
+    out = [0.0] * len(coeffs)
+    for i, c in enumerate(coeffs):          # c (s - d)^i = c sum_j binom(i, j) s^j (-d)^(i - j)
+        for j in range(i + 1):
+            out[j] += c * math.comb(i, j) * (-offset_m) ** (i - j)
+    return tuple(gain * x for x in out)
+
+
+def map_force_n(p_pa, s_m, atmospheric_pa: float, pressure_coeffs: Sequence[float], offset_coeffs: Sequence[float]):
+    """The bench twin's muscle force, fitted to a measured force map: ``(p - p0) G(s) + H(s)``, N (any sign).
+
+    Richer than eq. (6): ``H`` gives the pressure a muscle needs before it
+    pulls at all at a contraction (the map's zeros), and ``G`` its own
+    stiffness; ``tools/force_map_fit.py`` fits both to the DMSP-20 map of
+    Martens & Boblan (2017).  A muscle's tolerances enter through
+    :func:`shifted_coeffs` (a force gain and a length offset).
+    """
+    return (p_pa - atmospheric_pa) * polyval_asc(pressure_coeffs, s_m) + polyval_asc(offset_coeffs, s_m)
+
+
+def map_stiffness_n_m(p_pa, s_m, atmospheric_pa: float, pressure_coeffs: Sequence[float],
+                      offset_coeffs: Sequence[float]):
+    """``dF/ds`` of :func:`map_force_n`, N/m."""
+    return ((p_pa - atmospheric_pa) * polyval_asc(polyder_asc(pressure_coeffs), s_m)
+            + polyval_asc(polyder_asc(offset_coeffs), s_m))
 
 
 def tension_n(p_pa, s_m, atmospheric_pa: float, force_coeffs: Sequence[float]):

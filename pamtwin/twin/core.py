@@ -233,7 +233,7 @@ class Twin:
             from scipy.optimize import brentq
 
             def balance(x):
-                f6 = (p - ph.p0) * ph.force_gain(x)
+                f6 = ph.muscle_force(p, x, k)
                 return ph.kt * (path - x) - (f6 if f6 > 0.0 else 0.0)
             lo = path - 0.05
             s = brentq(balance, lo, path, xtol=1e-15) if balance(lo) > 0.0 > balance(path) else path

@@ -77,6 +77,10 @@ class StateLayout(NamedTuple):
     size: int
 
 
+def _padded(coeffs, n: int) -> tuple[float, ...]:
+    return tuple(float(c) for c in coeffs) + (0.0,) * (n - len(coeffs))
+
+
 def nonideal_flags(params: TestbedParams) -> tuple[bool, bool, bool, bool]:
     """Which per-muscle states the parameters switch on: (spool, sensor lag, braid friction, elastic attachment)."""
     return (params.valve.model == "iso6358" and params.valve.spool_bandwidth_hz > 0,
@@ -115,6 +119,18 @@ class PamPhysics:
         self.rt = g.gas_constant_j_kg_k * g.temperature_k
         self.vc = tuple(mu.volume_coeffs)
         self.fc = tuple(mu.force_coeffs)
+        # each muscle's own force law, (p - p0) G_k(s) + H_k(s) (physics.muscle.map_force_n with its
+        # tolerances; eq. (6) is G_k = force_coeffs, H_k = 0), padded to a quintic and a quadratic
+        entries = [params.muscles[n] for n in self.names]
+        self.own_law = mu.force_law == "map"
+        if self.own_law:
+            self.fck = tuple(_padded(muscle.shifted_coeffs(mu.map_pressure_coeffs, e.force_length_offset_m,
+                                                           e.force_gain), 6) for e in entries)
+            self.hck = tuple(_padded(muscle.shifted_coeffs(mu.map_offset_coeffs, e.force_length_offset_m,
+                                                           e.force_gain), 3) for e in entries)
+        else:
+            self.fck = tuple(_padded(self.fc, 6) for _ in entries)
+            self.hck = tuple((0.0, 0.0, 0.0) for _ in entries)
         self.iso = v.model == "iso6358"
         self.b = v.critical_pressure_ratio
         self.u0 = v.closed_voltage_v
@@ -212,7 +228,7 @@ class PamPhysics:
         self._jf_force = 0.0
         self._rates = [[0.0] * n for n in (lay.size for lay in self.layout)]
         self.nonideal = (self.spool or self.leak or self.sensor_lag or self.braid or self.elastic or self.lugre
-                         or self.cv > 0 or self.curve)
+                         or self.cv > 0 or self.curve or self.own_law)
         if self.nonideal and not isinstance(self, BenchPhysics):
             raise ValueError("these parameters switch non-idealities on: build the physics with make_physics")
 
@@ -231,6 +247,19 @@ class PamPhysics:
         """``g(s)`` of eq. (6): :func:`pamtwin.physics.muscle.force_gain_m2` (quintic unrolled), N/Pa."""
         c = self.fc
         return ((((c[5] * s + c[4]) * s + c[3]) * s + c[2]) * s + c[1]) * s + c[0]
+
+    def muscle_force(self, p, s, k):
+        """Muscle ``k``'s force law at ``p``, ``s`` (any sign), N: :func:`pamtwin.physics.muscle.map_force_n`
+        with its tolerances, or eq. (6)."""
+        c, h = self.fck[k], self.hck[k]
+        return ((p - self.p0) * (((((c[5] * s + c[4]) * s + c[3]) * s + c[2]) * s + c[1]) * s + c[0])
+                + ((h[2] * s + h[1]) * s + h[0]))
+
+    def muscle_stiffness(self, p, s, k):
+        """``dF/ds`` of :meth:`muscle_force`, N/m: :func:`pamtwin.physics.muscle.map_stiffness_n_m`."""
+        c, h = self.fck[k], self.hck[k]
+        return ((p - self.p0) * ((((5.0 * c[5] * s + 4.0 * c[4]) * s + 3.0 * c[3]) * s + 2.0 * c[2]) * s + c[1])
+                + (2.0 * h[2] * s + h[1]))
 
     def tension(self, p, s):
         """Muscle tension, eq. (6) with ``F >= 0``: :func:`pamtwin.physics.muscle.tension_n`, N."""
@@ -419,7 +448,7 @@ class PamPhysics:
         s = act[a + lay.length] if lay.length >= 0 else length
         v = self.volume(s) + self.vtube[k]
         p = act[a] * (self.vref[k] / v) ** self.gamma
-        f6 = (p - self.p0) * self.force_gain(s)
+        f6 = self.muscle_force(p, s, k)
         fm = (f6 if f6 > 0.0 else 0.0) + (act[a + lay.braid] if lay.braid >= 0 else 0.0)
         if lay.length >= 0:
             sdot = tendon.muscle_length_rate(length - s, length_rate, fm, self.kt, self.ct, self.cv)
@@ -453,7 +482,7 @@ class PamPhysics:
         vel = d.actuator_velocity.tolist()
         ctrl = d.ctrl.tolist()
         gamma, rt, h, p0 = self.gamma, self.rt, self.h, self.p0
-        vc, fc = self.vc, self.fc
+        vc, fck, hck = self.vc, self.fck, self.hck
         kt, ct, cv = self.kt, self.ct, self.cv
         umax, u0, span, ps, kflow, kleak = self.umax, self.u0, self.span, self.ps, self.kflow, self.kleak
         b_crit, r_lam, f_lam = self.b, self.r_lam, self.f_lam
@@ -476,13 +505,15 @@ class PamPhysics:
                 if self._bp is not None:
                     self._bp[self._bp_idx[k]] = 0.0
                 continue
-            f6 = (p - p0) * (((((fc[5] * s + fc[4]) * s + fc[3]) * s + fc[2]) * s + fc[1]) * s + fc[0])
+            fc, hc = fck[k], hck[k]
+            f6 = ((p - p0) * (((((fc[5] * s + fc[4]) * s + fc[3]) * s + fc[2]) * s + fc[1]) * s + fc[0])
+                  + ((hc[2] * s + hc[1]) * s + hc[0]))
             fm = (f6 if f6 > 0.0 else 0.0) + (act[a + lay.braid] if lay.braid >= 0 else 0.0)
             if lay.length >= 0:
                 e = length - s
                 sdot = (kt * e + ct * length_rate - fm) / (cv + ct)
-                km = (p - p0) * ((((5.0 * fc[5] * s + 4.0 * fc[4]) * s + 3.0 * fc[3]) * s + 2.0 * fc[2]) * s + fc[1]) \
-                    if f6 > 0.0 else 0.0
+                km = ((p - p0) * ((((5.0 * fc[5] * s + 4.0 * fc[4]) * s + 3.0 * fc[3]) * s + 2.0 * fc[2]) * s + fc[1])
+                      + (2.0 * hc[2] * s + hc[1])) if f6 > 0.0 else 0.0
                 km = km if km > 0.0 else 0.0
                 if kt * e + ct * (length_rate - sdot) > 0.0:
                     lam = (kt + km) / (cv + ct)
@@ -664,6 +695,7 @@ def make_physics(model: mujoco.MjModel, data: mujoco.MjData, params: TestbedPara
     names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in range(model.nu)]
     # braid damping alone needs the bench kernel too: the ideal kernel's tension is eq. (6) only
     bench = (any(nonideal_flags(params)) or JOINT_FRICTION in names or params.muscle.damping_n_s_m > 0
+             or params.muscle.force_law == "map"
              or (params.valve.model == "iso6358" and (params.valve.leak_conductance_m3_s_pa > 0
                                                       or len(params.valve.opening_curve_v) > 0)))
     return (BenchPhysics if bench else PamPhysics)(model, data, params, actuator_names)
