@@ -53,6 +53,7 @@ from .pressure_loop import HinfResult, LMIRegion, PressureLoop
 from .pressure_loop import design_pressure_loop as synthesize_hinf  # the shipped design, else a synthesis
 
 __all__ = [
+    "LoopBreak",
     "CascadeConfig",
     "CascadeOutput",
     "AngleRateFilter",
@@ -103,6 +104,49 @@ class CascadeOutput(NamedTuple):
         return dict(self._asdict())
 
 
+class LoopBreak:
+    """An excitation added where a loop of the cascade is broken, and both sides recorded.
+
+    The loop-analysis tool (:mod:`pamtwin.analysis.margins`) measures a loop
+    by the classic break: the controller's output ``c`` at the break point is
+    replaced by ``u = c + d(k)`` and both are recorded; the loop's frequency
+    response is then ``L = -C / U``.  Points:
+
+    ``position``
+        the GPC's acceleration command ``v`` (rad/s^2), before the computed torque;
+    ``torque``
+        the torque reference ``tau`` (N m), before the allocation;
+    ``pressure_1``, ``pressure_2``
+        a pressure loop's desired pressure rate ``v_i`` (Pa/s), before the
+        feedback linearization.
+
+    Parameters
+    ----------
+    point : str
+        One of :attr:`POINTS`.
+    excitation : sequence of float
+        ``d(k)`` per control period from the first call on (0 after its end).
+    """
+
+    POINTS = ("position", "torque", "pressure_1", "pressure_2")
+
+    def __init__(self, point: str, excitation) -> None:
+        if point not in self.POINTS:
+            raise config_error("point", point, "one of " + ", ".join(self.POINTS))
+        self.point = point
+        self.excitation = [float(x) for x in excitation]
+        self.controller_out: list[float] = []
+        self.applied: list[float] = []
+
+    def apply(self, c: float) -> float:
+        """Return ``c + d(k)`` for the next ``k`` and record both."""
+        k = len(self.applied)
+        u = c + (self.excitation[k] if k < len(self.excitation) else 0.0)
+        self.controller_out.append(c)
+        self.applied.append(u)
+        return u
+
+
 class AngleRateFilter:
     """Filtered backward difference of the angle (rad/s).
 
@@ -143,6 +187,7 @@ class TorqueLoopSettings:
     region: LMIRegion | None = None
     hinf_result: HinfResult | None = field(default=None, repr=False)
     pressure_feedforward: bool = True
+    valve_centre_compensation: bool = False
     rate_filter_hz: float = 50.0
     p_min_pa: float | None = None
     p_max_pa: float | None = None
@@ -161,15 +206,17 @@ class CascadeConfig(TorqueLoopSettings):
     pm_pa : float
         Absolute average pressure, Pa (4 bar gauge + atmosphere).
     gpc_horizon : int
-        GPC horizon ``N = N2 = Nu`` (100; stable for N >= 35 in 'deg' and
-        N >= 125 in 'rad', see :mod:`controllers.gpc_stability`).  The twin's
-        calibrated setting is 'rad' with N = 300 (``pamtwin.closed_loop``,
-        docs/experiments.md).
+        GPC horizon ``N = N2 = Nu`` (100 here; in 'rad' stable for N >= 121,
+        in 'deg' for N >= 31, see :mod:`controllers.gpc_stability`).  These
+        are the library object's defaults, kept for its tests and users; the
+        twin's closed loop (``pamtwin.run.closed_loop.ControllerSettings``)
+        runs the paper's design read consistently: 'rad', N = 300, no
+        pressure feedforward.
     gpc_lambda : float
         GPC control weighting (0.09).
     gpc_error_units : {'deg', 'rad', 'deg-as-rad'}
-        GPC internal units ('deg': the faster loop on the bare double
-        integrator; on the twin 'rad' reproduces the paper's timings).
+        GPC internal units (docs/experiments.md: 'rad' is the paper's design
+        read consistently, the twin's default).
     gpc_preview : bool
         Use the future reference when provided.
     v_limit_rad_s2 : float or None
@@ -179,7 +226,11 @@ class CascadeConfig(TorqueLoopSettings):
     hinf_result : HinfResult or None
         Pre-computed synthesis (skips the LMI solve).
     pressure_feedforward : bool
-        Add ``dp_ref/dt`` (backward difference) in the pressure loops.
+        Add ``dp_ref/dt`` (backward difference) in the pressure loops (a
+        departure from the paper, off in the twin's closed loop).
+    valve_centre_compensation : bool
+        Invert the nominal valve's datasheet opening curve after eq. (5)
+        (:mod:`controllers.linearization`; a departure from the paper).
     rate_filter_hz : float
         Cut-off of the angle-rate filter, Hz.
     p_min_pa, p_max_pa : float or None
@@ -216,6 +267,8 @@ class TorqueLoop:
         Period, s (must match ``hinf.sample_time_s``).
     pressure_feedforward : bool
         Reference-derivative feedforward in the pressure loops.
+    valve_centre_compensation : bool
+        Invert the nominal valve's opening curve (:class:`FeedbackLinearization`).
     p_min_pa, p_max_pa : float or None
         Allocation limits, Pa.
     u_min_v, u_max_v : float
@@ -224,7 +277,7 @@ class TorqueLoop:
 
     def __init__(self, nominal: NominalPlant, hinf: HinfResult, pm_pa: float, sample_time_s: float,
                  pressure_feedforward: bool = True, p_min_pa=None, p_max_pa=None,
-                 u_min_v: float = 0.0, u_max_v: float = 10.0) -> None:
+                 u_min_v: float = 0.0, u_max_v: float = 10.0, valve_centre_compensation: bool = False) -> None:
         if abs(hinf.sample_time_s - sample_time_s) > 1e-12:
             raise config_error("hinf_result.sample_time_s", hinf.sample_time_s,
                                f"equal to sample_time_s={sample_time_s}")
@@ -232,7 +285,8 @@ class TorqueLoop:
         self.allocator = TorqueAllocator(nominal, pm_pa, p_min_pa, p_max_pa)
         self.loop1 = PressureLoop(hinf, feedforward=pressure_feedforward)
         self.loop2 = PressureLoop(hinf, feedforward=pressure_feedforward)
-        self.fl = FeedbackLinearization(nominal, u_min_v, u_max_v)
+        self.fl = FeedbackLinearization(nominal, u_min_v, u_max_v, centre_compensation=valve_centre_compensation)
+        self.loop_break: LoopBreak | None = None   # set by the loop-analysis tool only
 
     def reset(self) -> None:
         """Reset both pressure loops."""
@@ -246,6 +300,12 @@ class TorqueLoop:
         alloc = self.allocator.step(tau_nm, s1, s2)
         v1 = self.loop1.step(alloc.p1_ref_pa, p1_pa)
         v2 = self.loop2.step(alloc.p2_ref_pa, p2_pa)
+        lb = self.loop_break
+        if lb is not None:
+            if lb.point == "pressure_1":
+                v1 = lb.apply(v1)
+            elif lb.point == "pressure_2":
+                v2 = lb.apply(v2)
         u1 = self.fl.step(v1, p1_pa, s1, s1dot)
         u2 = self.fl.step(v2, p2_pa, s2, s2dot)
         return alloc, v1, v2, u1, u2
@@ -280,7 +340,7 @@ class CascadeController:
         self.gpc = GPC(horizon=c.gpc_horizon, lam=c.gpc_lambda, error_units=c.gpc_error_units,
                        preview=c.gpc_preview, v_limit_rad_s2=c.v_limit_rad_s2)
         self.torque_loop = TorqueLoop(nominal, self.hinf, c.pm_pa, c.sample_time_s, c.pressure_feedforward,
-                                      c.p_min_pa, c.p_max_pa, c.u_min_v, c.u_max_v)
+                                      c.p_min_pa, c.p_max_pa, c.u_min_v, c.u_max_v, c.valve_centre_compensation)
         self.rate_filter = AngleRateFilter(c.sample_time_s, c.rate_filter_hz)
         self.reset(0.0, c.pm_pa, c.pm_pa)
 
@@ -313,7 +373,12 @@ class CascadeController:
         """
         omega = self.rate_filter.step(angle_rad)
         v = self.gpc.step(angle_ref_rad, angle_rad, future_ref_rad)
+        lb = self.torque_loop.loop_break
+        if lb is not None and lb.point == "position":
+            v = lb.apply(v)
         tau = computed_torque_nm(self.nominal, v, angle_rad)
+        if lb is not None and lb.point == "torque":
+            tau = lb.apply(tau)
         alloc, v1, v2, u1, u2 = self.torque_loop.step(tau, angle_rad, omega, p1_pa, p2_pa)
         return CascadeOutput(u1, u2, alloc.p1_ref_pa, alloc.p2_ref_pa, tau, v, v1, v2, omega, alloc.mode)
 
@@ -365,7 +430,7 @@ class PIDCascade:
         self.pid = PID(c.kp_nm_rad, c.ki_nm_rad_s, c.kd_nm_s_rad, c.sample_time_s, c.derivative_filter_s,
                        -c.tau_limit_nm, c.tau_limit_nm)
         self.torque_loop = TorqueLoop(nominal, self.hinf, c.pm_pa, c.sample_time_s, c.pressure_feedforward,
-                                      c.p_min_pa, c.p_max_pa, c.u_min_v, c.u_max_v)
+                                      c.p_min_pa, c.p_max_pa, c.u_min_v, c.u_max_v, c.valve_centre_compensation)
         self.rate_filter = AngleRateFilter(c.sample_time_s, c.rate_filter_hz)
         self.reset(0.0, c.pm_pa, c.pm_pa)
 

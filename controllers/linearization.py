@@ -22,10 +22,21 @@ fitted values, which would flip the sign of the law) are replaced by the
 floor.  The law therefore stays continuous in ``p`` and, where the fitted
 gain vanishes, it commands a large voltage of the sign of ``q - phi(p)``
 that the saturation turns into fully open (0 V or 10 V).
+
+Valve-centre compensation (a departure from the paper, ``centre_compensation``):
+eq. (5) is linear in ``u``, so its inverse asks for the opening
+``x = (u - u_c) / (u_max - u_c)`` (``u_c`` the closed set-point, where the
+curve's opening is 0); a real MPYE's opening is soft around the centre
+(Festo's flow-versus-set-point curve: 0.2 % of the flow at 5.21 V), which
+divides the pressure loops' gain near rest by up to 20.  With the datasheet
+curve in the nominal model, the compensated voltage is the set-point at which
+the curve gives that opening, ``u' = curve^-1(x)`` (piecewise-linear, exact
+on the curve's points).  docs/experiments.md gives the measured reason.
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 
 import numpy as np
@@ -140,6 +151,7 @@ class FeedbackLinearization:
         u_min_v: float = 0.0,
         u_max_v: float = 10.0,
         psi_floor_kg_s_v: float = 1e-7,
+        centre_compensation: bool = False,
     ) -> None:
         if not (math.isfinite(u_min_v) and math.isfinite(u_max_v) and u_min_v < u_max_v):
             raise config_error("u_min_v/u_max_v", (u_min_v, u_max_v), "finite values with u_min_v < u_max_v")
@@ -156,6 +168,13 @@ class FeedbackLinearization:
         self._extra = nominal.extra_volume_m3
         self._gamma = nominal.gamma
         self._inv_grt = 1.0 / (nominal.gamma * nominal.gas_constant_j_kg_k * nominal.temperature_k)
+        # the inverse of the datasheet's opening curve (module docstring), where asked for and known
+        self.centre_compensation = bool(centre_compensation and nominal.valve_curve_v)
+        if self.centre_compensation:
+            cv, cx = nominal.valve_curve_v, nominal.valve_curve_opening
+            self.centre_v = float(np.interp(0.0, cx, cv))
+            self.curve_opening, self.curve_v = cx, cv
+            self._curve_slope = tuple((v1 - v0) / (x1 - x0) for v0, v1, x0, x1 in zip(cv, cv[1:], cx, cx[1:]))
 
     def reset(self) -> None:
         """Reset (no internal state)."""
@@ -195,4 +214,16 @@ class FeedbackLinearization:
         if psi < self.psi_floor_kg_s_v:
             psi = self.psi_floor_kg_s_v
         u = (q - phi) / psi
-        return self.u_max_v if u > self.u_max_v else (self.u_min_v if u < self.u_min_v else u)
+        u = self.u_max_v if u > self.u_max_v else (self.u_min_v if u < self.u_min_v else u)
+        if self.centre_compensation:
+            u = self.compensate(u)
+        return u
+
+    def compensate(self, u_v: float) -> float:
+        """The set-point at which the datasheet curve opens as eq. (5)'s linear valve would at ``u_v``."""
+        c = self.centre_v
+        x = (u_v - c) / ((self.u_max_v - c) if u_v >= c else (c - self.u_min_v))
+        cx = self.curve_opening
+        i = bisect.bisect_right(cx, x) - 1
+        i = 0 if i < 0 else (len(cx) - 2 if i > len(cx) - 2 else i)
+        return self.curve_v[i] + (x - cx[i]) * self._curve_slope[i]

@@ -99,6 +99,11 @@ class NominalPlant:
         Gravity, m/s^2.
     extra_volume_m3 : float, optional
         Dead volume (tube, fittings) added to ``V(s)``, m^3 (0).
+    valve_curve_v, valve_curve_opening : tuple of float, optional
+        The valve's measured flow-versus-set-point curve (datasheet): set-points,
+        V, and the signed opening at each; empty when the controller does not
+        know it.  Used only by the valve-centre compensation of
+        :class:`controllers.linearization.FeedbackLinearization`.
 
     Notes
     -----
@@ -126,6 +131,8 @@ class NominalPlant:
     gamma: float
     gravity_m_s2: float
     extra_volume_m3: float = 0.0
+    valve_curve_v: tuple[float, ...] = ()
+    valve_curve_opening: tuple[float, ...] = ()
     dvolume_coeffs: tuple[float, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -157,6 +164,15 @@ class NominalPlant:
             raise config_error(
                 "supply_pa", self.supply_pa, f"an absolute pressure > atmospheric_pa={self.atmospheric_pa}"
             )
+        cv = tuple(float(x) for x in self.valve_curve_v)
+        cx = tuple(float(x) for x in self.valve_curve_opening)
+        if len(cv) != len(cx) or (cv and (len(cv) < 3 or any(b <= a for a, b in zip(cv, cv[1:]))
+                                           or any(b <= a for a, b in zip(cx, cx[1:]))
+                                           or not all(map(math.isfinite, cv + cx)))):
+            raise config_error("valve_curve_v/valve_curve_opening", (cv, cx),
+                               "two sequences of equal length >= 3, both strictly increasing (or both empty)")
+        object.__setattr__(self, "valve_curve_v", cv)
+        object.__setattr__(self, "valve_curve_opening", cx)
         # derived once: the runtime laws run at 1 kHz and must not rebuild them
         object.__setattr__(self, "dvolume_coeffs", polyder_asc(self.volume_coeffs))
 

@@ -40,3 +40,20 @@ def gl():
         why[b] = reason
     pytest.skip("no OpenGL backend can render off-screen here (" + "; ".join(f"{b}: {r}" for b, r in why.items())
                 + "); install libegl1 libgl1 libosmesa6")
+
+
+def _ideal_as_measured(name: str) -> list[str]:
+    """The controller settings the ideal profile's documented numbers were measured with (before the shipped
+    defaults became the paper's design read consistently): the radian GPC, the pressure-reference feedforward
+    on and a design payload of 2 kg where the scenario does not name one."""
+    from pamtwin.run.scenario import load_scenario
+    sets = ["controller.gpc_error_units=rad", "controller.pressure_feedforward=true"]
+    if "nominal_payload_kg" not in load_scenario(name).controller:
+        sets.append("controller.nominal_payload_kg=2.0")
+    return sets
+
+
+@pytest.fixture(scope="session")
+def ideal_as_measured():
+    """:func:`_ideal_as_measured`, for the test modules (conftest is not importable under importlib mode)."""
+    return _ideal_as_measured

@@ -96,3 +96,25 @@ def test_inlined_step_equals_the_composed_laws(v, p, s, sd):
     fl = FeedbackLinearization(PLANT)
     composed = inverse_valve_v(PLANT, float(mass_flow_for_rate_kg_s(PLANT, v, p, s, sd)), p)
     assert fl.step(v, p, s, sd) == pytest.approx(composed, rel=1e-12, abs=1e-12)
+
+
+def test_valve_centre_compensation_inverts_the_datasheet_curve():
+    """Through the datasheet curve, the compensated set-point opens the valve as eq. (5)'s linear valve would."""
+    from pamtwin.params import load_params
+    from pamtwin.physics.valve import curve_opening
+    from pamtwin.run.closed_loop import nominal_plant
+    p = load_params(None)
+    nom = nominal_plant(p)
+    fl = FeedbackLinearization(nom, centre_compensation=True)
+    plain = FeedbackLinearization(nom)
+    rng = np.random.default_rng(2)
+    for u in rng.uniform(0.0, 10.0, 400):
+        x = curve_opening(fl.compensate(u), p.valve.opening_curve_v, p.valve.opening_curve)
+        assert x == pytest.approx((u - 5.0) / 5.0, abs=1e-12)
+    for args in [(2e5, 5.0e5, 0.4, 0.01), (-3e5, 3.0e5, 0.38, -0.05), (1e4, 4e5, 0.41, 0.0)]:
+        assert fl.step(*args) == pytest.approx(fl.compensate(plain.step(*args)), abs=1e-12)
+    # near the centre the soft curve needs a larger set-point step than the linear valve
+    assert abs(fl.compensate(5.05) - 5.0) > 3 * 0.05
+    # without a curve in the nominal model the compensation is off
+    bare = dataclasses.replace(nom, valve_curve_v=(), valve_curve_opening=())
+    assert not FeedbackLinearization(bare, centre_compensation=True).centre_compensation

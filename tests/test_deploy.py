@@ -72,7 +72,7 @@ def twin_controller():
     from pamtwin.run.closed_loop import ControllerSettings, make_controller, nominal_plant
     params = load_params(None)
     cs = build(ControllerSettings, {"type": "cascade"}, "controller", ScenarioError)
-    nominal = nominal_plant(params, 2.0, False)
+    nominal = nominal_plant(params, cs.nominal_payload_kg, False)
     return make_controller(cs, nominal, params.sim.control_dt_s, params.gas.atmospheric_pa)
 
 
@@ -283,11 +283,11 @@ def test_every_number_is_the_python_design(doc, twin_controller):
     assert v("gpc", "v_limit_rad_s2") is None
     assert np.array(v("pressure_loop", "Ad")).tolist() == c.torque_loop.loop1.A.tolist()
     assert np.array(v("pressure_loop", "Dd")).tolist() == c.torque_loop.loop2.D.tolist()
-    assert doc["pressure_loop"]["feedforward"] is True
+    assert doc["pressure_loop"]["feedforward"] is ControllerSettings().pressure_feedforward
     assert v("rate_filter", "a") == 1.0 - math.exp(-2.0 * math.pi * 50.0 * 1e-3) == c.rate_filter.a
     assert v("computed_torque", "inertia_kg_m2") == n.inertia_kg_m2
     arm = load_params().arm
-    assert v("computed_torque", "mass_kg") == n.mass_kg == arm.arm_mass_kg + arm.pulley_mass_kg + 2.0
+    assert v("computed_torque", "mass_kg") == n.mass_kg == arm.arm_mass_kg + arm.pulley_mass_kg + ControllerSettings().nominal_payload_kg
     assert v("computed_torque", "com_distance_m") == n.com_distance_m
     assert v("computed_torque", "gravity_m_s2") == n.gravity_m_s2 == 9.81
     assert v("geometry", "pulley_radius_m") == n.pulley_radius_m == 0.06
@@ -380,7 +380,8 @@ def test_c_step_reproduces_the_python_cascade_over_a_whole_run(replay, run, expo
     # the exported controller from the run's sensor samples gives the run's commands, bit for bit
     np.testing.assert_array_equal(py[:, :2], run["u"])
     u = run["u"]
-    assert np.any((u > 0) & (u < 10)) and np.any(u == 0) and np.any(u == 10)   # both regimes are exercised
+    # the valve-centre compensation's two sides are exercised (saturation: the allocation-mode test)
+    assert doc["linearization"]["valve_curve_v"]["value"] and np.any((u > 0) & (u < 5)) and np.any((u > 5) & (u < 10))
     c = c_outputs(replay, run["reset"], run["rows"], run["ref"], tmp_path)
     assert_same_outputs(c, py)
 
@@ -451,6 +452,7 @@ def test_c_step_in_every_allocation_mode(replay, run, tmp_path):
     sub = dict(run, rows=rows)
     py = python_outputs(cascade_controller(design(synth_args())), sub, ref)
     assert set(py[:, -1]) == {0, 1, 2}
+    assert np.any(py[:, :2] == 0.0)      # a saturated valve too
     c = c_outputs(replay, run["reset"], rows, ref, tmp_path)
     assert_same_outputs(c, py)
 

@@ -150,7 +150,7 @@ def test_the_observation_is_the_controllers_sensors_and_the_preview():
     assert env.observation_names == ["angle_rad", "angle_rate_rad_s", "p1_pa", "p2_pa", "angle_ref_rad",
                                      "angle_ref_rad[+200]", "angle_ref_rad[+400]", "angle_ref_rad[+600]"]
     tw = env.twin
-    assert obs[0] == tw.angle_rad and obs[1] == 0.0 and list(obs[2:4]) == tw.pressures_pa()
+    assert obs[0] == tw.angle_rad and obs[1] == 0.0 and list(obs[2:4]) == tw.sensor_pressures_pa()
     # square-4bar: -10 deg until 0.5 s, then +10 deg
     np.testing.assert_allclose(obs[4:], np.radians([-10, -10, -10, 10]), rtol=0, atol=1e-15)
     for _ in range(100):

@@ -17,19 +17,18 @@ from pamtwin.analysis.metrics import log_metrics
 from pamtwin.run.loop import run_scenario
 from pamtwin.run.scenario import bundled, load_scenario
 
-#: The ideal twin's bands were measured with the GPC reading its error in radians (its setting then).
-RAD = ["controller.gpc_error_units=rad"]
+#: The ideal twin's bands were measured with the settings of conftest.ideal_as_measured (its settings then).
 EXPERIMENTS = ["square-4bar", "square-2bar", "square-no-load", "sine-2s", "wide-25deg-arm", "tube-10m",
                "mass-1kg", "mass-5kg"]
 
 
 @pytest.fixture(scope="module")
-def logs(tmp_path_factory):
+def logs(tmp_path_factory, ideal_as_measured):
     out = {}
     d = tmp_path_factory.mktemp("experiments")
     for name in EXPERIMENTS:
         path = d / f"{name}.mcap"
-        run_scenario(load_scenario(name, RAD), path, params=str(PROFILES["ideal"]), progress=False)
+        run_scenario(load_scenario(name, ideal_as_measured(name)), path, params=str(PROFILES["ideal"]), progress=False)
         out[name] = read_log(path)
     return out
 
@@ -79,7 +78,7 @@ def _tracking(logs, name):
     return log_metrics(logs[name], MetricSettings(t_start_s=TRACKING_START_S))
 
 
-def test_tube_degrades_tracking_but_stays_stable(logs):
+def test_tube_degrades_tracking_but_stays_stable(logs, ideal_as_measured):
     ref = logs["tube-10m"]
     assert ref.json_meta("params")["line"]["tube_length_m"] == 10.0
     tube = _tracking(logs, "tube-10m")
@@ -88,7 +87,7 @@ def test_tube_degrades_tracking_but_stays_stable(logs):
     from pamtwin.analysis.metrics import MetricSettings, compute
     from pamtwin.analysis.report import TRACKING_START_S
     rows = []
-    run_scenario(load_scenario("tube-10m", ["params.line.tube_length_m=0", *RAD]), None, params=str(PROFILES["ideal"]),
+    run_scenario(load_scenario("tube-10m", ["params.line.tube_length_m=0", *ideal_as_measured("tube-10m")]), None, params=str(PROFILES["ideal"]),
                  progress=False,
                  on_sample=rows.append)
     free = compute([r["t_s"] for r in rows], np.degrees([r["angle_ref_rad"] for r in rows]),

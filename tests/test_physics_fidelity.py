@@ -340,13 +340,13 @@ def test_polynomial_valve_twin_takes_prescribed_pressures(tube):
     ("square-4bar", ["params.line.model=two-node", "params.line.tube_length_m=1.0"]),
     ("tube-10m", []),
 ], ids=["no-tube", "lumped-1m", "two-node-1m", "tube-10m"])
-def test_polynomial_valve_twin_under_the_cascade(name, sets):
+def test_polynomial_valve_twin_under_the_cascade(name, sets, ideal_as_measured):
     """The closed-loop cascade on the twin with the valve of eq. (5), the controller's own valve model:
     the 20 deg step of square-4bar (at 0.5 s) is inside its 5 % settling band (1 deg) 0.4 s later and stays
     there (a 1 m tube changes little), and the 10 m tube's sine tracks within the paper's 1 deg (claim 13)
     once its start-up transient (0.5 s) is over."""
-    # the radian GPC, the ideal twin's setting these bands were measured with
-    sc = load_scenario(name, sets=["params.valve.model=polynomial", "controller.gpc_error_units=rad", *sets],
+    # the ideal twin's settings these bands were measured with (conftest.ideal_as_measured)
+    sc = load_scenario(name, sets=["params.valve.model=polynomial", *ideal_as_measured(name), *sets],
                        duration_s=1.5)
     rows = []
     res = run_scenario(sc, None, P, on_sample=lambda s: rows.append((s["t_s"], s["angle_rad"], s["angle_ref_rad"])))

@@ -55,10 +55,12 @@ class CascadeByTorque:
 def built_in_cascade(ctx):
     """The built-in cascade object itself: the built-ins implement the plug-in protocol."""
     from controllers import CascadeConfig, CascadeController
-    from pamtwin.run.closed_loop import pressure_loop_synthesis
+    from pamtwin.run.closed_loop import ControllerSettings, pressure_loop_synthesis
+    cs = ControllerSettings()
     return CascadeController(ctx.nominal, CascadeConfig(
         sample_time_s=ctx.dt_s, pm_pa=ctx.pm_pa, gpc_horizon=300, gpc_error_units="rad",
-        hinf_result=pressure_loop_synthesis(-100.0, 15.0, ctx.dt_s)))
+        hinf_result=pressure_loop_synthesis(-100.0, 15.0, ctx.dt_s), pressure_feedforward=cs.pressure_feedforward,
+        valve_centre_compensation=cs.valve_centre_compensation))
 
 
 def samples(sc, tmp_path, name):

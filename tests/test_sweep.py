@@ -185,7 +185,8 @@ def test_mismatch_aliases_scale_the_nominal_model():
     nom = sc.controller["nominal"]
     assert nom["valve.phi_coeffs"] == [c * 1.2 for c in p.valve.phi_coeffs]
     assert nom["arm.arm_inertia_kg_m2"] == pytest.approx(0.9 * p.arm.arm_inertia_kg_m2)
-    assert sc.controller["nominal_payload_kg"] == pytest.approx(1.8)
+    from pamtwin.run.closed_loop import ControllerSettings
+    assert sc.controller["nominal_payload_kg"] == pytest.approx(0.9 * ControllerSettings().nominal_payload_kg)
     assert sc.controller["noise"]["angle_std_deg"] == 0.01
     zero, _ = resolve_point("square-4bar", {"mismatch.force_pct": 0})
     assert run_id_of(resolved(zero), p.to_dict()) == run_id_of(resolved(sc0), p.to_dict())

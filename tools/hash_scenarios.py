@@ -14,8 +14,13 @@ bit for bit::
 
 ``--profile ideal`` runs every scenario on the ideal parameter profile, the
 twin before the bench's non-idealities, with the GPC reading its error in
-radians as it did then (``controller.gpc_error_units=rad`` on the
-closed-loop scenarios): its hashes are those of that twin.
+radians (``controller.gpc_error_units=rad`` on the closed-loop scenarios).
+``--as-measured`` also restores the controller settings the ideal twin's
+hashes were taken with before the shipped defaults became the paper's
+design read consistently (the pressure-reference feedforward on, a design
+payload of 2 kg where the scenario names none): with it the ideal profile's
+hashes are those of that twin, bit for bit; without it they change exactly
+where those defaults act.
 
 The decoder here uses the ``mcap`` package directly, not pamtwin's reader,
 so that it does not move when pamtwin does.
@@ -26,6 +31,7 @@ import argparse
 import hashlib
 import json
 import os
+import pathlib
 import struct
 import subprocess
 import sys
@@ -60,10 +66,19 @@ def bundled() -> dict[str, str]:
     return {s["name"]: s["kind"] for s in json.loads(out.stdout)}
 
 
+def scenario_controller(name: str) -> dict:
+    """The ``controller:`` mapping of a bundled scenario's file, as written."""
+    import yaml
+    from pamtwin.run.scenario import bundled as files
+    return (yaml.safe_load(pathlib.Path(files()[name]).read_text()) or {}).get("controller", {}) or {}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenarios", nargs="*", help="bundled names (default: all)")
     ap.add_argument("--profile", choices=("bench", "ideal"), help="parameter profile (default: the scenario's own)")
+    ap.add_argument("--as-measured", action="store_true",
+                    help="with --profile ideal: the controller settings its hashes were taken with (module docstring)")
     args = ap.parse_args(argv)
     extra = ["--profile", args.profile] if args.profile else []
     kinds = bundled()
@@ -73,6 +88,10 @@ def main(argv=None) -> int:
             out = os.path.join(tmp, f"{name}.mcap")
             rad = ["--set", "controller.gpc_error_units=rad"] if args.profile == "ideal" and kinds.get(name) == "closed-loop" \
                 else []
+            if rad and args.as_measured:
+                rad += ["--set", "controller.pressure_feedforward=true"]
+                if "nominal_payload_kg" not in scenario_controller(name):
+                    rad += ["--set", "controller.nominal_payload_kg=2.0"]
             r = subprocess.run([sys.executable, "-m", "pamtwin", "run", name, "-o", out, "--no-progress", *extra, *rad],
                                capture_output=True, text=True)
             if not os.path.exists(out):

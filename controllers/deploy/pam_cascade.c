@@ -196,7 +196,20 @@ static double valve_voltage(double v_pa_s, double p, double s, double sdot)
     if (psi < pam_psi_floor_kg_s_v)
         psi = pam_psi_floor_kg_s_v;
     u = (q - phi) / psi;
-    return u > pam_u_max_v ? pam_u_max_v : (u < pam_u_min_v ? pam_u_min_v : u);
+    u = u > pam_u_max_v ? pam_u_max_v : (u < pam_u_min_v ? pam_u_min_v : u);
+#if PAM_VALVE_CURVE_N > 0
+    /* FeedbackLinearization.compensate: the datasheet curve's set-point for eq. (5)'s linear opening */
+    {
+        double c = pam_valve_centre_v, x;
+        size_t i = 0;
+        x = (u - c) / (u >= c ? pam_u_max_v - c : c - pam_u_min_v);
+        while (i + 2 < PAM_VALVE_CURVE_N && pam_valve_curve_x[i + 1] <= x)
+            i++;
+        u = pam_valve_curve_v[i] + (x - pam_valve_curve_x[i])
+            * ((pam_valve_curve_v[i + 1] - pam_valve_curve_v[i]) / (pam_valve_curve_x[i + 1] - pam_valve_curve_x[i]));
+    }
+#endif
+    return u;
 }
 
 int pam_cascade_step(pam_cascade_state *s, double t_s, double angle_ref_rad,

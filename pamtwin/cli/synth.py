@@ -163,7 +163,8 @@ def cascade_controller(syn: Synthesis):
         return CascadeController(nominal, CascadeConfig(
             sample_time_s=dt, pm_pa=params.gas.atmospheric_pa + cs.pm_bar * BAR_PA, gpc_horizon=cs.gpc_horizon,
             gpc_lambda=cs.gpc_lambda, gpc_error_units=cs.gpc_error_units, gpc_preview=cs.preview,
-            v_limit_rad_s2=cs.v_limit_rad_s2, hinf_result=syn.hinf, pressure_feedforward=cs.pressure_feedforward))
+            v_limit_rad_s2=cs.v_limit_rad_s2, hinf_result=syn.hinf, pressure_feedforward=cs.pressure_feedforward,
+            valve_centre_compensation=cs.valve_centre_compensation))
     except ControllerConfigError as exc:
         raise ScenarioError(f"--export: {exc}") from None
 

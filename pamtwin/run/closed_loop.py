@@ -40,11 +40,16 @@ class ControllerSettings:
     pm_bar: float = field("bar", lo=0.1, hi=9, default=4.0, doc="average pressure, gauge")
     gpc_horizon: int = field("-", lo=1, hi=2000, default=300, doc="also the preview length given to a python plug-in")
     gpc_lambda: float = field("-", lo=0, lo_open=True, default=0.09, doc="GPC control weighting")
-    gpc_error_units: str = field(choices=("deg", "rad", "deg-as-rad"), default="deg",
-                                 doc="units of the GPC's internal error (deg: the paper's B = Ts^2/2 read in degrees "
-                                     "while its output drives the computed torque in rad/s^2; docs/experiments.md)")
+    gpc_error_units: str = field(choices=("deg", "rad", "deg-as-rad"), default="rad",
+                                 doc="units of the GPC's internal error (rad: the paper's design read consistently, "
+                                     "B = Ts^2/2 (1 + z^-1) on the double integrator in rad; deg and deg-as-rad are "
+                                     "departures, docs/experiments.md)")
     preview: bool = field(default=True, doc="GPC (or a python plug-in) sees the future reference")
-    pressure_feedforward: bool = field(default=True, doc="feed dp_ref/dt forward in the pressure loops")
+    pressure_feedforward: bool = field(default=False, doc="feed dp_ref/dt forward in the pressure loops (a departure "
+                                                            "from the paper, off by default)")
+    valve_centre_compensation: bool = field(default=True, doc="invert the valve's datasheet opening curve after "
+                                            "eq. (5) (a departure from the paper: the soft centre divides the "
+                                            "pressure loops' gain at rest by up to 20; docs/experiments.md)")
     v_limit_rad_s2: float | None = field("rad/s^2", lo=0, lo_open=True, default=None, doc="clip of the GPC's acceleration")
     disk_center: float = field("rad/s", hi=0, default=-100.0, doc="H-infinity pole disk: centre")
     disk_radius: float = field("rad/s", lo=0, lo_open=True, default=15.0, doc="H-infinity pole disk: radius")
@@ -53,7 +58,7 @@ class ControllerSettings:
     kd: float | None = field(default=None, doc="PID gain (N m s/rad, or V s/rad); default: the controller's")
     nominal_params_file: str | None = field(default=None, doc="default: the twin's parameter file")
     nominal: dict[str, Any] = field(default={}, doc="dotted overrides of the nominal parameters")
-    nominal_payload_kg: float = field("kg", lo=0, default=2.0, doc="design payload of the computed torque")
+    nominal_payload_kg: float = field("kg", lo=0, default=1.5, doc="design payload of the computed torque")
     nominal_tube: bool = field(default=False, doc="the nominal volume includes the tube")
     noise: Noise = field(default=Noise(), doc="what the controller's sensors add")
     entry: Any = field(default=None, doc="python: 'package.module:Factory' (or module.py next to the scenario)")
@@ -73,7 +78,10 @@ def nominal_plant(p: TestbedParams, payload_kg: float = 0.0, include_tube: bool 
                         length_at_zero_m=a.length_at_zero_m, inertia_kg_m2=lump.hinge_inertia_kg_m2,
                         mass_kg=lump.mass_kg, com_distance_m=lump.com_distance_m, atmospheric_pa=p.gas.atmospheric_pa,
                         gas_constant_j_kg_k=p.gas.gas_constant_j_kg_k, temperature_k=p.gas.temperature_k,
-                        gamma=p.gas.gamma, gravity_m_s2=a.gravity_m_s2, extra_volume_m3=tube)
+                        gamma=p.gas.gamma, gravity_m_s2=a.gravity_m_s2, extra_volume_m3=tube,
+                        # the datasheet's opening curve belongs to the ISO 6358 valve (the polynomial valve is eq. (5))
+                        valve_curve_v=p.valve.opening_curve_v if p.valve.model == "iso6358" else (),
+                        valve_curve_opening=p.valve.opening_curve if p.valve.model == "iso6358" else ())
 
 
 @functools.lru_cache(maxsize=16)
@@ -104,11 +112,13 @@ def make_controller(cs: ControllerSettings, nominal, dt: float, atmospheric_pa: 
     if cs.type == "pid-cascade":
         gains = {k: v for k, v in (("kp_nm_rad", cs.kp), ("ki_nm_rad_s", cs.ki), ("kd_nm_s_rad", cs.kd)) if v is not None}
         return PIDCascade(nominal, PIDCascadeConfig(sample_time_s=dt, pm_pa=pm, hinf_result=hinf,
-                                                    pressure_feedforward=cs.pressure_feedforward, **gains))
+                                                    pressure_feedforward=cs.pressure_feedforward,
+                                                    valve_centre_compensation=cs.valve_centre_compensation, **gains))
     return CascadeController(nominal, CascadeConfig(
         sample_time_s=dt, pm_pa=pm, gpc_horizon=cs.gpc_horizon, gpc_lambda=cs.gpc_lambda,
         gpc_error_units=cs.gpc_error_units, gpc_preview=cs.preview, v_limit_rad_s2=cs.v_limit_rad_s2,
-        hinf_result=hinf, pressure_feedforward=cs.pressure_feedforward))
+        hinf_result=hinf, pressure_feedforward=cs.pressure_feedforward,
+        valve_centre_compensation=cs.valve_centre_compensation))
 
 
 def python_controller(cs: ControllerSettings, nominal, dt: float, atmospheric_pa: float, base_dir: str = "."):
@@ -121,6 +131,6 @@ def python_controller(cs: ControllerSettings, nominal, dt: float, atmospheric_pa
     def torque_loop():
         from controllers.cascade import TorqueLoop
         return TorqueLoop(nominal, pressure_loop_synthesis(cs.disk_center, cs.disk_radius, dt), pm, dt,
-                          cs.pressure_feedforward)
+                          cs.pressure_feedforward, valve_centre_compensation=cs.valve_centre_compensation)
     ctx = PluginContext(dt_s=dt, nominal=nominal, pm_pa=pm, atmospheric_pa=atmospheric_pa, supply_pa=nominal.supply_pa)
     return make_plugin(cs.entry, cs.settings, base_dir, ctx, torque_loop)
