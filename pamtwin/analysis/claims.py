@@ -19,8 +19,13 @@ run that diverges or a number that is not there (no settling).  Claim 11
 has two halves: its number is the error at switching, and its tracking
 error must stay under 1 deg (a miss there counts as a miss of the claim).  The cost is ``sum r^2`` over the claims;
 :func:`calibrate` minimises it over the chosen parameters within their
-stated plausible ranges with :func:`scipy.optimize.minimize` (Powell,
-bounded, derivative-free: the metrics are piecewise in the parameters).
+stated plausible ranges with :func:`scipy.optimize.differential_evolution`
+(global, derivative-free: the metrics are piecewise in the parameters and the
+cost has several basins; seeded, so a calibration is repeatable), each
+evaluation's scenarios spread over the worker processes.  Only physical,
+uncertain parameters with a stated range can be fitted; the controller's
+settings come from the paper or from the documented design analysis
+(docs/experiments.md), never from the fit.
 """
 from __future__ import annotations
 
@@ -231,7 +236,8 @@ def write_params(raw: dict, path: pathlib.Path, header: str) -> None:
 
 
 #: What calibration moves by default: the bench's least certain numbers (gaps in the literature).
-DEFAULT_FIT = ("muscle.friction_n", "muscle.friction_n_per_pa", "muscle.damping_n_s_m", "tendon.stiffness_n_m")
+DEFAULT_FIT = ("muscle.friction_n", "muscle.friction_n_per_pa", "muscle.damping_n_s_m", "muscle.friction_stiffness_n_m",
+               "tendon.stiffness_n_m", "arm.pulley_mass_kg")
 
 #: Each non-ideality and how it is switched off, for the ablation table.
 ABLATION = {
@@ -251,7 +257,7 @@ ABLATION = {
 def calibrate(base: pathlib.Path, names: Sequence[str], max_evals: int = 40, workers: int = 1,
               progress: Callable[[int, float], None] | None = None, sets: Sequence[str] = ()):
     """Fit ``names`` within their stated ranges to the claims; returns (values, scores, cost, evaluations)."""
-    from scipy.optimize import minimize
+    from scipy.optimize import differential_evolution
     raw = load_yaml(base, ParameterError)
     bounds = [bounds_of(raw, n) for n in names]
     x0 = [float(file_entry(raw, n)["value"]) for n in names]
@@ -286,9 +292,16 @@ def calibrate(base: pathlib.Path, names: Sequence[str], max_evals: int = 40, wor
         return c
     try:
         objective(to_z(x0))
-        if names:
-            minimize(objective, to_z(x0), method="Powell", bounds=[(0.0, 1.0)] * len(names),
-                     options={"maxfev": max(1, max_evals - 1), "xtol": 1e-2, "ftol": 1e-3})
+        if names and max_evals > 1:
+            # a population of 3 per parameter (at least 6), as many generations as the budget allows; the
+            # file's values are one member of the first generation, so the fit never ends worse than them
+            pop = max(6, 3 * len(names))
+            gens = max(1, (max_evals - 1) // pop - 1)
+            rng = np.random.default_rng(0)
+            init = rng.uniform(0.0, 1.0, (pop, len(names)))
+            init[0] = np.clip(to_z(x0), 0.0, 1.0)
+            differential_evolution(objective, [(0.0, 1.0)] * len(names), maxiter=gens, popsize=pop,
+                                   init=init, seed=0, polish=False, tol=0.0, updating="immediate")
     finally:
         tmp.cleanup()
     return dict(zip(names, best["x"])), best["scores"], best["cost"], n_eval[0]

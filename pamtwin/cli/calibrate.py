@@ -107,7 +107,8 @@ def add_parsers(sub) -> None:
     c.add_argument("--fit", help="comma-separated parameters to fit (each needs a stated range in the file); "
                                  f"default {','.join(claims.DEFAULT_FIT)}")
     c.add_argument("--no-fit", action="store_true", help="only measure the scoreboard of the base file")
-    c.add_argument("--max-evals", type=int, default=40, help="scoreboard evaluations at most (default 40)")
+    c.add_argument("--max-evals", type=int, default=150,
+                   help="scoreboard evaluations at most (default 150: differential evolution over the fitted ranges)")
     c.add_argument("--workers", type=int, default=2, help="processes running the scenarios (results do not depend on it)")
     c.add_argument("--set", action="append", metavar="KEY=VALUE", help="a scenario setting for every run "
                                                                        "(controller.gpc_error_units=deg)")
