@@ -142,8 +142,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 #: Modules that add subcommands: each has ``add_parsers(subparsers)``; a
 #: subcommand sets ``func(args) -> int`` with ``set_defaults``.
-_SUBCOMMAND_MODULES = ("cli.calibrate", "cli.experiments", "cli.hardware", "cli.margins", "cli.play", "cli.render",
-                       "cli.sweep", "cli.synth")
+_SUBCOMMAND_MODULES = ("cli.calibrate", "cli.experiments", "cli.hardware", "cli.margins", "cli.params", "cli.play",
+                       "cli.render", "cli.sweep", "cli.synth")
 
 
 def _one_line(text: str) -> str:
