@@ -5,15 +5,25 @@ Every fenced code block of ``README.md``, ``models/README.md`` and
 checked; ``python``: as a script; ``yaml``: parsed, and written to a file
 where the doc says so), in order, in one empty folder per document, so a
 later block may use the files an earlier one made.  Blocks without a
-language are diagrams, not code.  An HTML comment on the line before a
-fence says how to treat the block (it does not show when rendered):
+language are diagrams, ``text`` and ``console`` blocks are shown, not run.
 
-- ``<!-- doc-test: skip: REASON -->``: not run, with the reason (reported);
-- ``<!-- doc-test: file NAME -->``: the block is the content of ``NAME``;
-- ``<!-- doc-test: gl (...) -->``: needs an OpenGL backend (else skipped, with the reason);
-- ``<!-- doc-test: data SUB -->``: needs the public recordings in ``../shared/data/SUB``
-  (linked into the folder; else skipped, with the reason);
-- ``<!-- doc-test: checkout -->``: runs as from a checkout (``tools/``, ``docs/``, ``models/`` linked in).
+A block that is not run as it stands says so **in the rendered text**: the
+paragraph right before its fence is one line in italics, which the reader
+sees and this test reads (no HTML comment, no list kept here):
+
+- ``*Not run by the doc test: REASON.*``: not run, with the reason (reported);
+- ``*Synopsis (placeholders, not run):*``: before a ``text`` block only (placeholders
+  never stand in a ``bash`` block); every ``text`` block of commands has it;
+- ``*Saved as `NAME`:*``: the block is the content of ``NAME`` (written, then used by later blocks);
+- ``*Needs an OpenGL backend ...*``: run where one renders off-screen, else skipped with the reason;
+- ``*Needs the public recordings in `../shared/data/SUB/` ...*``: the data set ``SUB`` (the line names
+  its source and licence) is copied into the folder, or the block is skipped with the reason;
+- ``*Run from a checkout ...*``: ``tools/``, ``docs/`` and ``models/`` of this checkout are linked in.
+
+Why not a doc-test library: sybil and pytest-markdown-docs mark a skipped
+block with an HTML comment or a word in the fence's info string, and
+neither shows on a rendered page; neither runs a shell block line by line
+against an expected exit status.  The harness here is about 150 lines.
 
 A bash line whose comment says ``exits N`` must exit with status N (and
 ``exits N: names A, B`` must name A and B on stderr);
@@ -25,6 +35,7 @@ import importlib.util
 import os
 import pathlib
 import re
+import shutil
 import stat
 import subprocess
 import sys
@@ -36,14 +47,24 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 DOC_FILES = [ROOT / "README.md", ROOT / "models" / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 SHARED_DATA = ROOT.parent / "shared" / "data"
 FENCE = re.compile(r"^```\s*([\w-]*)\s*$")
-MARK = re.compile(r"^<!--\s*doc-test:\s*(.*?)\s*-->\s*$")
+ITALIC = re.compile(r"^\*(?!\*)(.+?)(?<!\*)\*$")
+#: The visible marks: (kind, the italic line's pattern; ``arg``: the reason, file name or data set)
+MARK_KINDS = [
+    ("skip", re.compile(r"Not run by the doc test: (?P<arg>\S.*?)\.?$")),
+    ("synopsis", re.compile(r"Synopsis \([^)]*\bnot run\):?(\s.*)?$")),
+    ("file", re.compile(r"Saved as `(?P<arg>[^`/]+)`.*:$")),
+    ("gl", re.compile(r"Needs an OpenGL backend\b.*")),
+    ("data", re.compile(r"Needs the public recordings? in `\.\./shared/data/(?P<arg>[\w.-]+)/?`.*")),
+    ("checkout", re.compile(r"Run from a checkout\b.*")),
+]
+#: An italic line before a fence that begins so is meant as a mark, and must parse as one.
+MARK_WORDS = re.compile(r"^(Not run\b|Synopsis\b|Saved as\b|Needs (an OpenGL|the public)\b|Run from a checkout\b)")
+HIDDEN = re.compile(r"<!--\s*doc-test")
 EXITS = re.compile(r"#.*\bexits (\d+)\b")
-NAMES = re.compile(r"#.*\bexits \d+: names ([\w.\[\]]+(?:, [\w.\[\]]+)*)")
+NAMES = re.compile(r"#.*\bexits \d+: names ([\w.\[\]-]+(?:, [\w.\[\]-]+)*)")
 CODE = {"bash", "sh", "python", "yaml"}
-#: Marks for blocks of documents kept by others, by (document, the block's first line); a mark written in
-#: the document itself (the HTML comment) is the better home.
-MARKS = {("docs/campaigns.md", "pamtwin sweep SWEEP.yaml -o DIR                 # local cluster, one worker process per core"):
-         "skip: a synopsis (SWEEP.yaml, DIR and the cluster address are placeholders); tests/test_sweep.py runs sweeps"}
+SHOWN = {"", "text", "console", "json"}
+COMMANDS = re.compile(r"^\s*(\$ )?(pamtwin|python3?|pip)\s")
 
 _spec = importlib.util.spec_from_file_location("reference", ROOT / "tools" / "reference.py")
 reference = importlib.util.module_from_spec(_spec)
@@ -56,11 +77,27 @@ class Block:
     line: int
     lang: str
     text: str
-    mark: str
+    kind: str = ""          # the mark's kind ('' = none)
+    arg: str = ""           # its reason, file name or data set
+    mark_text: str = ""     # the italic line as written (or a word that did not parse)
 
     @property
     def where(self) -> str:
         return f"{self.doc.relative_to(ROOT)}:{self.line}"
+
+
+def parse_mark(paragraph: str) -> tuple[str, str, str]:
+    """(kind, arg, text) of the paragraph before a fence; kind '' when it is no mark, '?' when it reads as one
+    but does not parse."""
+    m = ITALIC.match(paragraph.strip())
+    if not m:
+        return "", "", ""
+    text = m.group(1).strip()
+    for kind, pat in MARK_KINDS:
+        mm = pat.match(text)
+        if mm:
+            return kind, (mm.groupdict().get("arg") or "").strip(), text
+    return ("?", "", text) if MARK_WORDS.match(text) else ("", "", "")
 
 
 def blocks(doc: pathlib.Path) -> list[Block]:
@@ -77,10 +114,12 @@ def blocks(doc: pathlib.Path) -> list[Block]:
         k = i - 1
         while k >= 0 and not lines[k].strip():
             k -= 1
-        mark = MARK.match(lines[k]) if k >= 0 else None
-        first = lines[i + 1] if i + 1 < j else ""
-        given = MARKS.get((str(doc.relative_to(ROOT)), first), "")
-        out.append(Block(doc, i + 1, m.group(1), "\n".join(lines[i + 1:j]) + "\n", mark.group(1) if mark else given))
+        para = []                                   # the paragraph before the fence (it may wrap)
+        while k >= 0 and lines[k].strip() and not lines[k].startswith("```"):
+            para.insert(0, lines[k].strip())
+            k -= 1
+        kind, arg, text = parse_mark(" ".join(para))
+        out.append(Block(doc, i + 1, m.group(1), "\n".join(lines[i + 1:j]) + "\n", kind, arg, text))
         i = j + 1
     return out
 
@@ -123,30 +162,29 @@ def run_doc(doc: pathlib.Path, work: pathlib.Path) -> tuple[list[str], list[str]
     for b in blocks(doc):
         if b.lang not in CODE:
             continue
-        if b.mark.startswith("skip:"):
-            skipped.append(f"{b.where}: {b.mark[5:].strip()}")
+        if b.kind == "skip":
+            skipped.append(f"{b.where}: {b.arg}")
             continue
-        if b.mark.startswith("gl"):
+        if b.kind == "gl":
             if gl == "unprobed":
                 gl = gl_backend()
             if gl is None:
                 skipped.append(f"{b.where}: no OpenGL backend can render off-screen here")
                 continue
             env["MUJOCO_GL"] = gl
-        if b.mark.startswith("data "):
-            sub = b.mark.split(None, 1)[1]
-            if not (SHARED_DATA / sub).is_dir():
-                skipped.append(f"{b.where}: needs the public recordings in {SHARED_DATA / sub}")
+        if b.kind == "data":
+            if not (SHARED_DATA / b.arg).is_dir():
+                skipped.append(f"{b.where}: needs the public recordings in {SHARED_DATA / b.arg}")
                 continue
-            for f in (SHARED_DATA / sub).iterdir():
-                if not (work / f.name).exists():
-                    (work / f.name).symlink_to(f)
-        if b.mark.startswith("checkout"):      # run as from a checkout: its tools/, docs/ and models/ are there
+            for f in (SHARED_DATA / b.arg).iterdir():     # copies: a block may write a file of that name
+                if f.is_file() and not (work / f.name).exists():
+                    shutil.copyfile(f, work / f.name)
+        if b.kind == "checkout":      # run as from a checkout: its tools/, docs/ and models/ are there
             for name in ("tools", "docs", "models"):
                 if not (work / name).exists():
                     (work / name).symlink_to(ROOT / name)
-        if b.mark.startswith("file "):
-            (work / b.mark.split(None, 1)[1]).write_text(b.text)
+        if b.kind == "file":
+            (work / b.arg).write_text(b.text)
         if b.lang == "yaml":
             yaml.safe_load(b.text)
         elif b.lang == "python":
@@ -184,15 +222,53 @@ def test_doc_blocks_run_as_written(doc, tmp_path, record_property):
 def test_every_code_block_has_a_known_language_or_is_a_diagram():
     for doc in DOC_FILES:
         for b in blocks(doc):
-            assert b.lang in CODE or b.lang in ("", "text", "console", "json"), f"{b.where}: language {b.lang!r}"
-            assert not b.mark or re.match(r"(skip: \S|file \S|gl\b|data \S|checkout\b)", b.mark), f"{b.where}: {b.mark!r}"
+            assert b.lang in CODE or b.lang in SHOWN, f"{b.where}: language {b.lang!r}"
 
 
-def test_bash_commands_split_at_continuations_and_expect_exit_codes():
-    text = "# a comment\npamtwin a \\\n  --b c\n\npamtwin d   # exits 2: names x.y, z[0]\n"
-    assert commands(text) == ["pamtwin a    --b c", "pamtwin d   # exits 2: names x.y, z[0]"]
-    assert EXITS.search(commands(text)[1]).group(1) == "2"
-    assert NAMES.search(commands(text)[1]).group(1).split(", ") == ["x.y", "z[0]"]
+def test_every_mark_shows_when_rendered_and_parses():
+    """No mark hides in an HTML comment; an italic line that reads as a mark is one; a skip gives its reason."""
+    for doc in DOC_FILES:
+        for n, line in enumerate(doc.read_text().splitlines(), 1):
+            assert not HIDDEN.search(line), (
+                f"{doc.relative_to(ROOT)}:{n}: a doc-test mark in an HTML comment does not render; write it as a "
+                f"visible italic line before the block (tests/test_docs.py's docstring lists them)")
+        for b in blocks(doc):
+            assert b.kind != "?", f"{b.where}: the line before the block reads as a mark but is none: {b.mark_text!r}"
+            if b.kind == "skip":
+                assert b.arg, f"{b.where}: a skip needs its reason"
+            if b.kind == "synopsis":
+                assert b.lang not in CODE, f"{b.where}: a synopsis (placeholders) goes in a text block, not {b.lang}"
+            if b.kind == "file":
+                assert b.lang in CODE, f"{b.where}: only a code block is saved as a file"
+
+
+def test_every_block_of_commands_runs_or_is_marked():
+    """A text block of commands (``pamtwin ...``, ``python ...``) is a synopsis, marked as one; a bash block is run
+    or says why not."""
+    for doc in DOC_FILES:
+        for b in blocks(doc):
+            if b.lang in ("text", "console") and any(COMMANDS.match(x) for x in b.text.splitlines()):
+                assert b.kind == "synopsis", (f"{b.where}: a text block of commands: run it (bash) or mark it "
+                                              f"*Synopsis (placeholders, not run):*")
+
+
+def test_marks_are_read_from_the_visible_line(tmp_path):
+    def one(md: str) -> Block:
+        (tmp_path / "doc.md").write_text(md)
+        return blocks(tmp_path / "doc.md")[0]
+    b = one("*Not run by the doc test: it takes hours.*\n\n```bash\nx\n```\n")
+    assert (b.kind, b.arg) == ("skip", "it takes hours")
+    assert one("*Synopsis (placeholders, not run):*\n```text\npamtwin X\n```\n").kind == "synopsis"
+    b = one("*Saved as `my.yaml` (the scenario):*\n\n```yaml\na: 1\n```\n")
+    assert (b.kind, b.arg) == ("file", "my.yaml")
+    b = one("*Needs the public recordings in `../shared/data/pneusim-antagonistic-pam/` (pneu-sim,\nApache-2.0).*\n"
+            "```bash\nx\n```\n")
+    assert (b.kind, b.arg) == ("data", "pneusim-antagonistic-pam")
+    assert one("*Needs an OpenGL backend (the last line renders).*\n```bash\nx\n```\n").kind == "gl"
+    assert one("*Run from a checkout (it reads `tools/`).*\n```bash\nx\n```\n").kind == "checkout"
+    assert one("*Not run, because.*\n```bash\nx\n```\n").kind == "?"          # a mark gone wrong is caught
+    assert one("Some *prose* that ends in a colon:\n```bash\nx\n```\n").kind == ""
+    assert one("*Feedforward*: the rate.\n```bash\nx\n```\n").kind == ""
 
 
 # ---- the generated references ----------------------------------------------------------

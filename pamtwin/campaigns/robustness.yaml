@@ -1,7 +1,7 @@
 # The paper's robustness questions on the twin (Chikh et al., ACC 2010, Section IV):
 # tracking and stability of the cascade against the PID baseline when the payload,
 # the tube length or the controller's model of the plant changes.
-#   pamtwin sweep robustness -o DIR              # 56 runs of 8 s: about a minute on 2 cores
+#   pamtwin sweep robustness -o DIR              # 56 runs of 8 s: 48 s on 2 cores shared with other work, 115 s on a busier 2-core machine
 #   pamtwin sweep robustness -o DIR --density 2  # every axis twice as fine (108 runs)
 name: robustness
 description: >-
