@@ -7,7 +7,7 @@ name: robustness
 description: >-
   Tracking of a +/-10 deg sine (period 4 s, arm attached, pm = 4 bar, pressure sensors at the
   valve end as in the paper's tube test) against payload mass (unknown to the controller, which is
-  designed for 2 kg), tube length (unknown to the controller) and controller-model mismatch
+  designed for 1.5 kg, its default design payload), tube length (unknown to the controller) and controller-model mismatch
   (valve flow, muscle force, mechanical inertia, +/-30 %), cascade (GPC + computed torque +
   H-infinity pressure loops) against the PID-cascade baseline.
 base: tube-10m
