@@ -56,6 +56,10 @@ def test_residuals_are_symmetric_in_ratio_and_diverged_runs_cost_most():
     assert c.residual(0.112 * 2) == pytest.approx(-c.residual(0.112 / 2))
     assert abs(c.residual(0.112 * 1.25)) == pytest.approx(1.0)
     assert c.residual(math.nan) == claims.DIVERGED_RESIDUAL
+    # a wild number costs no more than a missing one, and no overshoot where the paper has some is a miss
+    assert abs(c.residual(0.112 * 1e6)) == claims.DIVERGED_RESIDUAL == abs(c.residual(0.112 / 1e6))
+    assert claims.CLAIMS[2].residual(0.0) == claims.DIVERGED_RESIDUAL
+    assert claims.CLAIMS[8].residual(0.0) == 0.0 and claims.CLAIMS[8].holds(0.0)   # a bound: 0 meets it
     m = _metrics()
     m["tube-10m"]["status"] = "diverged"
     s = claims.score(m)[12]

@@ -14,8 +14,10 @@ Calibration cost
 ----------------
 Each claim gives a normalised residual ``r``: ``log(twin/paper) / log(1.25)``
 for a number (``|r| <= 1`` holds), ``max(0, log(twin/bound)) / log(1.25)``
-for a bound (so a miss by a factor counts the same either way), 4 for a
-run that diverges or a number that is not there (no settling).  Claim 11
+for a bound (so a miss by a factor counts the same either way), and
+``log(20) / log(1.25)`` = 13.4 (``DIVERGED_RESIDUAL``, the cap of every
+residual) for a run that diverges, a number that is not there (no rise, no
+settling) or one off by more than a factor of 20.  Claim 11
 has two halves: its number is the error at switching, and its tracking
 error must stay under 1 deg (a miss there counts as a miss of the claim).  The cost is ``sum r^2`` over the claims;
 :func:`calibrate` minimises it over the chosen parameters within their
@@ -47,7 +49,11 @@ CLAIM_SCENARIOS = ("square-no-load", "square-no-load-2bar", "sine-2s", "wide-25d
                    "mass-5kg")
 #: The error in the last 4 s after a load step under which the load counts as rejected, deg.
 REJECTED_DEG = 0.2
-DIVERGED_RESIDUAL = 4.0
+#: The largest residual a claim can cost: a miss by a factor of 20.  A run that diverges, a number that is
+#: not there (no rise, no settling) and a number off by more than that all cost this much, so the fit can
+#: never buy a better score by making the arm stop moving (which it did while a missing number cost less
+#: than a wild one: the fitted braid friction then froze the no-arm pulley).
+DIVERGED_RESIDUAL = math.log(20.0) / math.log(1.25)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,16 +69,21 @@ class Claim:
     guard_max: float = math.inf
 
     def residual(self, value: float, guard: float = 0.0) -> float:
-        if not math.isfinite(value) or value <= 0 or not math.isfinite(guard):
-            return DIVERGED_RESIDUAL
-        if self.kind == "rel25":
+        cap = DIVERGED_RESIDUAL
+        if not math.isfinite(value) or not math.isfinite(guard):
+            return cap
+        if value <= 0:
+            if self.kind == "rel25":          # no overshoot where the paper has some: a miss by any factor
+                return cap
+            r = 0.0                           # at most a bound: 0 meets it
+        elif self.kind == "rel25":
             r = math.log(value / self.paper) / math.log(1.25)
         else:
             r = max(0.0, math.log(value / self.paper)) / math.log(1.25)
         if guard > self.guard_max:
             g = math.log(guard / self.guard_max) / math.log(1.25)
             r = math.copysign(max(abs(r), g, 1.0 + 1e-9), r if r else 1.0)
-        return r
+        return max(-cap, min(cap, r))
 
     def holds(self, value: float, guard: float = 0.0) -> bool:
         return abs(self.residual(value, guard)) <= 1.0
@@ -138,14 +149,67 @@ def _run(args):
     return name, m
 
 
+def _worker_init(parent_pid: int) -> None:
+    """A worker of :func:`measure`: stopped by its parent, never by a signal meant for the parent.
+
+    Ctrl-C reaches the whole foreground process group: the workers ignore it (the parent stops them);
+    SIGTERM takes its default action (a worker forked from a command holds the command's handler,
+    which would raise in it and print a traceback).  On Linux a worker also dies with its parent
+    (``PR_SET_PDEATHSIG``), so that not even a SIGKILL of the parent leaves one running.
+    """
+    import os
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if os.getppid() != parent_pid:      # made by a fork server, not by the command: its stop() is the only way
+        return
+    try:
+        import ctypes
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL, 0, 0, 0)   # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):   # not Linux
+        return
+    if os.getppid() != parent_pid:      # the parent died before the line above
+        os._exit(1)
+
+
+def stop_workers(ex: ProcessPoolExecutor, timeout_s: float = 5.0) -> None:
+    """Stop a pool at once: queued jobs cancelled, its worker processes killed and joined, so that an
+    interrupted calibration leaves no process behind.
+
+    SIGKILL, not SIGTERM: a worker inside a run catches SIGTERM to end that run cleanly and then
+    waits for the next job; a worker writes no file (:func:`_run` keeps its samples in memory), so
+    nothing is left half written.
+    """
+    procs = list((getattr(ex, "_processes", None) or {}).values())
+    ex.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            p.kill()
+    for p in procs:
+        p.join(timeout_s)
+
+
 def measure(params_file: str | pathlib.Path | None = None, sets: Sequence[str] = (), workers: int = 1,
             scenarios: Sequence[str] = CLAIM_SCENARIOS) -> dict[str, dict]:
-    """Run the claims' scenarios on a parameter file (default: the bench) and return their metrics."""
+    """Run the claims' scenarios on a parameter file (default: the bench) and return their metrics.
+
+    With ``workers > 1`` they run in that many processes; an interrupt (Ctrl-C, SIGTERM as
+    ``KeyboardInterrupt``) or any error stops the workers before it propagates.
+    """
+    import os
     extra = ([f"params_file={pathlib.Path(params_file).resolve()}"] if params_file else []) + list(sets)
     jobs = [(name, tuple(extra)) for name in scenarios]
     if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as ex:
-            return dict(ex.map(_run, jobs))
+        ex = ProcessPoolExecutor(max_workers=workers, initializer=_worker_init, initargs=(os.getpid(),))
+        try:
+            result = dict(ex.map(_run, jobs))
+        except BaseException:
+            from pamtwin.outputs import deferred_signals
+            with deferred_signals():    # a second Ctrl-C waits for the workers to be stopped
+                stop_workers(ex)
+            raise
+        ex.shutdown(wait=True)
+        return result
     return dict(map(_run, jobs))
 
 
