@@ -449,7 +449,8 @@ def synthesize_hinf(
         except SynthesisInfeasible as exc:
             if beta - 1.0 < 1e-4:
                 raise SynthesisInfeasible(
-                    f"stage-2 re-solve at gamma={gamma2:.6g} failed for every coupling margin ({exc})"
+                    f"no controller of order {n} places the closed-loop poles in {region.description} with "
+                    f"gamma = {gamma2:.6g}: the stage-2 re-solve failed for every coupling margin ({exc})"
                 ) from None
             beta = 1.0 + 0.5 * (beta - 1.0)
 
