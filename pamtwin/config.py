@@ -43,6 +43,113 @@ def field(unit: str | None = None, *, lo: float | None = None, hi: float | None 
 
 #: scenario, parameter and sweep files are small; anything larger is not one of them
 MAX_YAML_BYTES = 16 * 1024 * 1024
+#: the deepest nesting of collections (mappings, lists) a file may have (the project's own: at most 6)
+MAX_YAML_DEPTH = 32
+#: how much aliases may add to a document, in nodes plus scalar characters: an alias repeats its
+#: anchor's whole subtree, so 1 KB of nested aliases ("billion laughs") stands for 1e9 nodes
+MAX_ALIAS_EXPANSION = 1_000_000
+#: the most digits of a YAML integer (Python's own limit of int() from text)
+MAX_INT_DIGITS = 4300
+
+
+class YamlBoundExceeded(yaml.YAMLError):
+    """A document beyond the loader's bounds (nesting, alias expansion), found before it is built."""
+
+
+class _BoundedLoader(yaml.SafeLoader):
+    """The safe loader, bounded by construction: nesting is counted while the nodes are composed
+    (before any recursion can run out), and the size the aliases expand the document to is counted
+    on the composed graph (each shared node once) before any Python object is built."""
+
+    def __init__(self, stream):
+        super().__init__(stream)
+        self._depth = 0
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent, yaml.ScalarEvent):     # the depth counts collections
+            return super().compose_node(parent, index)
+        self._depth += 1
+        try:
+            if self._depth > MAX_YAML_DEPTH:
+                mark = self.peek_event().start_mark
+                raise YamlBoundExceeded(f"nested deeper than {MAX_YAML_DEPTH} levels (line {mark.line + 1}, "
+                                        f"column {mark.column + 1}); at most {MAX_YAML_DEPTH} are allowed")
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def construct_document(self, node):
+        check_alias_expansion(node)
+        return super().construct_document(node)
+
+    def construct_yaml_int(self, node):
+        digits = sum(c.isdigit() for c in str(node.value))
+        if digits > MAX_INT_DIGITS:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"an integer of {digits} digits; at most {MAX_INT_DIGITS} are allowed", node.start_mark)
+        return super().construct_yaml_int(node)
+
+
+_BoundedLoader.add_constructor("tag:yaml.org,2002:int", _BoundedLoader.construct_yaml_int)
+
+
+def _children(node) -> list:
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    if isinstance(node, yaml.MappingNode):
+        return [x for pair in node.value for x in pair]
+    return []
+
+
+def _own_size(node) -> int:
+    """A node's own share of a document's size: 1, plus its characters for a scalar."""
+    return 1 + len(node.value) if isinstance(node, yaml.ScalarNode) else 1
+
+
+def check_alias_expansion(root) -> None:
+    """Refuse a composed document whose aliases, expanded, add more than :data:`MAX_ALIAS_EXPANSION`
+    (nodes, plus the characters of scalars) to what the file spells out, or that refers to itself.
+
+    The size of every node with its aliases expanded is counted once per node (an iterative
+    depth-first walk of the composed graph), so the check is linear in the file, however large
+    the expansion would be.
+    """
+    size: dict[int, int] = {}
+    own = 0
+    open_: set[int] = set()
+    stack = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        key = id(node)
+        kids = _children(node)
+        if done:
+            open_.discard(key)
+            size[key] = _own_size(node) + sum(size[id(c)] for c in kids)
+            continue
+        if key in size:
+            continue
+        if key in open_:
+            mark = node.start_mark
+            raise YamlBoundExceeded(f"an alias refers to a collection that holds it (line {mark.line + 1}): "
+                                    f"a recursive document is not allowed")
+        open_.add(key)
+        own += _own_size(node)
+        stack.append((node, True))
+        stack.extend((c, False) for c in kids if id(c) not in size)
+    extra = size[id(root)] - own
+    if extra > MAX_ALIAS_EXPANSION:
+        raise YamlBoundExceeded(f"its aliases expand it by {extra:.3g} nodes and characters; at most "
+                                f"{MAX_ALIAS_EXPANSION:.0e} are allowed (an alias repeats its anchor's content)")
+
+
+def safe_load(text: str) -> Any:
+    """``yaml.safe_load`` bounded by construction: nesting, alias expansion and integer length
+    (:class:`YamlBoundExceeded`, or a ``ConstructorError``, both ``yaml.YAMLError``)."""
+    loader = _BoundedLoader(text)
+    try:
+        return loader.get_single_data()
+    finally:
+        loader.dispose()
 
 
 def load_yaml(path: str | pathlib.Path, error: type[Exception]) -> Any:
@@ -68,7 +175,9 @@ def load_yaml(path: str | pathlib.Path, error: type[Exception]) -> Any:
     if "\x00" in text:
         raise error(f"{p}: a binary file (NUL byte at {text.index(chr(0))}); a YAML file is expected")
     try:
-        return yaml.safe_load(text)
+        return safe_load(text)
+    except YamlBoundExceeded as exc:
+        raise error(f"{p}: {exc}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
@@ -98,7 +207,7 @@ def parse_key_value(text: str, what: str, error: type[Exception], form: str = "K
 def parse_scalar(text: str) -> Any:
     """Parse a ``--set`` value as a YAML scalar or flow sequence, never evaluated as code."""
     try:
-        v = yaml.safe_load(text) if text.strip() else ""
+        v = safe_load(text) if text.strip() else ""
     except yaml.YAMLError:
         return text
     if isinstance(v, str):

@@ -1,4 +1,5 @@
-"""Exception types.  The CLI turns each into one line on stderr and exit status 2."""
+"""Exception types.  The CLI turns each into one line on stderr and exit status 2 (1 for a run that
+diverged or failed: :class:`SimulationDiverged`, :class:`RunFailed`)."""
 
 
 class PamtwinError(Exception):
@@ -15,6 +16,13 @@ class ScenarioError(PamtwinError, ValueError):
 
 class LogError(PamtwinError, ValueError):
     """A log file cannot be read as a pamtwin run log."""
+
+
+class RunFailed(PamtwinError, RuntimeError):
+    """A run stopped by its controller: an error raised in a plug-in, or a command it must not give.
+
+    The log is finalized with status ``failed``; the CLI says it in one line, exit status 1.
+    """
 
 
 class SimulationDiverged(PamtwinError, RuntimeError):

@@ -46,6 +46,29 @@ MAP = ("--map", "time=t_s,theta=angle_rad")
 NOT_UTF8 = b"name: \xff\xfe bad\n\x80\x81\n"
 
 
+def alias_bomb(levels: int = 9, width: int = 9) -> str:
+    """YAML anchors and aliases, each level nine of the one before ("billion laughs"): 9**9 strings from
+    about 500 bytes."""
+    lines = ["a0: &a0 [" + ", ".join(['"lol"'] * width) + "]"]
+    lines += [f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * width) + "]" for i in range(1, levels + 1)]
+    return "\n".join(lines) + "\n"
+
+
+#: the small scenario with an alias bomb in its controller settings (a free-form mapping: any key accepted)
+BOMB_SCENARIO = (SMALL_SCENARIO + "controller:\n  settings:\n    "
+                 + alias_bomb().replace("\n", "\n    ").rstrip() + "\n")
+#: a parameter file that is only an alias bomb (under unknown keys)
+BOMB_PARAMS = alias_bomb()
+#: a sweep whose fixed overrides hold an alias bomb (a value of the payload's key, checked later)
+BOMB_SWEEP = TINY_SWEEP + "sets:\n  payload.mass_kg:\n    " + alias_bomb().replace("\n", "\n    ").rstrip() + "\n"
+#: collections nested 5000 deep in 10 KB
+DEEP_SCENARIO = SMALL_SCENARIO + "params: " + "[" * 5000 + "]" * 5000 + "\n"
+#: an integer of 5000 digits
+BIG_INT_SCENARIO = SMALL_SCENARIO.replace("duration_s: 0.05", "duration_s: " + "9" * 5000)
+#: three rows spanning 1e4 s: resampled at 1 ms, 1e7 samples
+SPAN_CSV = "time,theta\n0,0\n5000,0.1\n10000,0.2\n"
+
+
 @dataclasses.dataclass(frozen=True)
 class Case:
     command: str          # subcommand
@@ -147,6 +170,40 @@ CASES: tuple[Case, ...] = (
     _c("synth", "region unknown", "--region", "ellipse:1"),
     _c("synth", "export = input", "--params", "{d}/params.yaml", "--export", "{d}/params.yaml",
        inputs=["params.yaml"]),
+    # bounded by construction: small inputs that stood for unbounded memory or time
+    _c("run", "alias bomb in controller settings", "{d}/bomb.yaml", "-o", "{d}/x.mcap", "--no-progress", inputs=["bomb.yaml"]),
+    _c("run", "parameter file alias bomb", "small.yaml", "--params", "{d}/bomb-params.yaml", "-o", "{d}/x.mcap",
+       "--no-progress", inputs=["bomb-params.yaml"]),
+    _c("run", "nested 5000 deep", "{d}/deep.yaml", "-o", "{d}/x.mcap", "--no-progress"),
+    _c("run", "5000-digit integer", "{d}/bigint.yaml", "-o", "{d}/x.mcap", "--no-progress"),
+    _c("run", "--set alias bomb", "small.yaml", "--set", "params.arm.payload_kg=" + "[&a [1,1,1,1,1,1,1,1,1], "
+       + ", ".join(f"&a{i} [" + ", ".join([f"*a{i - 1}" if i > 1 else "*a"] * 9) + "]" for i in range(1, 9)) + "]",
+       "-o", "{d}/x.mcap", "--no-progress"),
+    _c("run", "closed loop 36000 s", "square-4bar", "--duration", "36000", "-o", "{d}/x.mcap", "--no-progress"),
+    _c("run", "pace 1e-9", "small.yaml", "--live", "--port", "0", "--pace", "1e-9", "-o", "{d}/x.mcap",
+       "--no-progress"),
+    _c("run", "pace 1e-300", "small.yaml", "--live", "--port", "0", "--pace", "1e-300", "-o", "{d}/x.mcap",
+       "--no-progress"),
+    _c("run", "wait-timeout 1e9", "small.yaml", "--wait-timeout", "1e9", "--port", "0", "-o", "{d}/x.mcap",
+       "--no-progress"),
+    _c("run", "name ../escaped", "small.yaml", "--set", "name=../escaped", "--no-progress"),
+    _c("run", "name absolute", "small.yaml", "--set", "name={d}/abs", "--no-progress"),
+    _c("run", "name empty", "small.yaml", "--set", "name=", "--no-progress"),
+    _c("run", "name with a control character", "small.yaml", "--set", "name=a\x1bb", "--no-progress"),
+    _c("sweep", "sweep file alias bomb", "{d}/bomb-sweep.yaml", "-o", "{d}/s", "--no-progress",
+       inputs=["bomb-sweep.yaml"]),
+    _c("import", "3 rows over 1e4 s at dt 1 ms", "{d}/span.csv", *MAP, "--dt", "0.001", "-o", "{d}/x.mcap",
+       inputs=["span.csv"]),
+    _c("play", "pace 1e-9", "{d}/log.mcap", "--live", "--port", "0", "--pace", "1e-9", inputs=["log.mcap"]),
+    _c("play", "pace inf", "{d}/log.mcap", "--live", "--port", "0", "--pace", "inf", inputs=["log.mcap"]),
+    _c("play", "wait-timeout 1e9", "{d}/log.mcap", "--live", "--port", "0", "--wait-timeout", "1e9",
+       inputs=["log.mcap"]),
+    _c("calibrate", "--doc = -o", "--no-fit", "-o", "{d}/same.yaml", "--doc", "{d}/same.yaml", "--no-progress"),
+    _c("calibrate", "--doc is a binary file", "--no-fit", "--doc", "{d}/still.png", "--no-progress",
+       inputs=["still.png"]),
+    _c("calibrate", "parameter file alias bomb", "--no-fit", "--params", "{d}/bomb-params.yaml", "--no-progress",
+       inputs=["bomb-params.yaml"]),
+    _c("synth", "export over the user's pam_cascade.c", "--export", "{d}/mine", inputs=["mine/pam_cascade.c"]),
 )
 
 #: The commands that write files; each has an "output = input" case above (tests/test_error_boundary.py checks).
@@ -166,6 +223,14 @@ def make_inputs(d: pathlib.Path) -> None:
     (d / "big.yaml").write_text(BIG_SWEEP)
     (d / "tiny.yaml").write_text(TINY_SWEEP)
     (d / "bad.yaml").write_bytes(NOT_UTF8)
+    (d / "bomb.yaml").write_text(BOMB_SCENARIO)
+    (d / "bomb-params.yaml").write_text(BOMB_PARAMS)
+    (d / "bomb-sweep.yaml").write_text(BOMB_SWEEP)
+    (d / "deep.yaml").write_text(DEEP_SCENARIO)
+    (d / "bigint.yaml").write_text(BIG_INT_SCENARIO)
+    (d / "span.csv").write_text(SPAN_CSV)
+    (d / "mine").mkdir()
+    (d / "mine" / "pam_cascade.c").write_text("/* the user's own controller, not an export */\nint main(void) { return 0; }\n")
     (d / "still.png").write_bytes(b"\x89PNG\r\n\x1a\n an earlier still")
     for name in ("dir.mcap", "dir.csv", "dir.png", "other"):
         (d / name).mkdir()

@@ -6,6 +6,7 @@ import pathlib
 import re
 
 from pamtwin.cli.params_option import add_params_options, params_file
+from pamtwin.cli.signals import UNKNOWN, file_outcome, interruptible, snapshot
 from pamtwin.analysis import claims
 from pamtwin.errors import ParameterError
 from pamtwin.outputs import check_output, jsonable, write_text
@@ -34,8 +35,47 @@ def _doc(path: pathlib.Path, section: str) -> None:
     write_text(path, text)
 
 
+def _same_path(a: pathlib.Path, b: pathlib.Path) -> bool:
+    import os
+    try:
+        return a.resolve() == b.resolve() or (a.exists() and b.exists() and os.path.samefile(a, b))
+    except OSError:
+        return False
+
+
+def _check_doc(path: pathlib.Path) -> None:
+    """``--doc`` before the calibration: a markdown file that does not exist yet, or one that can be read as
+    text (its scoreboard section is replaced, the rest kept)."""
+    if not path.exists():
+        return
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ParameterError(f"--doc {path}: cannot be read ({exc.strerror or exc})") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ParameterError(f"--doc {path}: not a UTF-8 text file (byte {exc.start} is 0x{data[exc.start]:02x}); "
+                             f"a markdown file is expected") from None
+    if "\x00" in text:
+        raise ParameterError(f"--doc {path}: a binary file (NUL byte at {text.index(chr(0))}); "
+                             f"a markdown file is expected")
+    if (START in text) != (END in text):
+        raise ParameterError(f"--doc {path}: holds {'only ' + (START if START in text else END)}; the scoreboard "
+                             f"goes between {START} and {END} (both, or neither: then it is appended)")
+
+
+def _left(args) -> str:
+    """What an interrupted calibration left: its outputs are written at its end, read back here."""
+    parts = [file_outcome(path, getattr(args, "before", {}).get(flag, UNKNOWN)).replace(str(path), f"{flag} {path}", 1)
+             for flag, path in (("-o", args.output), ("--doc", args.doc)) if path]
+    return "; ".join(parts) if parts else "no file was to be written"
+
+
+@interruptible("calibrate", _left)
 def _cmd_calibrate(args) -> int:
     from pamtwin.params import DEFAULT_PARAMS, load_params
+    args.before = {flag: snapshot(path) for flag, path in (("-o", args.output), ("--doc", args.doc)) if path}
     base = pathlib.Path(params_file(args) or DEFAULT_PARAMS)
     load_params(base)       # one-line errors for a bad base file before any run
     names = _names(args.fit)
@@ -45,6 +85,11 @@ def _cmd_calibrate(args) -> int:
         raise ParameterError(f"--workers = {args.workers}: must be in 1..16")
     out = check_output(args.output, [base]) if args.output else None
     doc = check_output(args.doc, [base], flag="--doc") if args.doc else None
+    if doc is not None:
+        if out is not None and _same_path(out, doc):
+            raise ParameterError(f"--doc {doc}: is also the -o output (the calibrated parameter file); the "
+                                 f"scoreboard and the parameters need two files")
+        _check_doc(doc)
     from pamtwin.config import load_yaml
     raw = load_yaml(base, ParameterError)
     for n in names:

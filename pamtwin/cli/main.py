@@ -4,8 +4,9 @@ Exit status, the same for every command (README, "Exit status"):
 
 ====  ====================================================================
 0     done
-1     a run diverged (its log is finalized), or ``compare`` found a
-      signal outside its tolerance
+1     a run diverged or failed (its log is finalized; a failure: an error
+      in a controller plug-in, or a command it must not give), or
+      ``compare`` found a signal outside its tolerance
 2     bad input: a file, a key, a value, an output path (one line on
       stderr naming it and what is allowed); also any unexpected error,
       as one line (``--debug`` shows its traceback)
@@ -17,11 +18,13 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import signal
 import sys
 
 from pamtwin.cli.params_option import add_params_options, params_file
-from pamtwin.cli.signals import UNKNOWN, interruptible, log_outcome, snapshot
-from pamtwin.errors import PamtwinError, SimulationDiverged
+from pamtwin.cli.signals import (UNKNOWN, catch_startup, ignore_further_interrupts, interrupt_received, interruptible,
+                                 log_outcome, reason, restore, snapshot)
+from pamtwin.errors import PamtwinError, RunFailed, SimulationDiverged
 
 
 class _Parser(argparse.ArgumentParser):
@@ -32,6 +35,8 @@ class _Parser(argparse.ArgumentParser):
 
 @interruptible("run", lambda a: log_outcome(a.output, getattr(a, "log_before", UNKNOWN)))
 def _cmd_run(args) -> int:
+    from pamtwin.log.live import LiveOptions
+    LiveOptions(args.host, args.port, args.pace, wait_timeout_s=args.wait_timeout)   # bounds, before any work
     if args.wait or args.wait_timeout is not None:
         args.live = True                          # waiting is for a live viewer
     if args.output is not None:
@@ -120,7 +125,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--host", default="127.0.0.1", help="--live: address to serve on (default loopback only)")
     r.add_argument("--port", type=int, default=8765, help="--live: port (default 8765; 0 = any free port, the "
                                                           "one bound is printed)")
-    r.add_argument("--pace", type=float, default=1.0, help="--live: simulated s per wall s (1.0 = real time, 0 = no wait)")
+    r.add_argument("--pace", type=float, default=1.0,
+                   help="--live: simulated s per wall s (1.0 = real time, 0 = no wait; else 0.001..1000)")
     r.add_argument("--wait", action="store_true",
                    help="--live: start the run only once a viewer has subscribed (no log is written before; "
                         "implies --live)")
@@ -150,12 +156,46 @@ def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
+def _interrupted_at_start(exc: BaseException | None = None) -> int:
+    """The one line of an interrupt before the command began (while the modules were imported)."""
+    ignore_further_interrupts()
+    signum = interrupt_received()
+    why = f"interrupted by signal {signum} ({signal.Signals(signum).name})" if signum else (
+        reason(exc) if exc is not None else "interrupted")
+    sys.stderr.write(f"pamtwin: {why} while starting; nothing was run or written\n")
+    return 130
+
+
 def main(argv=None) -> int:
-    ap = build_parser()
-    args = ap.parse_args(argv)
+    """Run the command line ``argv`` (default: the process's); returns the exit status.
+
+    Called for the process's own command line (``argv`` None), the process ends right after: an
+    interrupt from then on is ignored (the command's status stands); called from a program, its
+    signal handlers are put back.
+    """
+    old_handlers = catch_startup()     # an interrupt while the command's modules are imported: one line, 130
+    try:
+        return _main(argv)
+    finally:
+        if argv is None:
+            ignore_further_interrupts()
+        else:
+            restore(old_handlers)
+
+
+def _main(argv) -> int:
+    try:
+        ap = build_parser()
+        args = ap.parse_args(argv)
+    except KeyboardInterrupt as exc:
+        return _interrupted_at_start(exc)
+    except Exception:
+        if interrupt_received():       # a C extension's import turned the interrupt into ImportError
+            return _interrupted_at_start()
+        raise
     try:
         return args.func(args)
-    except SimulationDiverged as exc:
+    except (SimulationDiverged, RunFailed) as exc:
         sys.stderr.write(f"pamtwin: error: {_one_line(exc)}\n")
         return 1
     except PamtwinError as exc:
@@ -174,6 +214,11 @@ def main(argv=None) -> int:
         sys.stderr.write(f"pamtwin: error: {where}{_one_line(exc.strerror or exc)}\n")
         return 2
     except Exception as exc:    # the final guard: a bug, said in one line
+        if interrupt_received():   # an interrupt turned into another exception (an import under way)
+            ignore_further_interrupts()
+            sys.stderr.write(f"pamtwin: interrupted by signal {interrupt_received()} "
+                             f"({signal.Signals(interrupt_received()).name})\n")
+            return 130
         if args.debug:
             raise
         sys.stderr.write(f"pamtwin: error: unexpected {type(exc).__name__}: {_one_line(exc)} "

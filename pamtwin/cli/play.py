@@ -129,7 +129,8 @@ def add_parsers(sub) -> None:
     r.add_argument("--host", default=DEFAULT_HOST, help="address to serve on (default loopback only)")
     r.add_argument("--port", type=int, default=DEFAULT_PORT, help="port (default 8765; 0 = any free port, the one "
                                                                   "bound is printed)")
-    r.add_argument("--pace", type=float, default=1.0, help="log s per wall s (1.0 = real time, 0 = no wait)")
+    r.add_argument("--pace", type=float, default=1.0,
+                   help="log s per wall s (1.0 = real time, 0 = no wait; else 0.001..1000)")
     r.add_argument("--wait", action="store_true", help="hold the first sample until a viewer has subscribed "
                                                        "(implies --live)")
     r.add_argument("--wait-timeout", type=float, metavar="S",

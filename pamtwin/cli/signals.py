@@ -78,8 +78,46 @@ def log_outcome(path, before=UNKNOWN) -> str:
     return f"the log {path} was finalized (status {log.status}, {len(log)} samples)"
 
 
+#: The first SIGINT/SIGTERM this process got through :func:`_term_as_interrupt` (0: none yet).  An
+#: interrupt that lands inside a C extension's import comes out of it as ImportError or SystemError,
+#: not as KeyboardInterrupt; this says it was an interrupt all the same.
+_received = [0]
+
+
 def _term_as_interrupt(signum, frame):
+    _received[0] = _received[0] or signum
     raise KeyboardInterrupt(f"interrupted by signal {signum} ({signal.Signals(signum).name})")
+
+
+def interrupt_received() -> int:
+    """The signal that interrupted this process (SIGINT or SIGTERM, through :func:`catch_startup`), 0 if none."""
+    return _received[0]
+
+
+def catch_startup() -> dict:
+    """From a command's first line on, SIGINT and SIGTERM raise ``KeyboardInterrupt`` (and are recorded,
+    :func:`interrupt_received`), so an interrupt while the modules are imported gives the one line and 130
+    like any other.  A signal the parent set to be ignored stays ignored; returns the handlers replaced
+    (for :func:`restore`).  Outside the main thread nothing changes."""
+    _received[0] = 0
+    old = {}
+    for s, default in ((signal.SIGINT, signal.default_int_handler), (signal.SIGTERM, signal.SIG_DFL)):
+        try:
+            h = signal.getsignal(s)
+            if h in (default, _term_as_interrupt) or getattr(h, "pamtwin_interrupt", False):
+                old[s] = signal.signal(s, _term_as_interrupt)
+        except ValueError:   # not the main thread
+            pass
+    return old
+
+
+def restore(old: dict) -> None:
+    """Put back the handlers :func:`catch_startup` replaced (a program that called ``main()`` keeps its own)."""
+    for s, h in old.items():
+        try:
+            signal.signal(s, h)
+        except ValueError:
+            pass
 
 
 def reason(exc: BaseException) -> str:
@@ -98,7 +136,13 @@ def interruptible(command: str, after: Callable[[object], str]):
             except ValueError:   # not the main thread
                 old = None
             try:
-                return fn(args)
+                try:
+                    return fn(args)
+                except Exception as exc:   # an interrupt that an import turned into ImportError: an interrupt
+                    if not interrupt_received():
+                        raise
+                    raise KeyboardInterrupt(f"interrupted by signal {interrupt_received()} "
+                                            f"({signal.Signals(interrupt_received()).name})") from exc
             except KeyboardInterrupt as exc:
                 ignore_further_interrupts()
                 why = reason(exc)
@@ -124,3 +168,17 @@ def ignore_further_interrupts() -> None:
             signal.signal(s, signal.SIG_IGN)
         except ValueError:   # not the main thread
             pass
+    _forget_handled_interrupt()
+
+
+def _forget_handled_interrupt() -> None:
+    """CPython notes a KeyboardInterrupt that left code run through ``PyRun_String`` (as some extension
+    modules run their Python parts at import) and, at exit, kills the process with SIGINT instead of
+    returning the exit status, even when the interrupt was handled since: forget it, the command has
+    handled its interrupt (CPython 3.8-3.11 name that flag; later versions keep it where it cannot be
+    reached, and this does nothing)."""
+    try:
+        import ctypes
+        ctypes.c_int.in_dll(ctypes.pythonapi, "_Py_UnhandledKeyboardInterrupt").value = 0
+    except (ImportError, ValueError, AttributeError, OSError):
+        pass

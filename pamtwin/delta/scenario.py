@@ -137,6 +137,8 @@ def load_delta_scenario(name_or_path: str | pathlib.Path, sets: Sequence[str] = 
 def delta_scenario_from_dict(raw: dict, base_dir: str | pathlib.Path = ".") -> DeltaScenario:
     raw = copy.deepcopy(raw)
     sc = build(DeltaScenario, raw, "", ScenarioError)
+    from pamtwin.run.scenario import check_name
+    check_name(sc.name)          # the default log is NAME.mcap in the current folder, as for the arm
     if sc.kind == "open-loop" and len(sc.valves) != 6:
         raise ScenarioError(f"valves: an open-loop Delta scenario needs 6 valve signals, got {len(sc.valves)}")
     if sc.initial.pressures_bar_gauge and len(sc.initial.pressures_bar_gauge) != 6:

@@ -72,13 +72,38 @@ class LiveOptions:
     announce: Callable[[str], None] | None = dataclasses.field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
-        if not self.pace >= 0.0:
-            raise LogError(f"--pace = {self.pace}: must be >= 0 (1.0 = real time, 0 = as fast as possible)")
+        problem = pace_problem(self.pace)
+        if problem:
+            raise LogError(f"--pace = {self.pace}: {problem}")
         if not 0 <= self.port <= 65535:
             raise LogError(f"--port = {self.port}: must be in 0..65535 (0 = any free port)")
-        if self.wait_timeout_s is not None and not (self.wait_timeout_s > 0 and math.isfinite(self.wait_timeout_s)):
-            raise LogError(f"--wait-timeout = {self.wait_timeout_s}: must be a finite number of seconds > 0 "
-                           f"(leave it out to wait until a viewer comes)")
+        problem = None if self.wait_timeout_s is None else wait_timeout_problem(self.wait_timeout_s)
+        if problem:
+            raise LogError(f"--wait-timeout = {self.wait_timeout_s}: {problem}")
+
+
+#: --pace other than 0: simulated (or log) seconds per wall second; beyond these a run takes years or
+#: the pacing is no pacing (0 says that)
+PACE_RANGE = (1e-3, 1e3)
+#: --wait-timeout at most a day, s
+MAX_WAIT_TIMEOUT_S = 86400.0
+
+
+def pace_problem(pace: float) -> str | None:
+    """Why ``pace`` is not a pace (None if it is): 0, or a finite number in :data:`PACE_RANGE`."""
+    if isinstance(pace, bool) or not isinstance(pace, (int, float)) or not (
+            pace == 0.0 or PACE_RANGE[0] <= pace <= PACE_RANGE[1]):
+        return (f"must be 0 (as fast as possible) or in [{PACE_RANGE[0]:g}, {PACE_RANGE[1]:g}] "
+                f"(simulated s per wall s, 1.0 = real time)")
+    return None
+
+
+def wait_timeout_problem(seconds: float) -> str | None:
+    """Why ``seconds`` is not a --wait-timeout (None if it is): in (0, :data:`MAX_WAIT_TIMEOUT_S`]."""
+    if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not 0 < seconds <= MAX_WAIT_TIMEOUT_S:
+        return (f"must be a number of seconds in (0, {MAX_WAIT_TIMEOUT_S:g}] "
+                f"(leave it out to wait until a viewer comes)")
+    return None
 
 
 class _Listener:

@@ -167,8 +167,9 @@ def read_log(path) -> RunLog:
     missing = [k for k in SAMPLE_FIELDS if k not in rows[0]]
     if missing:
         raise LogError(f"{path}: {SAMPLE_TOPIC} lacks required field(s) {', '.join(missing)}")
-    keys = [k for k in rows[0] if isinstance(rows[0][k], (int, float))]
-    skipped = tuple(k for k in rows[0] if k not in keys)
+    first = rows[0]
+    keys = [k for k, v in first.items() if isinstance(v, (int, float))]
+    skipped = tuple(k for k, v in first.items() if not isinstance(v, (int, float)))   # one pass: linear in the fields
     try:
         sig = {k: np.array([r.get(k) for r in rows], dtype=float) for k in keys}
     except (TypeError, ValueError):

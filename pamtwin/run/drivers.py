@@ -84,6 +84,11 @@ class OpenLoopDriver:
         return Command(u)
 
 
+#: The most control periods of a closed-loop run (an hour at 1 ms): its reference is precomputed, 40 bytes
+#: and a microsecond or so a period, so 10 hours took minutes and gigabytes before the first sample.
+MAX_CLOSED_LOOP_PERIODS = 3_600_000
+
+
 class ClosedLoopDriver:
     """Runs a controller from the twin's sensors (see :mod:`pamtwin.run.closed_loop`).
 
@@ -95,6 +100,13 @@ class ClosedLoopDriver:
     def __init__(self, sc: Scenario, twin: Twin, params: TestbedParams, reference_rad: Sequence[float] | None = None):
         if twin.n_muscles != 2:
             raise ScenarioError(f"controller: the cascade drives two antagonistic muscles; the model has {twin.n_muscles}")
+        periods = sc.duration_s / params.sim.control_dt_s
+        if periods > MAX_CLOSED_LOOP_PERIODS:   # the reference below is made whole before the first sample
+            raise ScenarioError(
+                f"duration_s = {sc.duration_s:g}: a closed-loop run precomputes its reference, {periods:.3g} control "
+                f"periods here; at most {MAX_CLOSED_LOOP_PERIODS:.3g} "
+                f"({MAX_CLOSED_LOOP_PERIODS * params.sim.control_dt_s:g} s at sim.control_dt_s = "
+                f"{params.sim.control_dt_s:g} s): shorten duration_s (--duration) or split the run")
         self.cs = build(ControllerSettings, sc.controller, "controller", ScenarioError)
         base = pathlib.Path(sc.base_dir)
         overrides: dict[str, Any] = {}

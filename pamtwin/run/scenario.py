@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import pathlib
+import unicodedata
 from typing import Any, Mapping, Sequence
 
 from pamtwin.config import (build, field, file_fields, load_yaml, nearest, parse_key_value, parse_scalar, set_dotted,
@@ -65,12 +66,39 @@ def bundled() -> dict[str, pathlib.Path]:
     return {p.stem: p for p in sorted(BUNDLED_DIR.glob("*.yaml"))}
 
 
+#: The longest scenario name: ``NAME.mcap`` stays within a file name's 255 bytes.
+MAX_NAME_LENGTH = 200
+
+
+def check_name(name: str, error: type[Exception] = ScenarioError, where: str = "name") -> str:
+    """A scenario's ``name`` is a name, never a path: the default log is ``NAME.mcap`` in the current folder.
+
+    Not empty, no path separator (``/``, ``\\``), no control character, not starting with ``.`` (a hidden
+    file, ``..``), at most :data:`MAX_NAME_LENGTH` characters.  Raises ``error`` with one line.
+    """
+    allowed = "letters, digits, spaces and punctuation other than / and \\, not starting with '.'"
+    if not name.strip():
+        raise error(f"{where} = {name!r}: must not be empty (it names the run and its default log NAME.mcap)")
+    if len(name) > MAX_NAME_LENGTH:
+        raise error(f"{where} = {name[:20]!r}...: {len(name)} characters; at most {MAX_NAME_LENGTH}")
+    bad = next((c for c in name if c in "/\\" or ord(c) < 32 or 127 <= ord(c) < 160
+                or unicodedata.category(c) in ("Cc", "Cf", "Zl", "Zp")), None)
+    if bad is not None:
+        what = "a path separator" if bad in "/\\" else f"the control character U+{ord(bad):04X}"
+        raise error(f"{where} = {name!r}: holds {what}; a scenario name is a file name, not a path ({allowed})")
+    if name.startswith("."):
+        raise error(f"{where} = {name!r}: must not start with '.' (the default log would be hidden, or outside "
+                    f"the current folder); {allowed}")
+    return name
+
+
 def _validate(raw: Any, base_dir: pathlib.Path) -> Scenario:
     """``build`` checks every field; then the rules that tie fields together and the signals."""
     if not isinstance(raw, dict):
         raise ScenarioError(f"scenario: must be a mapping, got {type(raw).__name__}")
     raw = copy.deepcopy(raw)
     sc = build(Scenario, raw, "", ScenarioError)
+    check_name(sc.name)
     for i, v in enumerate(sc.valves):
         build_signal(v, f"valves[{i}]", base_dir)
     if sc.kind == "open-loop" and not sc.valves:
