@@ -29,10 +29,10 @@ muscle:
       eq. (6) c0..c5: least squares on the DMSP-20-300 force map (Martens & Boblan 2017, Table A1)
       moved to the 450 mm muscle at equal contraction (s = 0.45 (1 - L/0.300)), constrained to
       0 <= g(s) <= -dV/ds and g' >= 0 on [0.33, 0.45] m; rms residual 85 N; tools/derive_params.py
-  friction_n: {value: 0.9967, unit: N, range: [0.5, 20.0], source: "braid dry friction at 0 bar gauge: no number for Festo muscles (ref. F row 'gap'); bounded at < 2 % of the 1 bar force (271 N, ref. F1); calibrated within the range by pamtwin calibrate (docs/experiments.md)"}
-  friction_n_per_pa: {value: 7.073e-06, unit: N/Pa, range: [0.0, 1.35e-04], source: "pressure-proportional dry friction (Tondu & Lopez 2000); gap for MAS-20: bounded at 5 % of the force per Pa at 0 % contraction (2.7e-3 N/Pa, ref. F1); calibrated within the range by pamtwin calibrate (docs/experiments.md)"}
-  friction_stiffness_n_m: {value: 2.0e+05, unit: N/m, range: [2.0e+04, 1.0e+06], source: "Dahl slope after reversal: gap; bounded between the muscle's own axial stiffness (19 kN/m at 4 bar, ref. F1/D) and 50x it"}
-  damping_n_s_m: {value: 1145.9, unit: N s/m, range: [0.0, 3000.0], source: "viscous braid damping: Reynolds et al. 2003 give 300-2900 N s/m for another muscle (ref. F4/Q1, low confidence); bounded by it; calibrated within the range by pamtwin calibrate (docs/experiments.md)"}
+  friction_n: {value: 6.337, unit: N, range: [0.5, 20.0], source: "braid dry friction at 0 bar gauge: no number for Festo muscles (ref. F row 'gap'); bounded at < 2 % of the 1 bar force (271 N, ref. F1); calibrated within the range by pamtwin calibrate (docs/experiments.md)"}
+  friction_n_per_pa: {value: 2.675e-05, unit: N/Pa, range: [0.0, 1.35e-04], source: "pressure-proportional dry friction (Tondu & Lopez 2000); gap for MAS-20: bounded at 5 % of the force per Pa at 0 % contraction (2.7e-3 N/Pa, ref. F1); calibrated within the range by pamtwin calibrate (docs/experiments.md)"}
+  friction_stiffness_n_m: {value: 7.676e+05, unit: N/m, range: [2.0e+04, 1.0e+06], source: "Dahl slope after reversal: gap; bounded between the muscle's own axial stiffness (19 kN/m at 4 bar, ref. F1/D) and 50x it; calibrated within the range by pamtwin calibrate (docs/experiments.md)"}
+  damping_n_s_m: {value: 624.8, unit: N s/m, range: [0.0, 3000.0], source: "viscous braid damping: Reynolds et al. 2003 give 300-2900 N s/m for another muscle (ref. F4/Q1, low confidence); bounded by it; calibrated within the range by pamtwin calibrate (docs/experiments.md)"}
   force_law: map
   map_pressure_coeffs:
     value: [-0.256145426804, 1.88829114814, -4.64194418415, 3.83274634592]
@@ -86,7 +86,7 @@ line:
 arm:
   pulley_radius_m: {value: 0.06, unit: m, source: "chosen: +/-40 deg keeps both muscles within 0-25 % contraction"}
   length_at_zero_m: {value: 0.405, unit: m, source: "chosen: 10 % pre-contraction at angle 0"}
-  pulley_mass_kg: {value: 1.2215, unit: kg, range: [1.2215, 5.33], source: "the paper gives neither the pulley's size nor its material: the drawn disc R 60 mm, 40 to 60 mm wide (two cable grooves 30 mm apart), pi R^2 w rho, spans 1.22 kg (aluminium, 2700 kg/m^3, 40 mm) to 5.33 kg (steel, 7850 kg/m^3, 60 mm); an uncertain parameter of the calibration within that range"}
+  pulley_mass_kg: {value: 2.106, unit: kg, range: [1.2215, 5.33], source: "the paper gives neither the pulley's size nor its material: the drawn disc R 60 mm, 40 to 60 mm wide (two cable grooves 30 mm apart), pi R^2 w rho, spans 1.22 kg (aluminium, 2700 kg/m^3, 40 mm) to 5.33 kg (steel, 7850 kg/m^3, 60 mm); an uncertain parameter of the calibration within that range; calibrated within the range by pamtwin calibrate (docs/experiments.md)"}
   arm_mass_kg: {value: 0.756, unit: kg, source: "aluminium bar 350 x 40 x 20 mm (2700 kg/m^3), the link of Fig. 1"}
   arm_length_m: {value: 0.35, unit: m, source: "estimate from Fig. 1"}
   arm_com_m: {value: 0.175, unit: m, source: "uniform link: half its length"}
@@ -104,7 +104,7 @@ arm:
   bristle_damping_nm_s_rad: {value: 0.3, unit: N m s/rad, range: [0.0, 3.7], source: "below the bristles' critical damping 2 sqrt(sigma0 I) with the bare pulley"}
 
 tendon:
-  stiffness_n_m: {value: 3.0e+05, unit: N/m, range: [5.0e+04, 2.0e+06], source: "cable and end fittings: no number (ref. C1 blames vibrations on elasticity); a 2 mm steel rope of 0.2 m is 1.6e6 N/m, clevis play and the muscle's end caps lower it"}
+  stiffness_n_m: {value: 2.659e+05, unit: N/m, range: [5.0e+04, 2.0e+06], source: "cable and end fittings: no number (ref. C1 blames vibrations on elasticity); a 2 mm steel rope of 0.2 m is 1.6e6 N/m, clevis play and the muscle's end caps lower it; calibrated within the range by pamtwin calibrate (docs/experiments.md)"}
   damping_n_s_m: {value: 20.0, unit: N s/m, range: [0.0, 200.0], source: "structural damping of the attachment: gap; a few % of critical with the arm's reflected mass"}
 
 sensors:
