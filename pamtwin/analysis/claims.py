@@ -308,6 +308,8 @@ ABLATION = {
     "valve spool lag": {"valve.spool_bandwidth_hz": 0.0},
     "valve centre leakage": {"valve.leak_conductance_m3_s_pa": 0.0},
     "valve play": {"valve.hysteresis_v": 0.0},
+    "valve opening curve (a linear opening instead)": {"valve.opening_curve_v": [], "valve.opening_curve": []},
+    "muscle force map (eq. (6) instead)": {"muscle.force_law": "eq6"},
     "braid friction (Dahl)": {"muscle.friction_n": 0.0, "muscle.friction_n_per_pa": 0.0},
     "elastic attachment": {"tendon.stiffness_n_m": 0.0, "tendon.damping_n_s_m": 0.0},
     # the elastic attachment needs the muscle's damping (the massless muscle's length rate)
