@@ -12,7 +12,8 @@
   The numbers here are what pamtwin.Twin writes from the defaults of
   testbed.yaml, the bench profile (tests/test_model_files.py checks that they
   agree): the arm's inertial is the aluminium link (0.756 kg) plus the
-  aluminium pulley (1.2215 kg) about their common centre of mass; the joint's
+  calibrated pulley (2.106 kg, within its aluminium-to-steel range) about
+  their common centre of mass; the joint's
   friction is pamtwin's LuGre law on an actuator the twin adds, so MuJoCo's
   damping and frictionloss are 0; the anchor and side sites follow from the
   pulley radius and the muscle length at angle 0.  Twin rewrites them from
@@ -70,7 +71,7 @@
 
       <body name="arm" pos="0 0 0.5">
         <joint name="hinge" class="hinge" range="-0.698 0.698" damping="0" frictionloss="0"/>
-        <inertial pos="0.06690265487 0 0" mass="1.9775" diaginertia="0.02421747876 0.02421747876 0.02421747876"/>
+        <inertial pos="0.04622641509433962 0 0" mass="2.862" diaginertia="0.028545045283018867 0.028545045283018867 0.028545045283018867"/>
         <geom name="pulley" type="cylinder" size="0.06 0.03" zaxis="0 1 0" material="pulley"/>
         <geom name="hub" class="aluminium" type="cylinder" size="0.012 0.045" zaxis="0 1 0"/>
         <geom name="link" class="aluminium" type="box" size="0.175 0.012 0.008" pos="0.175 -0.045 0"/>

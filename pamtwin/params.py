@@ -125,10 +125,11 @@ class Arm:
     arm_mass_kg: float = field("kg", lo=0, lo_open=True, hi=100)
     arm_length_m: float = field("m", lo=0, lo_open=True, hi=5)
     arm_com_m: float = field("m", lo=0, hi=5)
-    arm_inertia_kg_m2: float = field("kg m^2", lo=0, lo_open=True, hi=100, doc="about the hinge")
+    arm_inertia_kg_m2: float = field("kg m^2", lo=0, lo_open=True, hi=1e9,
+                                     doc="about the hinge (a huge value holds the joint still, as a test rig would)")
     payload_kg: float = field("kg", lo=0, hi=50)
     payload_distance_m: float = field("m", lo=0, lo_open=True, hi=5)
-    viscous_friction_nm_s_rad: float = field("N m s/rad", lo=0, hi=100)
+    viscous_friction_nm_s_rad: float = field("N m s/rad", lo=0, hi=1e9, doc="a huge value holds the joint still")
     coulomb_friction_nm: float = field("N m", lo=0, hi=100)
     angle_limit_rad: float = field("rad", lo=0, lo_open=True, hi=1.5)
     gravity_m_s2: float = field("m/s^2", lo=0, hi=30, doc="9.81 on Earth; up to 30 (Jupiter 24.8)")

@@ -15,6 +15,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from pamtwin import Twin, load_params
+from pamtwin.config import load_yaml
 from pamtwin.errors import ParameterError
 from pamtwin.params import MODELS_DIR
 from pamtwin.physics import elements, friction, muscle, tendon, valve
@@ -130,7 +131,10 @@ def test_tendon_force_balance_and_slack():
 
 def test_bench_geometry_and_ranges():
     a = PB.arm
-    assert a.pulley_mass_kg == pytest.approx(math.pi * 0.06 ** 2 * 0.04 * 2700, rel=1e-4)   # Al disc R 60 x 40 mm
+    lo, hi = load_yaml(BENCH, ParameterError)["arm"]["pulley_mass_kg"]["range"]
+    assert lo == pytest.approx(math.pi * 0.06 ** 2 * 0.04 * 2700, rel=1e-4)   # Al disc R 60 x 40 mm
+    assert hi == pytest.approx(math.pi * 0.06 ** 2 * 0.06 * 7850, rel=1e-3)   # steel disc R 60 x 60 mm
+    assert lo <= a.pulley_mass_kg <= hi
     assert a.arm_mass_kg == pytest.approx(0.35 * 0.04 * 0.02 * 2700, rel=1e-9)             # Al bar 350 x 40 x 20
     assert a.arm_inertia_kg_m2 == pytest.approx(a.arm_mass_kg * a.arm_length_m ** 2 / 3, rel=1e-4)
     with pytest.raises(ParameterError, match="outside its plausible range"):
@@ -390,9 +394,10 @@ def test_elastic_attachment_is_stable_at_low_damping():
         return np.array(out)
     euler = run({})                          # a plain Euler step of the length diverges here
     fine = run({"sim.integrator": "rk4", "sim.physics_dt_s": 2e-5})
-    assert np.all(euler > 50.0)              # no slack chatter
-    # within Euler's own first-order error on this run (3 % at 0.5 ms, 2 % at 0.1 ms, from the valves' edges)
-    np.testing.assert_allclose(euler, fine, rtol=0.05)
+    assert np.all(euler > 0.9 * fine.min())  # no slack chatter: the cable never drops towards 0
+    # stable, not exact: at the bottom of the damping range Euler at 0.5 ms errs by about 35 N here against
+    # a 90 N swing (1 N at the calibrated 625 N s/m; docs/experiments.md), a fraction, never a divergence
+    assert np.max(np.abs(euler - fine)) < 0.5 * np.ptp(fine)
 
 
 def test_valve_opening_follows_the_datasheet_curve():

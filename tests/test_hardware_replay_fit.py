@@ -201,8 +201,9 @@ def test_fit_parameters_bounds_ranges_and_requirements(tmp_path):
     assert (v.bounded_by, v.lo, v.hi) == ("scale", 0.05, 20.0)   # as the fit always bounded it
     s = fit_parameter("valve.spool_damping_ratio", 0.7, d, {})   # field bounds 0.1-2 inside the box's 0.035-14
     assert s.bounded_by == "field" and s.value(s.lo) == pytest.approx(0.1) and s.value(s.hi) == pytest.approx(2.0)
-    with pytest.raises(FitError, match="no finite bounds"):
-        fit_parameter("tendon.stiffness_n_m", 0.0, d, {})
+    # every physical parameter has a range now: a value of 0 is fitted within its field's bounds
+    t = fit_parameter("tendon.stiffness_n_m", 0.0, d, {})
+    assert t.bounded_by == "field" and t.value(t.hi) == pytest.approx(1e9)
     with pytest.raises(FitError, match="outside the bounds"):
         fit_parameter("arm.coulomb_friction_nm", 2.0, d, ranges)
     assert expand_groups("joint", d)[:2] == ["arm.coulomb_friction_nm", "arm.stiction_nm"]

@@ -49,12 +49,20 @@ def test_alias_bomb_is_refused_before_the_document_is_built(tmp_path):
 def test_alias_bomb_peak_memory_is_that_of_the_file(tmp_path):
     """The whole command, as a process: a 1 KB bomb takes what an empty run's start takes (80 MB), not 4 GB."""
     (tmp_path / "bomb.yaml").write_text(hostile_inputs.BOMB_SCENARIO)
-    code = ("import resource, sys\nfrom pamtwin.cli.main import main\nrc = main(['run', 'bomb.yaml'])\n"
-            "print(rc, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
-    r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120)
-    rc, peak_kb = map(int, r.stdout.split())
-    assert rc == 2 and r.stderr.count("\n") == 1 and "aliases expand" in r.stderr
-    assert peak_kb < 400_000
+    (tmp_path / "plain.yaml").write_text("name: plain\nkind: open-loop\nduration_s: 1\nvalvez: []\n")
+
+    def peak(name):
+        code = ("import resource, sys\nfrom pamtwin.cli.main import main\nrc = main(['run', %r])\n"
+                "print(rc, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)" % name)
+        r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+        rc, peak_kb = map(int, r.stdout.split())
+        return rc, peak_kb, r.stderr
+    rc, bomb_kb, err = peak("bomb.yaml")
+    assert rc == 2 and err.count("\n") == 1 and "aliases expand" in err
+    # against the same command refusing a plain bad file (the imports' share: about 80 MB, more where the
+    # environment makes MuJoCo load a GL driver)
+    rc0, plain_kb, _ = peak("plain.yaml")
+    assert rc0 == 2 and bomb_kb < plain_kb + 100_000
 
 
 @pytest.mark.parametrize("text, message", [
