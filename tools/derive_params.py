@@ -32,9 +32,9 @@ import pathlib
 import sys
 
 import numpy as np
-from scipy.optimize import minimize
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+from pamtwin.datasheet import constrained_force_fit  # noqa: E402  (the one fit, shared with the package)
 from pamtwin.physics import RHO_ANR_KG_M3, iso6358_mass_flow, valve_flow_iso  # noqa: E402
 
 DATA = pathlib.Path(__file__).resolve().parents[2] / "shared" / "data" / "martens2017-festo-dmsp-forcemap"
@@ -65,35 +65,6 @@ def load_forcemap(path=DATA / "DMSP-20-300_tableA1_long.csv"):
     arr = np.array(pts)
     s = REST_M * arr[:, 0] / DMSP_L0_M          # same contraction on the 450 mm muscle
     return s, arr[:, 1], arr[:, 2]              # pressure in the table is gauge
-
-
-def constrained_force_fit(s, pg, f, ideal_gain, s_range, sc: float, ss: float, maxiter: int = 500,
-                          ftol: float = 1e-14):
-    """Degree-5 ``g(s)`` of eq. (6) fitted to forces ``f`` at lengths ``s`` and gauge pressures ``pg``.
-
-    Least squares under ``0 <= g <= ideal_gain(s)`` (``-dV/ds``, the ideal braid's bound) and
-    ``g' >= 0`` on 200 lengths over ``s_range``; fitted in ``x = (s - sc)/ss`` for conditioning.
-    Returns the coefficients in ascending powers of ``s`` (m) and the RMS error (N).
-    """
-    x = (s - sc) / ss
-    A = pg[:, None] * x[:, None] ** np.arange(6)
-    grid = (np.linspace(*s_range, 200) - sc) / ss
-    G = grid[:, None] ** np.arange(6)
-    ideal = ideal_gain(grid * ss + sc)
-    D = np.zeros_like(G)
-    D[:, 1:] = np.arange(1, 6) * grid[:, None] ** np.arange(5)
-    w = 1.0 / 1e3
-    res = minimize(lambda c: 0.5 * np.sum((w * (A @ c - f)) ** 2), np.zeros(6),
-                   jac=lambda c: (w * w) * A.T @ (A @ c - f), method="SLSQP",
-                   constraints=[{"type": "ineq", "fun": lambda c: G @ c, "jac": lambda c: G},
-                                {"type": "ineq", "fun": lambda c: ideal - G @ c, "jac": lambda c: -G},
-                                {"type": "ineq", "fun": lambda c: D @ c, "jac": lambda c: D}],
-                   options={"maxiter": maxiter, "ftol": ftol})
-    cx = res.x
-    # convert to ascending powers of s: sum cx_k ((s - sc)/ss)^k
-    raw = np.polynomial.Polynomial(cx)(np.polynomial.Polynomial([-sc / ss, 1.0 / ss]))
-    coeffs = tuple(float(c) for c in raw.coef) + (0.0,) * (6 - len(raw.coef))
-    return coeffs[:6], float(np.sqrt(np.mean((A @ cx - f) ** 2)))
 
 
 def force_law(vcoef):
