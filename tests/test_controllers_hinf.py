@@ -237,27 +237,26 @@ def test_inaccurate_solve_kept_only_when_certified(monkeypatch):
 
 
 def test_inaccurate_solve_that_fails_the_certificate_falls_to_the_next_solver(monkeypatch):
-    """Clarabel's stage-2 answer is spoiled (DK destabilises the loop): rejected, SCS designs it."""
+    """A first solver whose stage-2 answer is spoiled (DK destabilises the loop): rejected, the next one designs it.
+
+    The first "solver" is Clarabel under another name, so the test needs no second SDP solver installed."""
     import controllers.hinf as hinf
-    if "SCS" not in hinf.sdp_solvers():
-        pytest.skip("SCS is not installed")
     real = hinf._run_solver
     calls = []
 
     def spoiled(problem, solver):
-        status = real(problem, solver)
         calls.append(solver)
-        stage2 = "trace" in str(problem.objective).lower()
-        if solver == "CLARABEL" and stage2:
+        status = real(problem, "CLARABEL")
+        if solver == "SPOILED" and "trace" in str(problem.objective).lower():     # stage 2
             next(v for v in problem.variables() if v.name() == "DK").value = np.array([[1e6]])
             return "optimal_inaccurate"
         return status
 
     monkeypatch.setattr(hinf, "_run_solver", spoiled)
     plant, region = HinfPlant.paper_pressure_plant(), LMIRegion.disk()
-    res = synthesize_hinf(plant, region, solvers=("CLARABEL", "SCS"))
-    assert res.solver.split()[0] == "SCS"
-    assert "SCS" in calls
+    res = synthesize_hinf(plant, region, solvers=("SPOILED", "CLARABEL"))
+    assert res.solver == "CLARABEL"
+    assert calls.count("SPOILED") >= 2         # stage 1 and the rejected stage 2
     _check_design(plant, region, res)
 
 
