@@ -214,6 +214,8 @@ def c_data_header(doc: dict) -> str:
     if ad.shape != (nx, nx) or bd.shape != (nx, 1) or cd.shape != (1, nx) or dd.shape != (1, 1):
         raise config_error("pressure_loop", (ad.shape, bd.shape, cd.shape, dd.shape),
                            "a SISO controller: Ad (n, n), Bd (n, 1), Cd (1, n), Dd (1, 1)")
+    curve_v = v(li["valve_curve_v"]) if "valve_curve_v" in li else []       # the valve-centre compensation
+    curve_x = v(li["valve_curve_opening"]) if curve_v else []
     ndu = len(v(g["KGp"]))
     vlim = v(g["v_limit_rad_s2"])
     sizes = [("PAM_GPC_N", len(v(g["K"]))), ("PAM_GPC_NY", len(v(g["KF"]))), ("PAM_GPC_NDU", ndu),
@@ -222,7 +224,7 @@ def c_data_header(doc: dict) -> str:
              ("PAM_DVOLUME_NC", len(v(li["dvolume_coeffs"]))),
              ("PAM_VALVE_PHI_NC", len(v(li["valve_phi_coeffs"]))),
              ("PAM_VALVE_PSI_NC", len(v(li["valve_psi_coeffs"]))),
-             ("PAM_VALVE_CURVE_N", len(v(li.get("valve_curve_v", {"value": []}))))]
+             ("PAM_VALVE_CURVE_N", len(curve_v))]
     scalars = [
         ("pam_rate_filter_ts_s", v(doc["rate_filter"]["sample_time_s"]), "s"),
         ("pam_rate_filter_a", v(doc["rate_filter"]["a"]), "-"),
@@ -247,7 +249,7 @@ def c_data_header(doc: dict) -> str:
         ("pam_psi_floor_kg_s_v", v(li["psi_floor_kg_s_v"]), "kg/(s V)"),
         ("pam_u_min_v", v(li["u_min_v"]), "V"),
         ("pam_u_max_v", v(li["u_max_v"]), "V"),
-        ("pam_valve_centre_v", v(li.get("valve_centre_v", {"value": 0.0})), "V (the curve's closed set-point)"),
+        ("pam_valve_centre_v", v(li["valve_centre_v"]) if curve_v else 0.0, "V (the curve's closed set-point)"),
     ]
     flags = [("pam_gpc_preview", int(bool(g["preview"]))), ("pam_gpc_v_limit_on", int(vlim is not None)),
              ("pam_hinf_feedforward", int(bool(pl["feedforward"])))]
@@ -263,9 +265,9 @@ def c_data_header(doc: dict) -> str:
         ("pam_dvolume_coeffs", v(li["dvolume_coeffs"]), None, "m^2, ascending powers of s in m"),
         ("pam_valve_phi_coeffs", v(li["valve_phi_coeffs"]), None, "kg/s, ascending powers of p in Pa"),
         ("pam_valve_psi_coeffs", v(li["valve_psi_coeffs"]), None, "kg/(s V), ascending powers of p in Pa"),
-        ("pam_valve_curve_x", v(li.get("valve_curve_opening", {"value": []})) or [0.0, 0.0], None,
+        ("pam_valve_curve_x", curve_x or [0.0, 0.0], None,
          "-, the datasheet curve's openings (PAM_VALVE_CURVE_N used; 0: no compensation)"),
-        ("pam_valve_curve_v", v(li.get("valve_curve_v", {"value": []})) or [0.0, 0.0], None,
+        ("pam_valve_curve_v", curve_v or [0.0, 0.0], None,
          "V, the set-point at each opening"),
     ]
     lines = ["/* pam_cascade_data.h - the numbers of the cascade, as in cascade.json (same doubles).",

@@ -152,6 +152,18 @@ def safe_load(text: str) -> Any:
         loader.dispose()
 
 
+def decode_text(data: bytes, where: str, expected: str, error: type[Exception]) -> str:
+    """``data`` as UTF-8 text, or one line naming ``where``, the first bad byte and what is ``expected``."""
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{where}: not a UTF-8 text file (byte {exc.start} is 0x{data[exc.start]:02x}); "
+                    f"{expected} is expected") from None
+    if "\x00" in text:
+        raise error(f"{where}: a binary file (NUL byte at {text.index(chr(0))}); {expected} is expected")
+    return text
+
+
 def load_yaml(path: str | pathlib.Path, error: type[Exception]) -> Any:
     """Read a YAML file with the safe loader; any problem becomes ``error`` with one line."""
     p = pathlib.Path(path)
@@ -167,13 +179,7 @@ def load_yaml(path: str | pathlib.Path, error: type[Exception]) -> Any:
         raise error(f"{p}: is an MCAP log; a YAML file is expected")
     if MAX_YAML_BYTES < len(data):
         raise error(f"{p}: {len(data)} bytes; a YAML file of this kind is at most {MAX_YAML_BYTES} bytes")
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise error(f"{p}: not a UTF-8 text file (byte {exc.start} is 0x{data[exc.start]:02x}); "
-                    f"a YAML file is expected") from None
-    if "\x00" in text:
-        raise error(f"{p}: a binary file (NUL byte at {text.index(chr(0))}); a YAML file is expected")
+    text = decode_text(data, str(p), "a YAML file", error)
     try:
         return safe_load(text)
     except YamlBoundExceeded as exc:

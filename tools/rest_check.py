@@ -18,16 +18,17 @@ import argparse
 
 import numpy as np
 
+from pamtwin.analysis.metrics import compute
 from pamtwin.log import read_log
 
 
-def step_times(t, ref):
-    jumps = np.nonzero(np.abs(np.diff(ref)) > np.radians(0.5))[0]
-    return [float(t[i + 1]) for i in jumps]
+def step_times(t, ref, ang):
+    """The steps as ``pamtwin metrics`` finds them."""
+    return [st["t_s"] for st in compute(t, np.degrees(ref), np.degrees(ang))["steps"]]
 
 
-def windows(t, ref, after_s: float, end_early_s: float):
-    steps = step_times(t, ref)
+def windows(t, ref, ang, after_s: float, end_early_s: float):
+    steps = step_times(t, ref, ang)
     ends = steps[1:] + [float(t[-1]) + 1e-9 + end_early_s]
     return [(a + after_s, b - end_early_s) for a, b in zip(steps, ends) if b - end_early_s > a + after_s]
 
@@ -39,7 +40,7 @@ def rest_figures(path, after_s: float = 1.5, preview_s: float = 0.3) -> dict:
     out = {}
     for label, early in (("to the next step", 0.0), ("to the preview's start", preview_s)):
         sat, p2p, sse = [], [], []
-        for a, b in windows(t, ref, after_s, early):
+        for a, b in windows(t, ref, ang, after_s, early):
             m = (t >= a) & (t < b)
             sat.append(np.any((u[:, m] < 0.01) | (u[:, m] > 9.99), axis=0))
             p2p.append(float(np.ptp(np.degrees(ang[m]))))

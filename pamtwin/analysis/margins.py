@@ -221,7 +221,7 @@ class MarginsReport:
 
 def _loop_runner(sc, p, point: str, k_at: int):
     """``run(excitation)`` for :func:`identify`: the scenario on a fresh twin with the break at ``point``."""
-    from controllers.cascade import CascadeController, LoopBreak
+    from controllers.cascade import LoopBreak
     from pamtwin.run.loop import ArrayCollector, prepare, run_loop
     from pamtwin.twin.core import Twin
 
@@ -230,11 +230,8 @@ def _loop_runner(sc, p, point: str, k_at: int):
         sc_n = dataclasses.replace(sc, duration_s=(n + 1) * p.sim.control_dt_s)
         twin = Twin(p)
         try:
-            driver = prepare(sc_n, twin, p)
-            ctrl = getattr(driver, "ctrl", None)
-            if not isinstance(ctrl, CascadeController):
-                raise ScenarioError(f"controller.type = {sc.controller.get('type', 'cascade')!r}: margins measures "
-                                    "the cascade's loops (controller.type = cascade)")
+            driver = prepare(sc_n, twin, p)     # a cascade: measure_margins checked the scenario's controller
+            ctrl = driver.ctrl
             driver.ref_rad[k_at:] = driver.ref_rad[min(k_at, len(driver.ref_rad) - 1)]
             driver.ref_list = driver.ref_rad.tolist()
             lb = LoopBreak(point, exc)
@@ -258,6 +255,7 @@ def _torque_ratio(spec: dict, bins) -> np.ndarray:
 def measure_margins(sc, params=None, at_s: float = 0.0, settle_s: float = 1.0, periods: int = 3,
                     rms_scale: float = 1.0, loops: Sequence[str] = LOOPS, progress=None) -> MarginsReport:
     """Measure each loop of ``sc``'s cascade on the twin at the operating point ``at_s`` (module docstring)."""
+    from controllers.cascade import CascadeController
     from pamtwin.run.drivers import ClosedLoopDriver
     from pamtwin.run.loop import prepare, scenario_params
     from pamtwin.twin.core import Twin
@@ -276,7 +274,6 @@ def measure_margins(sc, params=None, at_s: float = 0.0, settle_s: float = 1.0, p
         driver = prepare(sc, twin, p)
         if not isinstance(driver, ClosedLoopDriver):
             raise ScenarioError("margins: needs a closed-loop scenario")
-        from controllers.cascade import CascadeController
         if not isinstance(driver.ctrl, CascadeController):
             raise ScenarioError(f"controller.type = {driver.cs.type!r}: margins measures the cascade's loops "
                                 "(controller.type = cascade)")

@@ -8,6 +8,7 @@ import re
 from pamtwin.cli.params_option import add_params_options, params_file
 from pamtwin.cli.signals import UNKNOWN, file_outcome, interruptible, snapshot
 from pamtwin.analysis import claims
+from pamtwin.config import decode_text
 from pamtwin.errors import ParameterError
 from pamtwin.outputs import check_output, jsonable, write_text
 from pamtwin.progress import Progress
@@ -52,14 +53,7 @@ def _check_doc(path: pathlib.Path) -> None:
         data = path.read_bytes()
     except OSError as exc:
         raise ParameterError(f"--doc {path}: cannot be read ({exc.strerror or exc})") from None
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise ParameterError(f"--doc {path}: not a UTF-8 text file (byte {exc.start} is 0x{data[exc.start]:02x}); "
-                             f"a markdown file is expected") from None
-    if "\x00" in text:
-        raise ParameterError(f"--doc {path}: a binary file (NUL byte at {text.index(chr(0))}); "
-                             f"a markdown file is expected")
+    text = decode_text(data, f"--doc {path}", "a markdown file", ParameterError)
     if (START in text) != (END in text):
         raise ParameterError(f"--doc {path}: holds {'only ' + (START if START in text else END)}; the scoreboard "
                              f"goes between {START} and {END} (both, or neither: then it is appended)")
