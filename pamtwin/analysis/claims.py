@@ -35,6 +35,7 @@ import dataclasses
 import math
 import pathlib
 import tempfile
+import time
 from concurrent.futures import ProcessPoolExecutor
 from typing import Callable, Sequence
 
@@ -180,13 +181,21 @@ def stop_workers(ex: ProcessPoolExecutor, timeout_s: float = 5.0) -> None:
     waits for the next job; a worker writes no file (:func:`_run` keeps its samples in memory), so
     nothing is left half written.
     """
-    procs = list((getattr(ex, "_processes", None) or {}).values())
+    def workers():
+        return list((getattr(ex, "_processes", None) or {}).values())
+    procs = workers()
     ex.shutdown(wait=False, cancel_futures=True)
-    for p in procs:
-        if p.is_alive():
-            p.kill()
-    for p in procs:
-        p.join(timeout_s)
+    # the pool may start a worker it had queued while it shuts down: kill what it holds until none is alive
+    deadline = time.monotonic() + timeout_s
+    while True:
+        procs += [p for p in workers() if p not in procs]
+        for p in procs:
+            if p.is_alive():
+                p.kill()
+        for p in procs:
+            p.join(max(0.0, deadline - time.monotonic()))
+        if not any(p.is_alive() for p in procs + workers()) or time.monotonic() > deadline:
+            return
 
 
 def measure(params_file: str | pathlib.Path | None = None, sets: Sequence[str] = (), workers: int = 1,
