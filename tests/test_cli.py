@@ -1,4 +1,5 @@
 """The command line from outside: exit codes, one-line errors, logs that survive faults."""
+import json
 import signal
 import subprocess
 import sys
@@ -97,8 +98,17 @@ def test_same_scenario_twice_is_bit_identical(tmp_path):
     assert len(outs[0]) == 2000 and outs[0] == outs[1]
 
 
-def test_scenarios_lists_each_with_one_line(cli):
+def test_scenarios_lists_each_with_one_line_grouped_by_robot(cli):
     proc = cli("scenarios")
     assert proc.returncode == 0
-    names = [ln.split()[0] for ln in proc.stdout.splitlines()]
-    assert "open-loop-steps" in names and "open-loop-chirp" in names
+    groups, robot = {}, None
+    for ln in proc.stdout.splitlines():
+        if ln.endswith(":") and not ln.startswith(" "):
+            robot = ln[:-1]
+        elif ln.strip():
+            groups.setdefault(robot, []).append(ln.split()[0])
+    assert "open-loop-steps" in groups["testbed"] and "open-loop-chirp" in groups["testbed"]
+    assert "delta-pick-place" in groups["delta"] and not set(groups["delta"]) & set(groups["testbed"])
+    rows = json.loads(cli("scenarios", "--json").stdout)
+    assert {r["robot"] for r in rows} == set(groups)
+    assert all(r["duration_s"] > 0 for r in rows)

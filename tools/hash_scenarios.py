@@ -22,6 +22,11 @@ payload of 2 kg where the scenario names none): with it the ideal profile's
 hashes are those of that twin, bit for bit; without it they change exactly
 where those defaults act.
 
+A Delta scenario's hash covers the values of its many-axes topics too
+(``/pam/axis/*`` and ``/pam/plate``, each message's fields in the order
+written, topics in name order after ``/pam/sample``); it runs on its own
+parameter file whatever ``--profile`` says (the Delta's default profile).
+
 The decoder here uses the ``mcap`` package directly, not pamtwin's reader,
 so that it does not move when pamtwin does.
 """
@@ -42,13 +47,24 @@ FIELDS = ("t_s", "angle_rad", "velocity_rad_s", "angle_ref_rad", "p1_pa", "p2_pa
           "u1_v", "u2_v", "f1_n", "f2_n", "payload_kg", "s1_m", "s2_m", "tau_ref_nm", "tau_ext_nm", "gap")
 
 
-def sample_hash(path: str) -> tuple[str, int]:
-    """(hex SHA-256, number of samples) of the ``/pam/sample`` values in ``path``."""
+#: The Delta's topics beside ``/pam/sample`` whose values the hash covers.
+DELTA_TOPICS = ("/pam/axis/", "/pam/plate")
+
+
+def sample_hash(path: str, extension: bool = False) -> tuple[str, int]:
+    """(hex SHA-256, number of samples) of the ``/pam/sample`` values in ``path``.
+
+    With ``extension`` the values of the Delta's topics (:data:`DELTA_TOPICS`) follow, topic by topic."""
     from mcap.reader import make_reader
     h = hashlib.sha256()
     n = 0
+    other: dict[str, list] = {}
     with open(path, "rb") as f:
-        for _schema, channel, message in make_reader(f).iter_messages(topics=["/pam/sample"]):
+        for _schema, channel, message in make_reader(f).iter_messages():
+            if channel.topic != "/pam/sample":
+                if extension and channel.topic.startswith(DELTA_TOPICS):
+                    other.setdefault(channel.topic, []).append((message.log_time, message.data))
+                continue
             smp = json.loads(message.data)
             for k in FIELDS:
                 if k in smp and smp[k] is not None:
@@ -56,14 +72,22 @@ def sample_hash(path: str) -> tuple[str, int]:
                     h.update(struct.pack("<d", float(smp[k])))
             h.update(struct.pack("<q", message.log_time))
             n += 1
+    for topic in sorted(other):
+        h.update(topic.encode())
+        for log_time, data in other[topic]:
+            for k, v in json.loads(data).items():
+                if v is not None:
+                    h.update(k.encode())
+                    h.update(struct.pack("<d", float(v)))
+            h.update(struct.pack("<q", log_time))
     return h.hexdigest(), n
 
 
-def bundled() -> dict[str, str]:
-    """Bundled scenario names and their kinds."""
+def bundled() -> dict[str, tuple[str, str]]:
+    """Bundled scenario names and their (robot, kind)."""
     out = subprocess.run([sys.executable, "-m", "pamtwin", "scenarios", "--json"], check=True, capture_output=True,
                          text=True)
-    return {s["name"]: s["kind"] for s in json.loads(out.stdout)}
+    return {s["name"]: (s.get("robot", "testbed"), s["kind"]) for s in json.loads(out.stdout)}
 
 
 def scenario_controller(name: str) -> dict:
@@ -86,18 +110,20 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for name in names:
             out = os.path.join(tmp, f"{name}.mcap")
-            rad = ["--set", "controller.gpc_error_units=rad"] if args.profile == "ideal" and kinds.get(name) == "closed-loop" \
-                else []
+            robot, kind = kinds.get(name, ("testbed", ""))
+            rad = ["--set", "controller.gpc_error_units=rad"] if args.profile == "ideal" and kind == "closed-loop" \
+                and robot == "testbed" else []
             if rad and args.as_measured:
                 rad += ["--set", "controller.pressure_feedforward=true"]
                 if "nominal_payload_kg" not in scenario_controller(name):
                     rad += ["--set", "controller.nominal_payload_kg=2.0"]
-            r = subprocess.run([sys.executable, "-m", "pamtwin", "run", name, "-o", out, "--no-progress", *extra, *rad],
-                               capture_output=True, text=True)
+            profile = extra if robot == "testbed" else []
+            r = subprocess.run([sys.executable, "-m", "pamtwin", "run", name, "-o", out, "--no-progress", *profile,
+                                *rad], capture_output=True, text=True)
             if not os.path.exists(out):
                 print(f"{name:20s} no log (exit {r.returncode}): {r.stderr.strip()}")
                 continue
-            digest, n = sample_hash(out)
+            digest, n = sample_hash(out, extension=robot == "delta")
             print(f"{name:20s} {n:7d} {digest}")
     return 0
 

@@ -83,15 +83,33 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_scenarios(args) -> int:
-    from pamtwin.run.scenario import bundled, load_scenario
-    rows = [load_scenario(name) for name in bundled()]
+    rows = scenario_rows()
     if args.json:
-        print(json.dumps([{"name": sc.name, "kind": sc.kind, "duration_s": sc.duration_s,
-                           "description": sc.description} for sc in rows], indent=2))
+        print(json.dumps(rows, indent=2))
         return 0
-    for sc in rows:
-        print(f"{sc.name:18s} {sc.kind:11s} {sc.duration_s:6.1f} s  {sc.description}")
+    robot = None
+    for r in rows:
+        if r["robot"] != robot:
+            robot = r["robot"]
+            print(f"{'' if r is rows[0] else chr(10)}{robot}:")
+        print(f"  {r['name']:22s} {r['kind']:11s} {r['duration_s']:6.1f} s  {r['description']}")
     return 0
+
+
+def scenario_rows() -> list[dict]:
+    """Every bundled scenario, grouped by robot (the testbed's first): name, robot, kind, duration_s, description."""
+    from pamtwin.delta.drivers import plate_path
+    from pamtwin.delta.scenario import bundled as delta_bundled, load_delta_scenario
+    from pamtwin.run.scenario import bundled, load_scenario
+    rows = [{"name": sc.name, "robot": "testbed", "kind": sc.kind, "duration_s": sc.duration_s,
+             "description": sc.description} for sc in (load_scenario(name) for name in bundled())]
+    for name in delta_bundled():
+        sc = load_delta_scenario(name)
+        dt = 1e-3    # only to count the path's length: the duration does not depend on the period chosen
+        duration = sc.duration_s if sc.duration_s is not None else len(plate_path(sc, dt).t_s) * dt
+        rows.append({"name": sc.name, "robot": "delta", "kind": sc.kind, "duration_s": round(duration, 6),
+                     "description": sc.description})
+    return rows
 
 
 def _cmd_bench(args) -> int:
