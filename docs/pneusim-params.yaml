@@ -1,5 +1,5 @@
 # pamtwin parameters for fitting the public pneusim-antagonistic-pam recording
-# (docs/hardware-data.md, "pneusim-antagonistic-pam"): models/testbed.yaml with the
+# (docs/hardware-data.md, "pneusim-antagonistic-pam"): models/testbed/params/bench.yaml with the
 # bench's optional non-idealities switched on at start values, each with the
 # range a fit may search, stated for THAT joint, not for our bench.
 #
@@ -36,7 +36,7 @@ muscle:
     value: [0.224702281284, -2.512870117725, 10.779662237374, -21.728333396164, 19.684778135003, -5.610052397697]
     unit: "N/Pa, s in m"
     source: >-
-      models/testbed.yaml's eq. (6) c0..c5 times 0.173, the force scale the engine-friction fit of this
+      models/testbed/params/bench.yaml's eq. (6) c0..c5 times 0.173, the force scale the engine-friction fit of this
       recording finds (docs/hardware-data.md): the start of every fit from this file; a stand-in for the
       recorded joint's stiffness on our geometry, not a measured force law
   friction_n: {value: 0.01, unit: N, range: [0.01, 17.0], source: "start at the floor (about off); Dahl limit at 0 bar gauge, bounded by the recording's torque at the twin's muscle (1 N m / 0.06 m)"}

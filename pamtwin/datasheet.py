@@ -22,7 +22,7 @@ contractions as fractions of the nominal length; every key and its range: :class
     -> ``valve.sonic_conductance_m3_s_pa``, ``critical_pressure_ratio``, and the eq. (5) polynomials
     ``phi_coeffs``, ``psi_coeffs`` refitted to that ISO model; ``supply_bar`` -> ``supply_pa``.
 
-Everything else is the base file's (default: the bench profile, ``models/testbed.yaml``).  Each
+Everything else is the base file's (default: the bench profile, ``models/testbed/params/bench.yaml``).  Each
 written entry carries ``source: "datasheet ..."``.  The result loads as ``--params`` does.
 """
 from __future__ import annotations

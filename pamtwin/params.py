@@ -1,6 +1,6 @@
 """Typed, immutable testbed parameters, loaded and validated from YAML.
 
-The file ``models/testbed.yaml`` (installed as ``pamtwin/models/testbed.yaml``) holds every physical number with its unit
+The file ``models/testbed/params/bench.yaml`` (installed as ``pamtwin/models/testbed/params/bench.yaml``) holds every physical number with its unit
 and source.  ``load_params`` reads it (or another file of the same shape),
 applies dotted overrides (``{"arm.payload_kg": 2.0}``) and returns a
 :class:`TestbedParams`.  All values are SI; pressures are absolute.
@@ -19,11 +19,13 @@ from pamtwin.errors import ParameterError
 from pamtwin.resources import data_path
 
 MODELS_DIR = data_path("models")
-DEFAULT_PARAMS = MODELS_DIR / "testbed.yaml"
+#: The testbed's robot folder (``models/testbed/``, described by its ``robot.yaml``: :mod:`pamtwin.robot`).
+TESTBED_DIR = MODELS_DIR / "testbed"
+DEFAULT_PARAMS = TESTBED_DIR / "params" / "bench.yaml"
 #: The parameter profiles: ``bench`` (the default) is the testbed with the non-idealities of a real
 #: bench, each number sourced or bounded; ``ideal`` is the twin without them (exact valve, muscles
 #: without friction, rigid attachments, MuJoCo's joint friction, ideal sensors).
-PROFILES = {"bench": DEFAULT_PARAMS, "ideal": MODELS_DIR / "testbed-ideal.yaml"}
+PROFILES = {"bench": DEFAULT_PARAMS, "ideal": TESTBED_DIR / "params" / "ideal.yaml"}
 
 
 def profile_path(name: str) -> pathlib.Path:
@@ -280,7 +282,7 @@ def load_params(path: str | pathlib.Path | None = None, overrides: Mapping[str, 
 
     Parameters
     ----------
-    path : str or Path, optional. YAML file; default ``models/testbed.yaml``.
+    path : str or Path, optional. YAML file; default ``models/testbed/params/bench.yaml``.
     overrides : mapping, optional. ``{"arm.payload_kg": 1.0, ...}``, applied before validation.
 
     Raises

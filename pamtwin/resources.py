@@ -1,7 +1,7 @@
 """Data files of the package: the MJCF model and parameter file, bundled scenarios and campaigns.
 
 An installed wheel holds them inside the package (``pamtwin/models/``,
-``pamtwin/scenarios/``, ``pamtwin/campaigns/``) and they are found with
+``models/testbed/scenarios/``, ``pamtwin/campaigns/``) and they are found with
 :mod:`importlib.resources`, wherever the package lies.  The model files
 live at the top of the repository (``models/``), which the wheel maps to
 ``pamtwin/models``; a checkout used in place (``pip install -e`` or the
@@ -21,11 +21,11 @@ _CHECKOUT_FOLDERS = {"models": "models"}
 
 
 def data_path(*parts: str) -> pathlib.Path:
-    """The path of a data file or folder of the package, e.g. ``data_path("models", "scene.xml")``.
+    """The path of a data file or folder of the package, e.g. ``data_path("models", "testbed", "scene.xml")``.
 
-    >>> data_path("scenarios").name
-    'scenarios'
-    >>> data_path("models", "testbed.yaml").is_file()
+    >>> data_path("campaigns").name
+    'campaigns'
+    >>> data_path("models", "testbed", "params", "bench.yaml").is_file()
     True
     """
     root = importlib.resources.files("pamtwin")

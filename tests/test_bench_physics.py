@@ -21,7 +21,7 @@ from pamtwin.params import MODELS_DIR
 from pamtwin.physics import elements, friction, muscle, tendon, valve
 from pamtwin.physics.poly import polyval_asc
 
-BENCH = MODELS_DIR / "testbed.yaml"
+BENCH = MODELS_DIR / "testbed" / "params" / "bench.yaml"
 PB = load_params(BENCH)
 
 
@@ -364,7 +364,7 @@ def test_bench_callback_rates_are_the_laws_at_random_states():
 
 def test_braid_damping_alone_reaches_the_kernel():
     """The ideal profile with only braid damping on: the tension carries c_v sdot (it was dropped)."""
-    ideal = str(MODELS_DIR / "testbed-ideal.yaml")
+    ideal = str(MODELS_DIR / "testbed" / "params" / "ideal.yaml")
     for c in (400.0, 2000.0):
         tw = Twin(ideal, overrides={"muscle.damping_n_s_m": c})
         tw.reset(angle_rad=0.1, velocity_rad_s=2.0, pressures_pa=[4.5e5, 3.5e5])
@@ -455,7 +455,7 @@ def test_each_muscles_tolerances_reach_the_kernel():
     assert f[0] == pytest.approx(1.03 * law(0, p[0], s[0]), rel=1e-12)
     assert f[1] == pytest.approx(law(1, p[1], s[1] - 0.001), rel=1e-12)
     with pytest.raises(ParameterError, match="only with muscle.force_law = map"):
-        load_params(MODELS_DIR / "testbed-ideal.yaml", {"muscles.muscle_1.force_gain": 1.02})
+        load_params(MODELS_DIR / "testbed" / "params" / "ideal.yaml", {"muscles.muscle_1.force_gain": 1.02})
     with pytest.raises(ParameterError, match="outside its plausible range"):
         load_params(BENCH, {"muscles.muscle_1.force_gain": 1.2})
 
@@ -467,7 +467,7 @@ if not DMSP.is_dir():
 
 @pytest.mark.skipif(not DMSP.is_dir(), reason="the public DMSP-20 force map (../shared/data) is not on this machine")
 def test_bench_force_law_is_the_fit_to_the_measured_map():
-    """testbed.yaml's map law is a fresh censored fit of the DMSP-20 map (tools/force_map_fit.py), and it meets
+    """The bench profile's map law is a fresh censored fit of the DMSP-20 map (tools/force_map_fit.py), and it meets
     the map: 12.6 N RMS on the measured forces, at most 2 of the 66 zeros predicted above 10 N."""
     import importlib.util
     spec = importlib.util.spec_from_file_location("force_map_fit", pathlib.Path(__file__).resolve().parents[1]

@@ -100,7 +100,7 @@ def test_the_documented_scoreboard_is_what_the_bench_measures():
     doc = (pathlib.Path(__file__).resolve().parents[1] / "docs" / "experiments.md").read_text(encoding="utf-8")
     block = doc[doc.index("<!-- scoreboard:start -->"):doc.index("<!-- scoreboard:end -->")]
     args = json.loads(re.search(r"<!-- calibrate: (\{.*?\}) -->", block).group(1))
-    assert args["params"] == "models/testbed.yaml" and not args["fitted"], "the doc must score the shipped file"
+    assert args["params"] == "models/testbed/params/bench.yaml" and not args["fitted"], "the doc must score the shipped file"
     rows = re.findall(r"^\| (\d+) \| [^|]+ \| [^|]+ \| ([^|]+) \| (yes|no) \|$", block.split("Ablation")[0], re.M)
     assert len(rows) == 14
     scores = claims.score(claims.measure(None, args["sets"], workers=2))

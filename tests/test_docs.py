@@ -1,6 +1,6 @@
 """The docs run as written, and the generated references match the code.
 
-Every fenced code block of ``README.md``, ``models/README.md`` and
+Every fenced code block of ``README.md``, ``models/README.md`` (and each robot folder's) and
 ``docs/*.md`` is run (``bash``: line by line, each line's exit status
 checked; ``python``: as a script; ``yaml``: parsed, and written to a file
 where the doc says so), in order, in one empty folder per document, so a
@@ -44,7 +44,7 @@ import pytest
 import yaml
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-DOC_FILES = [ROOT / "README.md", ROOT / "models" / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+DOC_FILES = [ROOT / "README.md", ROOT / "models" / "README.md", *sorted((ROOT / "models").glob("*/README.md")), *sorted((ROOT / "docs").glob("*.md"))]
 SHARED_DATA = ROOT.parent / "shared" / "data"
 FENCE = re.compile(r"^```\s*([\w-]*)\s*$")
 ITALIC = re.compile(r"^\*(?!\*)(.+?)(?<!\*)\*$")
@@ -280,10 +280,10 @@ def test_reference_and_schemas_are_up_to_date_with_the_code():
 
 def bundled_files():
     from pamtwin.resources import data_path
-    out = [("scenario", p) for p in sorted(data_path("scenarios").glob("*.yaml"))]
+    out = [("scenario", p) for p in sorted(data_path("models", "testbed", "scenarios").glob("*.yaml"))]
     out += [("scenario", p) for p in sorted((ROOT / "docs" / "examples").glob("*.yaml"))
             if "kind" in yaml.safe_load(p.read_text())]     # the example scenarios (not the datasheet)
-    out += [("params", ROOT / "models" / "testbed.yaml")]
+    out += [("params", ROOT / "models" / "testbed" / "params" / "bench.yaml")]
     out += [("sweep", p) for p in sorted(data_path("campaigns").glob("*.yaml"))]
     return out
 
@@ -327,7 +327,7 @@ def test_an_invalid_file_is_named_by_its_key_path_by_the_schema_and_by_the_loade
     from pamtwin.run.loop import prepare, scenario_params
     from pamtwin.run.scenario import load_scenario
     from pamtwin.twin.core import Twin
-    base = ROOT / "pamtwin" / "scenarios" / "square-4bar.yaml" if schema == "scenario" else ROOT / "models" / "testbed.yaml"
+    base = ROOT / "models" / "testbed" / "scenarios" / "square-4bar.yaml" if schema == "scenario" else ROOT / "models" / "testbed" / "params" / "bench.yaml"
     raw = deep_update(yaml.safe_load(base.read_text()), change)
     errs = reference.validate(raw, reference.schemas()[schema])
     assert errs and all(e.startswith(key) for e in errs), errs

@@ -227,7 +227,7 @@ def test_muscle_colours_are_the_renderers():
 
 
 def test_events_at_the_simulated_time_start_payload_change_end(tmp_path):
-    text = (ROOT / "pamtwin" / "scenarios" / "mass-1kg.yaml").read_text()
+    text = (ROOT / "models" / "testbed" / "scenarios" / "mass-1kg.yaml").read_text()
     text = text.replace("duration_s: 20.0", "duration_s: 0.6").replace("t_s: 10.0", "t_s: 0.3")
     (tmp_path / "short.yaml").write_text(text)
     out = tmp_path / "m.mcap"

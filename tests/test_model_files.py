@@ -15,7 +15,7 @@ from pamtwin.run.scenario import BUNDLED_DIR, bundled
 from pamtwin.twin.core import DEFAULT_MODEL
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-ROBOT = MODELS_DIR / "pam_arm.xml"
+ROBOT = MODELS_DIR / "testbed" / "testbed.xml"
 P = load_params()
 OBJ = mujoco.mjtObj
 
@@ -61,7 +61,7 @@ def test_home_keyframe_is_level_with_the_valves_closed():
 
 
 def test_robot_numbers_are_the_parameter_files():
-    """pam_arm.xml holds what Twin writes from testbed.yaml, to the digits written."""
+    """testbed.xml holds what Twin writes from the bench profile, to the digits written."""
     raw = mujoco.MjModel.from_xml_path(str(ROBOT))
     tw = Twin()
     m = tw.model
@@ -90,8 +90,8 @@ def test_robot_numbers_are_the_parameter_files():
 
 
 def test_data_files_are_found_as_package_resources():
-    assert DEFAULT_PARAMS == data_path("models", "testbed.yaml") and DEFAULT_PARAMS.is_file()
-    assert BUNDLED_DIR == data_path("scenarios") and "square-4bar" in bundled()
+    assert DEFAULT_PARAMS == data_path("models", "testbed", "params", "bench.yaml") and DEFAULT_PARAMS.is_file()
+    assert BUNDLED_DIR == data_path("models", "testbed", "scenarios") and "square-4bar" in bundled()
     assert (data_path("campaigns") / "robustness.yaml").is_file()
     installed = pathlib.Path(pamtwin.__file__).parent / "models"
     assert MODELS_DIR == (installed if installed.is_dir() else ROOT / "models")
@@ -109,8 +109,8 @@ def test_pyproject_ships_every_package_and_data_file():
 
     def shipped(pkg, folder):
         return {f for pat in data.get(pkg, ()) for f in (ROOT / folder).glob(pat)}
-    assert shipped("pamtwin.models", "models") == {f for f in (ROOT / "models").iterdir() if f.is_file()}
-    assert shipped("pamtwin", "pamtwin") == set((ROOT / "pamtwin" / "scenarios").glob("*.yaml"))
+    assert shipped("pamtwin.models", "models") == {f for f in (ROOT / "models").rglob("*") if f.is_file()}
+    assert not data.get("pamtwin")
     assert shipped("pamtwin.campaigns", "pamtwin/campaigns") == set((ROOT / "pamtwin" / "campaigns").glob("*.yaml"))
 
 
@@ -122,7 +122,11 @@ def test_controllers_come_from_the_same_tree_as_pamtwin():
 
 
 def test_models_readme_names_every_model_file():
-    text = (MODELS_DIR / "README.md").read_text()
-    for f in MODELS_DIR.iterdir():
-        if f.suffix in (".xml", ".yaml"):
-            assert f"`{f.name}`" in text, f.name
+    from pamtwin.robot import robots
+    index = (MODELS_DIR / "README.md").read_text()
+    for name, spec in robots().items():
+        assert f"`{name}/`" in index, name
+        text = (spec.folder / "README.md").read_text()
+        for f in spec.folder.rglob("*"):
+            if f.suffix in (".xml", ".yaml") and f.parent.name != "scenarios":
+                assert f"`{f.relative_to(spec.folder).as_posix()}`" in text, f"{name}: {f.name}"

@@ -135,7 +135,7 @@ def test_a_valve_by_its_nominal_flow_and_json(tmp_path, capsys):
     p = load_params(tmp_path / "v.yaml")
     assert p.valve.sonic_conductance_m3_s_pa == pytest.approx(doc["fit"]["conductance_m3_s_pa"], rel=1e-12)
     assert p.valve.supply_pa == pytest.approx(p.gas.atmospheric_pa + 6e5)
-    assert p.muscle == load_params(ROOT / "models" / "testbed-ideal.yaml").muscle     # the rest is the base's
+    assert p.muscle == load_params(ROOT / "models" / "testbed" / "params" / "ideal.yaml").muscle     # the rest is the base's
 
 
 def test_the_package_route_needs_no_checkout():
@@ -150,7 +150,7 @@ def test_the_package_route_needs_no_checkout():
 
 
 def test_the_datasheet_in_models_readme_is_the_example_file():
-    """models/README.md shows the example datasheet inline (so its block runs in an empty folder): the same numbers."""
-    text = (ROOT / "models" / "README.md").read_text()
+    """models/testbed/README.md shows the example datasheet inline (so its block runs in an empty folder): the same numbers."""
+    text = (ROOT / "models" / "testbed" / "README.md").read_text()
     block = text.split("*Saved as `mas20-mpye5-datasheet.yaml`:*", 1)[1].split("```yaml\n", 1)[1].split("```", 1)[0]
     assert yaml.safe_load(block) == yaml.safe_load(SHEET.read_text())

@@ -1,4 +1,4 @@
-"""The fitted entries of models/testbed.yaml are what tools/derive_params.py derives (its docstring gives each)."""
+"""The fitted entries of models/testbed/params/bench.yaml are what tools/derive_params.py derives (its docstring gives each)."""
 import importlib.util
 import pathlib
 

@@ -1,7 +1,7 @@
 """Derive the testbed numbers the paper does not give, and print them as YAML.
 
 Run ``python tools/derive_params.py`` to regenerate the fitted entries of
-``models/testbed.yaml``; ``tests/test_params_derivation.py`` checks that the
+``models/testbed/params/bench.yaml``; ``tests/test_params_derivation.py`` checks that the
 file still holds what this script derives.
 
 1. Volume law V(s), eq. (4).  An ideal braided muscle of thread length ``b``

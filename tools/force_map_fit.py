@@ -11,7 +11,7 @@ force at zero gauge pressure and no pressure threshold)::
 with ``p_g`` the gauge pressure.  The map's zeros are censored points (the
 muscle would contract further: ``F <= 0``), so they enter the fit only when
 the law predicts a tension there.  Prints the two polynomials in the MAS-20
-length ``s`` (ascending powers, as ``testbed.yaml`` holds them) and the fit's
+length ``s`` (ascending powers, as ``params/bench.yaml`` holds them) and the fit's
 residuals::
 
     python tools/force_map_fit.py [DATA_FOLDER]
@@ -28,7 +28,7 @@ from scipy.optimize import least_squares
 
 DATA = pathlib.Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "martens2017-festo-dmsp-forcemap"
 DMSP_REST_M = 0.300        # DMSP-20-300 nominal length
-MAS_REST_M = 0.45          # MAS-20-450N nominal length (testbed.yaml muscle.rest_length_m)
+MAS_REST_M = 0.45          # MAS-20-450N nominal length (params/bench.yaml muscle.rest_length_m)
 
 
 def load(folder: pathlib.Path):

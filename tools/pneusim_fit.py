@@ -32,7 +32,7 @@ from pamtwin.params import load_params  # noqa: E402
 PNEUSIM_PARAMS = ROOT / "docs" / "pneusim-params.yaml"
 FIT_SECONDS = 10.0
 
-#: name -> (groups, base file (None: models/testbed.yaml), overrides of the base).  One muscle's length
+#: name -> (groups, base file (None: models/testbed/params/bench.yaml), overrides of the base).  One muscle's length
 #: offset, not the ``offset`` group: in a trial fit the two offsets were 0.9999 correlated with each
 #: other on this recording, whose pressures hardly vary.
 CONFIGS: dict[str, tuple[str, pathlib.Path | None, dict]] = {

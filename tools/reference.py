@@ -360,7 +360,7 @@ def page(sch: dict[str, dict]) -> str:
               "(see [Your own controller](controllers.md#your-own-controller)).", ""]
     table(sch["controller"], "controller", lines, "")
     lines += ["## Parameter file", "",
-              "`models/testbed.yaml` is the default; `--params FILE`, a scenario's `params_file` or",
+              "`models/testbed/params/bench.yaml` is the default; `--params FILE`, a scenario's `params_file` or",
               "`controller.nominal_params_file` name another of the same layout. Every section is required.", ""]
     table(sch["params"], "params", lines, "")
     lines += ["## Sweep file", "", "See [campaigns](campaigns.md) for what each key does.", ""]

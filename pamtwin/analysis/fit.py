@@ -273,7 +273,7 @@ def _scaled(base, s: float):
 
 def stated_ranges(path=None) -> dict[str, tuple[float, float]]:
     """The plausible ranges a parameter file states beside its values (``{value, range: [lo, hi]}``),
-    by dotted name (default file: ``models/testbed.yaml``)."""
+    by dotted name (default file: ``models/testbed/params/bench.yaml``)."""
     raw = load_yaml(path or DEFAULT_PARAMS, ParameterError)
     out: dict[str, tuple[float, float]] = {}
 

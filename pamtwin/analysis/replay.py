@@ -19,7 +19,7 @@ Time base
     recording's times (linearly for states, previous sample for commands),
     so the output has exactly the recording's times.
 Parameters
-    The base file (default ``models/testbed.yaml``), then the parameter
+    The base file (default ``models/testbed/params/bench.yaml``), then the parameter
     overrides of the recording's scenario metadata (``params``: the physical
     setup it ran, e.g. a payload), then the caller's overrides.
 Initial state
@@ -250,7 +250,7 @@ def scenario_overrides(log) -> dict:
 
 
 def replay_params(log, params=None, overrides: Mapping[str, Any] | None = None):
-    """Base parameters (file or TestbedParams, default models/testbed.yaml), then the recording's
+    """Base parameters (file or TestbedParams, default models/testbed/params/bench.yaml), then the recording's
     scenario overrides, then ``overrides``."""
     from pamtwin.params import TestbedParams, load_params, with_overrides
     ov = {**scenario_overrides(log), **(overrides or {})}

@@ -168,7 +168,7 @@ def _markdown(results, hz, tubes, wall) -> str:
     cs = ControllerSettings()
     L = ["# pamtwin: the paper's experiments on the twin", "",
          "Chikh et al., ACC 2010, Section IV, reproduced on the twin with one parameter file "
-         "(`models/testbed.yaml`) and one controller setting for every scenario: GPC horizon "
+         "(`models/testbed/params/bench.yaml`) and one controller setting for every scenario: GPC horizon "
          f"N = {cs.gpc_horizon}, lambda = {cs.gpc_lambda}, GPC error in {cs.gpc_error_units}, preview "
          f"{'on' if cs.preview else 'off'}, H-infinity disk centre {cs.disk_center:g}, radius {cs.disk_radius:g}, "
          f"pressure-reference feedforward {'on' if cs.pressure_feedforward else 'off'}.",

@@ -142,7 +142,7 @@ def _cmd_calibrate(args) -> int:
 def add_parsers(sub) -> None:
     c = sub.add_parser("calibrate", help="fit the uncertain parameters, within their stated ranges, to the paper's "
                                          "14 claims; print (and write) the scoreboard")
-    add_params_options(c, "base parameter file (default: models/testbed.yaml, the bench profile)")
+    add_params_options(c, "base parameter file (default: models/testbed/params/bench.yaml, the bench profile)")
     c.add_argument("--fit", help="comma-separated parameters to fit (each needs a stated range in the file); "
                                  f"default {','.join(claims.DEFAULT_FIT)}")
     c.add_argument("--no-fit", action="store_true", help="only measure the scoreboard of the base file")

@@ -275,7 +275,7 @@ def add_parsers(sub) -> None:
     r.add_argument("-o", "--output", required=True, help="output twin run log")
     r.add_argument("--mode", choices=("closed", "open", "pressure"), required=True,
                    help=mode_help())
-    add_params_options(r, "parameter file (default models/testbed.yaml)")
+    add_params_options(r, "parameter file (default models/testbed/params/bench.yaml)")
     r.add_argument("--set", action="append", metavar="KEY=VALUE", help="parameter override, e.g. arm.payload_kg=1")
     r.add_argument("--window", metavar="START:END",
                    help="print the replay's fit %% per signal against the recording over START:END, s from its "
@@ -290,8 +290,8 @@ def add_parsers(sub) -> None:
                    help="comma-separated: force, volume, valve, friction, inertia, gamma, hysteresis, damping, "
                         "joint (needs arm.friction_model lugre), tendon, force_poly (static), or dotted parameter "
                         "names; a parameter the base file gives a range is fitted within it")
-    f.add_argument("-o", "--output", required=True, help="output parameter file (YAML, loads as models/testbed.yaml)")
-    add_params_options(f, "base parameter file (default models/testbed.yaml)")
+    f.add_argument("-o", "--output", required=True, help="output parameter file (YAML, loads as models/testbed/params/bench.yaml)")
+    add_params_options(f, "base parameter file (default models/testbed/params/bench.yaml)")
     f.add_argument("--set", action="append", metavar="KEY=VALUE", help="override of the base parameters")
     f.add_argument("--mode", choices=FIT_MODES, help="replay mode (default: open if valves recorded); "
                    + mode_help(FIT_MODES))

@@ -133,7 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--duration", type=float, help="override duration_s, s")
     r.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a scenario key (initial.angle_deg=5) or a parameter (params.arm.payload_kg=1)")
-    add_params_options(r, "parameter file (default models/testbed.yaml)")
+    add_params_options(r, "parameter file (default models/testbed/params/bench.yaml)")
     r.add_argument("--json", action="store_true", help="print the summary as JSON")
     r.add_argument("-q", "--quiet", "--no-progress", dest="no_progress", action="store_true", help="no progress bar")
     r.add_argument("--live", action="store_true",

@@ -32,7 +32,7 @@ def _cmd_from_datasheet(args) -> int:
 def add_parsers(sub) -> None:
     from pamtwin.cli.params_option import add_params_options
     p = sub.add_parser("params", help="parameter files: from-datasheet (catalogue numbers -> a parameter file)",
-                       description="Parameter files (the layout of models/testbed.yaml; SI, absolute pressures).")
+                       description="Parameter files (the layout of models/testbed/params/bench.yaml; SI, absolute pressures).")
     ps = p.add_subparsers(dest="params_cmd", required=True, metavar="{from-datasheet}")   # errors: one line, exit 2
     d = ps.add_parser("from-datasheet", help="a muscle's and a valve's catalogue numbers -> a parameter file",
                       description="Turn a muscle's catalogue numbers (nominal length, maximum contraction, two "
@@ -49,6 +49,6 @@ def add_parsers(sub) -> None:
                                                          "beside and renamed, so an existing file is replaced only "
                                                          "by a complete one)")
     add_params_options(d, "base parameter file: every entry the datasheet does not give (default: the bench "
-                          "profile, models/testbed.yaml)")
+                          "profile, models/testbed/params/bench.yaml)")
     d.add_argument("--json", action="store_true", help="print the fit errors and the output as JSON")
     d.set_defaults(func=_cmd_from_datasheet)

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 
-def add_params_options(parser, help_params: str = "parameter file (default: the bench profile, models/testbed.yaml)") -> None:
+def add_params_options(parser, help_params: str = "parameter file (default: the bench profile, models/testbed/params/bench.yaml)") -> None:
     """Add ``--params`` and ``--profile`` (one or the other)."""
     from pamtwin.params import PROFILES
     g = parser.add_mutually_exclusive_group()

@@ -74,7 +74,7 @@ def add_parsers(sub) -> None:
     r.add_argument("--frame", type=float, metavar="T", help="write a PNG still of time T to -o instead of a video")
     r.add_argument("--duration", type=float, help="scenario: override duration_s, s")
     r.add_argument("--set", action="append", metavar="KEY=VALUE", help="scenario: override a key (as `pamtwin run`)")
-    add_params_options(r, "scenario: parameter file (default models/testbed.yaml)")
+    add_params_options(r, "scenario: parameter file (default models/testbed/params/bench.yaml)")
     r.add_argument("--log", metavar="RUN.mcap", help="scenario: also write the run log (the whole duration)")
     r.add_argument("--no-caption", action="store_true", help="no text caption")
     r.add_argument("-q", "--quiet", "--no-progress", dest="no_progress", action="store_true", help="no progress bar")

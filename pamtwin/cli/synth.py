@@ -286,7 +286,7 @@ def add_parsers(sub) -> None:
     s.add_argument("--horizon", type=int, help="GPC horizon N (default 300)")
     s.add_argument("--lambda", dest="lam", type=float, help="GPC control weighting (default 0.09)")
     s.add_argument("--error-units", choices=("rad", "deg"), help="GPC error units (default: the scenario controller's, rad)")
-    add_params_options(s, "parameter file (default models/testbed.yaml)")
+    add_params_options(s, "parameter file (default models/testbed/params/bench.yaml)")
     s.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a parameter (sim.control_dt_s=0.002) or a controller setting (controller.preview=false)")
     s.set_defaults(func=_cmd_synth)

@@ -76,7 +76,7 @@ def measure_delta(seconds: float = 2.0) -> dict:
 
 def report_delta(r: dict) -> str:
     return "\n".join([
-        "Delta twin (models/delta_scene.xml: 21 dof, 6 muscles, 6 connect equalities):",
+        "Delta twin (models/delta/scene.xml: 21 dof, 6 muscles, 6 connect equalities):",
         f"  bare mj_step {r['delta_bare_mj_step_us']:.2f} us; with the PAM callbacks "
         f"{r['delta_twin_mj_step_us']:.2f} us ({r['delta_ratio_twin_mj_step_to_bare']:.2f}x); "
         f"open-loop run {r['delta_twin_step_us_per_physics_step']:.2f} us per physics step "

@@ -1,4 +1,4 @@
-"""The Delta's parameter file ``models/delta.yaml``: geometry, masses, axes, and the PAM physics.
+"""The Delta's parameter file ``models/delta/params/ideal.yaml``: geometry, masses, axes, and the PAM physics.
 
 The file names the parameter file whose pneumatic sections (gas, muscle,
 valve, line, sim) it shares (``physics_file``, default the testbed's), so the
@@ -19,9 +19,10 @@ from pamtwin.errors import ParameterError
 from pamtwin.params import MODELS_DIR, TestbedParams, params_from_dict
 from pamtwin.delta.kinematics import DeltaGeometry
 
-DELTA_PARAMS = MODELS_DIR / "delta.yaml"
-DELTA_MODEL = MODELS_DIR / "delta_scene.xml"
-DELTA_ROBOT = MODELS_DIR / "delta.xml"
+DELTA_DIR = MODELS_DIR / "delta"     # the Delta's robot folder (its robot.yaml: pamtwin.robot)
+DELTA_PARAMS = DELTA_DIR / "params" / "ideal.yaml"
+DELTA_MODEL = DELTA_DIR / "scene.xml"
+DELTA_ROBOT = DELTA_DIR / "delta.xml"
 AXES = ("axis_1", "axis_2", "axis_3")
 #: the two muscles of an axis: ``a`` shortens as the joint angle grows (the testbed's muscle 1), ``b`` lengthens
 SIDES = ("a", "b")
@@ -99,7 +100,7 @@ class DeltaSetup:
 
 
 def load_delta(path: str | pathlib.Path | None = None, overrides: Mapping[str, Any] | None = None) -> DeltaSetup:
-    """Read ``delta.yaml`` (default the shipped one) with dotted ``overrides`` (``delta.masses.plate_kg``
+    """Read the Delta's parameter file (default the shipped one) with dotted ``overrides`` (``delta.masses.plate_kg``
     for the Delta, any other key for the twin's parameters)."""
     path = pathlib.Path(path or DELTA_PARAMS)
     raw = load_yaml(path, ParameterError)
@@ -116,7 +117,7 @@ def load_delta(path: str | pathlib.Path | None = None, overrides: Mapping[str, A
     delta = build(DeltaParams, draw, "delta", ParameterError)
     if set(delta.axes) != set(AXES):
         raise ParameterError(f"delta.axes: must name {', '.join(AXES)}; got {', '.join(delta.axes) or 'none'}")
-    physics = path.parent / raw.get("physics_file", "testbed.yaml")
+    physics = path.parent / raw.get("physics_file", "../../testbed/params/bench.yaml")
     base = load_yaml(physics, ParameterError)
     base = dict(base, arm=dict(base.get("arm", {}), **(raw.get("arm") or {})), muscles=raw.get("muscles"))
     params = params_from_dict(base, t_over)

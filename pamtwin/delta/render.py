@@ -142,7 +142,7 @@ def run_delta_log_job(job: RenderJob, gl: str) -> RenderResult:
     try:
         from pamtwin.config import to_plain
         if logged is not None and logged != to_plain(twin.setup.delta):
-            raise RenderError(f"{job.source}: its Delta parameters differ from models/delta.yaml's; drawing a "
+            raise RenderError(f"{job.source}: its Delta parameters differ from models/delta/params/ideal.yaml's; drawing a "
                               f"Delta of other dimensions from its log is not built")
         t = d.plate["t_s"]
         t0 = job.start if job.start is not None else float(t[0])

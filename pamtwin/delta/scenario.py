@@ -2,7 +2,7 @@
 
 A Delta scenario names the plate trajectory (the Adept cycle, a circle, or a
 hold), the payload, the controller (the per-axis cascade or the PID
-baseline; or open-loop valve signals) and overrides of ``models/delta.yaml``.
+baseline; or open-loop valve signals) and overrides of ``models/delta/params/ideal.yaml``.
 Edge units as in the 1-DOF scenarios: bar gauge, degrees; lengths in m.
 """
 from __future__ import annotations
@@ -17,7 +17,7 @@ from pamtwin.config import (build, field, file_fields, load_yaml, nearest, parse
 from pamtwin.errors import ScenarioError
 from pamtwin.resources import data_path
 
-BUNDLED_DIR = data_path("delta", "scenarios")
+BUNDLED_DIR = data_path("models", "delta", "scenarios")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -58,7 +58,7 @@ class DeltaController:
     ki: float = field("N m/(rad s)", lo=0, default=4000.0, doc="pid-cascade")
     kd: float = field("N m s/rad", lo=0, default=6.0, doc="pid-cascade")
     nominal_payload_kg: float | None = field("kg", lo=0, hi=50, default=None, doc="cascade: default the true payload")
-    elbow_share: float | None = field("-", lo=0, hi=1, default=None, doc="cascade: r of the lumped model; default delta.yaml's")
+    elbow_share: float | None = field("-", lo=0, hi=1, default=None, doc="cascade: r of the lumped model; default the Delta's parameter file's")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,8 +81,8 @@ class DeltaScenario:
     controller: DeltaController = field(default=DeltaController())
     valves: tuple[Any, ...] = field(default=(), doc="open loop: one signal (V) per muscle")
     initial: DeltaInitial = field(default=DeltaInitial())
-    params: dict[str, Any] = field(default={}, doc="dotted overrides of delta.yaml (delta.* or the twin's keys)")
-    params_file: str | None = field(default=None, doc="default: models/delta.yaml")
+    params: dict[str, Any] = field(default={}, doc="dotted overrides of the Delta's parameter file (delta.* or the twin's keys)")
+    params_file: str | None = field(default=None, doc="default: models/delta/params/ideal.yaml")
     raw: dict = dataclasses.field(default_factory=dict, compare=False, repr=False, metadata={"internal": True})
     base_dir: str = field(default=".", internal=True)
 

@@ -1,4 +1,4 @@
-"""The Delta twin: :class:`pamtwin.twin.core.Twin` on ``models/delta_scene.xml``, read for three axes and a plate.
+"""The Delta twin: :class:`pamtwin.twin.core.Twin` on ``models/delta/scene.xml``, read for three axes and a plate.
 
 The PAM physics is the Twin's own (one per actuator of class ``pam``, six
 here, with their valves); this wrapper adds what the Twin reads only for one

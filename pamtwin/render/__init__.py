@@ -7,7 +7,7 @@ the render child).
 
 What is drawn
 -------------
-The MJCF scene (``models/pam_arm.xml``) from one of its named cameras
+The MJCF scene (``models/testbed/testbed.xml``) from one of its named cameras
 (``front``, ``side``, ``track``), with
 
 - each muscle (its tendon) coloured from blue (0 bar gauge) through violet

@@ -21,7 +21,7 @@ from pamtwin.resources import data_path
 from pamtwin.run.plugins import entry_name
 from pamtwin.run.signals import build_signal
 
-BUNDLED_DIR = data_path("scenarios")
+BUNDLED_DIR = data_path("models", "testbed", "scenarios")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -56,7 +56,7 @@ class Scenario:
     reference: Any = field(default=None, doc="closed loop: angle reference signal, deg")
     controller: dict[str, Any] = field(default={}, doc="closed loop: controller settings")
     params: dict[str, Any] = field(default={}, doc="dotted parameter overrides")
-    params_file: str | None = field(default=None, doc="parameter file, relative to the scenario; default: models/testbed.yaml")
+    params_file: str | None = field(default=None, doc="parameter file, relative to the scenario; default: models/testbed/params/bench.yaml")
     raw: dict = dataclasses.field(default_factory=dict, compare=False, repr=False, metadata={"internal": True})
     base_dir: str = field(default=".", internal=True)
 

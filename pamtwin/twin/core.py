@@ -45,7 +45,7 @@ from pamtwin.physics import elements, line, muscle
 from pamtwin.twin.kernels import make_physics
 from pamtwin.twin.model import PAM_CLASS, add_joint_friction, configure_pam_actuators, pam_actuators, testbed_mechanics
 
-DEFAULT_MODEL = MODELS_DIR / "scene.xml"
+DEFAULT_MODEL = MODELS_DIR / "testbed" / "scene.xml"
 _INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4,
                 "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
 _STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION  # includes act, ctrl and qfrc_applied
@@ -71,9 +71,9 @@ class Twin:
     Parameters
     ----------
     params : TestbedParams, str or Path, optional
-        Parameters, or a YAML file; default ``models/testbed.yaml``.
+        Parameters, or a YAML file; default ``models/testbed/params/bench.yaml``.
     model : str or Path, optional
-        MJCF file; default ``models/pam_arm.xml``.  Every actuator of class
+        MJCF file; default ``models/testbed/testbed.xml``.  Every actuator of class
         ``pam`` gets the physics and needs an entry under ``muscles`` in the
         parameters.
     overrides : mapping, optional

@@ -1,11 +1,11 @@
 <!--
-  The PAM testbed in its lab: pam_arm.xml (the robot) on a floor, with sky,
+  The PAM testbed in its lab: testbed.xml (the robot) on a floor, with sky,
   lights and the fixed cameras `front` and `side` (the robot brings `track`).
   pamtwin.Twin loads this file by default; `python -m mujoco.viewer
   --mjcf models/scene.xml` opens it as it is.
 -->
 <mujoco model="pam_arm scene">
-  <include file="pam_arm.xml"/>
+  <include file="testbed.xml"/>
 
   <visual>
     <global offwidth="1920" offheight="1080" azimuth="90" elevation="-10"/>

@@ -6,7 +6,7 @@
 #
 # The pneumatic sections (gas, muscle, valve, line, sim) are the testbed's,
 # read from physics_file, so the muscles and valves are the same physics.
-physics_file: testbed-ideal.yaml   # the ideal profile: the bench's non-idealities are calibrated for the 1-DOF arm
+physics_file: ../../testbed/params/ideal.yaml   # the ideal profile: the bench's non-idealities are calibrated for the 1-DOF arm
 
 # One axis's pulley, for the parameter checks of the shared file's loader
 # (muscle lengths over the stops); the masses are the Delta's (below) and are

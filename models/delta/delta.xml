@@ -1,11 +1,11 @@
 <!--
   A rotary Delta (Clavel) robot driven by pneumatic artificial muscles: three
   axes, each a pulley pulled by an antagonistic pair of FESTO MAS-20-450N
-  muscles through its own MPYE valve, as on the 1-DOF testbed (pam_arm.xml).
-  The robot alone; delta_scene.xml adds the floor, the lights, the fixed
+  muscles through its own MPYE valve, as on the 1-DOF testbed (models/testbed/testbed.xml).
+  The robot alone; scene.xml adds the floor, the lights, the fixed
   cameras and the work table.
 
-  Generated from delta.yaml by `python -m pamtwin.delta.mjcf` (do not edit by
+  Generated from params/ideal.yaml by `python -m pamtwin.delta.mjcf` (do not edit by
   hand: tests/test_delta.py checks that this file is what it writes).  Frame
   and conventions: pamtwin/delta/kinematics.py.  Each axis's joint angle is the
   upper arm's angle below the horizontal; its `ref` is the axis's mid angle,

@@ -4,7 +4,7 @@
 # unit, its source and, where it is uncertain, its plausible range (a value
 # outside its range is refused on load, so neither a fit nor --set can leave it).
 # Sources: "ref." = the reference table pam-bench-and-delta-data.md (row keys V1-V4,
-# F1-F5, P1, B1-B3, C1 as listed there).  The IDEAL profile (testbed-ideal.yaml,
+# F1-F5, P1, B1-B3, C1 as listed there).  The IDEAL profile (params/ideal.yaml,
 # `--profile ideal`) is the twin without them.  Pressures are ABSOLUTE.
 gas:
   atmospheric_pa: {value: 101325.0, unit: Pa, source: "standard atmosphere; p0 of eq. (3)"}

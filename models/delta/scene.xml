@@ -3,7 +3,7 @@
   table at the pick and place height, sky, lights and the fixed cameras
   `front`, `side` and `top` (the robot brings `track`, following the plate).
   pamtwin.delta.DeltaTwin loads this file; `python -m mujoco.viewer
-  --mjcf models/delta_scene.xml` opens it as it is (the muscles slack).
+  --mjcf models/delta/scene.xml` opens it as it is (the muscles slack).
 -->
 <mujoco model="pam_delta scene">
   <include file="delta.xml"/>

@@ -1,0 +1,72 @@
+"""Robot descriptions (``models/<robot>/robot.yaml``, :mod:`pamtwin.robot`): loaded, checked, the one source of paths."""
+import pathlib
+import shutil
+
+import mujoco
+import pytest
+
+from pamtwin.delta.params import DELTA_MODEL, DELTA_PARAMS
+from pamtwin.errors import ParameterError
+from pamtwin.params import DEFAULT_PARAMS, PROFILES
+from pamtwin.robot import load_robot, robot_of_scenario, robots
+from pamtwin.run.scenario import bundled as bundled_testbed
+from pamtwin.delta.scenario import bundled as bundled_delta
+from pamtwin.twin.core import DEFAULT_MODEL
+
+
+def test_every_robot_folder_loads_and_its_names_are_in_its_model():
+    found = robots()
+    assert {"testbed", "delta"} <= set(found)
+    for name, spec in found.items():
+        m = mujoco.MjModel.from_xml_path(str(spec.scene_path))
+        ix = spec.indices(m)
+        assert len(ix.joint_ids) == len(spec.joints) and len(ix.actuator_ids) == len(spec.muscles)
+        for j, pair in spec.pairs.items():
+            assert spec.muscles[pair.a].side == "a" and spec.muscles[pair.b].side == "b"
+        for m_name, ms in spec.muscles.items():
+            if ms.sensor:
+                assert mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, ms.sensor) >= 0, (name, ms.sensor)
+        for j, js in spec.joints.items():
+            assert js.encoder is None or mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, js.encoder) >= 0
+        for f in spec.frames:
+            assert mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f) >= 0, (name, f)
+
+
+def test_the_stages_paths_are_the_descriptions():
+    tb, de = load_robot("testbed"), load_robot("delta")
+    assert DEFAULT_PARAMS == tb.profile_path() == PROFILES["bench"] and PROFILES["ideal"] == tb.profile_path("ideal")
+    assert DEFAULT_MODEL == tb.scene_path and DELTA_MODEL == de.scene_path and DELTA_PARAMS == de.profile_path()
+    assert set(tb.bundled()) == set(bundled_testbed()) and set(de.bundled()) == set(bundled_delta())
+    assert robot_of_scenario("square-4bar") is tb and robot_of_scenario("delta-pick-place") is de
+    assert robot_of_scenario("no-such-scenario") is None
+
+
+def test_a_wrong_description_is_one_line_naming_the_key(tmp_path):
+    folder = tmp_path / "testbed2"
+    shutil.copytree(load_robot("testbed").folder, folder)
+    text = (folder / "robot.yaml").read_text()
+    cases = [(text.replace("muscle_2: {joint: hinge, side: b", "muscle_2: {joint: elbow, side: b"),
+              "muscles.muscle_2.joint = 'elbow'"),
+             (text.replace("hinge: {a: muscle_1, b: muscle_2", "hinge: {a: muscle_2, b: muscle_1"), "pairs.hinge.a"),
+             (text.replace("side: a,", "side: left,"), "muscles.muscle_1.side = 'left'"),
+             (text.replace("default_profile: bench", "default_profile: wet"), "default_profile = 'wet'"),
+             (text.replace("scene: scene.xml", "scene: nowhere.xml"), "nowhere.xml: no such file")]
+    for i, (bad, expected) in enumerate(cases):
+        f = tmp_path / f"r{i}"
+        shutil.copytree(folder, f)
+        (f / "robot.yaml").write_text(bad)
+        with pytest.raises(ParameterError) as e:
+            load_robot(f)
+        assert expected in str(e.value) and "\n" not in str(e.value)
+    assert load_robot(folder).name == "testbed2"          # the copy itself is a robot
+    with pytest.raises(ParameterError, match="--profile wet: robot testbed has the profiles bench, ideal"):
+        load_robot("testbed").profile_path("wet")
+    with pytest.raises(ParameterError, match="robot 'tesbed': not a robot.*did you mean 'testbed'"):
+        load_robot("tesbed")
+
+
+def test_a_missing_name_in_the_model_is_an_error():
+    spec = load_robot("delta")
+    m = mujoco.MjModel.from_xml_path(str(load_robot("testbed").scene_path))
+    with pytest.raises(ParameterError, match="robot delta: joint 'axis_1' is not in its model"):
+        spec.indices(m)
