@@ -192,7 +192,7 @@ class NominalPlant:
             ``I = 0.05`` kg m^2, ``M = 1`` kg, ``d = 0.2`` m; round textbook
             air (``p0 = 101325`` Pa, ``r = 287`` J/(kg K), ``T = 293.15`` K,
             adiabatic ``gamma = 1.4``) and ``g = 9.81`` m/s^2.  An example
-            for tests, not the testbed (that is ``models/testbed.yaml``).
+            for tests, not the testbed (that is ``models/testbed/params/bench.yaml``).
         """
         b = 0.4929
         k = 130.15
