@@ -31,7 +31,8 @@ from pamtwin.twin.core import Twin
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SCHEMAS = {"/pam/sample": "pamtwin.Sample", "/tf": "foxglove.FrameTransforms", "/scene": "foxglove.SceneUpdate",
-           "/events": "foxglove.Log"}
+           "/events": "foxglove.Log", "/pam/joint/hinge": "pamtwin.Joint.v2", "/pam/muscle/muscle_1": "pamtwin.Muscle.v2",
+           "/pam/muscle/muscle_2": "pamtwin.Muscle.v2"}
 
 
 # ---- a JSON Schema checker for the keywords the run log's schemas use --------------------------------
@@ -390,7 +391,9 @@ def test_play_streams_a_recorded_log(square_log, tmp_path, source):
     assert ready.wait(60)
     _, _, channels, got = asyncio.run(watch(port, 120))
     th.join(60)
-    assert set(channels) == set(SCHEMAS)
+    # a hardware import has /pam/sample only (version 1); a twin's log its joints and muscles too (version 2)
+    assert set(channels) == ({t for t in SCHEMAS if not t.startswith(("/pam/joint/", "/pam/muscle/"))}
+                             if source == "hardware" else set(SCHEMAS))
     assert result["status"] in ("complete", "interrupted")
     assert result["samples"] >= 120
     by_time = {round(s["t_s"] * 1e9): s for s in collected}
@@ -447,3 +450,99 @@ def test_live_command_line_errors_are_one_line(cli, square_log, tmp_path):
     lines = [ln for ln in proc.stderr.splitlines() if ln]
     assert proc.returncode == 2 and len(lines) == 1 and "cannot serve there" in lines[0], proc.stderr
     assert not out.exists()
+
+
+# ---- the log contract's version 2: any robot by its description -------------------------------------
+def test_the_testbeds_joint_and_muscle_topics_are_its_samples_values(square_log):
+    path, collected = square_log
+    msgs, _, meta = read_all(path)
+    joint, m1, m2 = (msgs[t] for t in ("/pam/joint/hinge", "/pam/muscle/muscle_1", "/pam/muscle/muscle_2"))
+    assert len(joint) == len(m1) == len(m2) == len(collected)
+    for (tj, j), (_, a), (_, b), s in zip(joint, m1, m2, collected):
+        assert tj == round(s["t_s"] * 1e9) and j["t_s"] == s["t_s"]
+        assert (j["q_rad"], j["qd_rad_s"], j["q_ref_rad"], j["tau_ref_nm"]) == \
+            (s["angle_rad"], s["velocity_rad_s"], s["angle_ref_rad"], s["tau_ref_nm"])
+        for k, mm in ((1, a), (2, b)):
+            assert (mm["p_pa"], mm["p_ref_pa"], mm["u_v"], mm["f_n"], mm["s_m"]) == \
+                (s[f"p{k}_pa"], s[f"p{k}_ref_pa"], s[f"u{k}_v"], s[f"f{k}_n"], s[f"s{k}_m"])
+    # the bench's sensors lag and are offset: what the controller read is not the true pressure
+    assert any(abs(mm["p_sensed_pa"] - mm["p_pa"]) > 100.0 for _, mm in m1)
+    robot = json.loads(meta["pamtwin"]["robot"])
+    assert robot["name"] == "testbed" and list(robot["muscles"]) == ["muscle_1", "muscle_2"]
+    import hashlib
+    assert meta["pamtwin"]["robot_hash"] == hashlib.sha256(meta["pamtwin"]["robot"].encode()).hexdigest()
+
+
+@pytest.fixture(scope="module")
+def delta_logs(tmp_path_factory):
+    from pamtwin.delta.run import run_delta_scenario
+    from pamtwin.delta.scenario import load_delta_scenario
+    d = tmp_path_factory.mktemp("delta")
+    out = []
+    for name, sets in (("a", ()), ("b", ("payload_kg=0.3",))):
+        sc = load_delta_scenario("delta-pick-place", sets, duration_s=0.4)
+        run_delta_scenario(sc, d / f"{name}.mcap", progress=False)
+        out.append(d / f"{name}.mcap")
+    return out
+
+
+def test_a_delta_log_has_the_view_and_every_joint_and_muscle_and_validates(delta_logs):
+    from pamtwin.robot import load_robot
+    spec = load_robot("delta")
+    msgs, schemas, meta = read_all(delta_logs[0])
+    assert_all_valid(msgs, schemas)
+    topics = {t: s[0] for t, s in schemas.items()}
+    assert topics["/tf"] == "foxglove.FrameTransforms" and topics["/scene"] == "foxglove.SceneUpdate"
+    assert {f"/pam/joint/{j}" for j in spec.joints} | {f"/pam/muscle/{m}" for m in spec.muscles} <= set(topics)
+    n = len(msgs["/pam/sample"])
+    assert all(len(msgs[f"/pam/joint/{j}"]) == n for j in spec.joints)
+    # /tf places each moving body where MuJoCo's kinematics puts it: the plate frame is the plate's position
+    plate = msgs["/pam/plate"]
+    for (t, tf) in msgs["/tf"][:5]:
+        frames = {x["child_frame_id"]: x for x in tf["transforms"]}
+        assert set(spec.frames) <= set(frames)
+        row = next(p for tt, p in plate if tt == t)
+        base_z = 0.8                                   # the base body's height in the model
+        got = frames["plate"]["translation"]
+        assert abs(got["x"] - row["x_m"]) < 1e-9 and abs(got["z"] - base_z - row["z_m"]) < 1e-9
+    # the joints' topics carry the axis values of the Delta's own topics
+    for k, j in enumerate(spec.joints):
+        for (_, jm), (_, am) in zip(msgs[f"/pam/joint/{j}"], msgs[f"/pam/axis/{j}"]):
+            assert (jm["q_rad"], jm["q_ref_rad"]) == (am["angle_rad"], am["angle_ref_rad"])
+    scene = msgs["/scene"][0][1]
+    frames = {e["frame_id"] for e in scene["entities"]}
+    assert "plate" in frames and "upper_arm_1" in frames and "world" in frames
+    lines = next(e for e in scene["entities"] if e["id"] == "delta.muscles")["lines"]
+    assert len(lines) == 6
+
+
+def test_compare_of_two_delta_logs_reports_every_joint_and_muscle(delta_logs, tmp_path):
+    from pamtwin.analysis.compare import compare_logs
+    from pamtwin.robot import load_robot
+    spec = load_robot("delta")
+    res = compare_logs(*delta_logs, plot_dir=tmp_path / "plots")
+    names = set(res.comparison.signals)
+    assert {f"{j}.q" for j in spec.joints} <= names and {f"{m}.p" for m in spec.muscles} <= names
+    assert {f"{m}.u" for m in spec.muscles} <= names
+    # axis 2 and 3 move (and differ with the payload), which a comparison of axis 1 alone would not show
+    assert res.comparison.signals["axis_2.q"].rmse > 0
+    same = compare_logs(delta_logs[0], delta_logs[0])
+    assert all(s.rmse == 0 for s in same.comparison.signals.values())
+    assert len(res.plots) == len(names)
+
+
+def test_the_delta_runs_on_the_bench_profile_through_its_sensors(tmp_path):
+    out = tmp_path / "bench.mcap"
+    r = subprocess.run([sys.executable, "-m", "pamtwin", "run", "delta-pick-place", "--profile", "bench",
+                        "--duration", "0.3", "-o", str(out), "-q", "--json"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    s = json.loads(r.stdout)
+    assert "placement_error_mm" in s or any("placement" in k for k in s)
+    msgs, _, meta = read_all(out)
+    params = json.loads(meta["pamtwin"]["params"])
+    assert params["valve"]["model"] == "iso6358" and params["muscle"]["force_law"] == "map"
+    sensed = [m["p_sensed_pa"] - m["p_pa"] for _, m in msgs["/pam/muscle/axis_1_a"]]
+    assert max(abs(x) for x in sensed) > 100.0          # the sensor's lag and offset act
+    r = subprocess.run([sys.executable, "-m", "pamtwin", "run", "delta-pick-place", "--profile", "wet",
+                        "-o", str(tmp_path / "x.mcap")], capture_output=True, text=True)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1

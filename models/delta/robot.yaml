@@ -4,7 +4,7 @@
 description: "rotary Delta robot, three axes, six MAS-20 muscles in antagonistic pairs, MPYE-5 valves"
 model: delta.xml
 scene: scene.xml
-profiles: {ideal: params/ideal.yaml}
+profiles: {ideal: params/ideal.yaml, bench: params/bench.yaml}
 default_profile: ideal
 joints:
   axis_1: {encoder: axis_1_angle, label: axis 1}

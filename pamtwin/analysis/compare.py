@@ -80,6 +80,41 @@ SIGNALS: dict[str, tuple[str, str]] = {
 }
 
 
+#: The per-joint and per-muscle signals of the log contract's version 2 (:mod:`pamtwin.log.robot`),
+#: compared as ``<joint>.<name>`` and ``<muscle>.<name>``: short name -> (field, unit).
+JOINT_SIGNALS = {"q": ("q_rad", "rad"), "qd": ("qd_rad_s", "rad/s")}
+MUSCLE_SIGNALS = {"p": ("p_pa", "Pa"), "p_sensed": ("p_sensed_pa", "Pa"), "u": ("u_v", "V"), "f": ("f_n", "N"),
+                  "s": ("s_m", "m")}
+
+
+#: The v2 signals of a one-joint, two-muscle robot: no more than ``/pam/sample`` holds.
+SIGNALS_OF_ONE_JOINT = 2 + 2 * 5
+
+
+def robot_signals(log: RunLog) -> tuple[dict[str, np.ndarray], dict[str, tuple[str, str]]] | None:
+    """A log's v2 topics as one signal dict (``t_s`` and ``<joint>.q``, ``<muscle>.p``, ...) with its table
+    (name -> (field in the dict, unit)), or None where it has none."""
+    from pamtwin.log.robot import read_robot
+    rl = read_robot(log)
+    if rl is None or not rl.joints:
+        return None
+    first = next(iter(rl.joints.values()))
+    sig, table = {"t_s": first["t_s"]}, {}
+    for group, names in ((rl.joints, JOINT_SIGNALS), (rl.muscles, MUSCLE_SIGNALS)):
+        for who, arrays in group.items():
+            if len(arrays["t_s"]) != len(sig["t_s"]):
+                continue
+            for short, (fld, unit) in names.items():
+                key = f"{who}.{short}"
+                sig[key], table[key] = arrays[fld], (key, unit)
+    return sig, table
+
+
+def _v2_name(name: str) -> bool:
+    who, _, short = name.rpartition(".")
+    return bool(who) and (short in JOINT_SIGNALS or short in MUSCLE_SIGNALS)
+
+
 class CompareError(PamtwinError, ValueError):
     """Bad compare input (tolerance syntax, no overlap)."""
 
@@ -205,15 +240,18 @@ class Comparison:
 
 
 def compare_signals(a: Mapping[str, np.ndarray], b: Mapping[str, np.ndarray], lag: bool = False,
-                    max_lag_s: float = 1.0, names=None) -> Comparison:
-    """Errors between two signal dicts (``RunLog.signals``-like: ``t_s`` and fields)."""
+                    max_lag_s: float = 1.0, names=None, table: Mapping[str, tuple[str, str]] | None = None) -> Comparison:
+    """Errors between two signal dicts (``RunLog.signals``-like: ``t_s`` and fields); ``table``: name ->
+    (field, unit) of the signals compared (default :data:`SIGNALS`)."""
     lag_s = None
     lag_at_limit = False
-    names = list(names or SIGNALS)
+    table = SIGNALS if table is None else table
+    names = list(names or table)
     if lag:
         al = align(a, b)
-        lag_sig = next((SIGNALS[n][0] for n in ["angle"] + names if finite_signal(a, SIGNALS[n][0]) is not None
-                        and finite_signal(b, SIGNALS[n][0]) is not None), None)
+        lag_sig = next((table[n][0] for n in [n for n in ["angle"] if n in table] + names
+                        if finite_signal(a, table[n][0]) is not None
+                        and finite_signal(b, table[n][0]) is not None), None)
         if lag_sig is not None:
             ya, yb = al.on_a(a[lag_sig]), al.on_b(b[lag_sig])
             lim = min(max_lag_s, 0.25 * (al.grid[-1] - al.grid[0]))
@@ -226,7 +264,7 @@ def compare_signals(a: Mapping[str, np.ndarray], b: Mapping[str, np.ndarray], la
     skipped: dict[str, str] = {}
     excluded = ~al.mask
     for name in names:
-        fld, unit = SIGNALS[name]
+        fld, unit = table[name]
         xa, xb = finite_signal(a, fld), finite_signal(b, fld)
         if xa is None or xb is None:
             who = " and ".join(w for w, x in (("A", xa), ("B", xb)) if x is None)
@@ -281,7 +319,7 @@ def parse_tolerance(text: str) -> Tolerance:
     """``angle=0.01`` (RMSE <= 0.01 rad), ``p1=rmse<5000``, ``angle=max<0.05``, ``angle=fit>95``, ``all=fit>95``."""
     name, spec = parse_key_value(text, "--tolerance", CompareError, "SIGNAL=VALUE or SIGNAL=fit>PCT",
                                  f" (signals: {', '.join(SIGNALS)}, all)")
-    if name not in SIGNALS and name != "all":
+    if name not in SIGNALS and name != "all" and not _v2_name(name):
         raise CompareError(f"--tolerance {text!r}: unknown signal {name!r}{nearest(name, list(SIGNALS) + ['all'])}")
     try:
         return Tolerance(name, "rmse", "<", _pos(float(spec), text))
@@ -372,13 +410,21 @@ def compare_logs(a: RunLog | str | pathlib.Path, b: RunLog | str | pathlib.Path,
     w0 = time.perf_counter()
     a = a if isinstance(a, RunLog) else read_log(a)
     b = b if isinstance(b, RunLog) else read_log(b)
-    cmp = compare_signals(a.signals, b.signals, lag=lag, max_lag_s=max_lag_s)
+    sig_a, sig_b, table = a.signals, b.signals, SIGNALS
+    ra, rb = robot_signals(a), robot_signals(b)
+    if ra is not None and rb is not None and len(rb[1]) > SIGNALS_OF_ONE_JOINT:
+        # a robot of many joints or muscles: every joint and muscle by name, from the v2 topics
+        sig_a, sig_b = ra[0], rb[0]
+        table = {k: v for k, v in ra[1].items() if k in rb[1]}
+    cmp = compare_signals(sig_a, sig_b, lag=lag, max_lag_s=max_lag_s, table=table)
     checks = check(cmp, tolerances)
+    one_joint = table is SIGNALS     # a robot's step metrics are its task's (pamtwin metrics), not one angle's
     res = LogComparison(LogInfo.of(a), LogInfo.of(b), cmp,
-                        {"a": step_response_summary(a.signals), "b": step_response_summary(b.signals)},
+                        {"a": step_response_summary(a.signals) if one_joint else None,
+                         "b": step_response_summary(b.signals) if one_joint else None},
                         checks, all(r.passed for r in checks))
     if plot_dir is not None:
-        res.plots = [str(p) for p in plot_compare(a, b, cmp, plot_dir)]
+        res.plots = [str(p) for p in plot_compare(a, b, cmp, plot_dir, signals=(sig_a, sig_b, table))]
     res.wall_s = time.perf_counter() - w0
     return res
 
@@ -387,8 +433,12 @@ _DISPLAY = {"rad": (rad_to_deg, "deg"), "rad/s": (rad_to_deg, "deg/s"), "Pa": (p
             "m": (lambda x: x * 1e3, "mm")}
 
 
-def plot_compare(a: RunLog, b: RunLog, res: Comparison, plot_dir, max_points: int = 4000) -> list[pathlib.Path]:
-    """One PNG per compared signal: both logs overlaid, the difference B - A underneath."""
+def plot_compare(a: RunLog, b: RunLog, res: Comparison, plot_dir, max_points: int = 4000,
+                 signals=None) -> list[pathlib.Path]:
+    """One PNG per compared signal: both logs overlaid, the difference B - A underneath.
+
+    ``signals``: (A's signals, B's, table) where they are not the logs' ``/pam/sample`` ones."""
+    sig_a, sig_b, table = signals or (a.signals, b.signals, SIGNALS)
     from pamtwin.analysis.plots import pyplot  # matplotlib only where a plot is drawn
     plt = pyplot()
     plot_dir = pathlib.Path(plot_dir)
@@ -398,9 +448,9 @@ def plot_compare(a: RunLog, b: RunLog, res: Comparison, plot_dir, max_points: in
     stride = max(1, len(t) // max_points)
     paths = []
     for name, s in res.signals.items():
-        fld, unit = SIGNALS[name]
+        fld, unit = table[name]
         conv, dunit = _DISPLAY.get(unit, (lambda x: x, unit))
-        ya, yb = conv(al.on_a(a.signals[fld])), conv(al.on_b(b.signals[fld]))
+        ya, yb = conv(al.on_a(sig_a[fld])), conv(al.on_b(sig_b[fld]))
         ya, yb = np.where(mask, ya, np.nan), np.where(mask, yb, np.nan)
         tt = t[::stride]
         fig, ax = plt.subplots(2, 1, figsize=(8, 4.6), sharex=True, constrained_layout=True,
@@ -431,12 +481,13 @@ def format_result(res: LogComparison) -> str:
         lines.append(f"lag of B behind A: {c.lag_s * 1e3:.2f} ms (applied)"
                      + ("; at the search limit (--max-lag): the signals may not match at any lag"
                         if c.lag_at_limit else ""))
-    lines.append(f"{'signal':9s} {'unit':6s} {'RMSE':>11s} {'max |err|':>11s} {'fit %':>8s}")
+    w = max([9] + [len(n) for n in c.signals] + [len(n) for n in c.skipped])
+    lines.append(f"{'signal':{w}s} {'unit':6s} {'RMSE':>11s} {'max |err|':>11s} {'fit %':>8s}")
     for name, s in c.signals.items():
         fit = "n/a" if not math.isfinite(s.fit_pct) else f"{s.fit_pct:.2f}"
-        lines.append(f"{name:9s} {s.unit:6s} {s.rmse:11.4g} {s.max_error:11.4g} {fit:>8s}")
+        lines.append(f"{name:{w}s} {s.unit:6s} {s.rmse:11.4g} {s.max_error:11.4g} {fit:>8s}")
     for name, why in c.skipped.items():
-        lines.append(f"{name:9s} skipped: {why}")
+        lines.append(f"{name:{w}s} skipped: {why}")
     ma, mb = res.metrics["a"], res.metrics["b"]
     if ma and mb:
         lines.append(f"{'step metrics':24s} {'A':>12s} {'B':>12s}")

@@ -34,16 +34,18 @@ def is_delta(source) -> bool:
     return is_delta_scenario(source)
 
 
-def cmd_run_delta(args) -> int:
+def cmd_run_delta(args, live=None) -> int:
     from pamtwin.delta.metrics import DeltaMetrics, format_delta_metrics
     from pamtwin.delta.run import run_delta_scenario
     from pamtwin.delta.scenario import load_delta_scenario
-    if getattr(args, "live", False):
-        raise ScenarioError("--live: not built for the Delta robot (its topics are written to the log)")
+    from pamtwin.cli.params_option import params_file
+    from pamtwin.cli.signals import snapshot
     sc = load_delta_scenario(args.scenario, args.set or (), duration_s=args.duration)
     if args.output is None:
         args.output = f"{sc.name}.mcap"
-    res = run_delta_scenario(sc, args.output, params=args.params, progress=None if not args.no_progress else False)
+        args.log_before = snapshot(args.output)
+    res = run_delta_scenario(sc, args.output, params=params_file(args, robot="delta"),
+                             progress=None if not args.no_progress else False, live=live)
     s = res.summary
     if args.json:
         print(json.dumps(jsonable(s), indent=2))

@@ -41,30 +41,16 @@ def _cmd_run(args) -> int:
         args.live = True                          # waiting is for a live viewer
     if args.output is not None:
         args.log_before = snapshot(args.output)   # to say, if interrupted, what this run left there
+    live = _live_options(args)
     from pamtwin.cli.delta import cmd_run_delta, is_delta
     if is_delta(args.scenario):
-        return cmd_run_delta(args)
+        return cmd_run_delta(args, live)
     from pamtwin.run.loop import run_scenario
     from pamtwin.run.scenario import load_scenario
     sc = load_scenario(args.scenario, args.set or (), duration_s=args.duration)
     if args.output is None:
         args.output = f"{sc.name}.mcap"
         args.log_before = snapshot(args.output)
-    live = None
-    if args.live:
-        from pamtwin.log.live import LiveOptions
-        wait = args.wait or args.wait_timeout is not None
-        # the address goes to stdout, as soon as the server listens (stderr with --json: stdout is one document)
-        shown = sys.stderr if args.json else sys.stdout
-
-        def announce(url: str) -> None:
-            waiting = ""
-            if wait:
-                waiting = "; waiting for a viewer to subscribe" + (
-                    f" (up to {args.wait_timeout:g} s)" if args.wait_timeout is not None else " (Ctrl-C to stop)")
-            print(f"live: {url} (Foxglove: Open connection, Foxglove WebSocket){waiting}", file=shown, flush=True)
-        live = LiveOptions(args.host, args.port, args.pace, wait=wait, wait_timeout_s=args.wait_timeout,
-                           announce=announce)
     res = run_scenario(sc, args.output, params=params_file(args), progress=None if not args.no_progress else False, live=live)
     s = res.summary
     if args.json:
@@ -80,6 +66,25 @@ def _cmd_run(args) -> int:
         print(line)
         print(f"log: {args.output}")
     return 0
+
+
+def _live_options(args):
+    """The ``--live`` options of ``run`` (None without ``--live``), printing the address once it listens."""
+    if not args.live:
+        return None
+    from pamtwin.log.live import LiveOptions
+    wait = args.wait or args.wait_timeout is not None
+    # the address goes to stdout, as soon as the server listens (stderr with --json: stdout is one document)
+    shown = sys.stderr if args.json else sys.stdout
+
+    def announce(url: str) -> None:
+        waiting = ""
+        if wait:
+            waiting = "; waiting for a viewer to subscribe" + (
+                f" (up to {args.wait_timeout:g} s)" if args.wait_timeout is not None else " (Ctrl-C to stop)")
+        print(f"live: {url} (Foxglove: Open connection, Foxglove WebSocket){waiting}", file=shown, flush=True)
+    return LiveOptions(args.host, args.port, args.pace, wait=wait, wait_timeout_s=args.wait_timeout,
+                       announce=announce)
 
 
 def _cmd_scenarios(args) -> int:

@@ -12,9 +12,12 @@ def add_params_options(parser, help_params: str = "parameter file (default: the 
                         "ideal (the twin without them)")
 
 
-def params_file(args):
-    """The parameter file the options name (``None``: the default)."""
+def params_file(args, robot: str | None = None):
+    """The parameter file the options name (``None``: the default); ``--profile`` is ``robot``'s profile."""
     if getattr(args, "profile", None):
+        if robot is not None:
+            from pamtwin.robot import load_robot
+            return str(load_robot(robot).profile_path(args.profile))
         from pamtwin.params import profile_path
         return str(profile_path(args.profile))
     return args.params

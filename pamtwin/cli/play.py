@@ -55,6 +55,7 @@ def play(path, options: LiveOptions, on_ready=None, wait_for_client_s: float = 0
     cols = [signals[k].tolist() for k in keys]
     stream = RunStream(scene, label=f"play {getattr(log.path, 'name', path)}"
                        + (f" ({scenario['name']})" if isinstance(scenario, dict) and scenario.get("name") else ""))
+    recorded = _recorded_v2(log, stream)
     n, status, reason, t_end = 0, "complete", "", 0.0
     try:
         server = LiveServer(stream.context, options)   # announces its address, waits for a viewer if asked
@@ -74,6 +75,7 @@ def play(path, options: LiveOptions, on_ready=None, wait_for_client_s: float = 0
                 if not smp["t_s"] == smp["t_s"]:
                     continue
                 stream.write_sample(smp)
+                recorded(smp["t_s"])
                 t_end = smp["t_s"]
                 n += 1
                 server.check(t_end)
@@ -86,6 +88,31 @@ def play(path, options: LiveOptions, on_ready=None, wait_for_client_s: float = 0
             server.close()
     return {"samples": n, "status": status, "reason": reason, "port": server.port,
             "t_end_s": t_end if math.isfinite(t_end) else None}
+
+
+def _recorded_v2(log, stream):
+    """``upto(t)``: stream the log's recorded per-joint and per-muscle messages (contract v2) up to time ``t``."""
+    import orjson
+    from pamtwin.log.robot import JOINT_SCHEMA, JOINT_SCHEMA_NAME, JOINT_TOPIC, MUSCLE_SCHEMA, MUSCLE_SCHEMA_NAME
+    queues = []
+    for topic, rows in log.extra.items():
+        joint = topic.startswith(JOINT_TOPIC[:-2])
+        if not (joint or topic.startswith("/pam/muscle/")):
+            continue
+        rows = sorted((r for r in rows if isinstance(r, dict) and isinstance(r.get("t_s"), (int, float))),
+                      key=lambda r: r["t_s"])
+        log_fn = stream.channel(topic, *((JOINT_SCHEMA_NAME, JOINT_SCHEMA) if joint else
+                                         (MUSCLE_SCHEMA_NAME, MUSCLE_SCHEMA)))
+        queues.append([rows, 0, log_fn])
+
+    def upto(t: float) -> None:
+        for q in queues:
+            rows, i, log_fn = q
+            while i < len(rows) and rows[i]["t_s"] <= t:
+                log_fn(orjson.dumps(rows[i]), int(round(rows[i]["t_s"] * 1e9)))
+                i += 1
+            q[1] = i
+    return upto
 
 
 def _played(args) -> str:

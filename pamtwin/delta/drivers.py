@@ -114,7 +114,7 @@ class DeltaClosedLoopDriver:
         self._next = 0
 
     def reset(self, twin) -> None:
-        self.ctrl.reset(twin.angles_rad(), twin.pressures_pa())
+        self.ctrl.reset(twin.angles_rad(), twin.sensor_pressures_pa())
         self.last = None
         self._next = 0
 
@@ -129,7 +129,7 @@ class DeltaClosedLoopDriver:
         ref = self.refs[k]
         future = self.refs[k + 1:k + 1 + self.horizon] if self.horizon else None
         t0 = time.perf_counter()
-        out = self.ctrl.step(t, ref, twin.angles_rad(), twin.pressures_pa(), future)
+        out = self.ctrl.step(t, ref, twin.angles_rad(), twin.sensor_pressures_pa(), future)
         self.ctrl_time_s += time.perf_counter() - t0
         self.ctrl_steps += 1
         self.last = References(tuple(ref.tolist()), tuple(self.plate[k].tolist()), out.tau_ref_nm)

@@ -107,8 +107,16 @@ def load_delta(path: str | pathlib.Path | None = None, overrides: Mapping[str, A
     if not isinstance(raw, dict):
         raise ParameterError(f"{path}: must be a mapping")
     for k in raw:
-        if k not in ("physics_file", "arm", "muscles", "delta"):
-            raise ParameterError(f"{k}: unknown key of a Delta parameter file; allowed: physics_file, arm, muscles, delta")
+        if k not in ("delta_file", "physics_file", "arm", "muscles", "delta"):
+            raise ParameterError(f"{k}: unknown key of a Delta parameter file; allowed: delta_file, physics_file, "
+                                 f"arm, muscles, delta")
+    if "delta_file" in raw:       # another Delta file's sections, this file's keys on top (one level deep)
+        base_path = path.parent / str(raw["delta_file"])
+        base_raw = load_yaml(base_path, ParameterError)
+        if not isinstance(base_raw, dict) or "delta_file" in base_raw:
+            raise ParameterError(f"delta_file = {raw['delta_file']!r}: must be a Delta parameter file without a "
+                                 f"delta_file of its own")
+        raw = {**base_raw, **{k: v for k, v in raw.items() if k != "delta_file"}}
     d_over = {k[len("delta."):]: v for k, v in (overrides or {}).items() if k.startswith("delta.")}
     t_over = {k: v for k, v in (overrides or {}).items() if not k.startswith("delta.")}
     draw = raw.get("delta") or {}

@@ -19,6 +19,9 @@ from pamtwin.delta.params import DELTA_PARAMS, load_delta
 from pamtwin.delta.scenario import DeltaScenario, resolved
 from pamtwin.delta.twin import DeltaTwin
 from pamtwin.errors import ScenarioError
+from pamtwin.log.robot import RobotTopics
+from pamtwin.log.scene import RobotScene
+from pamtwin.robot import load_robot
 from pamtwin.outputs import check_log_output
 from pamtwin.progress import Progress
 from pamtwin.run.loop import CallbackSink, LogSink, RunResult, run_loop, steps_of
@@ -53,10 +56,16 @@ def prepare_delta(sc: DeltaScenario, twin: DeltaTwin):
 
 
 def run_delta_scenario(sc: DeltaScenario, out: str | pathlib.Path | None, params=None, progress: bool | None = None,
-                       on_sample: Callable[[dict], None] | None = None, sinks_extra=()) -> RunResult:
-    """Run a Delta scenario, logging to ``out`` (MCAP) if given; the summary holds the Delta metrics."""
+                       on_sample: Callable[[dict], None] | None = None, sinks_extra=(), live=None) -> RunResult:
+    """Run a Delta scenario, logging to ``out`` (MCAP) if given; the summary holds the Delta metrics.
+
+    The log holds the run-log contract's topics for any robot (``/pam/sample``, the per-joint and
+    per-muscle topics, ``/tf``, ``/scene``) and the Delta's own (``/pam/axis/*``, ``/pam/plate``);
+    ``live`` also serves them over the Foxglove WebSocket protocol as they are written."""
     if out is not None:
         check_log_output(out, flag="output")
+    elif live is not None:
+        raise ScenarioError("--live: needs an output log (the live view streams what is written)")
     setup = delta_setup(sc, params)
     twin = DeltaTwin(setup)
     try:
@@ -64,9 +73,14 @@ def run_delta_scenario(sc: DeltaScenario, out: str | pathlib.Path | None, params
         rec = DeltaRecorder(twin, driver)
         sinks: list = []
         if out is not None:
+            spec = load_robot("delta")
+            atm = setup.params.gas.atmospheric_pa
+            scene = RobotScene(twin.model, spec, lambda: twin.data.qpos, atm, setup.params.valve.supply_pa - atm)
             log = LogSink(out, dict(resolved(sc), robot="delta"), {**setup.params.to_dict(),
-                                                                    "delta": _plain(setup.delta)})
-            sinks += [log, DeltaTopics(log.writer, twin, driver)]
+                                                                    "delta": _plain(setup.delta)},
+                          scene=scene, live=live, robot=spec)
+            sinks += [log, DeltaTopics(log.writer, twin, driver),
+                      RobotTopics(log.writer.stream, spec, twin.core, _references(driver))]
         sinks.append(rec)
         if on_sample is not None:
             sinks.append(CallbackSink(on_sample))
@@ -87,6 +101,16 @@ def run_delta_scenario(sc: DeltaScenario, out: str | pathlib.Path | None, params
         return RunResult(pathlib.Path(out) if out else None, "complete", n, n * dt, wall, "", summary)
     finally:
         twin.close()
+
+
+def _references(driver):
+    """The joint references of a Delta driver's last command (``driver.last``), for the per-joint topics."""
+    def refs(smp):
+        ref = getattr(driver, "last", None)
+        if ref is None:
+            return None, None
+        return [float(x) for x in ref.theta_rad], None if ref.tau_nm is None else [float(x) for x in ref.tau_nm]
+    return refs
 
 
 def _plain(obj):

@@ -186,6 +186,10 @@ class DeltaTwin:
     def pressures_pa(self) -> list[float]:
         return self.core.pressures_pa()
 
+    def sensor_pressures_pa(self) -> list[float]:
+        """What the six pressure sensors read (the twin's sensor model: lag, offset), Pa absolute."""
+        return self.core.sensor_pressures_pa()
+
     def plate_m(self) -> np.ndarray:
         """The plate centre in the base frame, m (the free body's position: exact after any step)."""
         a = self._plate_qadr

@@ -141,6 +141,20 @@ def _entity(frame: str, ident: str, cubes=(), spheres=(), cylinders=(), lines=()
             "cylinders": list(cylinders), "lines": list(lines), "triangles": [], "texts": [], "models": []}
 
 
+def _primitive(mujoco, gtype: int, size, pos, q, rgba):
+    """A Foxglove primitive (kind, fields) of a MuJoCo geom in a frame, or None for what is not drawn."""
+    pose = {"position": _vec(pos), "orientation": _quat(q)}
+    col = _color(rgba)
+    if gtype == mujoco.mjtGeom.mjGEOM_BOX:
+        return "cubes", {"pose": pose, "size": _vec(2 * np.asarray(size[:3])), "color": col}
+    if gtype == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return "spheres", {"pose": pose, "size": _vec([2 * size[0]] * 3), "color": col}
+    if gtype in (mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_CAPSULE):
+        return "cylinders", {"pose": pose, "size": _vec([2 * size[0], 2 * size[0], 2 * size[1]]),
+                             "bottom_scale": 1.0, "top_scale": 1.0, "color": col}
+    return None   # planes, meshes...: not drawn
+
+
 class TestbedScene:
     """The 3D view of a testbed model: transforms and scene updates from a sample's fields.
 
@@ -217,17 +231,7 @@ class TestbedScene:
         return False
 
     def _primitive(self, gtype: int, size, pos, q, rgba):
-        mujoco = self.mj
-        pose = {"position": _vec(pos), "orientation": _quat(q)}
-        col = _color(rgba)
-        if gtype == mujoco.mjtGeom.mjGEOM_BOX:
-            return "cubes", {"pose": pose, "size": _vec(2 * np.asarray(size[:3])), "color": col}
-        if gtype == mujoco.mjtGeom.mjGEOM_SPHERE:
-            return "spheres", {"pose": pose, "size": _vec([2 * size[0]] * 3), "color": col}
-        if gtype in (mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_CAPSULE):
-            return "cylinders", {"pose": pose, "size": _vec([2 * size[0], 2 * size[0], 2 * size[1]]),
-                                 "bottom_scale": 1.0, "top_scale": 1.0, "color": col}
-        return None   # planes, meshes...: not drawn
+        return _primitive(self.mj, gtype, size, pos, q, rgba)
 
     def rotation(self, angle_rad: float) -> tuple[float, float, float, float]:
         """The arm body's orientation (MuJoCo quaternion w, x, y, z) at hinge angle ``angle_rad``:
@@ -286,5 +290,108 @@ class TestbedScene:
             kind, prim = self._payload
             shown = payload is not None and payload == payload and payload > 0
             dyn.append(_entity(ARM_FRAME, "testbed.payload", **({kind: [prim]} if shown else {}), t_ns=t_ns))
+        return (b'{"deletions":[],"entities":[' + self._static_json + b"," + b",".join(orjson.dumps(e) for e in dyn)
+                + b"]}")
+
+
+class RobotScene:
+    """The 3D view of any robot of the package (a :class:`~pamtwin.robot.RobotSpec` and its compiled model).
+
+    Every body that a joint moves is a frame of its own, named after the body, placed by ``/tf`` at
+    its pose in the world (MuJoCo's forward kinematics of the twin's ``qpos`` at the sample's time,
+    read through ``qpos()``); its geoms are drawn in that frame, as the model places them.  The
+    bodies no joint moves are drawn in ``world``; the world body itself (floor, room) is not.
+    The muscles are lines along their tendons' paths, coloured and widened by pressure as the
+    renderer does; the payload body's geoms show only while the payload is on.
+    """
+
+    __test__ = False
+
+    def __init__(self, model, spec, qpos, atmospheric_pa: float, full_scale_pa: float):
+        import mujoco
+        self.mj, self.model, self.spec, self.qpos = mujoco, model, spec, qpos
+        self.atm, self.full = float(atmospheric_pa), float(full_scale_pa)
+        self.data = mujoco.MjData(model)       # private: the kinematics of what is drawn
+        m, d = model, self.data
+        d.qpos[:] = m.qpos0
+        mujoco.mj_kinematics(m, d)
+        moving = [False] * m.nbody
+        for b in range(1, m.nbody):             # parents come before children in MuJoCo's order
+            moving[b] = bool(m.body_jntnum[b]) or moving[int(m.body_parentid[b])]
+        self.frames = [b for b in range(1, m.nbody) if moving[b]]
+        self._names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) or f"body_{b}" for b in self.frames]
+        payload = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, spec.payload_body) if spec.payload_body else -1
+        static = {"cubes": [], "spheres": [], "cylinders": []}
+        per_body: dict[int, dict] = {b: {"cubes": [], "spheres": [], "cylinders": []} for b in self.frames}
+        self._payload = None
+        for g in range(m.ngeom):
+            body = int(m.geom_bodyid[g])
+            if body == 0:
+                continue
+            if moving[body]:
+                pos, q = np.array(m.geom_pos[g]), np.array(m.geom_quat[g])
+            else:
+                pos = d.geom_xpos[g].copy()
+                q = np.zeros(4)
+                mujoco.mju_mat2Quat(q, d.geom_xmat[g])
+            rgba = m.mat_rgba[m.geom_matid[g]] if m.geom_matid[g] >= 0 else m.geom_rgba[g]
+            prim = _primitive(mujoco, int(m.geom_type[g]), m.geom_size[g], pos, q, rgba)
+            if prim is None:
+                continue
+            kind, p = prim
+            if body == payload:
+                self._payload = (self._names[self.frames.index(body)], kind, p)
+                continue
+            (per_body[body] if moving[body] else static)[kind].append(p)
+        prefix = spec.name
+        self._static_json = b",".join(orjson.dumps(e) for e in (
+            [_entity(WORLD_FRAME, f"{prefix}.base", **static)]
+            + [_entity(n, f"{prefix}.{n}", **per_body[b]) for b, n in zip(self.frames, self._names)]))
+        self.tendons = [int(m.actuator_trnid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n), 0])
+                        for n in spec.muscles]
+        self.tendon_width = [float(m.tendon_width[t]) for t in self.tendons]
+        self._prefix = prefix
+
+    def _pose(self) -> None:
+        m, d, mujoco = self.model, self.data, self.mj
+        d.qpos[:] = self.qpos()
+        mujoco.mj_kinematics(m, d)
+
+    def transforms(self, t_ns: int, angle_rad: float = math.nan, angle_ref_rad: float = math.nan) -> bytes:
+        """``foxglove.FrameTransforms``: world -> each moving body, at the twin's pose now."""
+        self._pose()
+        sec, nsec = divmod(t_ns, 1_000_000_000)
+        ts = {"sec": sec, "nsec": nsec}
+        d = self.data
+        return orjson.dumps({"transforms": [
+            {"timestamp": ts, "parent_frame_id": WORLD_FRAME, "child_frame_id": n, "translation": _vec(d.xpos[b]),
+             "rotation": _quat(d.xquat[b])} for b, n in zip(self.frames, self._names)]})
+
+    def muscle_paths(self) -> list[np.ndarray]:
+        """Each muscle's tendon path (world frame) at the pose of the last :meth:`transforms`."""
+        m, d, mujoco = self.model, self.data, self.mj
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_tendon(m, d)
+        pts = d.wrap_xpos.reshape(-1, 3)
+        return [pts[d.ten_wrapadr[t]:d.ten_wrapadr[t] + d.ten_wrapnum[t]].copy() for t in self.tendons]
+
+    def update(self, t_ns: int, sample: Mapping[str, float]) -> bytes:
+        """``foxglove.SceneUpdate``: every entity, the muscles coloured by the sample's pressures."""
+        self._pose()
+        lines = []
+        for k, pts in enumerate(self.muscle_paths()):
+            p = sample.get(f"p{k + 1}_pa")
+            p = self.atm if p is None or not p == p else p
+            x = min(max((p - self.atm) / max(self.full, 1.0), 0.0), 1.0)
+            width = self.tendon_width[k] * (WIDTH_SCALE[0] + (WIDTH_SCALE[1] - WIDTH_SCALE[0]) * x)
+            lines.append({"type": 0, "pose": {"position": _vec((0, 0, 0)), "orientation": _quat((1, 0, 0, 0))},
+                          "thickness": 2 * width, "scale_invariant": False, "points": [_vec(q) for q in pts],
+                          "color": _color(pressure_rgba(p, self.atm, self.full)), "colors": [], "indices": []})
+        dyn = [_entity(WORLD_FRAME, f"{self._prefix}.muscles", lines=lines, t_ns=t_ns)]
+        if self._payload is not None:
+            frame, kind, prim = self._payload
+            payload = sample.get("payload_kg")
+            shown = payload is not None and payload == payload and payload > 0
+            dyn.append(_entity(frame, f"{self._prefix}.payload", **({kind: [prim]} if shown else {}), t_ns=t_ns))
         return (b'{"deletions":[],"entities":[' + self._static_json + b"," + b",".join(orjson.dumps(e) for e in dyn)
                 + b"]}")

@@ -83,6 +83,7 @@ class RunStream:
             self.channel(topic)   # advertised from the start, so a live client sees every topic at once
         self.n_samples = 0
         self._held: list[Mapping[str, float]] = []
+        self._companions: list[Callable[[], None]] = []
         self._payload: Any = _UNSET
         self._next_tf_ns = 0
         self._next_scene_ns = 0
@@ -99,6 +100,11 @@ class RunStream:
                                                        schema_name or topic.strip("/").replace("/", "."),
                                                        schema or {"type": "object"})
         return ch.base.log
+
+    def add_companion(self, flush: Callable[[], None]) -> None:
+        """Have ``flush()`` called whenever the held samples go to the SDK (and at close, before the
+        channels close): a sink that writes other topics per sample holds its messages until then too."""
+        self._companions.append(flush)
 
     def event(self, t_s: float, level: int, message: str) -> None:
         """A ``foxglove.Log`` message on ``/events`` at simulated time ``t_s``."""
@@ -137,6 +143,8 @@ class RunStream:
                 log(dumps(smp), int(round(smp["t_s"] * 1e9)))
             self.n_samples += len(held)
             held.clear()
+        for companion in self._companions:
+            companion()
 
     def _payload_event(self, sample: Mapping[str, float], payload) -> None:
         if self._payload is _UNSET:
@@ -182,10 +190,13 @@ class RunLogWriter:
     scene : TestbedScene or None. With one, the log also holds ``/tf`` and ``/scene``.
     stream : RunStream or None. The stream to record (one made before, e.g. with a live server
         already on its context); default a new one with ``scene``.
+    robot : RobotSpec or None. The robot's description, written to the metadata
+        (``robot``, ``robot_hash``: :func:`pamtwin.log.robot.robot_metadata`).
     """
 
     def __init__(self, path, scenario: Mapping[str, Any], params: Mapping[str, Any], source: str = "twin",
-                 chunk_size: int = 64 * 1024, scene: TestbedScene | None = None, stream: RunStream | None = None):
+                 chunk_size: int = 64 * 1024, scene: TestbedScene | None = None, stream: RunStream | None = None,
+                 robot=None):
         if source not in ("twin", "hardware"):
             raise LogError(f"source = {source!r}: must be 'twin' or 'hardware'")
         self.path = check_log_output(path, flag="run log")
@@ -204,9 +215,13 @@ class RunLogWriter:
             compression=MCAPCompression.Zstd, chunk_size=chunk_size, profile="", compression_threads=0,
             compression_level=1))   # zstd level 1: faster than the default and, on these JSON samples, smaller
         start = datetime.datetime.now(datetime.timezone.utc)
-        self._w.write_metadata(METADATA_NAME, {"source": source, "scenario": json.dumps(scenario, sort_keys=True),
-                                               "params": json.dumps(params, sort_keys=True), "version": __version__,
-                                               "start_time": start.isoformat(timespec="microseconds")})
+        meta = {"source": source, "scenario": json.dumps(scenario, sort_keys=True),
+                "params": json.dumps(params, sort_keys=True), "version": __version__,
+                "start_time": start.isoformat(timespec="microseconds")}
+        if robot is not None:
+            from pamtwin.log.robot import robot_metadata
+            meta.update(robot_metadata(robot))
+        self._w.write_metadata(METADATA_NAME, meta)
         self.closed = False
         self.write_sample = self.stream.write_sample   # bound once: no wrapper call per sample
         self.event = self.stream.event

@@ -34,6 +34,7 @@ from pamtwin.errors import ParameterError
 from pamtwin.resources import data_path
 
 __all__ = ["JointSpec", "MuscleSpec", "PairSpec", "RobotSpec", "load_robot", "robots", "robot_of_scenario",
+           "robot_of_model",
            "ROBOT_FILE"]
 
 #: The description's file name inside a robot's folder.
@@ -174,12 +175,22 @@ def _load(folder: pathlib.Path) -> RobotSpec:
 
 def robots() -> dict[str, RobotSpec]:
     """Every robot folder of the package's models (those with a ``robot.yaml``): name -> description."""
-    root = data_path("models")
-    out = {}
-    for p in sorted(root.glob(f"*/{ROBOT_FILE}")):
-        spec = _load(p.parent.resolve())
-        out[spec.name] = spec
-    return out
+    return dict(_robots(data_path("models")))
+
+
+@functools.lru_cache(maxsize=None)
+def _robots(root: pathlib.Path) -> tuple[tuple[str, RobotSpec], ...]:
+    specs = [_load(p.parent.resolve()) for p in sorted(root.glob(f"*/{ROBOT_FILE}"))]
+    return tuple((s.name, s) for s in specs)
+
+
+def robot_of_model(path: str | pathlib.Path) -> RobotSpec | None:
+    """The package's robot whose scene (or robot MJCF) is the file ``path``, or None (a model of the user's)."""
+    p = pathlib.Path(path).resolve()
+    for spec in robots().values():
+        if p in (spec.scene_path.resolve(), spec.model_path.resolve()):
+            return spec
+    return None
 
 
 def load_robot(name_or_folder: str | pathlib.Path) -> RobotSpec:

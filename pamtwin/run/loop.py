@@ -39,6 +39,7 @@ from pamtwin.errors import ScenarioError, SimulationDiverged
 from pamtwin.log import RunLogWriter
 from pamtwin.log.writer import RunStream, scenario_label
 from pamtwin.log.live import LiveOptions, LiveServer
+from pamtwin.log.robot import RobotTopics
 from pamtwin.log.scene import TestbedScene
 from pamtwin.outputs import check_log_output
 from pamtwin.params import TestbedParams, load_params, with_overrides
@@ -191,10 +192,10 @@ class LogSink:
     """
 
     def __init__(self, path: str | pathlib.Path, scenario: Mapping[str, Any], params: Mapping[str, Any],
-                 scene: TestbedScene | None = None, live: LiveOptions | None = None):
+                 scene: TestbedScene | None = None, live: LiveOptions | None = None, robot=None):
         self.live: LiveServer | None = None
         if live is None:
-            self.writer = RunLogWriter(path, scenario, params, scene=scene)
+            self.writer = RunLogWriter(path, scenario, params, scene=scene, robot=robot)
             self.write = self.writer.write_sample   # bound once: no wrapper call per sample
             return
         # the server first, so that a port in use fails before the log file exists
@@ -205,7 +206,7 @@ class LogSink:
             stream.close("failed", "the live server did not start")
             raise
         try:
-            self.writer = RunLogWriter(path, scenario, params, stream=stream)
+            self.writer = RunLogWriter(path, scenario, params, stream=stream, robot=robot)
         except BaseException:
             self.live.close()
             raise
@@ -419,8 +420,12 @@ def run_scenario(sc: Scenario, out: str | pathlib.Path | None, params: TestbedPa
         sinks: list[Sink] = []
         if out is not None:
             atm = p.gas.atmospheric_pa
-            sinks.append(LogSink(out, resolved(sc), p.to_dict(), TestbedScene(twin.model, atm, p.valve.supply_pa - atm)
-                                 if twin.is_testbed else None, live))
+            robot = twin.robot
+            log = LogSink(out, resolved(sc), p.to_dict(), TestbedScene(twin.model, atm, p.valve.supply_pa - atm)
+                          if twin.is_testbed else None, live, robot=robot)
+            sinks.append(log)
+            if robot is not None:
+                sinks.append(RobotTopics(log.writer.stream, robot, twin))
         if on_sample is not None:
             sinks.append(CallbackSink(on_sample))
         peak = ErrorPeak() if sc.kind == "closed-loop" else None

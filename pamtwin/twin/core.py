@@ -42,6 +42,7 @@ from pamtwin.config import nearest
 from pamtwin.errors import ParameterError, SimulationDiverged
 from pamtwin.params import MODELS_DIR, TestbedParams, load_params, with_overrides
 from pamtwin.physics import elements, line, muscle
+from pamtwin.robot import robot_of_model
 from pamtwin.twin.kernels import make_physics
 from pamtwin.twin.model import PAM_CLASS, add_joint_friction, configure_pam_actuators, pam_actuators, testbed_mechanics
 
@@ -114,6 +115,8 @@ class Twin:
         for n in params.muscles:
             if n not in names:
                 raise ParameterError(f"muscles.{n}: no PAM actuator of that name in {model_path.name}{nearest(n, names)}")
+        #: the package's robot description of this model (:mod:`pamtwin.robot`), or None for a model of the user's
+        self.robot = robot_of_model(model_path)
         self.is_testbed = _has(spec.body, "arm") and _has(spec.joint, "hinge") and _has(spec.body, "payload")
         if self.is_testbed:
             testbed_mechanics(spec, params)
