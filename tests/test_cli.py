@@ -76,7 +76,8 @@ def test_interrupt_leaves_a_finalized_log(tmp_path, sig):
     proc = subprocess.Popen([sys.executable, "-m", "pamtwin", "run", "open-loop-steps", "-o", str(out), "--duration", "600",
                              "--no-progress"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 60
-    while time.time() < deadline and (not out.exists() or out.stat().st_size < 200_000):
+    # about 200 bytes of compressed messages per control period (the sample, the joint, two muscles)
+    while time.time() < deadline and (not out.exists() or out.stat().st_size < 600_000):
         time.sleep(0.2)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
