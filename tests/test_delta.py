@@ -315,6 +315,17 @@ def test_cli_renders_a_delta_scenario_and_its_log_alike(cli, gl, tmp_path):
     ia, ib = (np.asarray(Image.open(x)).astype(float) for x in (a, b))
     assert ia.shape == (180, 320, 3) and ia.std() > 10
     assert np.abs(ia[40:] - ib[40:]).mean() < 1.0
+    # --compare of two Delta logs: the second as a ghost; the same log twice draws the robot and its ghost alike,
+    # another run (a payload) draws a ghost elsewhere
+    log2, c, c2 = tmp_path / "d2.mcap", tmp_path / "c.png", tmp_path / "c2.png"
+    r = cli("run", "delta-pick-place", "--duration", "0.1", "--set", "payload_kg=2", "-o", log2, "-q")
+    assert r.returncode == 0, r.stderr
+    for other, png in ((log, c), (log2, c2)):
+        r = cli("render", "--compare", log, other, "-o", png, "--frame", "0.08", "--size", "320x180", "--camera", "side")
+        assert r.returncode == 0, r.stderr
+    ic, ic2 = (np.asarray(Image.open(x)).astype(float) for x in (c, c2))
+    assert np.abs(ic[40:] - ia[40:]).mean() > 0.5        # the ghost is drawn
+    assert np.abs(ic2[40:] - ic[40:]).mean() > 0.05      # where the other run's robot is
 
 
 def test_the_float_kinematics_and_the_float_dynamics_are_the_numpy_ones():

@@ -64,7 +64,8 @@ def cmd_render_delta(args) -> int:
     from pamtwin.delta.render import render_delta
     from pamtwin.render import RenderJob, parse_size
     width, height = parse_size(args.size)
-    job = RenderJob(out=args.output, source=args.source, fps=args.fps, width=width, height=height,
+    job = RenderJob(out=args.output, source=args.source, compare=tuple(args.compare) if args.compare else None,
+                    fps=args.fps, width=width, height=height,
                     camera=args.camera, start=args.start, end=args.end, frame=args.frame, sets=tuple(args.set or ()),
                     duration=args.duration, params=args.params, log_out=args.log, progress=False,
                     caption=not args.no_caption)

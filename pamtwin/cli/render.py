@@ -37,7 +37,7 @@ def _left_behind(args) -> str:
 def _cmd_render(args) -> int:
     args.out_before, args.log_before = snapshot(args.output), snapshot(args.log)
     from pamtwin.cli.delta import cmd_render_delta, is_delta
-    if args.compare is None and is_delta(args.source):
+    if is_delta(args.source) if args.compare is None else (args.source is None and is_delta(args.compare[0])):
         return cmd_render_delta(args)
     from pamtwin.render import RenderJob, parse_size, render
     width, height = parse_size(args.size)

@@ -23,17 +23,16 @@ import time
 import mujoco
 import numpy as np
 
-from pamtwin.delta.log import DeltaTopics
 from pamtwin.delta.params import muscle_names
-from pamtwin.delta.run import delta_setup, prepare_delta
-from pamtwin.delta.scenario import load_delta_scenario, resolved
+from pamtwin.delta.run import delta_log_sinks, delta_setup, prepare_delta
+from pamtwin.delta.scenario import load_delta_scenario
 from pamtwin.delta.twin import DeltaTwin
 from pamtwin.render import backend
 from pamtwin.render.backend import GLUnavailable, RenderError
 from pamtwin.render.jobs import RenderJob, RenderResult, frame_times
 from pamtwin.render.video import FrameOutput
 from pamtwin.render.view import HIGH_RGBA, LOW_RGBA, MID_RGBA, REF_GHOST_RGBA, WIDTH_SCALE, Caption
-from pamtwin.run.loop import LogSink, run_loop
+from pamtwin.run.loop import run_loop
 
 WHITE, GREY = (255, 255, 255), (200, 200, 200)
 
@@ -70,9 +69,17 @@ class DeltaView:
         except Exception:
             pass
 
-    def draw(self, data, pressures_pa, ref_world=None, lines=()) -> np.ndarray:
+    def draw(self, data, pressures_pa, ref_world=None, lines=(), ghost=None) -> np.ndarray:
+        """A frame of ``data``; ``ghost`` (another MjData of the model) is drawn over it, translucent."""
         self.r.update_scene(data, camera=self.camera)
         sc = self.r.scene
+        if ghost is not None:       # the second log's robot: its moving bodies only, as a green ghost
+            n0 = sc.ngeom
+            mujoco.mjv_addGeoms(self.model, ghost, mujoco.MjvOption(), mujoco.MjvPerturb(),
+                                int(mujoco.mjtCatBit.mjCAT_DYNAMIC), sc)
+            for i in range(n0, sc.ngeom):
+                sc.geoms[i].rgba[:] = self.ghost
+                sc.geoms[i].objtype = int(mujoco.mjtObj.mjOBJ_UNKNOWN)   # not restyled as a muscle below
         style = {}
         for k, tid in enumerate(self.tendons):
             x = min(max((pressures_pa[k] - self.atm) / self.full, 0.0), 1.0)
@@ -127,24 +134,36 @@ class DeltaFrames:
         self.encode_s = self.frames.close(status == "complete")
 
 
-def run_delta_log_job(job: RenderJob, gl: str) -> RenderResult:
-    """Render a Delta run log in this process (its GL backend must work)."""
+def _read_delta_log(path, twin):
+    from pamtwin.config import to_plain
     from pamtwin.delta.log import read_delta
     from pamtwin.log.reader import read_log
-    wall0 = time.perf_counter()
-    log = read_log(job.source)
+    log = read_log(path)
     d = read_delta(log)
     if d is None:
-        raise RenderError(f"{job.source}: no /pam/plate topic (not a Delta run log)")
+        raise RenderError(f"{path}: no /pam/plate topic (not a Delta run log)")
     logged = (log.json_meta("params") or {}).get("delta")
+    if logged is not None and logged != to_plain(twin.setup.delta):
+        raise RenderError(f"{path}: its Delta parameters differ from models/delta/params/ideal.yaml's; drawing a "
+                          f"Delta of other dimensions from its log is not built")
+    return log, d
+
+
+def run_delta_log_job(job: RenderJob, gl: str) -> RenderResult:
+    """Render a Delta run log in this process (its GL backend must work); with ``job.compare`` the first
+    log solid and the second as a translucent ghost over it, on the times both cover."""
+    wall0 = time.perf_counter()
     twin = DeltaTwin()
     view = None
     try:
-        from pamtwin.config import to_plain
-        if logged is not None and logged != to_plain(twin.setup.delta):
-            raise RenderError(f"{job.source}: its Delta parameters differ from models/delta/params/ideal.yaml's; drawing a "
-                              f"Delta of other dimensions from its log is not built")
+        log, d = _read_delta_log(job.compare[0] if job.compare else job.source, twin)
+        other = _read_delta_log(job.compare[1], twin) if job.compare else None
         t = d.plate["t_s"]
+        if other is not None:
+            tb = other[1].plate["t_s"]
+            t = t[(t >= tb[0] - 1e-12) & (t <= tb[-1] + 1e-12)]
+            if len(t) < 1:
+                raise RenderError(f"--compare: {job.compare[0]} and {job.compare[1]} share no time")
         t0 = job.start if job.start is not None else float(t[0])
         t1 = job.end if job.end is not None else float(t[-1])
         times = np.array([job.frame]) if job.frame is not None else frame_times(t0, t1, job.fps)
@@ -162,6 +181,10 @@ def run_delta_log_job(job: RenderJob, gl: str) -> RenderResult:
         view = DeltaView(twin.model, job.width, job.height, job.camera, atm, p.valve.supply_pa - atm, job.caption)
         frames = FrameOutput(job.out, job.width, job.height, job.fps, still=job.frame is not None)
         m, dat = twin.model, twin.data
+        ghost, th_b = None, None
+        if other is not None:
+            ghost = mujoco.MjData(m)
+            th_b = np.stack([np.interp(times, ax["t_s"], ax["angle_rad"]) for ax in other[1].axes.values()], 1)
         draw_s, ok = 0.0, False
         try:
             for i, tf in enumerate(times):
@@ -171,10 +194,17 @@ def run_delta_log_job(job: RenderJob, gl: str) -> RenderResult:
                 mujoco.mj_kinematics(m, dat)
                 mujoco.mj_comPos(m, dat)
                 mujoco.mj_tendon(m, dat)
-                lines = ((f"{log.path.name}  (Delta {log.source or 'log'})", GREY),
+                if ghost is not None:
+                    ghost.qpos[:] = twin.assembled_qpos(th_b[i])
+                    mujoco.mj_kinematics(m, ghost)
+                    mujoco.mj_comPos(m, ghost)
+                    mujoco.mj_tendon(m, ghost)
+                head = (f"{log.path.name}  (Delta {log.source or 'log'})" if other is None else
+                        f"{log.path.name} (solid) vs {other[0].path.name} (ghost)")
+                lines = ((head, GREY),
                          (f"t = {tf:.3f} s  plate error {err[i]:.2f} mm  axis 1: {(pres[i, 0] - atm) / 1e5:.2f} / "
                           f"{(pres[i, 1] - atm) / 1e5:.2f} bar", WHITE))
-                frames.write(view.draw(dat, pres[i], ref[i] + twin.base_pos, lines))
+                frames.write(view.draw(dat, pres[i], ref[i] + twin.base_pos, lines, ghost))
                 draw_s += time.perf_counter() - t_draw
             ok = True
         finally:
@@ -189,7 +219,7 @@ def run_delta_log_job(job: RenderJob, gl: str) -> RenderResult:
 
 def run_delta_job(job: RenderJob, gl: str) -> RenderResult:
     """Render a Delta scenario or a Delta run log in this process (its GL backend must work)."""
-    if str(job.source).lower().endswith(".mcap"):
+    if job.compare or str(job.source).lower().endswith(".mcap"):
         return run_delta_log_job(job, gl)
     wall0 = time.perf_counter()
     sc = load_delta_scenario(job.source, job.sets, duration_s=job.duration)
@@ -210,8 +240,7 @@ def run_delta_job(job: RenderJob, gl: str) -> RenderResult:
         frames = FrameOutput(job.out, job.width, job.height, job.fps, still=job.frame is not None)
         sinks: list = []
         if job.log_out:
-            log = LogSink(job.log_out, dict(resolved(sc), robot="delta"), p.to_dict())
-            sinks += [log, DeltaTopics(log.writer, twin, driver)]
+            sinks += delta_log_sinks(job.log_out, sc, twin.setup, twin, driver)
         grab = DeltaFrames(twin, driver, view, frames, take, f"{sc.name}  (Delta twin, {sc.controller.type})")
         sinks.append(grab)
         t_loop = time.perf_counter()

@@ -73,14 +73,7 @@ def run_delta_scenario(sc: DeltaScenario, out: str | pathlib.Path | None, params
         rec = DeltaRecorder(twin, driver)
         sinks: list = []
         if out is not None:
-            spec = load_robot("delta")
-            atm = setup.params.gas.atmospheric_pa
-            scene = RobotScene(twin.model, spec, lambda: twin.data.qpos, atm, setup.params.valve.supply_pa - atm)
-            log = LogSink(out, dict(resolved(sc), robot="delta"), {**setup.params.to_dict(),
-                                                                    "delta": _plain(setup.delta)},
-                          scene=scene, live=live, robot=spec)
-            sinks += [log, DeltaTopics(log.writer, twin, driver),
-                      RobotTopics(log.writer.stream, spec, twin.core, _references(driver))]
+            sinks += delta_log_sinks(out, sc, setup, twin, driver, live)
         sinks.append(rec)
         if on_sample is not None:
             sinks.append(CallbackSink(on_sample))
@@ -101,6 +94,18 @@ def run_delta_scenario(sc: DeltaScenario, out: str | pathlib.Path | None, params
         return RunResult(pathlib.Path(out) if out else None, "complete", n, n * dt, wall, "", summary)
     finally:
         twin.close()
+
+
+def delta_log_sinks(out, sc: DeltaScenario, setup, twin: DeltaTwin, driver, live=None) -> list:
+    """The sinks of a Delta run's log: the MCAP log with its 3D view, the Delta's topics, the per-joint
+    and per-muscle topics."""
+    spec = load_robot("delta")
+    atm = setup.params.gas.atmospheric_pa
+    scene = RobotScene(twin.model, spec, lambda: twin.data.qpos, atm, setup.params.valve.supply_pa - atm)
+    log = LogSink(out, dict(resolved(sc), robot="delta"), {**setup.params.to_dict(), "delta": _plain(setup.delta)},
+                  scene=scene, live=live, robot=spec)
+    return [log, DeltaTopics(log.writer, twin, driver),
+            RobotTopics(log.writer.stream, spec, twin.core, _references(driver))]
 
 
 def _references(driver):
