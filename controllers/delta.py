@@ -30,16 +30,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import NamedTuple, Sequence
+from typing import Sequence
 
 import numpy as np
 
 from pamtwin.delta.kinematics import DeltaGeometry, jacobian, kinematic_state, kinematic_state_floats
 
-from .cascade import AngleRateFilter, TorqueLoop
 from .errors import config_error
-from .gpc import GPC
 from .hinf import HinfResult
+from .joints import JointCascade, JointCascadeConfig, JointOutput, JointTorqueLoops
 from .nominal import NominalPlant
 from .pid import PID
 
@@ -128,29 +127,11 @@ class DeltaModel:
                          + j[0][i] * f[0] + j[1][i] * f[1] + j[2][i] * f[2] for i in range(3)])
 
 
-class DeltaOutput(NamedTuple):
-    """One sample of a Delta controller: six valve voltages (axis order a, b), six pressure references (Pa),
-    three torque references (N m), three accelerations asked of the joints (rad/s^2; NaN for the PID)."""
-    u_v: tuple
-    p_ref_pa: tuple
-    tau_ref_nm: tuple
-    v_rad_s2: tuple
-    angle_rate_rad_s: tuple
-
-
-@dataclasses.dataclass(frozen=True)
-class DeltaCascadeConfig:
-    """Settings of :class:`DeltaCascade` (the testbed's :class:`controllers.CascadeConfig`, per axis)."""
-    sample_time_s: float = 1e-3
-    pm_pa: float = 101325.0 + 2.5e5
-    gpc_horizon: int = 100
-    gpc_lambda: float = 1e-6
-    gpc_error_units: str = "rad"
-    gpc_preview: bool = True
-    v_limit_rad_s2: float | None = None
-    pressure_feedforward: bool = True
-    rate_filter_hz: float = 50.0
-    computed_torque: bool = True    # False: tau = I_b v + tau_g only (no coupling), for comparison
+#: One sample of a Delta controller: six valve voltages (axis order a, b), six pressure references (Pa),
+#: three torque references (N m), three accelerations asked of the joints (rad/s^2; NaN for the PID).
+DeltaOutput = JointOutput
+#: Settings of :class:`DeltaCascade` (the testbed's :class:`controllers.CascadeConfig`, per axis).
+DeltaCascadeConfig = JointCascadeConfig
 
 
 @dataclasses.dataclass(frozen=True)
@@ -167,84 +148,15 @@ class DeltaPIDConfig:
     rate_filter_hz: float = 50.0
 
 
-class _Axes:
-    """The per-axis torque loops and rate filters shared by both Delta controllers."""
-
-    def __init__(self, axes: Sequence[NominalPlant], mid_angles_rad: Sequence[float], hinf: HinfResult, pm_pa: float,
-                 dt: float, feedforward: bool, rate_hz: float):
-        if len(axes) != 3 or len(mid_angles_rad) != 3:
-            raise config_error("axes", len(axes), "three axis plants and three mid angles")
-        self.mid = [float(x) for x in mid_angles_rad]
-        self.loops = [TorqueLoop(a, hinf, pm_pa, dt, feedforward) for a in axes]
-        self.rates = [AngleRateFilter(dt, rate_hz) for _ in range(3)]
-
-    def reset(self, theta) -> None:
-        for k in range(3):
-            self.loops[k].reset()
-            self.rates[k].reset(float(theta[k]))
-
-    def rest_pressures(self, tau, theta) -> list[float]:
-        """The allocation's pressures (Pa) for the torques ``tau`` at rest at ``theta``: six, axis order a, b."""
-        out = []
-        for k in range(3):
-            loop = self.loops[k]
-            s1, s2 = loop.nominal.muscle_lengths_m(float(theta[k]) - self.mid[k])
-            alloc = loop.allocator.step(float(tau[k]), s1, s2)
-            out += [alloc.p1_ref_pa, alloc.p2_ref_pa]
-        return out
-
-    def rate(self, theta) -> list[float]:
-        return [self.rates[k].step(float(theta[k])) for k in range(3)]
-
-    def valves(self, tau, theta, omega, p):
-        u, pref = [], []
-        for k in range(3):
-            # the testbed's torque loop on this axis's pulley: its angle is the joint's less the mid angle
-            alloc, _, _, u1, u2 = self.loops[k].step(float(tau[k]), float(theta[k]) - self.mid[k], omega[k],
-                                                     p[2 * k], p[2 * k + 1])
-            u += [u1, u2]
-            pref += [alloc.p1_ref_pa, alloc.p2_ref_pa]
-        return tuple(u), tuple(pref)
-
-
-class DeltaCascade:
-    """GPC per axis -> computed torque of the Delta -> per-axis allocation and H-infinity pressure loops -> valves.
-
-    ``axes``: each axis's :class:`NominalPlant` (its muscles, valves and pulley; its inertia is not used, the
-    Delta model holds the mechanics); ``mid_angles_rad``: the joint angles at which each axis's muscles have
-    ``length_at_zero_m``.
-    """
+class DeltaCascade(JointCascade):
+    """GPC per axis -> computed torque of the Delta -> per-axis allocation and H-infinity pressure loops -> valves:
+    :class:`controllers.joints.JointCascade` on the three axes with the lumped :class:`DeltaModel`."""
 
     def __init__(self, model: DeltaModel, axes: Sequence[NominalPlant], mid_angles_rad: Sequence[float],
-                 hinf: HinfResult, config: DeltaCascadeConfig | None = None):
-        c = self.config = config or DeltaCascadeConfig()
-        self.model = model
-        self.axes = _Axes(axes, mid_angles_rad, hinf, c.pm_pa, c.sample_time_s, c.pressure_feedforward,
-                          c.rate_filter_hz)
-        self.gpc = [GPC(horizon=c.gpc_horizon, lam=c.gpc_lambda, error_units=c.gpc_error_units,
-                        preview=c.gpc_preview, v_limit_rad_s2=c.v_limit_rad_s2) for _ in range(3)]
-        self.horizon = c.gpc_horizon
-
-    def reset(self, theta, pressures_pa=None) -> None:
-        for k in range(3):
-            self.gpc[k].reset(float(theta[k]), 0.0)
-        self.axes.reset(theta)
-
-    def rest_pressures(self, theta) -> list[float]:
-        """The pressures (Pa) that hold the robot still at ``theta`` on the nominal model (a start without a kick)."""
-        return self.axes.rest_pressures(self.model.inverse_dynamics(theta, np.zeros(3), np.zeros(3)), theta)
-
-    def step(self, t_s: float, theta_ref, theta, pressures_pa, future_ref=None) -> DeltaOutput:
-        """``theta_ref`` (3,), ``theta`` (3,), ``pressures_pa`` (6,), ``future_ref`` (n, 3) or None."""
-        omega = self.axes.rate(theta)
-        v = [self.gpc[k].step(float(theta_ref[k]), float(theta[k]),
-                              None if future_ref is None else future_ref[:, k]) for k in range(3)]
-        if self.config.computed_torque:
-            tau = self.model.inverse_dynamics(theta, omega, v)
-        else:
-            tau = self.model.arm_inertia_kg_m2 * np.asarray(v) + self.model.gravity_torque_nm(theta)
-        u, pref = self.axes.valves(tau, theta, omega, pressures_pa)
-        return DeltaOutput(u, pref, tuple(float(x) for x in tau), tuple(v), tuple(omega))
+                 hinf: HinfResult, config: JointCascadeConfig | None = None):
+        if len(axes) != 3 or len(mid_angles_rad) != 3:
+            raise config_error("axes", len(axes), "three axis plants and three mid angles")
+        super().__init__(model, axes, mid_angles_rad, hinf, config)
 
 
 class DeltaPIDCascade:
@@ -255,7 +167,7 @@ class DeltaPIDCascade:
         c = self.config = config or DeltaPIDConfig()
         if not c.tau_limit_nm > 0:
             raise config_error("tau_limit_nm", c.tau_limit_nm, "a number > 0")
-        self.axes = _Axes(axes, mid_angles_rad, hinf, c.pm_pa, c.sample_time_s, c.pressure_feedforward,
+        self.axes = JointTorqueLoops(axes, mid_angles_rad, hinf, c.pm_pa, c.sample_time_s, c.pressure_feedforward,
                           c.rate_filter_hz)
         self.pid = [PID(c.kp_nm_rad, c.ki_nm_rad_s, c.kd_nm_s_rad, c.sample_time_s, c.derivative_filter_s,
                         -c.tau_limit_nm, c.tau_limit_nm) for _ in range(3)]
