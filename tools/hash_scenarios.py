@@ -22,6 +22,7 @@ payload of 2 kg where the scenario names none): with it the ideal profile's
 hashes are those of that twin, bit for bit; without it they change exactly
 where those defaults act.
 
+Another robot's hash covers its per-joint and per-muscle topics the same way.
 A Delta scenario's hash covers the values of its many-axes topics too
 (``/pam/axis/*`` and ``/pam/plate``, each message's fields in the order
 written, topics in name order after ``/pam/sample``); it runs on its own
@@ -49,12 +50,16 @@ FIELDS = ("t_s", "angle_rad", "velocity_rad_s", "angle_ref_rad", "p1_pa", "p2_pa
 
 #: The Delta's topics beside ``/pam/sample`` whose values the hash covers.
 DELTA_TOPICS = ("/pam/axis/", "/pam/plate")
+#: Another robot's: its joints and muscles (the log contract's version 2).
+JOINT_TOPICS = ("/pam/joint/", "/pam/muscle/")
 
 
-def sample_hash(path: str, extension: bool = False) -> tuple[str, int]:
+def sample_hash(path: str, extension: bool | tuple = False) -> tuple[str, int]:
     """(hex SHA-256, number of samples) of the ``/pam/sample`` values in ``path``.
 
-    With ``extension`` the values of the Delta's topics (:data:`DELTA_TOPICS`) follow, topic by topic."""
+    With ``extension`` the values of the Delta's topics (:data:`DELTA_TOPICS`, or the topic prefixes given)
+    follow, topic by topic."""
+    prefixes = extension if isinstance(extension, tuple) else DELTA_TOPICS
     from mcap.reader import make_reader
     h = hashlib.sha256()
     n = 0
@@ -62,7 +67,7 @@ def sample_hash(path: str, extension: bool = False) -> tuple[str, int]:
     with open(path, "rb") as f:
         for _schema, channel, message in make_reader(f).iter_messages():
             if channel.topic != "/pam/sample":
-                if extension and channel.topic.startswith(DELTA_TOPICS):
+                if extension and channel.topic.startswith(prefixes):
                     other.setdefault(channel.topic, []).append((message.log_time, message.data))
                 continue
             smp = json.loads(message.data)
@@ -123,7 +128,8 @@ def main(argv=None) -> int:
             if not os.path.exists(out):
                 print(f"{name:20s} no log (exit {r.returncode}): {r.stderr.strip()}")
                 continue
-            digest, n = sample_hash(out, extension=robot == "delta")
+            digest, n = sample_hash(out, extension=True if robot == "delta" else
+                                    (JOINT_TOPICS if robot != "testbed" else False))
             print(f"{name:20s} {n:7d} {digest}")
     return 0
 

@@ -45,6 +45,9 @@ def _cmd_run(args) -> int:
     from pamtwin.cli.delta import cmd_run_delta, is_delta
     if is_delta(args.scenario):
         return cmd_run_delta(args, live)
+    from pamtwin.robot.scenario import is_joint_scenario
+    if is_joint_scenario(args.scenario):
+        return _cmd_run_joints(args, live)
     from pamtwin.run.loop import run_scenario
     from pamtwin.run.scenario import load_scenario
     sc = load_scenario(args.scenario, args.set or (), duration_s=args.duration)
@@ -65,6 +68,32 @@ def _cmd_run(args) -> int:
             line += f"; controller {s['controller_us_per_step']:.1f} us per step"
         print(line)
         print(f"log: {args.output}")
+    return 0
+
+
+def _cmd_run_joints(args, live) -> int:
+    """``run`` of a joint-space robot's scenario (:mod:`pamtwin.robot.run`)."""
+    from pamtwin.outputs import jsonable
+    from pamtwin.robot.run import run_joint_scenario
+    from pamtwin.robot.scenario import load_joint_scenario
+    sc = load_joint_scenario(args.scenario, args.set or (), duration_s=args.duration)
+    if args.output is None:
+        args.output = f"{sc.name}.mcap"
+        args.log_before = snapshot(args.output)
+    from pamtwin.robot import load_robot
+    res = run_joint_scenario(sc, args.output, params=params_file(args, robot=load_robot(sc.robot).name),
+                             progress=None if not args.no_progress else False, live=live)
+    s = res.summary
+    if args.json:
+        print(json.dumps(jsonable(s), indent=2))
+        return 0
+    print(f"{sc.name} ({s['robot']}): {res.samples} samples, {s['duration_s']:.3f} s simulated in {s['wall_s']:.2f} s "
+          f"({s['real_time_factor']:.1f}x real time)"
+          + (f"; controller {s['controller_us_per_step']:.1f} us per step" if "controller_us_per_step" in s else ""))
+    for j, e in s["joints"].items():
+        print(f"  {j:12s} max |error| {e['max_abs_error_deg']:.3f} deg, rms {e['rms_error_deg']:.3f} deg, "
+              f"final {s['final_angles_deg'][j]:.3f} deg")
+    print(f"log: {args.output}")
     return 0
 
 
@@ -114,6 +143,12 @@ def scenario_rows() -> list[dict]:
         duration = sc.duration_s if sc.duration_s is not None else len(plate_path(sc, dt).t_s) * dt
         rows.append({"name": sc.name, "robot": "delta", "kind": sc.kind, "duration_s": round(duration, 6),
                      "description": sc.description})
+    from pamtwin.robot.scenario import joint_robots, load_joint_scenario
+    for spec in joint_robots().values():
+        for name in spec.bundled():
+            sc = load_joint_scenario(name)
+            rows.append({"name": sc.name, "robot": spec.name, "kind": sc.kind, "duration_s": sc.duration_s,
+                         "description": sc.description})
     return rows
 
 

@@ -34,9 +34,50 @@ def _left_behind(args) -> str:
 
 
 @interruptible("render", _left_behind)
+def _is_joint_robot(source) -> bool:
+    """A joint-space robot's scenario, or a run log whose metadata names such a robot."""
+    from pamtwin.robot.scenario import is_joint_scenario, joint_robots
+    if source is None:
+        return False
+    if not str(source).lower().endswith(".mcap"):
+        return is_joint_scenario(source)
+    import json
+    import pathlib
+    if not pathlib.Path(source).is_file():
+        return False
+    from mcap.reader import make_reader
+    try:
+        with open(source, "rb") as fh:
+            for rec in make_reader(fh).iter_metadata():
+                if rec.name == "pamtwin" and "robot" in rec.metadata:
+                    return json.loads(rec.metadata["robot"]).get("name") in joint_robots()
+    except Exception:   # noqa: BLE001 - not readable here: the testbed's renderer says what is wrong with it
+        return False
+    return False
+
+
+def _cmd_render_joints(args) -> int:
+    from pamtwin.render import RenderJob, parse_size
+    from pamtwin.robot.render import render_joints
+    width, height = parse_size(args.size)
+    job = RenderJob(out=args.output, source=args.source, compare=tuple(args.compare) if args.compare else None,
+                    fps=args.fps, width=width, height=height, camera=args.camera, start=args.start, end=args.end,
+                    frame=args.frame, sets=tuple(args.set or ()), duration=args.duration, params=params_file(args),
+                    log_out=args.log, progress=False, caption=not args.no_caption)
+    res = render_joints(job)
+    if args.json:
+        import dataclasses
+        print(json.dumps(dataclasses.asdict(res), indent=2))
+    else:
+        print(res.line())
+    return 0
+
+
 def _cmd_render(args) -> int:
     args.out_before, args.log_before = snapshot(args.output), snapshot(args.log)
     from pamtwin.cli.delta import cmd_render_delta, is_delta
+    if _is_joint_robot(args.source if args.compare is None else args.compare[0]):
+        return _cmd_render_joints(args)
     if is_delta(args.source) if args.compare is None else (args.source is None and is_delta(args.compare[0])):
         return cmd_render_delta(args)
     from pamtwin.render import RenderJob, parse_size, render

@@ -41,7 +41,7 @@ class DeltaView:
     """One off-screen renderer of the Delta model, reused frame after frame."""
 
     def __init__(self, model, width: int, height: int, camera: str, atm: float, full_scale_pa: float,
-                 caption: bool = True):
+                 caption: bool = True, muscles=None):
         ow, oh = model.vis.global_.offwidth, model.vis.global_.offheight
         if width > ow or height > oh:
             raise RenderError(f"--size = {width}x{height}: larger than the model's off-screen buffer {ow}x{oh}")
@@ -57,7 +57,7 @@ class DeltaView:
         self.r.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
         self.model, self.camera, self.atm, self.full = model, camera, atm, max(full_scale_pa, 1.0)
         self.buf = np.empty((height, width, 3), dtype=np.uint8)
-        self.tendons = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, n) for n in muscle_names()]
+        self.tendons = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, n) for n in (muscles or muscle_names())]
         self.width0 = [float(model.tendon_width[i]) for i in self.tendons]
         self.caption = Caption(width, height, "t = 10.000 s  plate error 100.00 mm  axis 1: 6.00 / 6.00 bar", 2) \
             if caption else None
