@@ -18,6 +18,7 @@ import pathlib
 import re
 import signal
 import tempfile
+import time
 from typing import Iterable, Iterator
 
 from pamtwin.errors import PamtwinError
@@ -204,6 +205,104 @@ def atomic_output(path: str | os.PathLike, keep_on_error: bool = False) -> Itera
     finally:
         if tmp_path.exists() and tmp_path != target:
             tmp_path.unlink(missing_ok=True)
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:       # another user's process: alive
+        return True
+    except (OverflowError, ValueError):
+        return False
+    return True
+
+
+def _lock_holder(lock: pathlib.Path) -> int | None:
+    """The pid in a lock file; None where it holds none (empty, unreadable, not a number)."""
+    try:
+        text = lock.read_text(encoding="ascii", errors="replace")[:32].strip()
+    except OSError:
+        return None
+    return int(text) if text.isdigit() and 0 < int(text) < 2**31 else None
+
+
+#: seconds for which a lock file that holds no pid yet is taken for one being written by its owner
+_LOCK_GRACE_S = 10.0
+
+
+class FileLock:
+    """A lock file made atomically (``O_CREAT | O_EXCL``) that holds the owner's pid.
+
+    :meth:`acquire` refuses with :class:`OutputError` (``message``, naming the
+    holder's pid and the lock file) while another live process holds it; a
+    lock whose pid is dead (a process killed before it could remove it) is
+    taken over.  :meth:`release` removes it if it is still this process's.
+    Use as a context manager: the lock is removed however the block ends
+    (an interrupt included).
+    """
+
+    def __init__(self, path: str | os.PathLike, message: str):
+        self.path = pathlib.Path(path)
+        self.message = message
+        self.held = False
+
+    def _create(self) -> bool:
+        try:
+            fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        except FileExistsError:
+            return False
+        try:
+            os.write(fd, f"{os.getpid()}\n".encode())
+        finally:
+            os.close(fd)
+        return True
+
+    def acquire(self) -> "FileLock":
+        for _ in range(5):
+            if self._create():
+                self.held = True
+                return self
+            pid = _lock_holder(self.path)
+            if pid is None:
+                try:
+                    age = time.time() - self.path.stat().st_mtime
+                except FileNotFoundError:
+                    continue                      # released meanwhile: try again
+                if age < _LOCK_GRACE_S:           # its owner has made it and not yet written its pid
+                    raise OutputError(f"{self.message} (lock file {self.path}, being made)")
+            elif pid == os.getpid() or _pid_alive(pid):
+                raise OutputError(f"{self.message} (pid {pid}; lock file {self.path})")
+            # stale: its owner is gone.  Take it over by renaming it away (atomic, so of two processes
+            # taking over the same stale lock only one moves it) and making a new one.
+            stale = self.path.with_name(f"{self.path.name}.stale.{os.getpid()}")
+            try:
+                os.rename(self.path, stale)
+            except FileNotFoundError:
+                continue
+            moved = _lock_holder(stale)
+            if moved != pid:        # not the stale lock read above: a new owner's, put it back
+                try:
+                    os.link(stale, self.path)
+                except FileExistsError:
+                    pass
+                stale.unlink(missing_ok=True)
+                raise OutputError(f"{self.message} (pid {moved}; lock file {self.path})")
+            stale.unlink(missing_ok=True)
+        raise OutputError(f"{self.message} (lock file {self.path}: could not be taken)")
+
+    def release(self) -> None:
+        if self.held:
+            self.held = False
+            if _lock_holder(self.path) == os.getpid():
+                self.path.unlink(missing_ok=True)
+
+    def __enter__(self) -> "FileLock":
+        return self.acquire()
+
+    def __exit__(self, *exc) -> None:
+        self.release()
 
 
 def save_figure(fig, path: str | os.PathLike, dpi: float = 100) -> pathlib.Path:

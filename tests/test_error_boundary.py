@@ -57,7 +57,7 @@ def test_default_run_output_replaces_only_a_log(template, tmp_path):
     from pamtwin.log import read_log
     log = read_log(d / "notes.mcap")
     assert log.status == "complete" and not log.recovered and (d / "notes.mcap").read_bytes() != before
-    assert sorted(p.name for p in d.iterdir() if p.name.startswith(".")) == []   # no temporary left beside
+    assert sorted(p.name for p in d.iterdir() if p.name.startswith(".notes")) == []   # no temporary or lock left
 
 
 def test_sweep_table_of_another_sweep_is_refused_unless_forced(tmp_path):

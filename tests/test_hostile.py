@@ -552,3 +552,106 @@ def test_closed_loop_runs_in_threads_are_bit_identical_to_sequential_ones():
             t.join(120)
         for i, o in enumerate(out):
             assert o is not None and np.array_equal(o, ref), f"trial {trial}, thread {i}"
+
+
+# ------------------------------------------------------------------------------------------------- concurrency
+def _dead_pid() -> int:
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    p.wait()
+    return p.pid
+
+
+def test_file_lock_refuses_a_live_holder_and_takes_over_a_dead_one(tmp_path):
+    from pamtwin.outputs import FileLock, OutputError
+    lock = tmp_path / "x.lock"
+    with FileLock(lock, "busy") as held:
+        assert lock.read_text().strip() == str(os.getpid())
+        with pytest.raises(OutputError, match=rf"^busy \(pid {os.getpid()}; lock file .*x.lock\)$"):
+            FileLock(lock, "busy").acquire()
+        assert held.held
+    assert not lock.exists()                                   # removed on exit
+    lock.write_text(f"{_dead_pid()}\n")                        # left by a process killed before it could remove it
+    with FileLock(lock, "busy"):
+        assert lock.read_text().strip() == str(os.getpid())
+    assert not lock.exists() and list(tmp_path.iterdir()) == []
+    lock.write_text("")                                        # made this instant, its pid not yet written
+    with pytest.raises(OutputError, match="being made"):
+        FileLock(lock, "busy").acquire()
+    assert lock.exists()
+
+
+def test_sweep_into_a_folder_in_use_is_refused_and_a_stale_lock_taken_over(tmp_path):
+    from pamtwin.campaigns.runner import LOCK
+    (tmp_path / "tiny.yaml").write_text(hostile_inputs.TINY_SWEEP)
+    (tmp_path / "s").mkdir()
+    lock = tmp_path / "s" / LOCK
+    lock.write_text(f"{os.getpid()}\n")                        # a live sweep's
+    r = pamtwin("sweep", "tiny.yaml", "-o", "s", "--max-runs", "0", "--no-progress", cwd=tmp_path)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+    assert r.stderr.startswith(f"pamtwin: error: -o s: in use by another sweep; wait for it to end or choose another "
+                               f"folder (pid {os.getpid()}; lock file s/{LOCK})")
+    assert lock.read_text() == f"{os.getpid()}\n" and sorted(p.name for p in (tmp_path / "s").iterdir()) == [LOCK]
+    lock.write_text(f"{_dead_pid()}\n")                        # a sweep killed with SIGKILL left it
+    r = pamtwin("sweep", "tiny.yaml", "-o", "s", "--max-runs", "0", "--no-progress", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert not lock.exists() and (tmp_path / "s" / "results.csv").is_file()
+
+
+def test_sweep_lock_is_removed_when_the_sweep_is_interrupted(tmp_path, monkeypatch):
+    from pamtwin.campaigns import runner
+
+    def interrupted(*a, **k):
+        assert (tmp_path / "s" / runner.LOCK).read_text().strip() == str(os.getpid())
+        raise KeyboardInterrupt("interrupted by signal 15 (SIGTERM)")
+    monkeypatch.setattr(runner, "_sweep_locked", interrupted)
+    (tmp_path / "tiny.yaml").write_text(hostile_inputs.TINY_SWEEP)
+    with pytest.raises(KeyboardInterrupt):
+        runner.run_sweep(tmp_path / "tiny.yaml", tmp_path / "s", plots=False)
+    assert not (tmp_path / "s").exists()                       # made by the sweep, left empty: removed
+
+
+@pytest.mark.skipif(pytest.importorskip("distributed") is None, reason="needs Dask")
+def test_two_sweeps_at_once_one_is_refused_and_the_table_holds_each_point_once(tmp_path):
+    """Before the lock, both exited 0 and the table held every point twice."""
+    from pamtwin.campaigns.runner import LOCK
+    from pamtwin.campaigns.table import load_results
+    (tmp_path / "tiny.yaml").write_text(hostile_inputs.TINY_SWEEP)
+    first = subprocess.Popen([sys.executable, "-m", "pamtwin", "sweep", "tiny.yaml", "-o", "s", "--workers", "1",
+                              "--no-progress"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        t0 = time.monotonic()
+        while not (tmp_path / "s" / LOCK).exists() and time.monotonic() - t0 < 60 and first.poll() is None:
+            time.sleep(0.02)
+        second = pamtwin("sweep", "tiny.yaml", "-o", "s", "--workers", "1", "--no-progress", cwd=tmp_path)
+        out, err = first.communicate(timeout=240)
+    finally:
+        if first.poll() is None:
+            first.kill()
+    assert first.returncode == 0, err
+    assert second.returncode == 2 and "in use by another sweep" in second.stderr, second.stderr
+    assert len(load_results(tmp_path / "s" / "results.csv")) == 2
+    assert not (tmp_path / "s" / LOCK).exists()
+
+
+def test_two_runs_to_one_output_the_second_is_refused(tmp_path):
+    """Before the lock both exited 0: they wrote into the same file and the first run's log was lost."""
+    from pamtwin.log import read_log
+    (tmp_path / "small.yaml").write_text(SMALL)
+    first = subprocess.Popen([sys.executable, "-m", "pamtwin", "run", "small.yaml", "--duration", "60", "-o", "x.mcap",
+                              "--no-progress"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        t0 = time.monotonic()
+        while not (tmp_path / ".x.mcap.lock").exists() and time.monotonic() - t0 < 60 and first.poll() is None:
+            time.sleep(0.02)
+        second = pamtwin("run", "small.yaml", "--duration", "0.5", "-o", "x.mcap", "--no-progress", cwd=tmp_path)
+        out, err = first.communicate(timeout=240)
+    finally:
+        if first.poll() is None:
+            first.kill()
+    assert second.returncode == 2 and second.stderr.count("\n") == 1, second.stderr
+    assert second.stderr.startswith("pamtwin: error: run log x.mcap: being written by another run; wait for it to "
+                                    "end or choose another output (pid ")
+    assert first.returncode == 0, err
+    log = read_log(tmp_path / "x.mcap")
+    assert log.status == "complete" and not log.recovered and len(log.signals["t_s"]) == 60000
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["small.yaml", "x.mcap"]

@@ -204,6 +204,11 @@ CASES: tuple[Case, ...] = (
     _c("calibrate", "parameter file alias bomb", "--no-fit", "--params", "{d}/bomb-params.yaml", "--no-progress",
        inputs=["bomb-params.yaml"]),
     _c("synth", "export over the user's pam_cascade.c", "--export", "{d}/mine", inputs=["mine/pam_cascade.c"]),
+    # concurrency: an output in use by a live process (the lock files hold this process's pid)
+    _c("sweep", "folder in use by another sweep", "{d}/tiny.yaml", "-o", "{d}/busy", "--max-runs", "0",
+       "--no-progress", inputs=["busy/.pamtwin-sweep.lock", "busy/results.csv"]),
+    _c("run", "output being written by another run", "small.yaml", "-o", "{d}/busy.mcap", "--no-progress",
+       inputs=["busy.mcap", ".busy.mcap.lock"]),
 )
 
 #: The commands that write files; each has an "output = input" case above (tests/test_error_boundary.py checks).
@@ -235,9 +240,14 @@ def make_inputs(d: pathlib.Path) -> None:
     for name in ("dir.mcap", "dir.csv", "dir.png", "other"):
         (d / name).mkdir()
     (d / "other" / "results.csv").write_text("sample,value\n1,2\n")
+    (d / "busy").mkdir()                       # a sweep's folder and a run's log, both in use by this process
+    (d / "busy" / ".pamtwin-sweep.lock").write_text(f"{os.getpid()}\n")
+    (d / "busy" / "results.csv").write_text("")
+    (d / ".busy.mcap.lock").write_text(f"{os.getpid()}\n")
     shutil.copyfile(DEFAULT_PARAMS, d / "params.yaml")
     subprocess.run([sys.executable, "-m", "pamtwin", "run", str(d / "small.yaml"), "-o", str(d / "log.mcap"),
                     "--no-progress"], check=True, capture_output=True, cwd=d)
+    shutil.copyfile(d / "log.mcap", d / "busy.mcap")
     (d / "rec.csv").write_text("time,theta,empty\n" + "".join(f"{0.01 * k:.2f},{0.1 * k:.2f},\n" for k in range(20)))
     t = np.arange(20) * 1e-3
     write_log(d / "pressure.mcap", {"t_s": t, "p1_pa": 3e5 + 0 * t, "p2_pa": 2e5 + 0 * t}, {"name": "p"}, {})

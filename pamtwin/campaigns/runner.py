@@ -25,8 +25,12 @@ from pamtwin.campaigns.spec import SweepError, SweepSpec, check_count, load_swee
 from pamtwin.campaigns.table import HEAD_COLUMNS, STATUSES, TABLE, ResultsTable, columns_for, load_results, parse_cell
 from pamtwin.campaigns.worker import PointResult, run_point, warm
 from pamtwin.extras import check
-from pamtwin.outputs import check_output, write_text
+from pamtwin.outputs import FileLock, check_output, write_text
 from pamtwin.progress import Progress
+
+
+#: The lock file a running sweep holds in its output folder (its pid; see :class:`pamtwin.outputs.FileLock`).
+LOCK = ".pamtwin-sweep.lock"
 
 
 @dataclasses.dataclass
@@ -150,10 +154,31 @@ def run_sweep(spec: SweepSpec | str | pathlib.Path, outdir: str | pathlib.Path, 
     if max_runs is not None:
         check_count("--max-runs", max_runs, 0)
     outdir = check_output(outdir, inputs=[spec.path], flag="-o", folder=True)
+    made = not outdir.exists()
+    outdir.mkdir(parents=True, exist_ok=True)
+    lock = FileLock(outdir / LOCK, f"-o {outdir}: in use by another sweep; wait for it to end or choose another "
+                                   f"folder")
+    try:
+        lock.acquire()
+    except BaseException:
+        if made:
+            outdir.rmdir()
+        raise
+    try:
+        return _sweep_locked(spec, outdir, keep_logs, force, retry_failed, max_runs, plots, client, scheduler,
+                             workers, progress, t_all)
+    finally:
+        lock.release()
+        if made and not any(outdir.iterdir()):   # refused before anything was written: no folder left
+            outdir.rmdir()
+
+
+def _sweep_locked(spec, outdir, keep_logs, force, retry_failed, max_runs, plots, client, scheduler, workers,
+                  progress, t_all) -> SweepOutcome:
+    """:func:`run_sweep` once the folder's lock is held."""
     check_table_owner(spec, outdir, force)
     plan = make_plan(spec, outdir, keep_logs)
     keys = spec.swept_keys()
-    outdir.mkdir(parents=True, exist_ok=True)
     write_text(outdir / "sweep.json", json.dumps(
         {"name": spec.name, "base": spec.base, "source": str(spec.path) if spec.path else None, "spec": spec.raw,
          "points": [{"point": e.index, "study": e.study, "run_id": e.run_id, **{"values": e.point}} for e in plan]},

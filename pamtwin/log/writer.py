@@ -34,13 +34,19 @@ from pamtwin.log.contract import (METADATA_NAME, SAMPLE_SCHEMA_NAME, SAMPLE_TOPI
                                   fill_references, fill_required, sample_schema)
 from pamtwin.log.scene import (ERROR, EVENTS_TOPIC, FOXGLOVE_TOPICS, INFO, SCENE_RATE_HZ, SCENE_TOPIC, TF_RATE_HZ,
                                TF_TOPIC, WARNING, TestbedScene, log_message)
-from pamtwin.outputs import check_log_output, deferred_signals, temporary_beside
+from pamtwin.outputs import FileLock, check_log_output, deferred_signals, temporary_beside
 
 #: ``foxglove.Log`` level of the end event of each exit status.
 STATUS_LEVEL = {"complete": INFO, "interrupted": WARNING, "diverged": ERROR, "failed": ERROR}
 
 
 _UNSET = object()
+
+
+def lock_path(log: pathlib.Path) -> pathlib.Path:
+    """The lock file a writer holds beside its log while it writes (``.NAME.lock``, its pid)."""
+    return log.with_name(f".{log.name}.lock")
+
 #: Samples held before they go to the SDK together (see :meth:`RunStream.write_sample`).
 BURST = 16
 
@@ -189,6 +195,17 @@ class RunLogWriter:
         if source not in ("twin", "hardware"):
             raise LogError(f"source = {source!r}: must be 'twin' or 'hardware'")
         self.path = check_log_output(path, flag="run log")
+        # One writer at a time per log: a second run to the same output (which would write into the
+        # same file, or rename its log over the first one's) is refused while this one writes.
+        self._lock = FileLock(lock_path(self.path), f"run log {self.path}: being written by another run; wait "
+                                                    f"for it to end or choose another output").acquire()
+        try:
+            self._open(scenario, params, source, chunk_size, scene, stream)
+        except BaseException:
+            self._lock.release()
+            raise
+
+    def _open(self, scenario, params, source, chunk_size, scene, stream) -> None:
         # A new file is written in place (a killed run leaves its chunks there, recoverable); an
         # existing one is written beside and renamed onto it when finalized, so it is only ever
         # replaced by a finalized log.
@@ -234,12 +251,15 @@ class RunLogWriter:
                 self._w.close()
                 done = True
             finally:
-                self._fh.close()
-                if self._tmp is not None:
-                    if done:   # finalized, whatever the status: it replaces the old file
-                        os.replace(self._tmp, self.path)
-                    else:
-                        self._tmp.unlink(missing_ok=True)
+                try:
+                    self._fh.close()
+                    if self._tmp is not None:
+                        if done:   # finalized, whatever the status: it replaces the old file
+                            os.replace(self._tmp, self.path)
+                        else:
+                            self._tmp.unlink(missing_ok=True)
+                finally:
+                    self._lock.release()
 
     def __enter__(self):
         return self
