@@ -12,6 +12,7 @@ is readable and says in its ``pamtwin.status`` record why it stopped.
 from __future__ import annotations
 
 import contextlib
+import errno
 import math
 import os
 import pathlib
@@ -182,6 +183,10 @@ def temporary_beside(target: pathlib.Path) -> pathlib.Path:
     return pathlib.Path(tmp)
 
 
+#: The errors of a write that found no room: a full disk, a quota, a file-size limit.
+DISK_FULL = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG})
+
+
 @contextlib.contextmanager
 def atomic_output(path: str | os.PathLike, keep_on_error: bool = False) -> Iterator[pathlib.Path]:
     """Yield a temporary path beside ``path``; rename it onto ``path`` when the block completes.
@@ -191,9 +196,21 @@ def atomic_output(path: str | os.PathLike, keep_on_error: bool = False) -> Itera
     logs, which are finalized with a status record before this happens).
     """
     target = pathlib.Path(path)
-    tmp_path = temporary_beside(target)
+    try:
+        tmp_path = temporary_beside(target)
+    except OSError as exc:
+        if exc.errno in DISK_FULL:
+            raise OutputError(f"{target}: cannot be written: {exc.strerror}; nothing was written") from None
+        raise
     try:
         yield tmp_path
+    except OSError as exc:
+        tmp_path.unlink(missing_ok=True)
+        if exc.errno in DISK_FULL:      # a full disk: one line naming the output, the old file as it was
+            kept = f"; {target} was kept as it was" if target.exists() else ""
+            raise OutputError(f"{target}: cannot be written: {exc.strerror}; the partial file was removed"
+                              f"{kept}") from None
+        raise
     except BaseException:
         if keep_on_error and tmp_path.exists() and tmp_path.stat().st_size > 0:
             os.replace(tmp_path, target)
@@ -255,8 +272,11 @@ class FileLock:
             return False
         try:
             os.write(fd, f"{os.getpid()}\n".encode())
-        finally:
+        except OSError as exc:          # a full disk: no lock file left behind
             os.close(fd)
+            self.path.unlink(missing_ok=True)
+            raise OutputError(f"lock file {self.path}: cannot be written: {exc.strerror or exc}") from None
+        os.close(fd)
         return True
 
     def acquire(self) -> "FileLock":

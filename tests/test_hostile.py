@@ -4,6 +4,7 @@ The one-line, exit-2 cases run as the user would are in ``tools/hostile_inputs.p
 ``tests/test_error_boundary.py``); here the rest: what those cannot see (time and memory taken, a
 run's exit status 1, processes left, results across threads).
 """
+import importlib
 import math
 import os
 import pathlib
@@ -655,3 +656,158 @@ def test_two_runs_to_one_output_the_second_is_refused(tmp_path):
     log = read_log(tmp_path / "x.mcap")
     assert log.status == "complete" and not log.recovered and len(log.signals["t_s"]) == 60000
     assert sorted(p.name for p in tmp_path.iterdir()) == ["small.yaml", "x.mcap"]
+
+
+# ----------------------------------------------------------------------------------------------------- full disk
+def _fill_after(monkeypatch, n_bytes):
+    """Every run log's file takes ``n_bytes``, then its writes fail as on a full disk."""
+    import errno
+
+    from pamtwin.log import writer
+    real = writer._LogFile._write
+
+    def write(self, data):
+        if self.raw.tell() + len(data) > n_bytes:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real(self, data)
+    monkeypatch.setattr(writer._LogFile, "_write", write)
+
+
+def _main(argv, capsys):
+    from pamtwin.cli.main import main
+    rc = main([str(a) for a in argv])
+    return rc, capsys.readouterr().err
+
+
+@pytest.mark.parametrize("limit", [0, 3000, 200_000])
+def test_run_on_a_full_disk_is_one_line_exit_2_and_leaves_no_partial_log(limit, tmp_path, monkeypatch, capsys):
+    """Before: 4,040 lines of `error logging message: McapError(Io(...` and the partial log left."""
+    (tmp_path / "small.yaml").write_text(SMALL.replace("duration_s: 0.05", "duration_s: 5"))
+    _fill_after(monkeypatch, limit)
+    rc, err = _main(["run", tmp_path / "small.yaml", "-o", tmp_path / "x.mcap", "--no-progress"], capsys)
+    assert rc == 2 and err.count("\n") == 1, err
+    assert err.startswith(f"pamtwin: error: run log {tmp_path / 'x.mcap'}: cannot be written: No space left on "
+                          f"device (ENOSPC), after ")
+    assert err.rstrip().endswith("samples; the partial log was removed") or "after 1 sample;" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["small.yaml"]
+
+
+def test_a_full_disk_keeps_the_log_it_would_have_replaced(tmp_path, monkeypatch, capsys):
+    (tmp_path / "small.yaml").write_text(SMALL.replace("duration_s: 0.05", "duration_s: 5"))
+    assert _main(["run", tmp_path / "small.yaml", "--duration", "0.05", "-o", tmp_path / "x.mcap",
+                  "--no-progress"], capsys)[0] == 0
+    before = (tmp_path / "x.mcap").read_bytes()
+    _fill_after(monkeypatch, 20_000)
+    rc, err = _main(["run", tmp_path / "small.yaml", "-o", tmp_path / "x.mcap", "--no-progress"], capsys)
+    assert rc == 2 and err.count("\n") == 1 and err.rstrip().endswith(f"{tmp_path / 'x.mcap'} was kept as it was")
+    assert (tmp_path / "x.mcap").read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["small.yaml", "x.mcap"]
+
+
+def test_import_and_replay_on_a_full_disk_are_one_line(tmp_path, monkeypatch, capsys):
+    """Before: `unexpected RuntimeError: FoxgloveError` and a second line."""
+    (tmp_path / "small.yaml").write_text(SMALL.replace("duration_s: 0.05", "duration_s: 3"))
+    assert _main(["run", tmp_path / "small.yaml", "-o", tmp_path / "log.mcap", "--no-progress"], capsys)[0] == 0
+    (tmp_path / "rec.csv").write_text("time,theta\n" + "".join(f"{k * 1e-3:.3f},{k * 1e-4:.4f}\n" for k in range(20000)))
+    _fill_after(monkeypatch, 5000)
+    for argv in (["import", tmp_path / "rec.csv", "--map", "time=t_s,theta=angle_rad", "-o", tmp_path / "x.mcap"],
+                 ["replay", tmp_path / "log.mcap", "--mode", "open", "-o", tmp_path / "x.mcap"]):
+        rc, err = _main(argv, capsys)
+        assert rc == 2 and err.count("\n") == 1, err
+        assert f"run log {tmp_path / 'x.mcap'}: cannot be written: No space left on device" in err
+        assert not (tmp_path / "x.mcap").exists()
+
+
+def test_an_episode_log_on_a_full_disk_is_one_clear_error(tmp_path, monkeypatch):
+    """Before: a RuntimeError from the SDK."""
+    pytest.importorskip("gymnasium")
+    from pamtwin.envs import PamArmEnv
+    from pamtwin.log.writer import LogWriteError
+    _fill_after(monkeypatch, 5000)
+    env = PamArmEnv("square-4bar", log=str(tmp_path / "ep-{episode}.mcap"), duration_s=1.0)
+    env.reset(seed=0)
+    with pytest.raises(LogWriteError, match=r"ep-0.mcap: cannot be written: No space left on device .*removed$"):
+        for _ in range(1000):
+            env.step(env.action_space.sample())
+    assert not (tmp_path / "ep-0.mcap").exists()
+    env.close()
+
+
+def test_atomic_output_on_a_full_disk_names_the_output_and_keeps_the_old_file(tmp_path):
+    import errno
+
+    from pamtwin.outputs import OutputError, atomic_output
+    target = tmp_path / "t.csv"
+    target.write_text("old")
+    with pytest.raises(OutputError, match=r"t.csv: cannot be written: No space left on device; the partial file "
+                                          r"was removed; .*t.csv was kept as it was$"):
+        with atomic_output(target) as tmp:
+            tmp.write_text("partial")
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    assert target.read_text() == "old" and sorted(p.name for p in tmp_path.iterdir()) == ["t.csv"]
+
+
+def test_an_mp4_cut_short_is_not_complete(tmp_path):
+    from pamtwin.render.video import mp4_complete
+
+    def box(kind, body):
+        return (8 + len(body)).to_bytes(4, "big") + kind + body
+    whole = box(b"ftyp", b"isom" + b"\0" * 8) + box(b"moov", b"\1" * 100) + box(b"mdat", b"\2" * 5000)
+    (tmp_path / "v.mp4").write_bytes(whole)
+    assert mp4_complete(tmp_path / "v.mp4")
+    for n in (0, 7, 30, 200, len(whole) - 1):
+        (tmp_path / "v.mp4").write_bytes(whole[:n])
+        assert not mp4_complete(tmp_path / "v.mp4"), n
+    (tmp_path / "v.mp4").write_bytes(box(b"ftyp", b"isom") + box(b"mdat", b"\2" * 50))   # no index (moov)
+    assert not mp4_complete(tmp_path / "v.mp4")
+
+
+def _tmpfs_available() -> bool:
+    import shutil
+    if not shutil.which("unshare"):
+        return False
+    r = subprocess.run(["unshare", "-rm", "sh", "-c", "mount -t tmpfs -o size=64k none /mnt 2>/dev/null || "
+                        "mount -t tmpfs -o size=64k none /tmp"], capture_output=True)
+    return r.returncode == 0
+
+
+def _on_full_disk(size, argv, cwd):
+    """``python -m pamtwin ARGV`` with ``cwd/full`` a tmpfs of ``size`` (a user namespace: no root needed);
+    returns (exit status, stderr, the files left in full/)."""
+    (cwd / "full").mkdir(exist_ok=True)
+    script = ('mount -t tmpfs -o size="$1" none full || exit 99; shift; [ -e keep.mp4 ] && cp keep.mp4 full/v.mp4; '
+              '"$@"; rc=$?; echo "::files $(ls -A full | tr "\\n" " ")"; '
+              '[ -e keep.mp4 ] && cmp -s keep.mp4 full/v.mp4 && echo "::same"; exit $rc')
+    r = subprocess.run(["unshare", "-rm", "sh", "-c", script, "sh", size, sys.executable, "-m", "pamtwin",
+                        *map(str, argv)], cwd=cwd, capture_output=True, text=True, timeout=300,
+                       env=dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl")))
+    files = next((ln.split()[1:] for ln in r.stdout.splitlines() if ln.startswith("::files")), None)
+    if "::same" in r.stdout.splitlines():
+        files = [f + " (unchanged)" if f == "v.mp4" else f for f in files]
+    return r.returncode, r.stderr, files
+
+
+@pytest.mark.skipif(not _tmpfs_available(), reason="needs unshare -rm and tmpfs in a user namespace")
+def test_a_real_full_disk_run_and_render(tmp_path):
+    """On a real full device (a 64 KiB tmpfs): the run, and a render over an existing video that must survive
+    (before: exit 0 with an unplayable file in its place)."""
+    (tmp_path / "small.yaml").write_text(SMALL.replace("duration_s: 0.05", "duration_s: 5"))
+    rc, err, files = _on_full_disk("64k", ["run", "small.yaml", "-o", "full/x.mcap", "--no-progress"], tmp_path)
+    assert rc == 2 and err.count("\n") == 1 and "No space left on device" in err and files == [], err
+    from pamtwin.extras import MissingExtra
+    try:
+        importlib.import_module("pamtwin.render")
+    except MissingExtra:
+        return
+    r = pamtwin("render", "small.yaml", "-o", "keep.mp4", "--end", "0.1", "--size", "320x180", "--no-progress",
+                cwd=tmp_path, env=dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl")))
+    if r.returncode != 0:
+        pytest.skip(f"no GL backend here: {r.stderr.strip()[:200]}")
+    before = (tmp_path / "keep.mp4").read_bytes()
+    rc, err, files = _on_full_disk(f"{len(before) // 1024 + 8}k", ["render", "small.yaml", "-o", "full/v.mp4",
+                                                                    "--end", "1", "--size", "320x180", "--no-progress"],
+                                   tmp_path)
+    assert rc == 2 and err.count("\n") == 1, err
+    assert err.startswith("pamtwin: error: -o full/v.mp4: the video could not be written: ") and \
+        err.rstrip().endswith("the partial file was removed; full/v.mp4 was kept as it was"), err
+    assert files == ["v.mp4 (unchanged)"]

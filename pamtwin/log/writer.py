@@ -17,6 +17,7 @@ from 1 (the MCAP ``sequence``).
 from __future__ import annotations
 
 import datetime
+import errno
 import json
 import os
 import pathlib
@@ -34,13 +35,75 @@ from pamtwin.log.contract import (METADATA_NAME, SAMPLE_SCHEMA_NAME, SAMPLE_TOPI
                                   fill_references, fill_required, sample_schema)
 from pamtwin.log.scene import (ERROR, EVENTS_TOPIC, FOXGLOVE_TOPICS, INFO, SCENE_RATE_HZ, SCENE_TOPIC, TF_RATE_HZ,
                                TF_TOPIC, WARNING, TestbedScene, log_message)
-from pamtwin.outputs import FileLock, check_log_output, deferred_signals, temporary_beside
+from pamtwin.outputs import FileLock, OutputError, check_log_output, deferred_signals, temporary_beside
 
 #: ``foxglove.Log`` level of the end event of each exit status.
 STATUS_LEVEL = {"complete": INFO, "interrupted": WARNING, "diverged": ERROR, "failed": ERROR}
 
 
 _UNSET = object()
+
+
+class LogWriteError(OutputError):
+    """A log that could not be written (a full disk, an I/O error): removed, said in one line (exit 2)."""
+
+
+class _LogFile:
+    """The file the SDK writes a log into, that keeps the first ``OSError`` instead of handing it on.
+
+    The SDK, given an error from ``write``, logs one line to stderr for that
+    message and every later one ("error logging message: McapError(Io(...))",
+    thousands for a run on a full disk) and ends with an error of its own.
+    Here the first error is kept in :attr:`error` and every later write is
+    dropped; the writer checks it after each burst of samples and at its close.
+    """
+
+    def __init__(self, path: pathlib.Path):
+        self.path = path
+        self.raw = open(path, "wb", buffering=0)   # unbuffered: each chunk the SDK writes is on disk at once
+        self.error: OSError | None = None
+        self._pos = self._end = 0     # after an error, the position and size the SDK counts on
+
+    def _write(self, data) -> int:
+        return self.raw.write(data)
+
+    def write(self, data) -> int:
+        if self.error is None:
+            try:
+                return self._write(data)
+            except OSError as exc:
+                self.error = exc
+                self._pos = self._end = self.raw.tell()
+        n = len(data)                 # dropped, as if written (the SDK checks its offsets)
+        self._pos += n
+        self._end = max(self._end, self._pos)
+        return n
+
+    def flush(self) -> None:
+        if self.error is None:
+            try:
+                self.raw.flush()
+            except OSError as exc:
+                self.error = exc
+                self._pos = self._end = self.raw.tell()
+
+    def seek(self, offset: int, whence: int = 0) -> int:
+        if self.error is None:
+            return self.raw.seek(offset, whence)
+        self._pos = offset + (0 if whence == os.SEEK_SET else self._pos if whence == os.SEEK_CUR else self._end)
+        return self._pos
+
+    def tell(self) -> int:
+        return self.raw.tell() if self.error is None else self._pos
+
+    def seekable(self) -> bool:
+        return True
+
+    def close(self) -> None:
+        try:
+            self.raw.close()
+        except OSError as exc:
+            self.error = self.error or exc
 
 
 def lock_path(log: pathlib.Path) -> pathlib.Path:
@@ -88,6 +151,7 @@ class RunStream:
         for topic in (EVENTS_TOPIC,) + ((TF_TOPIC, SCENE_TOPIC) if scene is not None else ()):
             self.channel(topic)   # advertised from the start, so a live client sees every topic at once
         self.n_samples = 0
+        self.checks: list[Callable[[], None]] = []   # called after each burst: a sink's failure stops the run
         self._held: list[Mapping[str, float]] = []
         self._payload: Any = _UNSET
         self._next_tf_ns = 0
@@ -143,6 +207,8 @@ class RunStream:
                 log(dumps(smp), int(round(smp["t_s"] * 1e9)))
             self.n_samples += len(held)
             held.clear()
+            for check in self.checks:
+                check()
 
     def _payload_event(self, sample: Mapping[str, float], payload) -> None:
         if self._payload is _UNSET:
@@ -212,10 +278,11 @@ class RunLogWriter:
         self._tmp: pathlib.Path | None = None
         if self.path.exists():
             self._tmp = temporary_beside(self.path)
-            self._fh = open(self._tmp, "wb", buffering=0)
+            self._fh = _LogFile(self._tmp)
         else:
-            self._fh = open(self.path, "wb", buffering=0)   # unbuffered: each chunk the SDK writes is on disk at once
+            self._fh = _LogFile(self.path)
         self.stream = stream or RunStream(scene, label=scenario_label(scenario))
+        self.stream.checks.append(self._check_file)
         self.context = self.stream.context
         self._w = foxglove.open_mcap(self._fh, context=self.context, writer_options=MCAPWriteOptions(
             compression=MCAPCompression.Zstd, chunk_size=chunk_size, profile="", compression_threads=0,
@@ -232,6 +299,19 @@ class RunLogWriter:
     def n_samples(self) -> int:
         return self.stream.n_samples
 
+    def _check_file(self) -> None:
+        """Raise :class:`LogWriteError` once a write of the file failed (a full disk): the run stops there."""
+        if self._fh.error is not None:
+            raise LogWriteError(self._write_error())
+
+    def _write_error(self) -> str:
+        exc = self._fh.error
+        what = exc.strerror or str(exc)
+        name = errno.errorcode.get(exc.errno, "") if exc.errno else ""
+        kept = (f"; {self.path} was kept as it was" if self._tmp is not None else "")
+        return (f"run log {self.path}: cannot be written: {what}{f' ({name})' if name else ''}, after "
+                f"{self.n_samples} sample{'' if self.n_samples == 1 else 's'}; the partial log was removed{kept}")
+
     def write(self, topic: str, t_s: float, message: Mapping[str, Any], schema: Mapping[str, Any] | None = None) -> None:
         """Write a message on another topic (JSON, schema given on first use)."""
         self.stream.channel(topic, schema=schema)(orjson.dumps(message), _ns(t_s))
@@ -241,8 +321,10 @@ class RunLogWriter:
         if self.closed:
             return
         self.closed = True
+        if self._check_file in self.stream.checks:   # the file's state is judged once, after the close
+            self.stream.checks.remove(self._check_file)
         with deferred_signals():   # a second Ctrl-C waits for the log to be finished
-            done = False
+            done = failed = False
             try:
                 self.stream.close(status, reason, t_end_s)
                 self._w.write_metadata(STATUS_NAME, {"status": status, "reason": reason,
@@ -253,13 +335,18 @@ class RunLogWriter:
             finally:
                 try:
                     self._fh.close()
-                    if self._tmp is not None:
+                    failed = self._fh.error is not None
+                    if failed:   # a full disk: the partial file goes (it fills the device, it is not a log)
+                        (self._tmp or self.path).unlink(missing_ok=True)
+                    elif self._tmp is not None:
                         if done:   # finalized, whatever the status: it replaces the old file
                             os.replace(self._tmp, self.path)
                         else:
                             self._tmp.unlink(missing_ok=True)
                 finally:
                     self._lock.release()
+            if failed:
+                raise LogWriteError(self._write_error())
 
     def __enter__(self):
         return self

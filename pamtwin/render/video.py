@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import os
 import pathlib
+import tempfile
 import time
 
 import numpy as np
@@ -21,8 +22,56 @@ VIDEO_SUFFIXES = (".mp4",)
 STILL_SUFFIXES = (".png",)
 
 
+def mp4_complete(path: str | os.PathLike) -> bool:
+    """Is ``path`` a whole MP4: top-level boxes that end exactly at the end of the file, ``ftyp``,
+    ``moov`` and ``mdat`` among them?  A file cut short (a full disk, ffmpeg stopped) is not."""
+    try:
+        size = os.path.getsize(path)
+        with open(path, "rb") as fh:
+            seen, pos = set(), 0
+            while pos < size:
+                fh.seek(pos)
+                head = fh.read(16)
+                if len(head) < 8:
+                    return False
+                n, kind = int.from_bytes(head[:4], "big"), head[4:8]
+                if n == 1:
+                    if len(head) < 16:
+                        return False
+                    n = int.from_bytes(head[8:16], "big")
+                elif n == 0:
+                    n = size - pos
+                if n < 8 or pos + n > size:
+                    return False
+                seen.add(kind)
+                pos += n
+            return pos == size and {b"ftyp", b"moov", b"mdat"} <= seen
+    except OSError:
+        return False
+
+
+def _ffmpeg_line(log) -> str:
+    """The last line ffmpeg printed (its ``[out#0/mp4 @ 0x...]`` prefix dropped), at most 100 characters."""
+    try:
+        log.seek(0)
+        lines = [ln.strip() for ln in log.read()[-4096:].decode("utf-8", "replace").splitlines() if ln.strip()]
+    except OSError:
+        return ""
+    if not lines:
+        return ""
+    line = lines[-1].split("] ", 1)[-1] if lines[-1].startswith("[") else lines[-1]
+    return line if len(line) <= 100 else line[:99] + "\u2026"
+
+
 class Mp4Writer:
-    """H.264 (yuv420p) through imageio-ffmpeg's bundled ffmpeg; written to a temporary name, then renamed."""
+    """H.264 (yuv420p) through imageio-ffmpeg's bundled ffmpeg; written beside the target, checked, then renamed.
+
+    ffmpeg's messages go to a temporary file, not the user's terminal; :meth:`close` replaces the
+    target only if ffmpeg exited with status 0 and the file is a whole MP4 (:func:`mp4_complete`),
+    and raises :class:`RenderError` (one line: ffmpeg's last message, the partial file removed, an
+    existing target kept) otherwise: on a full disk ffmpeg cannot write its index, and the file
+    left would not play.
+    """
 
     def __init__(self, path: pathlib.Path, width: int, height: int, fps: float):
         imageio_ffmpeg = require("imageio_ffmpeg", "video", "render")
@@ -33,27 +82,57 @@ class Mp4Writer:
                                                macro_block_size=1, ffmpeg_log_level="error",
                                                output_params=["-preset", "veryfast", "-crf", "20",
                                                               "-movflags", "+faststart"])
-        self.gen.send(None)
+        self.log = tempfile.TemporaryFile()
+        saved = os.dup(2)
+        try:   # ffmpeg is started by the first send, and its stderr is ours at that moment: a file instead
+            os.dup2(self.log.fileno(), 2)
+            self.gen.send(None)
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        frame = getattr(self.gen, "gi_frame", None)
+        self.proc = frame.f_locals.get("p") if frame is not None else None   # the ffmpeg process, to read its status
         self.seconds = 0.0
+
+    def _failed(self, why: str) -> RenderError:
+        line = _ffmpeg_line(self.log)
+        kept = f"; {self.path} was kept as it was" if self.path.exists() else ""
+        return RenderError(f"-o {self.path}: the video could not be written: {why}"
+                           f"{f' ({line})' if line else ''}; the partial file was removed{kept}")
 
     def write(self, rgb: np.ndarray) -> None:
         t0 = time.perf_counter()
-        self.gen.send(rgb)
+        try:
+            self.gen.send(rgb)
+        except OSError:            # ffmpeg stopped (its pipe closed): say why, in one line
+            self.gen.close()
+            self.tmp.unlink(missing_ok=True)
+            status = getattr(self.proc, "returncode", None)
+            raise self._failed("ffmpeg stopped" + (f" (exit status {status})" if status is not None else "")) \
+                from None
         self.seconds += time.perf_counter() - t0
 
     def close(self, ok: bool) -> None:
         t0 = time.perf_counter()
+        error = None
         try:
             self.gen.close()
         finally:
             self.seconds += time.perf_counter() - t0
             if ok and self.tmp.exists():
-                os.replace(self.tmp, self.path)
-            else:
-                try:
-                    self.tmp.unlink()
-                except OSError:
-                    pass
+                status = getattr(self.proc, "returncode", 0)
+                if status != 0:
+                    error = self._failed(f"ffmpeg exited with status {status}")
+                elif not mp4_complete(self.tmp):
+                    error = self._failed("the file ffmpeg wrote is not a whole MP4")
+                else:
+                    os.replace(self.tmp, self.path)
+            elif ok:
+                error = self._failed("ffmpeg wrote no file")
+            self.tmp.unlink(missing_ok=True)
+            self.log.close()
+        if error is not None:
+            raise error
 
 
 def check_encoder(still: bool) -> None:
