@@ -18,6 +18,10 @@ class LogError(PamtwinError, ValueError):
     """A log file cannot be read as a pamtwin run log."""
 
 
+class ActionError(ScenarioError):
+    """An action that a Gymnasium environment's ``step`` refuses (shape, dtype, not finite)."""
+
+
 class RunFailed(PamtwinError, RuntimeError):
     """A run stopped by its controller: an error raised in a plug-in, or a command it must not give.
 
@@ -31,3 +35,18 @@ class SimulationDiverged(PamtwinError, RuntimeError):
     def __init__(self, t_s: float, what: str):
         self.t_s = t_s
         super().__init__(f"simulation diverged at t = {t_s:.4f} s: {what}")
+
+
+def short(text: str, limit: int = 40) -> str:
+    """``text`` cut to ``limit`` characters with an ellipsis: what an error message may quote of an input."""
+    text = str(text)
+    return text if len(text) <= limit else text[:limit - 1] + "\u2026"
+
+
+def short_repr(value, limit: int = 40) -> str:
+    """``repr(value)`` cut to ``limit`` characters (:func:`short`)."""
+    try:
+        text = repr(value)
+    except Exception:  # noqa: BLE001 - a value whose repr fails is still named
+        text = f"<{type(value).__name__}>"
+    return short(text, limit)

@@ -306,9 +306,9 @@ def test_bad_arguments_are_one_line_errors_naming_field_and_value(kw, text):
 def test_a_bad_action_is_a_one_line_error_and_an_out_of_range_one_is_clipped():
     env = PamArmEnv("square-4bar", "voltage", duration_s=0.02)
     env.reset(seed=0)
-    with pytest.raises(PamtwinError, match=r"action = \[nan, 5.0\]: must be finite"):
+    with pytest.raises(PamtwinError, match=r"action = \[nan, 5.0\]: not finite; must be 2 finite real numbers"):
         env.step([math.nan, 5.0])
-    with pytest.raises(PamtwinError, match=r"must be 2 number\(s\) \(voltage mode\)"):
+    with pytest.raises(PamtwinError, match=r"of shape \(1,\); must be 2 .*\(voltage mode; finite values outside"):
         env.step([5.0])
     env.step([12.0, -3.0])
     assert env.command.u_v == [10.0, 0.0]

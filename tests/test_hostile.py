@@ -811,3 +811,77 @@ def test_a_real_full_disk_run_and_render(tmp_path):
     assert err.startswith("pamtwin: error: -o full/v.mp4: the video could not be written: ") and \
         err.rstrip().endswith("the partial file was removed; full/v.mp4 was kept as it was"), err
     assert files == ["v.mp4 (unchanged)"]
+
+
+# ----------------------------------------------------------------------------------------------------------- Gym
+_BAD_ACTIONS = [
+    ("abc", "a str"), ({"u": 1}, "a dict"), ([1.0, 2.0, 3.0], "of shape (3,)"), ([[1.0, 2.0]], "of shape (1, 2)"),
+    (np.array([1 + 2j, 3]), "of dtype complex128"), ([True, False], "of dtype bool"), ([[1], [2, 3]], "not an array"),
+    ([math.inf, 1.0], "not finite"), ([1.0, math.nan], "not finite"), (5.0, "of shape ()"), (None, "of dtype object"),
+    ("x" * 500, "a str"),
+]
+
+
+@pytest.mark.parametrize("action, why", _BAD_ACTIONS, ids=[w + f" {i}" for i, (_, w) in enumerate(_BAD_ACTIONS)])
+def test_a_bad_action_is_refused_in_one_line_and_the_episode_goes_on(action, why):
+    """Before: raw TypeError/ValueError from inside the step, and a complex action cut to its real part."""
+    pytest.importorskip("gymnasium")
+    from pamtwin.envs import PamArmEnv
+    from pamtwin.errors import ActionError
+    env = PamArmEnv("square-4bar", duration_s=0.05)
+    env.reset(seed=0)
+    env.step([5.0, 5.0])
+    with pytest.raises(ActionError) as e:
+        env.step(action)
+    msg = str(e.value)
+    assert msg.startswith("action = ") and f": {why}" in msg and "\n" not in msg and len(msg) < 200, msg
+    assert "must be 2 finite real numbers, shape (2,), within [0..10, 0..10] (voltage mode" in msg
+    assert env.step([6.0, 4.0])[4]["t_s"] == pytest.approx(2e-3)    # the episode went on where it was
+    env.close()
+
+
+def test_actions_of_the_space_and_out_of_bounds_ones_are_taken_clipped():
+    pytest.importorskip("gymnasium")
+    from pamtwin.envs import PamArmEnv
+    env = PamArmEnv("square-4bar", duration_s=0.05)
+    env.reset(seed=0)
+    for action, u in [([1e300, -1e300], [10.0, 0.0]), (np.array([1, 2]), [1.0, 2.0]),
+                      (np.array([3.5, 4.5], np.float32), [3.5, 4.5]), ((7, 8), [7.0, 8.0])]:
+        env.step(action)
+        assert env.command.u_v == u
+    env.close()
+    res = PamArmEnv("square-4bar", "residual", duration_s=0.05)
+    res.reset(seed=0)
+    res.step(0.5)                                    # a plain number where the space is (1,)
+    res.step(np.array([99.0]))
+    assert res.command.u_v is not None
+    res.close()
+
+
+def test_reset_step_and_render_after_close_are_a_clear_error():
+    """Before: reset() after close() gave AttributeError."""
+    gymnasium = pytest.importorskip("gymnasium")
+    from pamtwin.envs import PamArmEnv
+    env = PamArmEnv("square-4bar", duration_s=0.05)
+    env.reset(seed=0)
+    env.close()
+    env.close()                                      # twice: nothing
+    for call, name in [(lambda: env.reset(seed=0), "reset"), (lambda: env.step([1.0, 1.0]), "step"),
+                       (env.render, "render")]:
+        with pytest.raises(gymnasium.error.ClosedEnvironmentError, match=rf"^{name}\(\): the environment was "
+                                                                          rf"closed; make a new one$"):
+            call()
+
+
+def test_an_env_left_unclosed_at_interpreter_exit_is_silent(tmp_path):
+    pytest.importorskip("gymnasium")
+    code = ("from pamtwin.envs import PamArmEnv\n"
+            "env = PamArmEnv('square-4bar', log='ep-{episode}.mcap', duration_s=1)\n"
+            "env.reset(seed=0)\n"
+            "for _ in range(50):\n    env.step(env.action_space.sample())\n"
+            "env.me = env\n"                                  # a cycle: collected at exit, not by its count
+            "steps = env._steps\n")
+    r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and r.stderr == "", r.stderr
+    from pamtwin.log import read_log
+    assert read_log(tmp_path / "ep-0.mcap").status in ("interrupted", "complete")

@@ -24,6 +24,16 @@ Action (``float64``; clipped to the space)
     allocation's limits; ``residual``: ``Box(-residual_limit_nm,
     residual_limit_nm, (1,))``, N m added to the cascade's computed torque.
     ``gymnasium.wrappers.RescaleAction`` maps any of them onto [-1, 1].
+    What ``step`` takes: an array or sequence of real numbers (integer or
+    float dtype) of exactly the space's shape (a plain number where the
+    shape is ``(1,)``).  A finite value outside the bounds is clipped to
+    them (what a Gaussian policy's samples need; ``Box.contains`` would
+    refuse it); anything else is refused with :class:`pamtwin.errors.ActionError`
+    (a ``ValueError``, one line naming the action and what is allowed), the
+    episode left as it was: another shape or size, NaN or an infinity, a
+    complex, boolean, string or object value, a mapping.
+    ``reset``, ``step`` and ``render`` after ``close`` raise
+    ``gymnasium.error.ClosedEnvironmentError``.
 
 Reward: :mod:`pamtwin.envs.reward`.  Termination: the arm within
 ``stop_margin_rad`` of a mechanical stop, or the simulation diverged
@@ -64,7 +74,7 @@ from pamtwin.config import build, field
 from pamtwin.envs.driver import ACTIONS, ActionDriver, check_mode
 from pamtwin.envs.randomization import Randomization
 from pamtwin.envs.reward import Reward
-from pamtwin.errors import ScenarioError, SimulationDiverged
+from pamtwin.errors import ActionError, ScenarioError, SimulationDiverged, short_repr
 from pamtwin.extras import require
 from pamtwin.log.scene import TestbedScene
 from pamtwin.outputs import check_log_output
@@ -238,6 +248,7 @@ class PamArmEnv(gymnasium.Env):
                 pass
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        self._closed("reset")
         super().reset(seed=seed)
         if self._steps is not None:
             self._stop("interrupted", f"the environment was reset at t = {self._k * self._dt:g} s, "
@@ -276,20 +287,43 @@ class PamArmEnv(gymnasium.Env):
         self._obs = obs
         return obs.copy()
 
-    def step(self, action):
-        if self._steps is None:
-            raise gymnasium.error.ResetNeeded("step(): the episode has ended (or none began); call reset() first")
-        a = np.asarray(action, dtype=np.float64).tolist()
-        if not isinstance(a, list) or len(a) != self._n_act:
-            a = np.ravel(np.asarray(action, dtype=np.float64)).tolist()
-            if len(a) != self._n_act:
-                raise ScenarioError(f"action = {action!r}: must be {self._n_act} number(s) "
-                                    f"({self.settings.action} mode)")
+    def _closed(self, what: str) -> None:
+        if self._twin is None:
+            raise gymnasium.error.ClosedEnvironmentError(f"{what}(): the environment was closed; make a new one")
+
+    def _action(self, action) -> list:
+        """``action`` as a list of floats within the space (see the module docstring), or :class:`ActionError`."""
+        n = self._n_act
+        if isinstance(action, (str, bytes, Mapping)):
+            raise self._bad_action(action, f"a {type(action).__name__}")
+        try:
+            arr = action if isinstance(action, np.ndarray) else np.asarray(action)
+        except (TypeError, ValueError):   # a ragged sequence
+            raise self._bad_action(action, "not an array of numbers") from None
+        if arr.dtype.kind not in "fiu":
+            raise self._bad_action(action, f"of dtype {arr.dtype}")
+        if arr.shape != (n,) and not (arr.shape == () and n == 1):
+            raise self._bad_action(action, f"of shape {arr.shape}")
+        a = arr.astype(np.float64).reshape(n).tolist()
         for i, (x, lo, hi) in enumerate(zip(a, self._low, self._high)):   # clipped to the space, in floats
             if not lo <= x <= hi:
                 if x != x or x in (math.inf, -math.inf):
-                    raise ScenarioError(f"action = {a!r}: must be finite numbers")
+                    raise self._bad_action(a, "not finite")
                 a[i] = lo if x < lo else hi
+        return a
+
+    def _bad_action(self, action, why: str) -> ActionError:
+        n, mode = self._n_act, self.settings.action
+        bounds = ", ".join(f"{lo:g}..{hi:g}" for lo, hi in zip(self._low, self._high))
+        return ActionError(f"action = {short_repr(action)}: {why}; must be {n} finite real number"
+                           f"{'s' if n > 1 else ''}, shape ({n},), within [{bounds}] ({mode} mode; finite values "
+                           f"outside are clipped)")
+
+    def step(self, action):
+        self._closed("step")
+        if self._steps is None:
+            raise gymnasium.error.ResetNeeded("step(): the episode has ended (or none began); call reset() first")
+        a = self._action(action)
         driver = self._driver
         driver.action = a
         k = self._k
@@ -325,6 +359,7 @@ class PamArmEnv(gymnasium.Env):
 
     # ---- rendering and closing ------------------------------------------------------------
     def render(self):
+        self._closed("render")
         if self.render_mode is None:
             gymnasium.logger.warn("render(): the environment was made without render_mode; "
                                   "pass render_mode='rgb_array'")
