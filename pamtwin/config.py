@@ -21,6 +21,8 @@ from typing import Any
 
 import yaml
 
+from pamtwin.errors import key_name, short, short_repr
+
 
 def field(unit: str | None = None, *, lo: float | None = None, hi: float | None = None,
           lo_open: bool = False, choices: tuple | None = None, default=dataclasses.MISSING,
@@ -188,7 +190,7 @@ def load_yaml(path: str | pathlib.Path, error: type[Exception]) -> Any:
         mark = getattr(exc, "problem_mark", None)
         where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise error(f"{p}: malformed YAML{where}: {problem}") from None
+        raise error(f"{p}: malformed YAML{where}: {short(problem, 100)}") from None
 
 
 def parse_key_value(text: str, what: str, error: type[Exception], form: str = "KEY=VALUE",
@@ -206,7 +208,7 @@ def parse_key_value(text: str, what: str, error: type[Exception], form: str = "K
     """
     key, eq, value = text.partition("=")
     if not eq or not key.strip():
-        raise error(f"{what} {text!r}: must be {form}{hint}")
+        raise error(f"{what} {short_repr(text)}: must be {form}{hint}")
     return key.strip(), value.strip()
 
 
@@ -237,9 +239,9 @@ def _unwrap(raw: Any, where: str, unit: str | None, error, zero_is_off: bool = F
         extra = set(raw) - set(keys)
         if extra:
             k = sorted(extra)[0]
-            raise error(f"{where}.{k}: unknown key{nearest(k, keys)}")
+            raise error(f"{where}.{key_name(k)}: unknown key{nearest(str(k), keys)}")
         if unit is not None and "unit" in raw and str(raw["unit"]) != unit:
-            raise error(f"{where} unit = {raw['unit']!r}: must be {unit!r}")
+            raise error(f"{where} unit = {short_repr(raw['unit'])}: must be {unit!r}")
         if "range" in raw and not (zero_is_off and raw["value"] == 0):
             check_plausible(raw["value"], raw["range"], where, error)
         return raw["value"]
@@ -255,26 +257,26 @@ def check_plausible(value: Any, bounds: Any, where: str, error) -> None:
     """
     if not (isinstance(bounds, (list, tuple)) and len(bounds) == 2
             and all(isinstance(b, (int, float)) and not isinstance(b, bool) for b in bounds) and bounds[0] <= bounds[1]):
-        raise error(f"{where}.range = {bounds!r}: must be [lo, hi], two numbers with lo <= hi")
+        raise error(f"{where}.range = {short_repr(bounds)}: must be [lo, hi], two numbers with lo <= hi")
     if isinstance(value, (int, float)) and not isinstance(value, bool) and not bounds[0] <= value <= bounds[1]:
-        raise error(f"{where} = {value!r}: outside its plausible range [{bounds[0]:g}, {bounds[1]:g}] stated in the file")
+        raise error(f"{where} = {short_repr(value)}: outside its plausible range [{bounds[0]:g}, {bounds[1]:g}] stated in the file")
 
 
 def _check_number(v: Any, where: str, md: dict, error, integer: bool = False) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         kind = "an integer" if integer else "a number"
-        raise error(f"{where} = {v!r}: must be {kind}" + (f" in {md['unit']}" if md.get("unit") else ""))
+        raise error(f"{where} = {short_repr(v)}: must be {kind}" + (f" in {md['unit']}" if md.get("unit") else ""))
     if integer and not float(v).is_integer():
-        raise error(f"{where} = {v!r}: must be an integer")
+        raise error(f"{where} = {short_repr(v)}: must be an integer")
     if not math.isfinite(v):
-        raise error(f"{where} = {v!r}: must be finite")
+        raise error(f"{where} = {short_repr(v)}: must be finite")
     lo, hi = md.get("lo"), md.get("hi")
     if lo is not None and (v < lo or (md.get("lo_open") and v == lo)):
         op = ">" if md.get("lo_open") else ">="
         rng = f"{op} {lo:g}" + (f" and <= {hi:g}" if hi is not None else "")
-        raise error(f"{where} = {v!r}: must be {rng}")
+        raise error(f"{where} = {short_repr(v)}: must be {rng}")
     if hi is not None and v > hi:
-        raise error(f"{where} = {v!r}: must be <= {hi:g}" + (f" and >= {lo:g}" if lo is not None else ""))
+        raise error(f"{where} = {short_repr(v)}: must be <= {hi:g}" + (f" and >= {lo:g}" if lo is not None else ""))
     return int(v) if integer else float(v)
 
 
@@ -283,11 +285,13 @@ def build(cls, raw: Any, where: str, error: type[Exception]):
     if raw is None:
         raw = {}
     if not isinstance(raw, dict):
-        raise error(f"{where or 'file'} = {raw!r}: must be a mapping of keys to values")
+        if not where:   # the whole document: said by its type only (it may be another file's text)
+            raise error(f"file: holds a {type(raw).__name__}, not a mapping; it must be a mapping of keys to values")
+        raise error(f"{where} = {short_repr(raw)}: must be a mapping of keys to values")
     fields = file_fields(cls)
     for k in raw:
         if k not in fields:
-            raise error(f"{where + '.' if where else ''}{k}: unknown key{nearest(str(k), fields)}")
+            raise error(f"{where + '.' if where else ''}{key_name(k)}: unknown key{nearest(str(k), fields)}")
     hints = typing.get_type_hints(cls)
     out = {}
     for name, f in fields.items():
@@ -326,16 +330,16 @@ def _convert(tp, raw, path, md, error):
             el = args[0]
             of = (" of mappings with " + ", ".join(file_fields(el)) if dataclasses.is_dataclass(el)
                   else {float: " of numbers", int: " of integers"}.get(el, ""))
-            raise error(f"{path} = {v!r}: must be a list{of}")
+            raise error(f"{path} = {short_repr(v)}: must be a list{of}")
         if not var and len(v) != len(args):
-            raise error(f"{path} = {v!r}: must have {len(args)} entries, got {len(v)}")
+            raise error(f"{path} = {short_repr(v)}: must have {len(args)} entries, got {len(v)}")
         return tuple(_convert(args[0] if var else args[i], x, f"{path}[{i}]", {}, error) for i, x in enumerate(v))
     if origin is dict:
         vt = typing.get_args(tp)[1]
         if v is None:
             v = {}
         if not isinstance(v, dict):
-            raise error(f"{path} = {v!r}: must be a mapping")
+            raise error(f"{path} = {short_repr(v)}: must be a mapping")
         return {str(k): _convert(vt, x, f"{path}.{k}", {}, error) for k, x in v.items()}
     if tp is float:
         return _check_number(v, path, md, error)
@@ -343,13 +347,13 @@ def _convert(tp, raw, path, md, error):
         return _check_number(v, path, md, error, integer=True)
     if tp is bool:
         if not isinstance(v, bool):
-            raise error(f"{path} = {v!r}: must be true or false")
+            raise error(f"{path} = {short_repr(v)}: must be true or false")
         return v
     if tp is str:
         if not isinstance(v, str):
-            raise error(f"{path} = {v!r}: must be a string")
+            raise error(f"{path} = {short_repr(v)}: must be a string")
         if md.get("choices") and v not in md["choices"]:
-            raise error(f"{path} = {v!r}: must be one of {', '.join(md['choices'])}")
+            raise error(f"{path} = {short_repr(v)}: must be one of {', '.join(md['choices'])}")
         return v
     return v
 

@@ -1,5 +1,7 @@
 """Exception types.  The CLI turns each into one line on stderr and exit status 2 (1 for a run that
 diverged or failed: :class:`SimulationDiverged`, :class:`RunFailed`)."""
+import re
+
 
 
 class PamtwinError(Exception):
@@ -37,16 +39,38 @@ class SimulationDiverged(PamtwinError, RuntimeError):
         super().__init__(f"simulation diverged at t = {t_s:.4f} s: {what}")
 
 
-def short(text: str, limit: int = 40) -> str:
+def short(text: str, limit: int = 60) -> str:
     """``text`` cut to ``limit`` characters with an ellipsis: what an error message may quote of an input."""
     text = str(text)
     return text if len(text) <= limit else text[:limit - 1] + "\u2026"
 
 
-def short_repr(value, limit: int = 40) -> str:
+def short_repr(value, limit: int = 60) -> str:
     """``repr(value)`` cut to ``limit`` characters (:func:`short`)."""
     try:
         text = repr(value)
     except Exception:  # noqa: BLE001 - a value whose repr fails is still named
         text = f"<{type(value).__name__}>"
     return short(text, limit)
+
+
+#: what a key may look like to be quoted in a message: a plain name (letters, digits, ``_ . - [ ]``, spaces,
+#: parentheses, units' ``/ %``), no ``: $ = * "`` or control characters that mark a line of some other file
+_PLAIN_KEY = re.compile(r"[\w .\-\[\]()/%+#]*\Z")
+
+
+def key_name(key, limit: int = 40, what: str = "key") -> str:
+    """A key of a user's file as an error message may quote it: a plain name, cut to ``limit`` characters
+    (:func:`short`); anything else (a line of a password file read as a key) by its length only, so that
+    no message echoes a file's content."""
+    text = str(key)
+    if _PLAIN_KEY.match(text):
+        return short(text, limit)
+    return f"<a {what} of {len(text)} characters that is not a name>"
+
+
+def names_list(names, limit: int = 12, what: str = "column") -> str:
+    """Names (a header's columns) as a message may list them: each by :func:`key_name`, at most ``limit``."""
+    names = list(names)
+    shown = ", ".join(key_name(n, what=what) for n in names[:limit])
+    return shown + (f", ... ({len(names)} in all)" if len(names) > limit else "")

@@ -885,3 +885,28 @@ def test_an_env_left_unclosed_at_interpreter_exit_is_silent(tmp_path):
     assert r.returncode == 0 and r.stderr == "", r.stderr
     from pamtwin.log import read_log
     assert read_log(tmp_path / "ep-0.mcap").status in ("interrupted", "complete")
+
+
+# ------------------------------------------------------------------------------------------- no content echoed
+def test_messages_quote_a_key_only_as_a_short_name():
+    from pamtwin.errors import key_name, names_list, short, short_repr
+    assert key_name("payload_kg") == "payload_kg" and key_name("Time (s)") == "Time (s)"
+    assert key_name("k" * 100) == "k" * 39 + "\u2026"
+    assert key_name("root:x:0:0:root:/root:/bin/bash") == "<a key of 31 characters that is not a name>"
+    assert key_name("a$b", what="column") == "<a column of 3 characters that is not a name>"
+    assert short("v" * 61) == "v" * 59 + "\u2026" and short_repr("abc") == "'abc'"
+    assert names_list(["t", "root:x:0"] + [f"c{i}" for i in range(20)]).endswith(", ... (22 in all)")
+
+
+@pytest.mark.parametrize("text", [hostile_inputs.SHADOW, hostile_inputs.PASSWD, "just one line " + "s3cr3t\n",
+                                  "- root:" + "s3cr3t\n", "k" * 50 + "s3cr3t: 1\n"])
+def test_a_file_that_is_not_pamtwins_is_refused_without_its_content(text, tmp_path):
+    from pamtwin.errors import PamtwinError
+    from pamtwin.params import load_params
+    from pamtwin.run.scenario import load_scenario
+    path = tmp_path / "f.yaml"
+    path.write_text(text)
+    for load in (load_scenario, load_params):
+        with pytest.raises(PamtwinError) as e:
+            load(path)
+        assert "s3cr3t" not in str(e.value) and "\n" not in str(e.value), str(e.value)

@@ -4,7 +4,9 @@ Each case runs ``python -m pamtwin ...`` in a scratch folder and is
 classified as: ``clean`` (exit 2, one line on stderr, no traceback),
 ``traceback`` (a Python traceback reached the user), ``exit N`` (any
 other exit status where an error was due), ``destroyed`` (an input file
-changed or vanished), ``unbounded`` (still running at the time limit).
+changed or vanished), ``unbounded`` (still running at the time limit), ``orphans`` (processes
+of its session still running after it exited), ``echoed`` (a message quoted
+the content of a file that is not pamtwin's: :data:`SECRET`).
 The table of ``tests/test_error_boundary.py`` is this one::
 
     python tools/hostile_inputs.py            # every case, a table per subcommand
@@ -18,6 +20,7 @@ import hashlib
 import os
 import pathlib
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -43,6 +46,11 @@ grid:
   - payload.mass_kg: [0, 1]
 """
 MAP = ("--map", "time=t_s,theta=angle_rad")
+#: a string that stands for a secret in files that are not pamtwin's: no message may echo it
+SECRET = "s3cr3t"
+#: the first lines of a password file (read as a scenario, parameters, a sweep or a CSV)
+SHADOW = f"root:$6${SECRET}salt$0123456789abcdefghijklmnopqrstuvwxyzABCDEF:19000:0:99999:7:::\ndaemon:*:19000:0:99999:7:::\n"
+PASSWD = f"root:x:0:0:{SECRET}:/root:/bin/bash\ndaemon:x:1:1:daemon:/usr/sbin:/usr/sbin/nologin\n"
 NOT_UTF8 = b"name: \xff\xfe bad\n\x80\x81\n"
 
 
@@ -204,6 +212,19 @@ CASES: tuple[Case, ...] = (
     _c("calibrate", "parameter file alias bomb", "--no-fit", "--params", "{d}/bomb-params.yaml", "--no-progress",
        inputs=["bomb-params.yaml"]),
     _c("synth", "export over the user's pam_cascade.c", "--export", "{d}/mine", inputs=["mine/pam_cascade.c"]),
+    # no content echoed: files that are not pamtwin's, long keys and values
+    _c("run", "scenario is a password file", "{d}/shadow", "-o", "{d}/x.mcap", "--no-progress", inputs=["shadow"]),
+    _c("run", "parameter file is a password file", "small.yaml", "--params", "{d}/shadow", "-o", "{d}/x.mcap",
+       "--no-progress", inputs=["shadow"]),
+    _c("run", "scenario is one token", "{d}/token", "-o", "{d}/x.mcap", "--no-progress", inputs=["token"]),
+    _c("run", "a 100-character unknown key", "{d}/longkey.yaml", "-o", "{d}/x.mcap", "--no-progress"),
+    _c("run", "a 100-character value", "{d}/longvalue.yaml", "-o", "{d}/x.mcap", "--no-progress"),
+    _c("run", "signal table is a password file", "{d}/table.yaml", "-o", "{d}/x.mcap", "--no-progress",
+       inputs=["passwd"]),
+    _c("import", "CSV is a password file", "{d}/passwd", "--map", "time=t_s", "-o", "{d}/x.mcap", inputs=["passwd"]),
+    _c("import", "a cell that is a password line", "{d}/cell.csv", *MAP, "-o", "{d}/x.mcap", inputs=["cell.csv"]),
+    _c("sweep", "sweep file is a password file", "{d}/shadow", "-o", "{d}/s", "--no-progress", inputs=["shadow"]),
+    _c("metrics", "log is a password file", "{d}/shadow", inputs=["shadow"]),
     # concurrency: an output in use by a live process (the lock files hold this process's pid)
     _c("sweep", "folder in use by another sweep", "{d}/tiny.yaml", "-o", "{d}/busy", "--max-runs", "0",
        "--no-progress", inputs=["busy/.pamtwin-sweep.lock", "busy/results.csv"]),
@@ -240,6 +261,14 @@ def make_inputs(d: pathlib.Path) -> None:
     for name in ("dir.mcap", "dir.csv", "dir.png", "other"):
         (d / name).mkdir()
     (d / "other" / "results.csv").write_text("sample,value\n1,2\n")
+    (d / "shadow").write_text(SHADOW)
+    (d / "passwd").write_text(PASSWD)
+    (d / "token").write_text(f"ghp_{SECRET}0123456789abcdefghijklmnopqrstuvwxyz\n")
+    (d / "longkey.yaml").write_text(SMALL_SCENARIO + "x" * 60 + SECRET + "y" * 34 + ": 1\n")
+    (d / "longvalue.yaml").write_text(SMALL_SCENARIO.replace("value: 5.5", "value: " + "v" * 70 + SECRET))
+    (d / "table.yaml").write_text(SMALL_SCENARIO.replace(
+        "{type: constant, value: 5.5}", "{type: table, path: passwd, time_column: t, value_column: v}"))
+    (d / "cell.csv").write_text(f"time,theta\n0,0\nroot:x:0:0:{SECRET}:/root:/bin/bash,1\n")
     (d / "busy").mkdir()                       # a sweep's folder and a run's log, both in use by this process
     (d / "busy" / ".pamtwin-sweep.lock").write_text(f"{os.getpid()}\n")
     (d / "busy" / "results.csv").write_text("")
@@ -261,25 +290,58 @@ def digest(path: pathlib.Path) -> str | None:
     return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
 
 
+def _session_members(sid: int) -> list[int]:
+    """Processes of session ``sid`` (from /proc; none where there is no /proc)."""
+    out = []
+    try:
+        names = os.listdir("/proc")
+    except OSError:
+        return out
+    for name in names:
+        if name.isdigit():
+            try:
+                stat = pathlib.Path(f"/proc/{name}/stat").read_text()
+            except OSError:
+                continue
+            fields = stat.rsplit(")", 1)[1].split()
+            if int(fields[3]) == sid and fields[0] != "Z":
+                out.append(int(name))
+    return out
+
+
 def classify(case: Case, d: pathlib.Path, timeout_s: float = 60.0) -> tuple[str, str]:
     """(outcome, the first line of stderr) of one case."""
     before = {f: digest(d / f) for f in case.inputs}
     argv = [a.format(d=d) for a in case.argv]
     env = dict(os.environ, PYTHONUNBUFFERED="1")
+    # its own session: a process it leaves running after it exits (an orphan) is found by the session id
+    p = subprocess.Popen([sys.executable, "-m", "pamtwin", case.command, *argv], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, cwd=d, env=env, start_new_session=True)
     try:
-        r = subprocess.run([sys.executable, "-m", "pamtwin", case.command, *argv], capture_output=True, text=True,
-                           cwd=d, timeout=timeout_s, env=env)
+        out, errtext = p.communicate(timeout=timeout_s)
     except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        p.communicate()
         return "unbounded", f"still running after {timeout_s:.0f} s"
-    err = r.stderr.strip()
+    left = _session_members(p.pid)
+    if left:
+        try:
+            os.killpg(p.pid, signal.SIGKILL)
+        except OSError:
+            pass
+    err = errtext.strip()
     first = err.splitlines()[0] if err else ""
     if any(digest(d / f) != h for f, h in before.items()):
         return "destroyed", first
-    if "Traceback" in r.stderr:
+    if "Traceback" in errtext:
         return "traceback", err.splitlines()[-1]
-    if r.returncode == 2 and err.count("\n") == 0 and err:
+    if left:
+        return "orphans", f"{len(left)} process(es) left running; {first}"
+    if SECRET in errtext + out:
+        return "echoed", first
+    if p.returncode == 2 and err.count("\n") == 0 and err:
         return "clean", first
-    return f"exit {r.returncode}", first
+    return f"exit {p.returncode}", first
 
 
 def run_cases(commands=None, timeout_s: float = 60.0):
@@ -309,12 +371,17 @@ def main(argv=None) -> int:
         r["cases"] = r.get("cases", 0) + 1
         r[outcome] = r.get(outcome, 0) + 1
     print()
-    print("| command | cases | exit 2, one line | traceback | destroyed | unbounded | other |")
-    print("| --- | --- | --- | --- | --- | --- | --- |")
-    for cmd, r in rows.items():
-        other = r["cases"] - sum(r.get(k, 0) for k in ("clean", "traceback", "destroyed", "unbounded"))
-        print(f"| {cmd} | {r['cases']} | {r.get('clean', 0)} | {r.get('traceback', 0)} | {r.get('destroyed', 0)} "
-              f"| {r.get('unbounded', 0)} | {other} |")
+    kinds = ("clean", "traceback", "destroyed", "unbounded", "exit 0", "orphans", "echoed")
+    print("| command | cases | exit 2, one line | traceback | destroyed | unbounded | wrong exit 0 | orphans "
+          "| echoed | other |")
+    print("| --- " * 10 + "|")
+    total = {"cases": 0}
+    for cmd, r in [*rows.items(), ("all", total)]:
+        if cmd != "all":
+            for k, v in r.items():
+                total[k] = total.get(k, 0) + v
+        other = r["cases"] - sum(r.get(k, 0) for k in kinds)
+        print(f"| {cmd} | {r['cases']} | " + " | ".join(str(r.get(k, 0)) for k in kinds) + f" | {other} |")
     return 0
 
 

@@ -60,7 +60,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from pamtwin.config import nearest, parse_key_value
-from pamtwin.errors import PamtwinError
+from pamtwin.errors import PamtwinError, key_name, short, short_repr
 from pamtwin.log.contract import ALL_FIELDS, HOLD_FIELDS, contract_order, field_unit, fill_references, fill_required
 from pamtwin.log.reader import RunLog, read_log
 from pamtwin.log.signals import resample
@@ -240,9 +240,9 @@ class Table:
             return self.names.index(name), name
         if not self.has_header and name.isdigit() and 1 <= int(name) <= len(self.names):
             return int(name) - 1, name
-        hint = (", ".join(map(_show_column, self.names)) if self.has_header
+        hint = (_show_columns(self.names) if self.has_header
                 else f"1..{len(self.names)} (the file has no header row)")
-        raise HardwareImportError(f"{self.path.name}: no column {name!r}; columns: {hint}")
+        raise HardwareImportError(f"{self.path.name}: no column {short_repr(name)}; columns: {hint}")
 
     def numbers(self, idx: int, label: str) -> np.ndarray:
         out = np.empty(len(self.rows))
@@ -250,9 +250,25 @@ class Table:
             try:
                 out[r] = _number(row[idx])
             except ValueError:
-                raise HardwareImportError(f"{self.path.name}: row {self.line_no[r]}, column {label!r}: "
-                                   f"{row[idx]!r} is not a number") from None
+                raise HardwareImportError(f"{self.path.name}: row {self.line_no[r]}, column {short_repr(label)}: "
+                                          f"{_show_cell(row[idx])} is not a number") from None
         return out
+
+
+def _show_cell(text: str) -> str:
+    """A cell as a message may quote it: a short plain word, else its length only (no file's content echoed)."""
+    shown = key_name(text, 40, "cell")
+    return shown if shown.startswith("<") else repr(shown)
+
+
+def _show_columns(names) -> str:
+    """A header's columns as a message lists them: each as ``--map`` takes it, where it is a plain name
+    (:func:`pamtwin.errors.key_name`; a quoted one where it holds a comma, ``=`` or a quote), at most 12."""
+    def one(n: str) -> str:
+        bare = n.replace(",", "").replace("=", "").replace('"', "")
+        return _show_column(n) if key_name(bare) == bare else key_name(n, what="column")
+    shown = [one(n) for n in names[:12]]
+    return ", ".join(shown) + (f", ... ({len(names)} in all)" if len(names) > 12 else "")
 
 
 def _show_column(name: str) -> str:
@@ -411,7 +427,8 @@ def import_csv(path, mapping: Mapping[str, str] | None = None, units: Mapping[st
             raise HardwareImportError(f"--const {k}={v}: {k} is also mapped from column {fmap[k][0]!r}")
     name = table.path.name
     if "t_s" not in fmap:
-        raise HardwareImportError(f"{name}: no time column: map one with --map COLUMN=t_s (columns: {', '.join(map(_show_column, table.names))})")
+        raise HardwareImportError(f"{name}: no time column: map one with --map COLUMN=t_s (columns: "
+                                  f"{_show_columns(table.names)})")
     if "angle_rad" not in fmap and "p1_pa" not in fmap and "p2_pa" not in fmap:
         raise HardwareImportError(f"{name}: needs an angle column (--map COLUMN=angle_rad) or a pressure column "
                            f"(--map COLUMN=p1_pa); columns: {', '.join(map(_show_column, table.names))}")
@@ -426,15 +443,15 @@ def import_csv(path, mapping: Mapping[str, str] | None = None, units: Mapping[st
     bad = np.nonzero(~np.isfinite(t))[0]
     if bad.size:
         r = int(bad[0])
-        raise HardwareImportError(f"{name}: row {table.line_no[r]}, column {tcol!r}: time {table.rows[r][table.column(tcol)[0]]!r} "
+        raise HardwareImportError(f"{name}: row {table.line_no[r]}, column {short_repr(tcol)}: time {_show_cell(table.rows[r][table.column(tcol)[0]])} "
                            f"is missing or not finite")
     dts = np.diff(t)
     nonmono = np.nonzero(dts <= 0)[0]
     if nonmono.size:
         r = int(nonmono[0]) + 1
         ci = table.column(tcol)[0]
-        raise HardwareImportError(f"{name}: row {table.line_no[r]}, column {tcol!r}: time {table.rows[r][ci]} is not after "
-                                  f"the previous row's {table.rows[r - 1][ci]} (time must increase strictly)")
+        raise HardwareImportError(f"{name}: row {table.line_no[r]}, column {short_repr(tcol)}: time {short(table.rows[r][ci], 40)} is not "
+                                  f"after the previous row's {short(table.rows[r - 1][ci], 40)} (time must increase strictly)")
     if len(t) < 2:
         raise HardwareImportError(f"{name}: needs at least 2 rows, has {len(t)}")
     t0 = float(t[0])

@@ -29,7 +29,7 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Message, Metadata
 from mcap.stream_reader import StreamReader
 
-from pamtwin.errors import LogError
+from pamtwin.errors import LogError, key_name
 from pamtwin.log.contract import HOLD_FIELDS, METADATA_NAME, SAMPLE_FIELDS, SAMPLE_TOPIC, STATUS_NAME
 from pamtwin.log.signals import finite_signal, resample_signals
 
@@ -174,7 +174,8 @@ def read_log(path) -> RunLog:
         sig = {k: np.array([r.get(k) for r in rows], dtype=float) for k in keys}
     except (TypeError, ValueError):
         bad = next(k for k in keys if any(not isinstance(r.get(k), (int, float, type(None))) for r in rows))
-        raise LogError(f"{path}: field {bad} on {SAMPLE_TOPIC} is not a number in every message") from None
+        raise LogError(f"{path}: field {key_name(bad, what='field')} on {SAMPLE_TOPIC} is not a number in every "
+                       f"message") from None
     log_time = np.fromiter((t for t, _ in recs.samples), dtype=np.int64, count=len(recs.samples))
     if len(log_time) > 1 and np.any(np.diff(log_time) < 0):
         order = np.argsort(log_time, kind="stable")

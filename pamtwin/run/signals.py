@@ -15,7 +15,7 @@ from typing import Any, Callable
 import numpy as np
 
 from pamtwin.config import build, field
-from pamtwin.errors import ScenarioError
+from pamtwin.errors import ScenarioError, names_list, short_repr
 from pamtwin.units import deg_to_rad
 
 @dataclasses.dataclass(frozen=True)
@@ -149,7 +149,8 @@ def build_signal(spec: Any, where: str, base_dir: pathlib.Path | None = None) ->
             rd = csv.DictReader(fh)
             for col in (tcol, vcol):
                 if rd.fieldnames is None or col not in rd.fieldnames:
-                    raise ScenarioError(f"{where}: column {col!r} not in {path.name} (columns: {rd.fieldnames})")
+                    raise ScenarioError(f"{where}: column {short_repr(col)} not in {path.name} (columns: "
+                                        f"{names_list(rd.fieldnames or [])})")
             ts, vs = [], []
             for row_no, row in enumerate(rd, start=2):
                 try:
