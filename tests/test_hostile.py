@@ -910,3 +910,62 @@ def test_a_file_that_is_not_pamtwins_is_refused_without_its_content(text, tmp_pa
         with pytest.raises(PamtwinError) as e:
             load(path)
         assert "s3cr3t" not in str(e.value) and "\n" not in str(e.value), str(e.value)
+
+
+# -------------------------------------------------------------------------- before the first sample; replay's log
+def test_a_run_failing_before_its_first_sample_leaves_no_file_and_keeps_an_earlier_log(tmp_path):
+    """Before: a log finalized with no sample, which the project's own reader refused."""
+    from pamtwin.log import read_log
+    from pamtwin.run.loop import run_scenario
+    from pamtwin.run.plugins import PluginFailed
+    out = tmp_path / "x.mcap"
+    with pytest.raises(PluginFailed, match="reset"):
+        run_scenario(_scenario(_plugin(reset=_boom("reset"))), out, progress=False)
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+    run_scenario(_scenario(_plugin()), out, progress=False)
+    before = out.read_bytes()
+    with pytest.raises(PluginFailed, match=r"step\(\) at t = 0.0000 s"):
+        run_scenario(_scenario(_plugin(step=_boom("step"))), out, progress=False)
+    assert out.read_bytes() == before and read_log(out).status == "complete"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["x.mcap"]
+
+
+def test_a_run_interrupted_before_its_first_sample_says_no_log_was_written(tmp_path, capsys):
+    (tmp_path / "plug.py").write_text("from pamtwin.run.plugins import ValveCommand\n"
+                                      "class Stop:\n    def __init__(self, ctx): pass\n"
+                                      "    def reset(self, *a): raise KeyboardInterrupt('interrupted by signal 2 "
+                                      "(SIGINT)')\n    def step(self, t, *a): return ValveCommand(5.0, 5.0)\n")
+    (tmp_path / "s.yaml").write_text("name: plug\nkind: closed-loop\nduration_s: 0.05\n"
+                                     "reference: {type: constant, value: 0}\n"
+                                     "controller: {type: python, entry: 'plug:Stop'}\n")
+    sys.path.insert(0, str(tmp_path))
+    try:
+        rc, err = _main(["run", tmp_path / "s.yaml", "-o", tmp_path / "x.mcap", "--no-progress"], capsys)
+    finally:
+        sys.path.remove(str(tmp_path))
+        sys.modules.pop("plug", None)
+    assert rc == 130 and err.count("\n") == 1 and err.rstrip().endswith("no log was written"), err
+    assert not (tmp_path / "x.mcap").exists()
+
+
+def test_a_diverging_replay_leaves_its_log_finalized_as_run_does(tmp_path, monkeypatch, capsys):
+    """Before: no log at all."""
+    from pamtwin.errors import SimulationDiverged
+    from pamtwin.log import read_log
+    from pamtwin.twin.core import Twin
+    (tmp_path / "small.yaml").write_text(SMALL.replace("duration_s: 0.05", "duration_s: 0.5"))
+    assert _main(["run", tmp_path / "small.yaml", "-o", tmp_path / "log.mcap", "--no-progress"], capsys)[0] == 0
+    real = Twin.step
+    calls = [0]
+
+    def step(self, *a, **k):
+        calls[0] += 1
+        if calls[0] > 200:
+            raise SimulationDiverged(calls[0] * 1e-3, "the test's divergence")
+        return real(self, *a, **k)
+    monkeypatch.setattr(Twin, "step", step)
+    rc, err = _main(["replay", tmp_path / "log.mcap", "--mode", "open", "-o", tmp_path / "r.mcap"], capsys)
+    assert rc == 1 and err.count("\n") == 1 and "simulation diverged at t = 0.2010 s" in err, err
+    log = read_log(tmp_path / "r.mcap")
+    assert log.status == "diverged" and "the test's divergence" in log.metadata["pamtwin.status"]["reason"]
+    assert len(log) == 201 and log.source == "twin"

@@ -136,16 +136,16 @@ def test_render_interrupted_under_load_reports_the_logs_real_state(gl, tmp_path,
     if existing and (log.stat().st_mtime_ns, log.stat().st_ino) == before:
         assert f"no log was written ({log} is as it was)" in line, line   # the old log is not this run's
         return
-    assert log.exists(), line
+    if not log.exists():              # interrupted before its first sample: no log, and the line says so
+        assert "no log was written" in line, line
+        return
     status = _finalized_mcap(log)
     assert status is not None and status["status"] == "interrupted", (line, status)   # finalized, under load too
     n = int(status["samples"])
-    if n:
-        r = read_log(log)
-        assert not r.recovered and r.status == "interrupted" and len(r) == n
-        assert f"the log {log} was finalized (status interrupted, {n} samples)" in line, line
-    else:                             # interrupted before its first sample: finalized, but holds none
-        assert f"the log {log} was finalized and holds no sample" in line, line
+    assert n > 0, (line, status)      # a log stopped before its first sample is not left (none a reader accepts)
+    r = read_log(log)
+    assert not r.recovered and r.status == "interrupted" and len(r) == n
+    assert f"the log {log} was finalized (status interrupted, {n} samples)" in line, line
 
 
 _SLOW_CHILD = """
@@ -199,8 +199,9 @@ sys.exit(main(sys.argv[1:]))
 
 @pytest.mark.parametrize("where", ["log being made", "before the loop"])
 def test_render_interrupted_while_it_sets_up_its_log(gl, tmp_path, where):
-    """A SIGINT while the log is being made, or just after (before the loop): the log is finished anyway,
-    and the line says what it holds; before, the interrupt left a half-made file the line called finalized."""
+    """A SIGINT while the log is being made, or just after (before the loop): no log is left (one without a
+    sample is not a log the reader accepts), and the line says so; before, the interrupt left a half-made
+    file the line called finalized, and then a finalized one that held no sample."""
     out, log = tmp_path / "v.mp4", tmp_path / "run.mcap"
     env = dict(os.environ, MUJOCO_GL=gl, PAMTWIN_RENDER_BACKENDS=gl)
     proc = subprocess.run([sys.executable, "-c", _SIGNAL_WHILE, where, "render", "open-loop-chirp", "--duration", "2",
@@ -209,10 +210,8 @@ def test_render_interrupted_while_it_sets_up_its_log(gl, tmp_path, where):
     assert proc.returncode == 130, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("pamtwin: render interrupted by signal 2"), proc.stderr
-    status = _finalized_mcap(log)
-    assert status is not None and (status["status"], status["samples"]) == ("interrupted", "0"), status
-    assert f"{out} was not written; the log {log} was finalized and holds no sample" in lines[0], lines[0]
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap"]
+    assert f"{out} was not written; no log was written" in lines[0], lines[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
 
 
 def _write(path, n, status="complete"):
@@ -240,8 +239,10 @@ def test_a_new_log_is_written_in_place(tmp_path):
     """A killed run leaves its chunks at the target path (recoverable): nothing beside it."""
     target = tmp_path / "run.mcap"
     w = _write(target, 3000)
-    assert target.stat().st_size > 0 and sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap"]
+    assert target.stat().st_size > 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".run.mcap.lock", "run.mcap"]   # and its writer's lock
     w.close()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap"]
 
 
 def test_a_log_never_replaces_another_kind_of_file(tmp_path):

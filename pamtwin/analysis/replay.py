@@ -40,7 +40,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from pamtwin.analysis.modes import COMPLETE_FIELDS, MODES, NEEDS, WORDS
-from pamtwin.errors import LogError, PamtwinError
+from pamtwin.errors import LogError, PamtwinError, SimulationDiverged
 from pamtwin.log import RunLog, finite_signal, read_log, resample_signals, write_log
 from pamtwin.run.drivers import ClosedLoopDriver, Driver, ExternalTorque, RecordedInputs
 from pamtwin.run.loop import ArrayCollector, run_loop
@@ -177,19 +177,33 @@ SIGNALS = ("angle_rad", "velocity_rad_s", "p1_pa", "p2_pa", "u1_v", "u2_v", "f1_
            "angle_ref_rad", "p1_ref_pa", "p2_ref_pa", "payload_kg")
 
 
-def simulate(inp: ReplayInputs, params, progress=None) -> dict[str, np.ndarray]:
+def simulate(inp: ReplayInputs, params, progress=None, rows: ArrayCollector | None = None) -> dict[str, np.ndarray]:
     """Run the twin on ``inp``; returns arrays on the twin's grid (``t_s`` from 0).
 
-    ``progress``: a :class:`pamtwin.progress.Progress` over simulated seconds, or None.
+    ``progress``: a :class:`pamtwin.progress.Progress` over simulated seconds, or None.  ``rows``: the
+    collector of the samples (:func:`collector`), so that a caller holds those made before a divergence.
     """
     tw = Twin(params)
     try:
-        return _simulate(inp, tw, params, progress)
+        return _simulate(inp, tw, params, progress, rows)
     finally:
         tw.close()
 
 
-def _simulate(inp: ReplayInputs, tw: Twin, params, progress=None) -> dict[str, np.ndarray]:
+def collector(inp: ReplayInputs) -> ArrayCollector:
+    """The collector of a replay's samples: :data:`SIGNALS` (and ``tau_ext_nm`` where recorded)."""
+    return ArrayCollector(SIGNALS + (("tau_ext_nm",) if inp.tau is not None else ()))
+
+
+def collected(rows: ArrayCollector, inp: ReplayInputs) -> dict[str, np.ndarray]:
+    """The samples collected so far as arrays on the twin's grid (``t_s`` from 0)."""
+    res = rows.arrays()
+    res["t_s"] = np.arange(len(rows.rows)) * inp.dt
+    return res
+
+
+def _simulate(inp: ReplayInputs, tw: Twin, params, progress=None,
+              rows: ArrayCollector | None = None) -> dict[str, np.ndarray]:
     if abs(tw.control_dt_s - inp.dt) > 1e-12:
         raise ReplayError(f"sim.control_dt_s = {tw.control_dt_s}: the replay inputs were prepared for {inp.dt} s")
     atm = params.gas.atmospheric_pa
@@ -198,12 +212,9 @@ def _simulate(inp: ReplayInputs, tw: Twin, params, progress=None) -> dict[str, n
     tw.reset(angle_rad=inp.angle0, velocity_rad_s=inp.velocity0, pressures_pa=p0,
              payload_kg=inp.payload_kg if inp.payload_kg is not None else None)
     driver = replay_driver(inp, tw, params)
-    keys = SIGNALS + (("tau_ext_nm",) if inp.tau is not None else ())
-    rows = ArrayCollector(keys)
+    rows = rows if rows is not None else collector(inp)
     run_loop(tw, driver, inp.n_steps, [rows], progress)
-    res = rows.arrays()
-    res["t_s"] = np.arange(inp.n_steps) * inp.dt
-    return res
+    return collected(rows, inp)
 
 
 def replay_driver(inp: ReplayInputs, tw: Twin, params) -> Driver:
@@ -277,15 +288,27 @@ def replay(log: RunLog | str | pathlib.Path, mode: str, out=None, params=None,
     inp = prepare(log, mode, p.sim.control_dt_s)
     w0 = time.perf_counter()
     duration = inp.n_steps * inp.dt
-    with Progress(duration, f"replay {mode}", enabled=progress if progress is not None
-                  else (None if duration > LONG_REPLAY_S else False)) as bar:
-        sim = simulate(inp, p, bar)
+    sc = {"name": f"replay:{inp.name}", "kind": "replay", "mode": mode, "recording": str(log.path),
+          "recording_source": log.source}
+    rows = collector(inp)
+    try:
+        with Progress(duration, f"replay {mode}", enabled=progress if progress is not None
+                      else (None if duration > LONG_REPLAY_S else False)) as bar:
+            sim = simulate(inp, p, bar, rows)
+    except SimulationDiverged as exc:
+        # as `pamtwin run` does: the log of what was simulated, finalized with status diverged, then the error
+        if out is not None and rows.rows:
+            part = collected(rows, inp)
+            t_rec = inp.t_rec[inp.t_rec <= part["t_s"][-1] + 1e-9]
+            if len(t_rec):
+                sig = on_recording_times(part, t_rec)
+                sig["t_s"] = sig["t_s"] + inp.t0
+                write_log(out, sig, sc, p.to_dict(), source="twin", status="diverged", reason=str(exc))
+        raise
     wall = time.perf_counter() - w0
     sig = on_recording_times(sim, inp.t_rec)
     sig["t_s"] = sig["t_s"] + inp.t0
     if out is not None:
-        sc = {"name": f"replay:{inp.name}", "kind": "replay", "mode": mode, "recording": str(log.path),
-              "recording_source": log.source}
         write_log(out, sig, sc, p.to_dict(), source="twin")
     return {"signals": sig, "wall_s": wall, "samples": len(inp.t_rec), "mode": mode,
             "simulated_s": inp.n_steps * inp.dt}

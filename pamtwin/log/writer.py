@@ -247,7 +247,9 @@ class RunLogWriter:
     ----------
     path : str or Path. Output file.  A new file is written in place, as a stream (a killed run
         leaves its chunks there, recoverable); an existing one (which must be an MCAP file) is
-        written beside it and renamed onto it when finalized.
+        written beside it and renamed onto it when finalized.  Closed without a sample (a run
+        that failed or was interrupted before its first control period), it leaves no file (an
+        existing one as it was): a log without samples is not one the reader accepts.
     scenario, params : mapping. Resolved scenario and parameters (stored as JSON text).
     source : str. ``"twin"`` or ``"hardware"``.
     chunk_size : int. Bytes per chunk; a chunk is written (and flushed) when full.
@@ -292,6 +294,7 @@ class RunLogWriter:
                                                "params": json.dumps(params, sort_keys=True), "version": __version__,
                                                "start_time": start.isoformat(timespec="microseconds")})
         self.closed = False
+        self.removed = False        # set by close: the file was removed (no sample, or it could not be written)
         self.write_sample = self.stream.write_sample   # bound once: no wrapper call per sample
         self.event = self.stream.event
 
@@ -336,7 +339,11 @@ class RunLogWriter:
                 try:
                     self._fh.close()
                     failed = self._fh.error is not None
-                    if failed:   # a full disk: the partial file goes (it fills the device, it is not a log)
+                    self.removed = failed or self.n_samples == 0
+                    if self.removed:
+                        # a full disk: the partial file goes (it fills the device, it is not a log); a log
+                        # stopped before its first sample (a fault or an interrupt while the run began)
+                        # holds nothing a reader accepts: no file either, an earlier one kept
                         (self._tmp or self.path).unlink(missing_ok=True)
                     elif self._tmp is not None:
                         if done:   # finalized, whatever the status: it replaces the old file
@@ -364,11 +371,12 @@ _ROWS_AT_ONCE = 4096
 
 
 def write_log(out, signals: Mapping[str, np.ndarray], scenario: Mapping, params: Mapping,
-              source: str = "hardware") -> pathlib.Path:
+              source: str = "hardware", status: str = "complete", reason: str = "") -> pathlib.Path:
     """Write arrays (one per field, equal length, NaN = absent: JSON null) as a run log.
 
     Required fields that ``signals`` lacks are filled by the contract's rules (references =
-    the measured signal, else NaN); the columns go in the contract's field order."""
+    the measured signal, else NaN); the columns go in the contract's field order.  ``status`` and
+    ``reason``: its ``pamtwin.status`` record (a replay that diverged: ``diverged``)."""
     signals = dict(signals)
     fill_references(signals)
     fill_required(signals, len(signals["t_s"]))
@@ -379,5 +387,5 @@ def write_log(out, signals: Mapping[str, np.ndarray], scenario: Mapping, params:
         for i in range(0, n, _ROWS_AT_ONCE):   # Python floats for a block of rows at a time: memory stays flat
             for r in np.column_stack([c[i:i + _ROWS_AT_ONCE] for c in cols]).tolist():
                 w.write_sample({k: (v if v == v else None) for k, v in zip(keys, r)})
-        w.close(t_end_s=float(signals["t_s"][-1]) if n else 0.0)
+        w.close(status=status, reason=reason, t_end_s=float(signals["t_s"][-1]) if n else 0.0)
     return pathlib.Path(out)
