@@ -110,6 +110,7 @@ def lock_path(log: pathlib.Path) -> pathlib.Path:
     """The lock file a writer holds beside its log while it writes (``.NAME.lock``, its pid)."""
     return log.with_name(f".{log.name}.lock")
 
+
 #: Samples held before they go to the SDK together (see :meth:`RunStream.write_sample`).
 BURST = 16
 
