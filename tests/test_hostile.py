@@ -4,6 +4,7 @@ The one-line, exit-2 cases run as the user would are in ``tools/hostile_inputs.p
 ``tests/test_error_boundary.py``); here the rest: what those cannot see (time and memory taken, a
 run's exit status 1, processes left, results across threads).
 """
+import importlib
 import math
 import os
 import pathlib
@@ -552,3 +553,419 @@ def test_closed_loop_runs_in_threads_are_bit_identical_to_sequential_ones():
             t.join(120)
         for i, o in enumerate(out):
             assert o is not None and np.array_equal(o, ref), f"trial {trial}, thread {i}"
+
+
+# ------------------------------------------------------------------------------------------------- concurrency
+def _dead_pid() -> int:
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    p.wait()
+    return p.pid
+
+
+def test_file_lock_refuses_a_live_holder_and_takes_over_a_dead_one(tmp_path):
+    from pamtwin.outputs import FileLock, OutputError
+    lock = tmp_path / "x.lock"
+    with FileLock(lock, "busy") as held:
+        assert lock.read_text().strip() == str(os.getpid())
+        with pytest.raises(OutputError, match=rf"^busy \(pid {os.getpid()}; lock file .*x.lock\)$"):
+            FileLock(lock, "busy").acquire()
+        assert held.held
+    assert not lock.exists()                                   # removed on exit
+    lock.write_text(f"{_dead_pid()}\n")                        # left by a process killed before it could remove it
+    with FileLock(lock, "busy"):
+        assert lock.read_text().strip() == str(os.getpid())
+    assert not lock.exists() and list(tmp_path.iterdir()) == []
+    lock.write_text("")                                        # made this instant, its pid not yet written
+    with pytest.raises(OutputError, match="being made"):
+        FileLock(lock, "busy").acquire()
+    assert lock.exists()
+
+
+def test_sweep_into_a_folder_in_use_is_refused_and_a_stale_lock_taken_over(tmp_path):
+    from pamtwin.campaigns.runner import LOCK
+    (tmp_path / "tiny.yaml").write_text(hostile_inputs.TINY_SWEEP)
+    (tmp_path / "s").mkdir()
+    lock = tmp_path / "s" / LOCK
+    lock.write_text(f"{os.getpid()}\n")                        # a live sweep's
+    r = pamtwin("sweep", "tiny.yaml", "-o", "s", "--max-runs", "0", "--no-progress", cwd=tmp_path)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+    assert r.stderr.startswith(f"pamtwin: error: -o s: in use by another sweep; wait for it to end or choose another "
+                               f"folder (pid {os.getpid()}; lock file s/{LOCK})")
+    assert lock.read_text() == f"{os.getpid()}\n" and sorted(p.name for p in (tmp_path / "s").iterdir()) == [LOCK]
+    lock.write_text(f"{_dead_pid()}\n")                        # a sweep killed with SIGKILL left it
+    r = pamtwin("sweep", "tiny.yaml", "-o", "s", "--max-runs", "0", "--no-progress", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert not lock.exists() and (tmp_path / "s" / "results.csv").is_file()
+
+
+def test_sweep_lock_is_removed_when_the_sweep_is_interrupted(tmp_path, monkeypatch):
+    from pamtwin.campaigns import runner
+
+    def interrupted(*a, **k):
+        assert (tmp_path / "s" / runner.LOCK).read_text().strip() == str(os.getpid())
+        raise KeyboardInterrupt("interrupted by signal 15 (SIGTERM)")
+    monkeypatch.setattr(runner, "_sweep_locked", interrupted)
+    (tmp_path / "tiny.yaml").write_text(hostile_inputs.TINY_SWEEP)
+    with pytest.raises(KeyboardInterrupt):
+        runner.run_sweep(tmp_path / "tiny.yaml", tmp_path / "s", plots=False)
+    assert not (tmp_path / "s").exists()                       # made by the sweep, left empty: removed
+
+
+@pytest.mark.skipif(pytest.importorskip("distributed") is None, reason="needs Dask")
+def test_two_sweeps_at_once_one_is_refused_and_the_table_holds_each_point_once(tmp_path):
+    """Before the lock, both exited 0 and the table held every point twice."""
+    from pamtwin.campaigns.runner import LOCK
+    from pamtwin.campaigns.table import load_results
+    (tmp_path / "tiny.yaml").write_text(hostile_inputs.TINY_SWEEP)
+    first = subprocess.Popen([sys.executable, "-m", "pamtwin", "sweep", "tiny.yaml", "-o", "s", "--workers", "1",
+                              "--no-progress"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        t0 = time.monotonic()
+        while not (tmp_path / "s" / LOCK).exists() and time.monotonic() - t0 < 60 and first.poll() is None:
+            time.sleep(0.02)
+        second = pamtwin("sweep", "tiny.yaml", "-o", "s", "--workers", "1", "--no-progress", cwd=tmp_path)
+        out, err = first.communicate(timeout=240)
+    finally:
+        if first.poll() is None:
+            first.kill()
+    assert first.returncode == 0, err
+    assert second.returncode == 2 and "in use by another sweep" in second.stderr, second.stderr
+    assert len(load_results(tmp_path / "s" / "results.csv")) == 2
+    assert not (tmp_path / "s" / LOCK).exists()
+
+
+def test_two_runs_to_one_output_the_second_is_refused(tmp_path):
+    """Before the lock both exited 0: they wrote into the same file and the first run's log was lost."""
+    from pamtwin.log import read_log
+    (tmp_path / "small.yaml").write_text(SMALL)
+    first = subprocess.Popen([sys.executable, "-m", "pamtwin", "run", "small.yaml", "--duration", "60", "-o", "x.mcap",
+                              "--no-progress"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        t0 = time.monotonic()
+        while not (tmp_path / ".x.mcap.lock").exists() and time.monotonic() - t0 < 60 and first.poll() is None:
+            time.sleep(0.02)
+        second = pamtwin("run", "small.yaml", "--duration", "0.5", "-o", "x.mcap", "--no-progress", cwd=tmp_path)
+        out, err = first.communicate(timeout=240)
+    finally:
+        if first.poll() is None:
+            first.kill()
+    assert second.returncode == 2 and second.stderr.count("\n") == 1, second.stderr
+    assert second.stderr.startswith("pamtwin: error: run log x.mcap: being written by another run; wait for it to "
+                                    "end or choose another output (pid ")
+    assert first.returncode == 0, err
+    log = read_log(tmp_path / "x.mcap")
+    assert log.status == "complete" and not log.recovered and len(log.signals["t_s"]) == 60000
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["small.yaml", "x.mcap"]
+
+
+# ----------------------------------------------------------------------------------------------------- full disk
+def _fill_after(monkeypatch, n_bytes):
+    """Every run log's file takes ``n_bytes``, then its writes fail as on a full disk."""
+    import errno
+
+    from pamtwin.log import writer
+    real = writer._LogFile._write
+
+    def write(self, data):
+        if self.raw.tell() + len(data) > n_bytes:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real(self, data)
+    monkeypatch.setattr(writer._LogFile, "_write", write)
+
+
+def _main(argv, capsys):
+    from pamtwin.cli.main import main
+    rc = main([str(a) for a in argv])
+    return rc, capsys.readouterr().err
+
+
+@pytest.mark.parametrize("limit", [0, 3000, 200_000])
+def test_run_on_a_full_disk_is_one_line_exit_2_and_leaves_no_partial_log(limit, tmp_path, monkeypatch, capsys):
+    """Before: 4,040 lines of `error logging message: McapError(Io(...` and the partial log left."""
+    (tmp_path / "small.yaml").write_text(SMALL.replace("duration_s: 0.05", "duration_s: 5"))
+    _fill_after(monkeypatch, limit)
+    rc, err = _main(["run", tmp_path / "small.yaml", "-o", tmp_path / "x.mcap", "--no-progress"], capsys)
+    assert rc == 2 and err.count("\n") == 1, err
+    assert err.startswith(f"pamtwin: error: run log {tmp_path / 'x.mcap'}: cannot be written: No space left on "
+                          f"device (ENOSPC), after ")
+    assert err.rstrip().endswith("samples; the partial log was removed") or "after 1 sample;" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["small.yaml"]
+
+
+def test_a_full_disk_keeps_the_log_it_would_have_replaced(tmp_path, monkeypatch, capsys):
+    (tmp_path / "small.yaml").write_text(SMALL.replace("duration_s: 0.05", "duration_s: 5"))
+    assert _main(["run", tmp_path / "small.yaml", "--duration", "0.05", "-o", tmp_path / "x.mcap",
+                  "--no-progress"], capsys)[0] == 0
+    before = (tmp_path / "x.mcap").read_bytes()
+    _fill_after(monkeypatch, 20_000)
+    rc, err = _main(["run", tmp_path / "small.yaml", "-o", tmp_path / "x.mcap", "--no-progress"], capsys)
+    assert rc == 2 and err.count("\n") == 1 and err.rstrip().endswith(f"{tmp_path / 'x.mcap'} was kept as it was")
+    assert (tmp_path / "x.mcap").read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["small.yaml", "x.mcap"]
+
+
+def test_import_and_replay_on_a_full_disk_are_one_line(tmp_path, monkeypatch, capsys):
+    """Before: `unexpected RuntimeError: FoxgloveError` and a second line."""
+    (tmp_path / "small.yaml").write_text(SMALL.replace("duration_s: 0.05", "duration_s: 3"))
+    assert _main(["run", tmp_path / "small.yaml", "-o", tmp_path / "log.mcap", "--no-progress"], capsys)[0] == 0
+    (tmp_path / "rec.csv").write_text("time,theta\n" + "".join(f"{k * 1e-3:.3f},{k * 1e-4:.4f}\n" for k in range(20000)))
+    _fill_after(monkeypatch, 5000)
+    for argv in (["import", tmp_path / "rec.csv", "--map", "time=t_s,theta=angle_rad", "-o", tmp_path / "x.mcap"],
+                 ["replay", tmp_path / "log.mcap", "--mode", "open", "-o", tmp_path / "x.mcap"]):
+        rc, err = _main(argv, capsys)
+        assert rc == 2 and err.count("\n") == 1, err
+        assert f"run log {tmp_path / 'x.mcap'}: cannot be written: No space left on device" in err
+        assert not (tmp_path / "x.mcap").exists()
+
+
+def test_an_episode_log_on_a_full_disk_is_one_clear_error(tmp_path, monkeypatch):
+    """Before: a RuntimeError from the SDK."""
+    pytest.importorskip("gymnasium")
+    from pamtwin.envs import PamArmEnv
+    from pamtwin.log.writer import LogWriteError
+    _fill_after(monkeypatch, 5000)
+    env = PamArmEnv("square-4bar", log=str(tmp_path / "ep-{episode}.mcap"), duration_s=1.0)
+    env.reset(seed=0)
+    with pytest.raises(LogWriteError, match=r"ep-0.mcap: cannot be written: No space left on device .*removed$"):
+        for _ in range(1000):
+            env.step(env.action_space.sample())
+    assert not (tmp_path / "ep-0.mcap").exists()
+    env.close()
+
+
+def test_atomic_output_on_a_full_disk_names_the_output_and_keeps_the_old_file(tmp_path):
+    import errno
+
+    from pamtwin.outputs import OutputError, atomic_output
+    target = tmp_path / "t.csv"
+    target.write_text("old")
+    with pytest.raises(OutputError, match=r"t.csv: cannot be written: No space left on device; the partial file "
+                                          r"was removed; .*t.csv was kept as it was$"):
+        with atomic_output(target) as tmp:
+            tmp.write_text("partial")
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    assert target.read_text() == "old" and sorted(p.name for p in tmp_path.iterdir()) == ["t.csv"]
+
+
+def test_an_mp4_cut_short_is_not_complete(tmp_path):
+    from pamtwin.render.video import mp4_complete
+
+    def box(kind, body):
+        return (8 + len(body)).to_bytes(4, "big") + kind + body
+    whole = box(b"ftyp", b"isom" + b"\0" * 8) + box(b"moov", b"\1" * 100) + box(b"mdat", b"\2" * 5000)
+    (tmp_path / "v.mp4").write_bytes(whole)
+    assert mp4_complete(tmp_path / "v.mp4")
+    for n in (0, 7, 30, 200, len(whole) - 1):
+        (tmp_path / "v.mp4").write_bytes(whole[:n])
+        assert not mp4_complete(tmp_path / "v.mp4"), n
+    (tmp_path / "v.mp4").write_bytes(box(b"ftyp", b"isom") + box(b"mdat", b"\2" * 50))   # no index (moov)
+    assert not mp4_complete(tmp_path / "v.mp4")
+
+
+def _tmpfs_available() -> bool:
+    import shutil
+    if not shutil.which("unshare"):
+        return False
+    r = subprocess.run(["unshare", "-rm", "sh", "-c", "mount -t tmpfs -o size=64k none /mnt 2>/dev/null || "
+                        "mount -t tmpfs -o size=64k none /tmp"], capture_output=True)
+    return r.returncode == 0
+
+
+def _on_full_disk(size, argv, cwd):
+    """``python -m pamtwin ARGV`` with ``cwd/full`` a tmpfs of ``size`` (a user namespace: no root needed);
+    returns (exit status, stderr, the files left in full/)."""
+    (cwd / "full").mkdir(exist_ok=True)
+    script = ('mount -t tmpfs -o size="$1" none full || exit 99; shift; [ -e keep.mp4 ] && cp keep.mp4 full/v.mp4; '
+              '"$@"; rc=$?; echo "::files $(ls -A full | tr "\\n" " ")"; '
+              '[ -e keep.mp4 ] && cmp -s keep.mp4 full/v.mp4 && echo "::same"; exit $rc')
+    r = subprocess.run(["unshare", "-rm", "sh", "-c", script, "sh", size, sys.executable, "-m", "pamtwin",
+                        *map(str, argv)], cwd=cwd, capture_output=True, text=True, timeout=300,
+                       env=dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl")))
+    files = next((ln.split()[1:] for ln in r.stdout.splitlines() if ln.startswith("::files")), None)
+    if "::same" in r.stdout.splitlines():
+        files = [f + " (unchanged)" if f == "v.mp4" else f for f in files]
+    return r.returncode, r.stderr, files
+
+
+@pytest.mark.skipif(not _tmpfs_available(), reason="needs unshare -rm and tmpfs in a user namespace")
+def test_a_real_full_disk_run_and_render(tmp_path):
+    """On a real full device (a 64 KiB tmpfs): the run, and a render over an existing video that must survive
+    (before: exit 0 with an unplayable file in its place)."""
+    (tmp_path / "small.yaml").write_text(SMALL.replace("duration_s: 0.05", "duration_s: 5"))
+    rc, err, files = _on_full_disk("64k", ["run", "small.yaml", "-o", "full/x.mcap", "--no-progress"], tmp_path)
+    assert rc == 2 and err.count("\n") == 1 and "No space left on device" in err and files == [], err
+    from pamtwin.extras import MissingExtra
+    try:
+        importlib.import_module("pamtwin.render")
+    except MissingExtra:
+        return
+    r = pamtwin("render", "small.yaml", "-o", "keep.mp4", "--end", "0.1", "--size", "320x180", "--no-progress",
+                cwd=tmp_path, env=dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl")))
+    if r.returncode != 0:
+        pytest.skip(f"no GL backend here: {r.stderr.strip()[:200]}")
+    before = (tmp_path / "keep.mp4").read_bytes()
+    rc, err, files = _on_full_disk(f"{len(before) // 1024 + 8}k", ["render", "small.yaml", "-o", "full/v.mp4",
+                                                                    "--end", "1", "--size", "320x180", "--no-progress"],
+                                   tmp_path)
+    assert rc == 2 and err.count("\n") == 1, err
+    assert err.startswith("pamtwin: error: -o full/v.mp4: the video could not be written: ") and \
+        err.rstrip().endswith("the partial file was removed; full/v.mp4 was kept as it was"), err
+    assert files == ["v.mp4 (unchanged)"]
+
+
+# ----------------------------------------------------------------------------------------------------------- Gym
+_BAD_ACTIONS = [
+    ("abc", "a str"), ({"u": 1}, "a dict"), ([1.0, 2.0, 3.0], "of shape (3,)"), ([[1.0, 2.0]], "of shape (1, 2)"),
+    (np.array([1 + 2j, 3]), "of dtype complex128"), ([True, False], "of dtype bool"), ([[1], [2, 3]], "not an array"),
+    ([math.inf, 1.0], "not finite"), ([1.0, math.nan], "not finite"), (5.0, "of shape ()"), (None, "of dtype object"),
+    ("x" * 500, "a str"),
+]
+
+
+@pytest.mark.parametrize("action, why", _BAD_ACTIONS, ids=[w + f" {i}" for i, (_, w) in enumerate(_BAD_ACTIONS)])
+def test_a_bad_action_is_refused_in_one_line_and_the_episode_goes_on(action, why):
+    """Before: raw TypeError/ValueError from inside the step, and a complex action cut to its real part."""
+    pytest.importorskip("gymnasium")
+    from pamtwin.envs import PamArmEnv
+    from pamtwin.errors import ActionError
+    env = PamArmEnv("square-4bar", duration_s=0.05)
+    env.reset(seed=0)
+    env.step([5.0, 5.0])
+    with pytest.raises(ActionError) as e:
+        env.step(action)
+    msg = str(e.value)
+    assert msg.startswith("action = ") and f": {why}" in msg and "\n" not in msg and len(msg) < 200, msg
+    assert "must be 2 finite real numbers, shape (2,), within [0..10, 0..10] (voltage mode" in msg
+    assert env.step([6.0, 4.0])[4]["t_s"] == pytest.approx(2e-3)    # the episode went on where it was
+    env.close()
+
+
+def test_actions_of_the_space_and_out_of_bounds_ones_are_taken_clipped():
+    pytest.importorskip("gymnasium")
+    from pamtwin.envs import PamArmEnv
+    env = PamArmEnv("square-4bar", duration_s=0.05)
+    env.reset(seed=0)
+    for action, u in [([1e300, -1e300], [10.0, 0.0]), (np.array([1, 2]), [1.0, 2.0]),
+                      (np.array([3.5, 4.5], np.float32), [3.5, 4.5]), ((7, 8), [7.0, 8.0])]:
+        env.step(action)
+        assert env.command.u_v == u
+    env.close()
+    res = PamArmEnv("square-4bar", "residual", duration_s=0.05)
+    res.reset(seed=0)
+    res.step(0.5)                                    # a plain number where the space is (1,)
+    res.step(np.array([99.0]))
+    assert res.command.u_v is not None
+    res.close()
+
+
+def test_reset_step_and_render_after_close_are_a_clear_error():
+    """Before: reset() after close() gave AttributeError."""
+    gymnasium = pytest.importorskip("gymnasium")
+    from pamtwin.envs import PamArmEnv
+    env = PamArmEnv("square-4bar", duration_s=0.05)
+    env.reset(seed=0)
+    env.close()
+    env.close()                                      # twice: nothing
+    for call, name in [(lambda: env.reset(seed=0), "reset"), (lambda: env.step([1.0, 1.0]), "step"),
+                       (env.render, "render")]:
+        with pytest.raises(gymnasium.error.ClosedEnvironmentError, match=rf"^{name}\(\): the environment was "
+                                                                          rf"closed; make a new one$"):
+            call()
+
+
+def test_an_env_left_unclosed_at_interpreter_exit_is_silent(tmp_path):
+    pytest.importorskip("gymnasium")
+    code = ("from pamtwin.envs import PamArmEnv\n"
+            "env = PamArmEnv('square-4bar', log='ep-{episode}.mcap', duration_s=1)\n"
+            "env.reset(seed=0)\n"
+            "for _ in range(50):\n    env.step(env.action_space.sample())\n"
+            "env.me = env\n"                                  # a cycle: collected at exit, not by its count
+            "steps = env._steps\n")
+    r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and r.stderr == "", r.stderr
+    from pamtwin.log import read_log
+    assert read_log(tmp_path / "ep-0.mcap").status in ("interrupted", "complete")
+
+
+# ------------------------------------------------------------------------------------------- no content echoed
+def test_messages_quote_a_key_only_as_a_short_name():
+    from pamtwin.errors import key_name, names_list, short, short_repr
+    assert key_name("payload_kg") == "payload_kg" and key_name("Time (s)") == "Time (s)"
+    assert key_name("k" * 100) == "k" * 39 + "\u2026"
+    assert key_name("root:x:0:0:root:/root:/bin/bash") == "<a key of 31 characters that is not a name>"
+    assert key_name("a$b", what="column") == "<a column of 3 characters that is not a name>"
+    assert short("v" * 61) == "v" * 59 + "\u2026" and short_repr("abc") == "'abc'"
+    assert names_list(["t", "root:x:0"] + [f"c{i}" for i in range(20)]).endswith(", ... (22 in all)")
+
+
+@pytest.mark.parametrize("text", [hostile_inputs.SHADOW, hostile_inputs.PASSWD, "just one line " + "s3cr3t\n",
+                                  "- root:" + "s3cr3t\n", "k" * 50 + "s3cr3t: 1\n"])
+def test_a_file_that_is_not_pamtwins_is_refused_without_its_content(text, tmp_path):
+    from pamtwin.errors import PamtwinError
+    from pamtwin.params import load_params
+    from pamtwin.run.scenario import load_scenario
+    path = tmp_path / "f.yaml"
+    path.write_text(text)
+    for load in (load_scenario, load_params):
+        with pytest.raises(PamtwinError) as e:
+            load(path)
+        assert "s3cr3t" not in str(e.value) and "\n" not in str(e.value), str(e.value)
+
+
+# -------------------------------------------------------------------------- before the first sample; replay's log
+def test_a_run_failing_before_its_first_sample_leaves_no_file_and_keeps_an_earlier_log(tmp_path):
+    """Before: a log finalized with no sample, which the project's own reader refused."""
+    from pamtwin.log import read_log
+    from pamtwin.run.loop import run_scenario
+    from pamtwin.run.plugins import PluginFailed
+    out = tmp_path / "x.mcap"
+    with pytest.raises(PluginFailed, match="reset"):
+        run_scenario(_scenario(_plugin(reset=_boom("reset"))), out, progress=False)
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+    run_scenario(_scenario(_plugin()), out, progress=False)
+    before = out.read_bytes()
+    with pytest.raises(PluginFailed, match=r"step\(\) at t = 0.0000 s"):
+        run_scenario(_scenario(_plugin(step=_boom("step"))), out, progress=False)
+    assert out.read_bytes() == before and read_log(out).status == "complete"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["x.mcap"]
+
+
+def test_a_run_interrupted_before_its_first_sample_says_no_log_was_written(tmp_path, capsys):
+    (tmp_path / "plug.py").write_text("from pamtwin.run.plugins import ValveCommand\n"
+                                      "class Stop:\n    def __init__(self, ctx): pass\n"
+                                      "    def reset(self, *a): raise KeyboardInterrupt('interrupted by signal 2 "
+                                      "(SIGINT)')\n    def step(self, t, *a): return ValveCommand(5.0, 5.0)\n")
+    (tmp_path / "s.yaml").write_text("name: plug\nkind: closed-loop\nduration_s: 0.05\n"
+                                     "reference: {type: constant, value: 0}\n"
+                                     "controller: {type: python, entry: 'plug:Stop'}\n")
+    sys.path.insert(0, str(tmp_path))
+    try:
+        rc, err = _main(["run", tmp_path / "s.yaml", "-o", tmp_path / "x.mcap", "--no-progress"], capsys)
+    finally:
+        sys.path.remove(str(tmp_path))
+        sys.modules.pop("plug", None)
+    assert rc == 130 and err.count("\n") == 1 and err.rstrip().endswith("no log was written"), err
+    assert not (tmp_path / "x.mcap").exists()
+
+
+def test_a_diverging_replay_leaves_its_log_finalized_as_run_does(tmp_path, monkeypatch, capsys):
+    """Before: no log at all."""
+    from pamtwin.errors import SimulationDiverged
+    from pamtwin.log import read_log
+    from pamtwin.twin.core import Twin
+    (tmp_path / "small.yaml").write_text(SMALL.replace("duration_s: 0.05", "duration_s: 0.5"))
+    assert _main(["run", tmp_path / "small.yaml", "-o", tmp_path / "log.mcap", "--no-progress"], capsys)[0] == 0
+    real = Twin.step
+    calls = [0]
+
+    def step(self, *a, **k):
+        calls[0] += 1
+        if calls[0] > 200:
+            raise SimulationDiverged(calls[0] * 1e-3, "the test's divergence")
+        return real(self, *a, **k)
+    monkeypatch.setattr(Twin, "step", step)
+    rc, err = _main(["replay", tmp_path / "log.mcap", "--mode", "open", "-o", tmp_path / "r.mcap"], capsys)
+    assert rc == 1 and err.count("\n") == 1 and "simulation diverged at t = 0.2010 s" in err, err
+    log = read_log(tmp_path / "r.mcap")
+    assert log.status == "diverged" and "the test's divergence" in log.metadata["pamtwin.status"]["reason"]
+    assert len(log) == 201 and log.source == "twin"
