@@ -33,7 +33,6 @@ def _left_behind(args) -> str:
     return said
 
 
-@interruptible("render", _left_behind)
 def _is_joint_robot(source) -> bool:
     """A joint-space robot's scenario, or a run log whose metadata names such a robot."""
     from pamtwin.robot.scenario import is_joint_scenario, joint_robots
@@ -45,15 +44,12 @@ def _is_joint_robot(source) -> bool:
     import pathlib
     if not pathlib.Path(source).is_file():
         return False
-    from mcap.reader import make_reader
+    from pamtwin.log.reader import read_metadata
+    robot = read_metadata(source).get("pamtwin", {}).get("robot")
     try:
-        with open(source, "rb") as fh:
-            for rec in make_reader(fh).iter_metadata():
-                if rec.name == "pamtwin" and "robot" in rec.metadata:
-                    return json.loads(rec.metadata["robot"]).get("name") in joint_robots()
-    except Exception:   # noqa: BLE001 - not readable here: the testbed's renderer says what is wrong with it
+        return bool(robot) and json.loads(robot).get("name") in joint_robots()
+    except ValueError:     # not JSON: the testbed's renderer says what is wrong with the file
         return False
-    return False
 
 
 def _cmd_render_joints(args) -> int:
@@ -73,6 +69,7 @@ def _cmd_render_joints(args) -> int:
     return 0
 
 
+@interruptible("render", _left_behind)
 def _cmd_render(args) -> int:
     args.out_before, args.log_before = snapshot(args.output), snapshot(args.log)
     from pamtwin.cli.delta import cmd_render_delta, is_delta

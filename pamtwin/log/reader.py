@@ -181,3 +181,14 @@ def read_log(path) -> RunLog:
         order = np.argsort(log_time, kind="stable")
         sig = {k: v[order] for k, v in sig.items()}
     return RunLog(path, recs.metadata, sig, recs.recovered, _parse_extra(recs.extra), skipped)
+
+
+def read_metadata(path) -> dict[str, dict]:
+    """Only the metadata records of a finalized log (name -> mapping), without its messages; ``{}`` where the file
+    is not a finalized MCAP file (its summary is what says what it is)."""
+    try:
+        with open(path, "rb") as fh:
+            return {rec.name: dict(rec.metadata) for rec in make_reader(fh).iter_metadata()}
+    except Exception:  # noqa: BLE001 - not MCAP, damaged, unfinished: a caller that needs more reads it with read_log
+        return {}
+

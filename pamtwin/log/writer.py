@@ -282,12 +282,12 @@ class RunLogWriter:
         self._lock = FileLock(lock_path(self.path), f"run log {self.path}: being written by another run; wait "
                                                     f"for it to end or choose another output").acquire()
         try:
-            self._open(scenario, params, source, chunk_size, scene, stream)
+            self._open(scenario, params, source, chunk_size, scene, stream, robot)
         except BaseException:
             self._lock.release()
             raise
 
-    def _open(self, scenario, params, source, chunk_size, scene, stream) -> None:
+    def _open(self, scenario, params, source, chunk_size, scene, stream, robot) -> None:
         # A new file is written in place (a killed run leaves its chunks there, recoverable); an
         # existing one is written beside and renamed onto it when finalized, so it is only ever
         # replaced by a finalized log.
