@@ -20,10 +20,19 @@ which removes the hooks for the duration of the compile.  Every call that
 may enter the hooks (``mj_step``, ``mj_forward`` on a twin) holds
 :data:`LOCK`, and so does the compile: twins can be created and closed in
 one thread while others step.
+
+The native kernel (``sim.kernel: native``, :mod:`pamtwin.twin.native`)
+brings hooks of its own, C functions that dispatch by the model's address to
+the parameters registered there.  While any native model is registered
+those are installed instead of the Python dispatchers, and they hand every
+model they do not know to the Python dispatchers below, through ctypes
+(:func:`_install`): twins of both kernels can live in one process.  Only
+the Python kernel's twins then pay a ctypes call per hook.
 """
 from __future__ import annotations
 
 import contextlib
+import math
 import threading
 
 import mujoco
@@ -61,8 +70,66 @@ def _sensor(m, d, stage):
         ph.sensor(d, stage)
 
 
+# ---- the Python dispatchers as C callbacks, for the native hooks' models of the Python kernel ----
+_BY_ADDRESS: dict[int, object] = {}     # the Python kernels by MjModel._address
+_NATIVE: set[int] = set()               # id() of the models the native kernel runs
+_FALLBACKS: tuple = ()
+
+
+def _own_data(ph, d_addr):
+    """The Python kernel's own MjData if ``d_addr`` is its address (a Python kernel evaluates no other)."""
+    return ph.data if ph.data._address == d_addr else None
+
+
+def _fb_act_dyn(m_addr, d_addr, i):
+    ph = _BY_ADDRESS.get(m_addr)
+    if ph is None:
+        return 0.0
+    d = _own_data(ph, d_addr)
+    return ph.act_dot(d, i) if d is not None else math.nan     # a foreign MjData: the Python kernel refuses it
+
+
+def _fb_act_bias(m_addr, d_addr, i):
+    ph = _BY_ADDRESS.get(m_addr)
+    if ph is None:
+        return 0.0
+    d = _own_data(ph, d_addr)
+    return ph.bias(d, i) if d is not None else math.nan
+
+
+def _fb_control(m_addr, d_addr):
+    ph = _BY_ADDRESS.get(m_addr)
+    if ph is not None and not ph.eval_in_dyn:
+        d = _own_data(ph, d_addr)
+        if d is not None:
+            ph.control(d)
+
+
+def _fb_sensor(m_addr, d_addr, stage):
+    ph = _BY_ADDRESS.get(m_addr)
+    if ph is not None:
+        d = _own_data(ph, d_addr)
+        if d is not None:
+            ph.sensor(d, stage)
+
+
 def _install() -> None:
-    global _installed
+    global _installed, _FALLBACKS
+    if _NATIVE:
+        from pamtwin.twin import native
+        lib = native.library()
+        if not _FALLBACKS:
+            _FALLBACKS = (native.ACT(_fb_act_dyn), native.ACT(_fb_act_bias), native.GENERIC(_fb_control),
+                          native.SENSOR(_fb_sensor))
+        lib.pam_set_fallbacks(*_FALLBACKS)
+        cb = native.callbacks()
+        mujoco.set_mjcb_act_dyn(cb["act_dyn"])
+        mujoco.set_mjcb_act_bias(cb["act_bias"])
+        mujoco.set_mjcb_sensor(cb["sensor"])
+        # the native kernel evaluates every muscle in the control hook, whatever the order of the others
+        mujoco.set_mjcb_control(cb["control"])
+        _installed = True
+        return
     mujoco.set_mjcb_act_dyn(_act_dyn)
     mujoco.set_mjcb_act_bias(_act_bias)
     mujoco.set_mjcb_sensor(_sensor)
@@ -117,19 +184,43 @@ _ORDER: bool | None = None
 
 
 def register(model: mujoco.MjModel, physics) -> None:
-    """Attach ``physics`` to ``model`` and make sure the dispatchers are installed."""
+    """Attach ``physics`` to ``model`` and make sure the dispatchers are installed.
+
+    A native physics (``physics.native``) goes into the C kernel's registry under
+    the model's address; the C hooks replace the Python dispatchers while any is there.
+    """
     with LOCK:
+        unregister(model)
+        was_native = bool(_NATIVE)
         _REGISTRY[id(model)] = physics
-        if not _installed:
+        if getattr(physics, "native", False):
+            from pamtwin.twin import native
+            native.attach(model._address, physics.native_params)
+            _NATIVE.add(id(model))
+        else:
+            _BY_ADDRESS[model._address] = physics
+        if not _installed or was_native != bool(_NATIVE):
             _install()
 
 
 def unregister(model: mujoco.MjModel) -> None:
     """Detach a model's physics; the hooks are removed when no model is left."""
     with LOCK:
-        _REGISTRY.pop(id(model), None)
-        if not _REGISTRY and _installed:
-            _remove()
+        ph = _REGISTRY.pop(id(model), None)
+        if ph is None:
+            return
+        was_native = bool(_NATIVE)
+        if id(model) in _NATIVE:
+            from pamtwin.twin import native
+            native.detach(model._address)
+            _NATIVE.discard(id(model))
+        elif _BY_ADDRESS.get(model._address) is ph:
+            del _BY_ADDRESS[model._address]
+        if not _REGISTRY:
+            if _installed:
+                _remove()
+        elif was_native != bool(_NATIVE) and _installed:
+            _install()
 
 
 @contextlib.contextmanager

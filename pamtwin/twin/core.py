@@ -118,18 +118,35 @@ class Twin:
         if self.is_testbed:
             testbed_mechanics(spec, params)
         dyn_first = callbacks.dyn_runs_before_bias()
-        configure_pam_actuators(spec, names, params, affine_bias=dyn_first)
+        # the kernel: the C one where asked for and built (pamtwin.twin.native), else the Python one
+        self.kernel = params.sim.kernel
+        if self.kernel == "native":
+            from pamtwin.twin import native
+            if not native.available():
+                native.tell_unavailable()
+                self.kernel = "python"
+        is_native = self.kernel == "native"
+        # the native kernel never writes the model: its forces go through the bias callback
+        affine = dyn_first and not is_native
+        configure_pam_actuators(spec, names, params, affine_bias=affine)
         if self.is_testbed and params.arm.friction_model == "lugre":
-            add_joint_friction(spec, "hinge", affine_bias=dyn_first)
+            add_joint_friction(spec, "hinge", affine_bias=affine)
+        if is_native:
+            udadr = spec.nuserdata       # the kernel's per-evaluation scratch follows the model's own user data
+            spec.nuserdata = udadr + native.userdata_size(len(names))
         spec.option.timestep = params.sim.physics_dt_s
         spec.option.integrator = _INTEGRATORS[params.sim.integrator]
         # a private model per twin, and physics bound to this twin's MjData (see pamtwin.twin.kernels)
         self.model = callbacks.compile_spec(spec)
         self.data = mujoco.MjData(self.model)
         self._scratch = mujoco.MjData(self.model)   # for mj_setConst only, which evaluates no actuation
-        self.physics = make_physics(self.model, self.data, params, names)
-        callbacks.register(self.model, self.physics)
+        if is_native:
+            from pamtwin.twin.native.physics import make_native_physics
+            self.physics = make_native_physics(self.model, self.data, params, names, udadr)
+        else:
+            self.physics = make_physics(self.model, self.data, params, names)
         self.physics.eval_in_dyn = dyn_first
+        callbacks.register(self.model, self.physics)
         self.n_muscles = len(names)
         self.substeps = int(round(params.sim.control_dt_s / params.sim.physics_dt_s))
         self._opt = self.model.opt   # a view on the model's options, looked up once

@@ -689,13 +689,18 @@ class BenchPhysics(PamPhysics):
     bias = PamPhysics.bias_bench
 
 
-def make_physics(model: mujoco.MjModel, data: mujoco.MjData, params: TestbedParams,
-                 actuator_names: Sequence[str]) -> PamPhysics:
-    """The physics for a twin's model: :class:`BenchPhysics` where the parameters switch a non-ideality on."""
+def physics_class(model: mujoco.MjModel, params: TestbedParams) -> type:
+    """:class:`BenchPhysics` where the parameters switch a non-ideality on, else :class:`PamPhysics`."""
     names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in range(model.nu)]
     # braid damping alone needs the bench kernel too: the ideal kernel's tension is eq. (6) only
     bench = (any(nonideal_flags(params)) or JOINT_FRICTION in names or params.muscle.damping_n_s_m > 0
              or params.muscle.force_law == "map"
              or (params.valve.model == "iso6358" and (params.valve.leak_conductance_m3_s_pa > 0
                                                       or len(params.valve.opening_curve_v) > 0)))
-    return (BenchPhysics if bench else PamPhysics)(model, data, params, actuator_names)
+    return BenchPhysics if bench else PamPhysics
+
+
+def make_physics(model: mujoco.MjModel, data: mujoco.MjData, params: TestbedParams,
+                 actuator_names: Sequence[str]) -> PamPhysics:
+    """The physics for a twin's model: an instance of :func:`physics_class`."""
+    return physics_class(model, params)(model, data, params, actuator_names)

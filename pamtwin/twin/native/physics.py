@@ -1,0 +1,72 @@
+"""The twin's physics object when the C kernel runs: the Python kernel's constants, the C kernel's hooks.
+
+A native twin keeps a :class:`~pamtwin.twin.kernels.PamPhysics` (or
+:class:`~pamtwin.twin.kernels.BenchPhysics`) for everything the twin reads
+between control periods (pressures, lengths, forces, the checks), built by
+the same law functions; its constants are packed once into the C parameters
+(:func:`pamtwin.twin.native.pack`), and MuJoCo's hooks run the C kernel.
+The prescribed pressures, which the Python kernel keeps in itself, go to
+the MjData's ``userdata`` too, where the C kernel reads them.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import mujoco
+
+from pamtwin.params import TestbedParams
+from pamtwin.twin import native
+from pamtwin.twin.kernels import physics_class
+
+
+class _Commands(list):
+    """The prescribed pressures (``None``: the valve), mirrored into the MjData's userdata."""
+
+    def __init__(self, values, owner):
+        super().__init__(values)
+        self._owner = owner
+        for k, v in enumerate(self):
+            owner._write_cmd(k, v)
+
+    def __setitem__(self, k, v):
+        super().__setitem__(k, v)
+        self._owner._write_cmd(k, v)
+
+
+class NativeMixin:
+    """What a physics object needs on top of the Python kernel for the C kernel to run it."""
+    native = True
+
+    @property
+    def p_cmd(self):
+        return self._p_cmd
+
+    @p_cmd.setter
+    def p_cmd(self, values):
+        self._p_cmd = _Commands(values, self) if getattr(self, "_ud", None) is not None else list(values)
+
+    def _write_cmd(self, k, v):
+        n = len(self.ids)
+        self._ud[self.udadr + k] = 0.0 if v is None else 1.0
+        self._ud[self.udadr + n + k] = 0.0 if v is None else float(v)
+
+    def bind_native(self, model: mujoco.MjModel, udadr: int) -> None:
+        self.udadr = udadr
+        self._ud = self.data.userdata
+        self.native_params = native.pack(self, udadr, model.nu)
+        self.p_cmd = list(self._p_cmd)
+
+
+_CLASSES: dict[type, type] = {}
+
+
+def make_native_physics(model: mujoco.MjModel, data: mujoco.MjData, params: TestbedParams,
+                        actuator_names: Sequence[str], udadr: int):
+    """The physics of a native twin: :func:`pamtwin.twin.kernels.physics_class`'s class with :class:`NativeMixin`."""
+    base = physics_class(model, params)
+    cls = _CLASSES.get(base)
+    if cls is None:
+        cls = _CLASSES[base] = type("Native" + base.__name__, (NativeMixin, base), {})
+    ph = cls(model, data, params, actuator_names)
+    ph.bind_native(model, udadr)
+    return ph
