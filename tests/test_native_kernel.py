@@ -368,3 +368,33 @@ def test_the_library_is_built_once_per_source_and_renamed_into_place(tmp_path):
     edited = tmp_path / "edited.c"
     edited.write_text(native.SOURCE.read_text() + "\n/* edited */\n")
     assert native.build(edited, folder=tmp_path) != first                                # a new source, a new key
+
+
+@pytest.mark.parametrize("profile", ["ideal", "bench"])
+def test_held_commands_snapshots_and_checks_agree(profile):
+    """A held command (step()), set_state after get_state, and the divergence check, on both kernels."""
+    from pamtwin.errors import SimulationDiverged
+    py, nat = _pair(profile)
+    out = {}
+    for tw in (py, nat):
+        tw.reset(angle_rad=-0.1, pressures_pa=[4e5, 2e5])
+        for k in range(50):
+            tw.step([7.0, 3.0 + 0.01 * k])
+        for _ in range(50):
+            tw.step()                                  # holds the last command
+        snap = tw.get_state()
+        rows = []
+        for k in range(100):
+            tw.step(np.array([5.0 + math.sin(k / 9), 5.0]))
+            rows.append((tw.angle_rad, *tw.pressures_pa()))
+        tw.set_state(snap)
+        again = []
+        for k in range(100):
+            tw.step(np.array([5.0 + math.sin(k / 9), 5.0]))
+            again.append((tw.angle_rad, *tw.pressures_pa()))
+        assert again == rows
+        out[tw.kernel] = rows
+        tw.data.act[tw.physics.actadr[0]] = 1e12       # an unphysical content: the next period must stop
+        with pytest.raises(SimulationDiverged, match="pressure of muscle_1"):
+            tw.step([5.0, 5.0])
+    assert out["python"] == out["native"]

@@ -6,12 +6,14 @@ no Python physics; ``mj_step`` with the PAM callbacks and every sensor
 open-loop ``Twin.step``; and full open-loop runs (``run_scenario``): with
 no log, logged to MCAP (with its 3D topics), and logged with the live
 server up and no client, with ratios to bare stepping, real-time factors and
-the ratio of the logged run to the same run unlogged.  Then the
+the ratio of the logged run to the same run unlogged; and ``Twin.step`` of
+the ideal profile on the Python and on the native kernel
+(``sim.kernel``), each against bare stepping of its own model.  Then the
 cascade: H-infinity and GPC synthesis times, the controller's cost per 1 kHz
 step (measured around the controller's step inside the closed-loop run), and the closed-loop
 ``square-4bar`` run with its ratio to bare stepping, unlogged and logged.
 Then the two parameter profiles (``ideal``, ``bench``) side by side, per
-simulated second.  Last, the Gymnasium environment (``pamtwin.envs``): its
+simulated second, with ``Twin.step`` on the native kernel too.  Last, the Gymnasium environment (``pamtwin.envs``): its
 steps per second, alone and in a ``gymnasium.vector.AsyncVectorEnv`` of 2
 workers, as a ratio to ``Twin.step`` alone.
 """
@@ -69,6 +71,7 @@ def measure(seconds: float = 10.0) -> dict:
     bare = _best(loop_mj)
     callbacks.register(m, tw.physics)
     tw.close()
+    kernels = measure_kernels(seconds)
 
     sc = load_scenario("open-loop-chirp", duration_s=seconds)
     with tempfile.TemporaryDirectory() as tmp:
@@ -90,7 +93,59 @@ def measure(seconds: float = 10.0) -> dict:
         "ratio_logged_run_to_bare": logged / bare,
         "real_time_factor_bare": dt / bare, "real_time_factor_twin": dt / twin_step,
         "real_time_factor_logged_run": dt / logged,
+        **kernels,
     }
+
+
+def _native_or_none():
+    """Whether the native kernel builds here: ``None``, or why not."""
+    from pamtwin.twin import native
+    return None if native.available() else native.why()
+
+
+def measure_kernels(seconds: float) -> dict:
+    """``Twin.step`` of the ideal profile on the Python and on the native kernel, each against bare
+    ``mj_step`` of its own model (no physics hooks) in the same run, taking turns, best of 5 each."""
+    import pamtwin.twin.callbacks as callbacks
+    from pamtwin.params import PROFILES
+    from pamtwin.twin.core import Twin
+
+    why = _native_or_none()
+    if why is not None:
+        return {"native_kernel": False, "native_kernel_unavailable": why, "ratio_native_twin_step_to_bare": None}
+    twins = {k: Twin(PROFILES["ideal"], overrides={"sim.kernel": k}) for k in ("python", "native")}
+    tw0 = twins["python"]
+    n_ctrl = int(round(seconds / tw0.control_dt_s))
+    n_phys = n_ctrl * tw0.substeps
+
+    def loop_twin(tw):
+        tw.reset(pressures_pa=[3e5, 3e5])
+        u = [5.2, 4.8]
+        t0 = time.perf_counter()
+        for _ in range(n_ctrl):
+            tw.step(u)
+        return (time.perf_counter() - t0) / n_phys
+
+    def loop_bare(tw):
+        m, d = tw.model, tw.data
+        tw.reset(pressures_pa=[3e5, 3e5])
+        d.ctrl[:] = 5.2
+        callbacks.unregister(m)          # the same model, no physics hooks
+        try:
+            t0 = time.perf_counter()
+            for _ in range(n_phys):
+                mujoco.mj_step(m, d)
+            return (time.perf_counter() - t0) / n_phys
+        finally:
+            callbacks.register(m, tw.physics)
+    rows = [[f(tw) for tw in twins.values() for f in (loop_twin, loop_bare)] for _ in range(5)]
+    py_step, py_bare, nat_step, nat_bare = (min(x) for x in zip(*rows))
+    for tw in twins.values():
+        tw.close()
+    return {"native_kernel": True, "ideal_bare_mj_step_us": py_bare * 1e6,
+            "ideal_twin_step_us_per_physics_step": py_step * 1e6, "ratio_ideal_twin_step_to_bare": py_step / py_bare,
+            "native_bare_mj_step_us": nat_bare * 1e6, "native_twin_step_us_per_physics_step": nat_step * 1e6,
+            "ratio_native_twin_step_to_bare": nat_step / nat_bare}
 
 
 def measure_controller(seconds: float = 8.4) -> dict:
@@ -149,6 +204,8 @@ def measure_profiles(seconds: float = 10.0) -> dict:
 
     out = {}
     twins = {name: Twin(path) for name, path in PROFILES.items()}
+    native = _native_or_none() is None
+    ntwins = {name: Twin(path, overrides={"sim.kernel": "native"}) for name, path in PROFILES.items()} if native else {}
 
     def loop_twin(tw):
         n_ctrl = int(round(seconds / tw.control_dt_s))
@@ -158,9 +215,10 @@ def measure_profiles(seconds: float = 10.0) -> dict:
             tw.step([5.2, 4.8] if (k // 250) % 2 else [4.8, 5.2])
         return (time.perf_counter() - t0) / seconds
 
-    # the two profiles take turns, best of 5 each: they see the same machine load
-    twin_s = {name: min(x) for name, x in zip(twins, zip(*[[loop_twin(tw) for tw in twins.values()]
-                                                           for _ in range(5)]))}
+    # the two profiles (and the two kernels) take turns, best of 5 each: they see the same machine load
+    both = list(twins.items()) + [("native-" + k, tw) for k, tw in ntwins.items()]
+    twin_s = {name: min(x) for name, x in zip([k for k, _ in both], zip(*[[loop_twin(tw) for _, tw in both]
+                                                                          for _ in range(5)]))}
     for name, path in PROFILES.items():
         tw = twins[name]
         m, d = tw.model, tw.data
@@ -175,12 +233,21 @@ def measure_profiles(seconds: float = 10.0) -> dict:
         callbacks.unregister(m)
         bare_s = _best(loop_bare)
         tw.close()
+        native_keys = {}
+        if native:
+            ntw = ntwins[name]
+            m, d = ntw.model, ntw.data       # loop_bare's model: bare mj_step of the native twin's own model
+            callbacks.unregister(m)
+            nbare_s = _best(loop_bare)
+            ntw.close()
+            native_keys = {"native_bare_s_per_sim_s": nbare_s, "native_twin_s_per_sim_s": twin_s["native-" + name],
+                           "ratio_native_twin_to_bare": twin_s["native-" + name] / nbare_s}
         sc = load_scenario("square-4bar", duration_s=min(seconds, 8.4))
         res = min((run_scenario(sc, None, params=str(path), progress=False) for _ in range(3)), key=lambda r: r.wall_s)
         closed_s = res.wall_s / (res.samples * tw.control_dt_s)
         out[name] = {"physics_dt_s": float(m.opt.timestep), "bare_s_per_sim_s": bare_s, "twin_s_per_sim_s": twin_s[name],
                      "closed_loop_s_per_sim_s": closed_s, "ratio_twin_to_bare": twin_s[name] / bare_s,
-                     "ratio_closed_loop_to_bare": closed_s / bare_s}
+                     "ratio_closed_loop_to_bare": closed_s / bare_s, **native_keys}
     b, i = out["bench"], out["ideal"]
     out["ratio_bench_to_ideal_twin"] = b["twin_s_per_sim_s"] / i["twin_s_per_sim_s"]
     out["ratio_bench_to_ideal_closed_loop"] = b["closed_loop_s_per_sim_s"] / i["closed_loop_s_per_sim_s"]
@@ -198,6 +265,10 @@ def report_profiles(pr: dict) -> str:
                      f"({1.0 / r['closed_loop_s_per_sim_s']:.1f}x real time)")
     lines.append(f"  bench / ideal: Twin.step {pr['ratio_bench_to_ideal_twin']:.2f}x, closed loop "
                  f"{pr['ratio_bench_to_ideal_closed_loop']:.2f}x (target <= 1.5x)")
+    if "ratio_native_twin_to_bare" in pr["bench"]:
+        lines.append("  native kernel, Twin.step against bare mj_step of its own model: " + ", ".join(
+            f"{name} {pr[name]['native_twin_s_per_sim_s'] * 1e3:.2f}ms {pr[name]['ratio_native_twin_to_bare']:.2f}x"
+            for name in ("ideal", "bench")) + " (target: bench <= 1.8x)")
     return "\n".join(lines)
 
 
@@ -229,6 +300,13 @@ def report(r: dict) -> str:
              f"  {'logged + live server (no client)':34s} {r['live_run_us_per_physics_step']:9.2f} "
              f"{r['ratio_live_run_to_bare']:8.2f} {r['physics_dt_s'] / r['live_run_us_per_physics_step'] * 1e6:12.1f}",
              f"  logged run / the same run unlogged: {r['ratio_logged_to_unlogged']:.2f}x (target <= 1.3x)"]
+    if r.get("native_kernel"):
+        lines.append(f"  ideal profile, Twin.step against bare mj_step of its own model: Python kernel "
+                     f"{r['ideal_twin_step_us_per_physics_step']:.2f} us = {r['ratio_ideal_twin_step_to_bare']:.2f}x, "
+                     f"native kernel {r['native_twin_step_us_per_physics_step']:.2f} us = "
+                     f"{r['ratio_native_twin_step_to_bare']:.2f}x (target <= 1.3x)")
+    else:
+        lines.append(f"  native kernel unavailable: {r.get('native_kernel_unavailable')}")
     return "\n".join(lines)
 
 

@@ -162,6 +162,19 @@ class Twin:
         self._closed = params.valve.closed_voltage_v
         self._umax = params.valve.max_voltage_v
         self._any_delay = any(self.delays_s)
+        # the native kernel's twin leaves the model's options alone while stepping (the sensors then
+        # run at every evaluation, in C, for less than toggling the flag costs); the Python kernel's
+        # twin skips MuJoCo's sensor stage between control periods
+        self._skip_sensors = not is_native
+        self._limit = 20.0 * self.physics.ps
+        self._check_adrs = tuple(adr + j for adr, two in zip(self.physics.actadr, self.physics.two_node)
+                                 for j in ((0, 1) if two else (0,)))
+        self._period = None
+        if is_native and not self._any_delay and self._joint == 0:
+            try:
+                self._period = native.Period(self.model, self.data, self.substeps, self._limit, self.control_dt_s)
+            except RuntimeError as exc:   # mj_step not found: the period runs in Python
+                native.tell_unavailable(f"one C call per control period is unavailable ({exc})")
         self.step_count = 0
         self._dirty = False
         self._cache = None
@@ -201,6 +214,8 @@ class Twin:
             d.qpos[self._joint] = angle_rad
             d.qvel[self._joint] = velocity_rad_s
         self.step_count = 0
+        if self._period is not None:
+            self._period.handle.count = 0       # its own copy, for the time check in C
         self._events = []
         self._delay.clear()
         self.physics.p_cmd = [None] * self.n_muscles
@@ -335,8 +350,10 @@ class Twin:
         first-order source of time constant ``pamtwin.twin.kernels.PRESSURE_SOURCE_TAU_S``.
         With the lumped line model a tube delays the valve command by L/c, at
         physics-step resolution; the two-node model has its own dynamics.
-        MuJoCo's sensor stage is skipped while stepping (nothing reads it
-        between control periods); :meth:`sensors` evaluates it on demand.
+        On the Python kernel MuJoCo's sensor stage is skipped while stepping
+        (nothing reads it between control periods; the flag is set and put
+        back around the period); :meth:`sensors` evaluates it on demand.  On
+        the native kernel nothing of the model is written while stepping.
         """
         m, d, ph = self.model, self.data, self.physics
         n = self.n_muscles
@@ -350,9 +367,30 @@ class Twin:
         elif ph.p_cmd[0] is not None:
             ph.p_cmd = [None] * n
         if u_v is None:
-            u_v = self._last_u
+            u_v = self._last_u if self._last_u is not None else self._period.u[:n]
         elif len(u_v) != n:
             self._check_len(u_v, "u_v")
+        period = self._period
+        if period is not None:
+            # the native kernel's period in one C call: the saturation below into ctrl, the physics
+            # steps and the checks of _check (pamtwin.twin.native.Period)
+            if self._play_width:
+                umax = self._umax
+                self._last_u = [umax if x > umax else (0.0 if not x > 0.0 else float(x)) for x in u_v]
+                self._play = u_v = [elements.play(y, x, self._play_width) for y, x in zip(self._play, self._last_u)]
+            else:
+                self._last_u = None        # the saturated commands held are the handle's
+            period.u[0:n] = u_v
+            with callbacks.LOCK:       # no compile may unhook the callbacks mid-step (see callbacks.LOCK)
+                rc = period.run(period.ref)
+            self.step_count += 1
+            self._dirty = True
+            self._cache = None
+            if rc:
+                if rc < 0:
+                    raise RuntimeError("the native kernel has no physics registered for this twin's model")
+                self._check(d)
+            return
         umax = self._umax
         u = [umax if x > umax else (0.0 if not x > 0.0 else float(x)) for x in u_v]
         self._last_u = u
@@ -363,8 +401,10 @@ class Twin:
         ids = ph.ids
         ctrl = d.ctrl
         opt = self._opt
-        flags = opt.disableflags
-        opt.disableflags = flags | _DSBL_SENSOR
+        skip = self._skip_sensors
+        if skip:
+            flags = opt.disableflags
+            opt.disableflags = flags | _DSBL_SENSOR
         try:
             with callbacks.LOCK:   # no compile may unhook the callbacks mid-step (see callbacks.LOCK)
                 if self._any_delay:
@@ -381,7 +421,8 @@ class Twin:
                         ctrl[i] = u[k]
                     mujoco.mj_step(m, d, self.substeps)
         finally:
-            opt.disableflags = flags
+            if skip:
+                opt.disableflags = flags
         self.step_count += 1
         self._dirty = True
         self._cache = None
@@ -423,9 +464,14 @@ class Twin:
         q, w = d.qpos.item(0), d.qvel.item(0)
         if not (math.isfinite(q) and math.isfinite(w)):
             raise SimulationDiverged(self.time_s, f"joint state is not finite (angle {q}, velocity {w})")
-        ph = self.physics
-        limit = 20.0 * ph.ps
+        limit = self._limit
         act = d.act.tolist()
+        for adr in self._check_adrs:      # every content and valve-end pressure in range: nothing to say
+            if not (0.0 < act[adr] < limit):
+                break
+        else:
+            return
+        ph = self.physics
         for k, adr in enumerate(ph.actadr):
             if ph.two_node[k] and not (0.0 < act[adr + 1] < limit):
                 raise SimulationDiverged(self.time_s, f"pressure at the valve end of {ph.names[k]}'s tube "
@@ -546,6 +592,8 @@ class Twin:
         self._dirty = False
         self._cache = None
         self.step_count = st.step_count
+        if self._period is not None:
+            self._period.handle.count = st.step_count
         self._events = list(st.payload_events)
         self._delay = deque((t, list(u)) for t, u in st.delay)
         self.physics.p_cmd = list(st.p_cmd)

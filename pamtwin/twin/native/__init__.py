@@ -133,6 +133,10 @@ def _load(path: pathlib.Path) -> ctypes.CDLL:
     lib.pam_userdata_size.argtypes = [ctypes.c_int]
     lib.pam_set_fallbacks.argtypes = [ACT, ACT, GENERIC, SENSOR]
     lib.pam_set_fallbacks.restype = None
+    lib.pam_set_step.argtypes = [ctypes.c_void_p]
+    lib.pam_set_step.restype = None
+    lib.pam_period.argtypes = None      # called with a prepared byref() only (see Period): no conversion
+    lib.pam_period.restype = ctypes.c_int
     if lib.pam_params_size() != ctypes.sizeof(PamParams) or lib.pam_max_muscles() != MAXM:
         raise RuntimeError("the library's pam_params does not match pamtwin.twin.native.PamParams")
     return lib
@@ -162,12 +166,13 @@ def available() -> bool:
     return library() is not None
 
 
-def tell_unavailable() -> None:
-    """Say once per process, on one line of stderr, that the twin runs on the Python kernel."""
+def tell_unavailable(what: str | None = None) -> None:
+    """Say once per process, on one line of stderr, that the twin runs on the Python kernel (or ``what``)."""
     global _told
     if not _told:
         _told = True
-        print(f"pamtwin: the native PAM kernel is unavailable ({_why}); the twin runs on the Python kernel",
+        print(f"pamtwin: {what}" if what else
+              f"pamtwin: the native PAM kernel is unavailable ({_why}); the twin runs on the Python kernel",
               file=sys.stderr)
 
 
@@ -232,6 +237,48 @@ def detach(model_address: int) -> None:
     lib = library()
     if lib is not None:
         lib.pam_detach(model_address)
+
+
+class PeriodHandle(ctypes.Structure):
+    """The C ``pam_period_t``: what one control period of a twin needs (see :class:`Period`)."""
+    _fields_ = [("m", ctypes.c_void_p), ("d", ctypes.c_void_p), ("nsub", _I), ("limit", _D), ("u", _D * MAXM),
+                ("count", ctypes.c_longlong), ("control_dt", _D)]
+
+
+_STEP_SET = False
+
+
+def _mj_step_address() -> int | None:
+    """The address of ``mj_step`` in the MuJoCo library the bindings loaded (the same file, so the same copy)."""
+    folder = pathlib.Path(mujoco.__file__).parent
+    for path in sorted(folder.glob("libmujoco.so*")) + sorted(folder.glob("libmujoco*.dylib")):
+        try:
+            return ctypes.cast(ctypes.CDLL(str(path)).mj_step, ctypes.c_void_p).value
+        except (OSError, AttributeError):
+            continue
+    return None
+
+
+class Period:
+    """One control period of a native twin in one C call (``pam_period``): the commands saturated into
+    ``ctrl``, the physics steps and the twin's checks, for about a fifth of what the same in Python costs."""
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, substeps: int, limit: float,
+                 control_dt_s: float):
+        global _STEP_SET
+        lib = library()
+        if not _STEP_SET:
+            addr = _mj_step_address()
+            if addr is None:
+                raise RuntimeError("mj_step not found beside the MuJoCo bindings")
+            lib.pam_set_step(ctypes.c_void_p(addr))
+            _STEP_SET = True
+        self.handle = PeriodHandle(model._address, data._address, substeps, limit)
+        self.handle.control_dt = control_dt_s
+        self.u = self.handle.u
+        self.run = lib.pam_period
+        self.ref = ctypes.byref(self.handle)
+        self.model, self.data = model, data     # the handle holds their addresses: keep them alive
 
 
 def callbacks() -> dict:

@@ -460,3 +460,55 @@ void pam_sensor(const mjModel* m, mjData* d, int stage) {
     d->sensordata[P->sensor_adr[j]] = pam_pressure(P, d, P->sensor_k[j]);
   }
 }
+
+/* ---- one control period of a twin ------------------------------------------------
+   What Twin.step does around mj_step, for a twin whose commands reach MuJoCo at
+   once (no lumped-line delay): each muscle's valve command saturated to
+   [0, umax] as Twin.step does it (written back into u), into ctrl; nsub
+   mj_step; then the twin's state checks (time advanced, joint finite, every
+   content and valve-end pressure in (0, limit)).  Returns 0, or 1 where a check failed
+   (Twin._check then says which and raises), or -1 (model not attached or no
+   mj_step): nothing done. */
+typedef void (*pam_step_fn)(const mjModel*, mjData*);
+static pam_step_fn step_fn = NULL;
+
+void pam_set_step(pam_step_fn f) { step_fn = f; }
+
+typedef struct {
+  const mjModel* m;
+  mjData* d;
+  int nsub;
+  double limit;
+  double u[PAM_MAXM];
+  long long count;           /* the twin's step_count before the period (Twin keeps it in step) */
+  double control_dt;
+} pam_period_t;
+
+int pam_period(pam_period_t* h) {
+  const mjModel* m = h->m;
+  mjData* d = h->d;
+  const pam_params* P = lookup(m);
+  if (!P || !step_fn) return -1;
+  double umax = P->umax;
+  for (int k = 0; k < P->nm; k++) {
+    double x = h->u[k];
+    x = x > umax ? umax : (!(x > 0.0) ? 0.0 : x);
+    h->u[k] = x;
+    d->ctrl[P->ids[k]] = x;
+  }
+  for (int j = 0; j < h->nsub; j++) step_fn(m, d);
+  h->count += 1;
+  /* MuJoCo answers a bad acceleration by resetting mjData, which sets time to 0 */
+  if (d->time < 0.5 * (double)h->count * h->control_dt) return 1;
+  if (!isfinite(d->qpos[0]) || !isfinite(d->qvel[0])) return 1;
+  double limit = h->limit;
+  for (int k = 0; k < P->nm; k++) {
+    double th = d->act[P->actadr[k]];
+    if (!(0.0 < th && th < limit)) return 1;
+    if (P->two_node[k]) {
+      double pa = d->act[P->actadr[k] + 1];
+      if (!(0.0 < pa && pa < limit)) return 1;
+    }
+  }
+  return 0;
+}
