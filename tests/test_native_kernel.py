@@ -301,8 +301,8 @@ def _run_data(m, d, cmds, n, out, key, udadr):
     for k in range(n):
         for j, c in enumerate(cmds):          # a prescribed pressure per simulation, in its own userdata
             d.userdata[udadr + j] = 1.0
-            d.userdata[udadr + len(cmds) + j] = c + 5e4 * math.sin(k / 20)
-        mujoco.mj_step(m, d, 2)
+            d.userdata[udadr + len(cmds) + j] = c + 5e4 * math.sin(k / 2)
+        mujoco.mj_step(m, d, 40)              # long calls: mj_step releases the GIL, so the threads overlap
         rows.append(np.concatenate([d.qpos, d.qvel, d.act, d.actuator_force]))
     out[key] = np.array(rows)
 
@@ -324,10 +324,10 @@ def test_two_mjdata_of_one_model_on_two_threads_give_the_sequential_results(prof
         return d
     seq: dict = {}
     for key in inits:
-        _run_data(m, fresh(key), inits[key][1], 1500, seq, key, udadr)
+        _run_data(m, fresh(key), inits[key][1], 150, seq, key, udadr)
     par: dict = {}
     datas = {key: fresh(key) for key in inits}
-    threads = [threading.Thread(target=_run_data, args=(m, datas[key], inits[key][1], 1500, par, key, udadr))
+    threads = [threading.Thread(target=_run_data, args=(m, datas[key], inits[key][1], 150, par, key, udadr))
                for key in inits]
     for t in threads:
         t.start()
@@ -398,3 +398,28 @@ def test_held_commands_snapshots_and_checks_agree(profile):
         with pytest.raises(SimulationDiverged, match="pressure of muscle_1"):
             tw.step([5.0, 5.0])
     assert out["python"] == out["native"]
+
+
+def test_the_period_steps_with_the_library_the_hooks_are_installed_in():
+    """pam_period calls the mj_step of the libmujoco the bindings loaded (not a second copy of it,
+    whose hooks would be empty): the hook installed through the bindings is that library's."""
+    import ctypes
+    import pathlib
+    tw = Twin(PROFILES["ideal"], overrides={"sim.kernel": "native"})
+    assert tw._period is not None
+    lib = next(iter(sorted(pathlib.Path(mujoco.__file__).parent.glob("libmujoco.so*"))
+                    + sorted(pathlib.Path(mujoco.__file__).parent.glob("libmujoco*.dylib"))))
+    hook = ctypes.c_void_p.in_dll(ctypes.CDLL(str(lib)), "mjcb_control").value
+    assert hook == ctypes.cast(native.library().pam_control, ctypes.c_void_p).value
+    tw.close()
+
+
+def test_what_the_c_parameters_cannot_hold_is_refused_in_one_line():
+    from pamtwin.errors import ParameterError
+    volts = np.linspace(0.0, 10.0, native.MAXCURVE + 1).tolist()
+    curve = [(v - 5.0) / 5.0 for v in volts]
+    over = {"valve.opening_curve_v": volts, "valve.opening_curve": curve}
+    assert Twin(BENCH, overrides=over).kernel == "python"          # the Python kernel takes it
+    with pytest.raises(ParameterError, match=r"^sim.kernel = native: valve.opening_curve: 65 points") as err:
+        Twin(BENCH, overrides={**over, "sim.kernel": "native"})
+    assert len(str(err.value).splitlines()) == 1

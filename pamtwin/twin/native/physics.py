@@ -14,6 +14,7 @@ from typing import Sequence
 
 import mujoco
 
+from pamtwin.errors import ParameterError
 from pamtwin.params import TestbedParams
 from pamtwin.twin import native
 from pamtwin.twin.kernels import physics_class
@@ -68,5 +69,8 @@ def make_native_physics(model: mujoco.MjModel, data: mujoco.MjData, params: Test
     if cls is None:
         cls = _CLASSES[base] = type("Native" + base.__name__, (NativeMixin, base), {})
     ph = cls(model, data, params, actuator_names)
-    ph.bind_native(model, udadr)
+    try:
+        ph.bind_native(model, udadr)
+    except ValueError as exc:        # a size the C parameters do not hold
+        raise ParameterError(f"sim.kernel = native: {exc}") from None
     return ph
