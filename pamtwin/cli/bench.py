@@ -130,14 +130,11 @@ def measure_kernels(seconds: float) -> dict:
         m, d = tw.model, tw.data
         tw.reset(pressures_pa=[3e5, 3e5])
         d.ctrl[:] = 5.2
-        callbacks.unregister(m)          # the same model, no physics hooks
-        try:
+        with callbacks.hooks_removed():  # the same model, no hooks at all (the other twin's neither)
             t0 = time.perf_counter()
             for _ in range(n_phys):
                 mujoco.mj_step(m, d)
             return (time.perf_counter() - t0) / n_phys
-        finally:
-            callbacks.register(m, tw.physics)
     rows = [[f(tw) for tw in twins.values() for f in (loop_twin, loop_bare)] for _ in range(5)]
     py_step, py_bare, nat_step, nat_bare = (min(x) for x in zip(*rows))
     for tw in twins.values():
@@ -224,21 +221,21 @@ def measure_profiles(seconds: float = 10.0) -> dict:
         m, d = tw.model, tw.data
         n_ctrl = int(round(seconds / tw.control_dt_s))
 
-        def loop_bare():
+        def loop_bare(m, d):
             mujoco.mj_resetData(m, d)
             d.ctrl[:] = 5.0
-            t0 = time.perf_counter()
-            mujoco.mj_step(m, d, n_ctrl * tw.substeps)
-            return (time.perf_counter() - t0) / seconds
-        callbacks.unregister(m)
-        bare_s = _best(loop_bare)
+            # no hooks at all: with another twin still registered its dispatchers would stay installed
+            # and be called (to return 0) for this model too
+            with callbacks.hooks_removed():
+                t0 = time.perf_counter()
+                mujoco.mj_step(m, d, n_ctrl * tw.substeps)
+                return (time.perf_counter() - t0) / seconds
+        bare_s = min(loop_bare(m, d) for _ in range(3))
         tw.close()
         native_keys = {}
         if native:
-            ntw = ntwins[name]
-            m, d = ntw.model, ntw.data       # loop_bare's model: bare mj_step of the native twin's own model
-            callbacks.unregister(m)
-            nbare_s = _best(loop_bare)
+            ntw = ntwins[name]           # bare mj_step of the native twin's own model
+            nbare_s = min(loop_bare(ntw.model, ntw.data) for _ in range(3))
             ntw.close()
             native_keys = {"native_bare_s_per_sim_s": nbare_s, "native_twin_s_per_sim_s": twin_s["native-" + name],
                            "ratio_native_twin_to_bare": twin_s["native-" + name] / nbare_s}
