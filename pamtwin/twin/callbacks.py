@@ -208,6 +208,8 @@ def unregister(model: mujoco.MjModel) -> None:
     with LOCK:
         ph = _REGISTRY.pop(id(model), None)
         if ph is None:
+            if not _REGISTRY and _installed:
+                _remove()
             return
         was_native = bool(_NATIVE)
         if id(model) in _NATIVE:

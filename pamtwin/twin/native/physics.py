@@ -21,17 +21,22 @@ from pamtwin.twin.kernels import physics_class
 
 
 class _Commands(list):
-    """The prescribed pressures (``None``: the valve), mirrored into the MjData's userdata."""
+    """The prescribed pressures (``None``: the valve), mirrored into the MjData's userdata:
+    ``ud[udadr + k]`` is 1 where muscle ``k``'s pressure is prescribed, ``ud[udadr + n + k]`` its value."""
 
-    def __init__(self, values, owner):
+    def __init__(self, values, ud, udadr):
         super().__init__(values)
-        self._owner = owner
+        self._ud, self._udadr = ud, udadr
         for k, v in enumerate(self):
-            owner._write_cmd(k, v)
+            self._write(k, v)
 
     def __setitem__(self, k, v):
         super().__setitem__(k, v)
-        self._owner._write_cmd(k, v)
+        self._write(k, v)
+
+    def _write(self, k, v):
+        self._ud[self._udadr + k] = 0.0 if v is None else 1.0
+        self._ud[self._udadr + len(self) + k] = 0.0 if v is None else float(v)
 
 
 class NativeMixin:
@@ -44,12 +49,8 @@ class NativeMixin:
 
     @p_cmd.setter
     def p_cmd(self, values):
-        self._p_cmd = _Commands(values, self) if getattr(self, "_ud", None) is not None else list(values)
-
-    def _write_cmd(self, k, v):
-        n = len(self.ids)
-        self._ud[self.udadr + k] = 0.0 if v is None else 1.0
-        self._ud[self.udadr + n + k] = 0.0 if v is None else float(v)
+        ud = getattr(self, "_ud", None)
+        self._p_cmd = _Commands(values, ud, self.udadr) if ud is not None else list(values)
 
     def bind_native(self, model: mujoco.MjModel, udadr: int) -> None:
         self.udadr = udadr
