@@ -149,7 +149,7 @@ class Sim:
     physics_dt_s: float = field("s", lo=1e-6, hi=1e-2)
     control_dt_s: float = field("s", lo=1e-5, hi=0.1)
     integrator: str = field(choices=("euler", "rk4", "implicitfast"))
-    kernel: str = field(choices=("python", "native"), default="python",
+    kernel: str = field(choices=("python", "native"), default="native",
                         doc="the PAM physics inside MuJoCo's callbacks: python (the reference) or native "
                             "(the same laws in C, built at first use; python where it cannot be built)")
 

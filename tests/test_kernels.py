@@ -18,7 +18,9 @@ from pamtwin.physics import gas, line, mechanics, muscle, valve
 from pamtwin.run.closed_loop import nominal_plant
 from pamtwin.twin.kernels import PRESSURE_SOURCE_TAU_S, ForeignDataError
 
-P = load_params(PROFILES["ideal"])   # the laws of the ideal twin (the bench's: test_bench_physics.py)
+# the laws of the ideal twin (the bench's: test_bench_physics.py), in the Python kernel, the reference
+# (the native kernel is pinned to it by test_native_kernel.py)
+P = load_params(PROFILES["ideal"], {"sim.kernel": "python"})
 N = 300
 REL = 1e-12
 TINY = 1e-300      # only so that exact zeros of either sign compare equal

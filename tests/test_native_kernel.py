@@ -64,7 +64,7 @@ CONFIGS = {
 
 def _pair(name):
     params, over = CONFIGS[name]
-    py = Twin(params, overrides=over or None)
+    py = Twin(params, overrides={**over, "sim.kernel": "python"})
     nat = Twin(params, overrides={**over, "sim.kernel": "native"})
     assert (py.kernel, nat.kernel) == ("python", "native")
     return py, nat
@@ -419,7 +419,7 @@ def test_what_the_c_parameters_cannot_hold_is_refused_in_one_line():
     volts = np.linspace(0.0, 10.0, native.MAXCURVE + 1).tolist()
     curve = [(v - 5.0) / 5.0 for v in volts]
     over = {"valve.opening_curve_v": volts, "valve.opening_curve": curve}
-    assert Twin(BENCH, overrides=over).kernel == "python"          # the Python kernel takes it
+    assert Twin(BENCH, overrides={**over, "sim.kernel": "python"}).kernel == "python"   # the Python kernel takes it
     with pytest.raises(ParameterError, match=r"^sim.kernel = native: valve.opening_curve: 65 points") as err:
         Twin(BENCH, overrides={**over, "sim.kernel": "native"})
     assert len(str(err.value).splitlines()) == 1

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pamtwin import ParameterError, Twin, load_params
-from pamtwin.params import PROFILES
+from pamtwin.params import PROFILES, with_overrides
 
 #: The ideal twin's mechanics (the bench's components: tests/test_bench_physics.py).
 P = load_params(PROFILES["ideal"])
@@ -186,8 +186,10 @@ def test_control_hook_fallback_gives_the_same_trajectory():
     the muscles evaluated in mjcb_control: identical steps."""
     from pamtwin.twin import callbacks
 
+    p = with_overrides(P, {"sim.kernel": "python"})     # the Python kernel's two ways into MuJoCo
+
     def traj():
-        tw = Twin(P)
+        tw = Twin(p)
         tw.reset(angle_rad=0.1, pressures_pa=[3e5, 4e5])
         out = []
         for k in range(300):
@@ -197,7 +199,7 @@ def test_control_hook_fallback_gives_the_same_trajectory():
         return out
 
     fast = traj()
-    assert Twin(P).model.actuator_biastype.tolist() == [int(mujoco.mjtBias.mjBIAS_AFFINE)] * 2   # no bias callback
+    assert Twin(p).model.actuator_biastype.tolist() == [int(mujoco.mjtBias.mjBIAS_AFFINE)] * 2   # no bias callback
     saved = callbacks._ORDER
     try:
         callbacks._ORDER = False
@@ -207,7 +209,7 @@ def test_control_hook_fallback_gives_the_same_trajectory():
         original = callbacks.dyn_runs_before_bias
         callbacks.dyn_runs_before_bias = lambda: False
         slow = traj()
-        assert Twin(P).model.actuator_biastype.tolist() == [int(mujoco.mjtBias.mjBIAS_USER)] * 2
+        assert Twin(p).model.actuator_biastype.tolist() == [int(mujoco.mjtBias.mjBIAS_USER)] * 2
     finally:
         callbacks.dyn_runs_before_bias = original
         PamPhysics.eval_in_dyn = True

@@ -114,7 +114,7 @@ sim:
   physics_dt_s: {value: 0.0005, unit: s, source: "2 physics steps per control period, chosen by measurement: Euler at 0.5 ms errs 0.014 deg against RK4 at 0.1 ms on open-loop-steps with every component on (docs/experiments.md, integrator table)"}
   control_dt_s: {value: 0.001, unit: s, source: "1 kHz loop (paper, xPC Target)"}
   integrator: euler
-  kernel: python   # or native: the same PAM physics in C (pamtwin.twin.native), built at first use
+  kernel: native   # the PAM physics in C (pamtwin.twin.native, built at first use; the Python kernel where no C compiler is found); python: the reference, pinned to it bit for bit
 
 muscles:
   muscle_1:

@@ -81,7 +81,7 @@ sim:
   physics_dt_s: {value: 0.0005, unit: s, source: "2 physics steps per control period"}
   control_dt_s: {value: 0.001, unit: s, source: "1 kHz loop (paper, xPC Target)"}
   integrator: euler
-  kernel: python   # or native: the same PAM physics in C (pamtwin.twin.native), built at first use
+  kernel: native   # the PAM physics in C (pamtwin.twin.native, built at first use; the Python kernel where no C compiler is found); python: the reference, pinned to it bit for bit
 
 muscles:
   muscle_1: {}
