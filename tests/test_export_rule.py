@@ -70,7 +70,8 @@ def test_an_export_that_fails_midway_leaves_the_old_file_whole(log, tmp_path, mo
             f.write("t_s,angle_rad\n0,")      # half a file, then the disk is full
         raise OSError(28, "No space left on device")
     monkeypatch.setattr(np, "savetxt", broken)
-    with pytest.raises(OSError):
+    from pamtwin.outputs import OutputError
+    with pytest.raises(OutputError, match="No space left on device; the partial file was removed"):
         export_csv(log, target)
     assert target.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.csv", "run.mcap"]
