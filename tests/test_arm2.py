@@ -135,3 +135,16 @@ def test_run_live_streams_the_arm2_and_the_delta(tmp_path):
         assert "live: ws://127.0.0.1:" in r.stdout
         assert out.is_file()
     assert math.isfinite(0.0)
+
+
+def test_metrics_of_an_arm2_log_are_the_runs_own_per_joint_errors(arm2_logs):
+    """pamtwin metrics reads each joint's error from the log's v2 topics; the run measured it from the twin."""
+    (path, summary), _ = arm2_logs
+    r = subprocess.run([sys.executable, "-m", "pamtwin", "metrics", str(path), "--json"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    m = json.loads(r.stdout)
+    for j, e in summary["joints"].items():
+        assert m["joints"][j]["max_abs_error_deg"] == pytest.approx(e["max_abs_error_deg"], rel=1e-12)
+        assert m["joints"][j]["rms_error_deg"] == pytest.approx(e["rms_error_deg"], rel=1e-9)
+    assert set(m["muscles"]) == set(SPEC.muscles)
+    assert all(0 < x["peak_pressure_bar_gauge"] < 6.5 for x in m["muscles"].values())

@@ -226,3 +226,43 @@ def format_metrics(m: dict) -> str:
         rows.append(("steps", f"{len(m['steps'])}"))
     w = max(len(a) for a, _ in rows)
     return "\n".join(f"{a:<{w}}  {b}" for a, b in rows)
+
+
+def joint_metrics(log: RunLog, t_start_s: float = 0.0, atmospheric_pa: float | None = None) -> dict | None:
+    """Per joint and per muscle figures of a log of the contract's version 2 (None where it has none):
+    ``joints.<j>``: ``max_abs_error_deg``, ``rms_error_deg``, ``final_error_deg`` (reference - angle, from
+    ``t_start_s`` on); ``muscles.<m>``: ``peak_pressure_bar_gauge``, ``valve_saturated_pct`` (within 0.01 V of
+    0 or 10 V)."""
+    from pamtwin.log.robot import read_robot
+    rl = read_robot(log)
+    if rl is None:
+        return None
+    if atmospheric_pa is None:
+        atmospheric_pa = float((log.json_meta("params") or {}).get("gas", {}).get("atmospheric_pa", 101325.0))
+    out: dict = {"joints": {}, "muscles": {}}
+    for name, a in rl.joints.items():
+        keep = a["t_s"] >= t_start_s - 1e-12
+        e = np.degrees(a["q_ref_rad"][keep] - a["q_rad"][keep])
+        e = e[np.isfinite(e)]
+        out["joints"][name] = {"max_abs_error_deg": float(np.max(np.abs(e))) if len(e) else math.nan,
+                               "rms_error_deg": float(np.sqrt(np.mean(e * e))) if len(e) else math.nan,
+                               "final_error_deg": float(e[-1]) if len(e) else math.nan}
+    for name, a in rl.muscles.items():
+        keep = a["t_s"] >= t_start_s - 1e-12
+        p, u = a["p_pa"][keep], a["u_v"][keep]
+        u = u[np.isfinite(u)]
+        out["muscles"][name] = {
+            "peak_pressure_bar_gauge": float((np.nanmax(p) - atmospheric_pa) / 1e5) if len(p) else math.nan,
+            "valve_saturated_pct": float(100.0 * np.mean((u <= 0.01) | (u >= 9.99))) if len(u) else math.nan}
+    return out
+
+
+def format_joint_metrics(m: dict) -> str:
+    lines = []
+    for name, j in m["joints"].items():
+        lines.append(f"joint {name:14s} error max {j['max_abs_error_deg']:.3f} deg, rms {j['rms_error_deg']:.3f} deg, "
+                     f"final {j['final_error_deg']:.3f} deg")
+    for name, mm in m["muscles"].items():
+        lines.append(f"muscle {name:13s} peak {mm['peak_pressure_bar_gauge']:.2f} bar gauge, valve saturated "
+                     f"{mm['valve_saturated_pct']:.1f} % of samples")
+    return "\n".join(lines)

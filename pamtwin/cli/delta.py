@@ -78,8 +78,14 @@ def cmd_render_delta(args) -> int:
     return 0
 
 
-def cmd_metrics_delta(log, args) -> int:
+def cmd_metrics_delta(log, args, per_joint=None) -> int:
+    """The Delta's task metrics, and beside them each joint's and muscle's (``joints``, ``muscles``) where the
+    log has the contract's version 2."""
+    from pamtwin.analysis.metrics import format_joint_metrics
     from pamtwin.delta.metrics import delta_log_metrics, format_delta_metrics
     m = delta_log_metrics(log)
-    print(json.dumps(jsonable(m.as_dict()), indent=2) if args.json else format_delta_metrics(m))
+    if args.json:
+        print(json.dumps(jsonable({**m.as_dict(), **(per_joint or {})}), indent=2))
+    else:
+        print(format_delta_metrics(m) + ("\n" + format_joint_metrics(per_joint) if per_joint else ""))
     return 0

@@ -17,9 +17,14 @@ def _cmd_metrics(args) -> int:
         raise MetricsError(f"--start = {args.start}: must be a finite time in seconds")
     log = read_log_noted(args.log)
     from pamtwin.delta.log import PLATE_TOPIC
+    from pamtwin.analysis.metrics import format_joint_metrics, joint_metrics
+    per_joint = joint_metrics(log, args.start)
     if PLATE_TOPIC in log.extra:      # a Delta run log: the plate's metrics (its /pam/sample is axis 1's)
         from pamtwin.cli.delta import cmd_metrics_delta
-        return cmd_metrics_delta(log, args)
+        return cmd_metrics_delta(log, args, per_joint)
+    if per_joint is not None and len(per_joint["joints"]) > 1:   # a robot of many joints: each joint by name
+        print(json.dumps(jsonable(per_joint), indent=2) if args.json else format_joint_metrics(per_joint))
+        return 0
     m = log_metrics(log, MetricSettings(settle_band=args.band, t_start_s=args.start))
     print(json.dumps(jsonable(m), indent=2) if args.json else format_metrics(m))
     return 0
