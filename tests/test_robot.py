@@ -70,3 +70,13 @@ def test_a_missing_name_in_the_model_is_an_error():
     m = mujoco.MjModel.from_xml_path(str(load_robot("testbed").scene_path))
     with pytest.raises(ParameterError, match="robot delta: joint 'axis_1' is not in its model"):
         spec.indices(m)
+
+
+def test_the_general_stages_read_the_description_not_a_testbed_flag():
+    """Which 3D view a log gets is the description's (``view``); no stage outside the twin asks is_testbed."""
+    import pamtwin
+    root = pathlib.Path(pamtwin.__file__).parent
+    users = sorted(str(p.relative_to(root)) for p in root.rglob("*.py")
+                   if "is_testbed" in p.read_text() and p.parent.name != "twin")
+    assert users == []
+    assert load_robot("testbed").view == "hinge" and load_robot("delta").view == "bodies"

@@ -15,3 +15,4 @@ pairs:
   hinge: {a: muscle_1, b: muscle_2, pulley_radius: arm.pulley_radius_m, length_at_zero: arm.length_at_zero_m}
 payload_body: payload
 frames: [arm]
+view: hinge          # the one-hinge view: the arm and a ghost at its reference (pamtwin.log.scene.TestbedScene)

@@ -33,7 +33,7 @@ def play(path, options: LiveOptions, on_ready=None, wait_for_client_s: float = 0
     waiting for a viewer) propagates as ``KeyboardInterrupt``, the server stopped.
     """
     from pamtwin.log import read_log
-    from pamtwin.log.scene import TestbedScene
+    from pamtwin.log.scene import scene_for
     from pamtwin.log.writer import RunStream
     from pamtwin.params import load_params, params_from_dict
     from pamtwin.run.loop import catch_signals
@@ -45,7 +45,7 @@ def play(path, options: LiveOptions, on_ready=None, wait_for_client_s: float = 0
     twin = Twin(p)
     try:
         atm = p.gas.atmospheric_pa
-        scene = TestbedScene(twin.model, atm, p.valve.supply_pa - atm) if twin.is_testbed else None
+        scene = scene_for(twin, atm, p.valve.supply_pa - atm)
     finally:
         twin.close()
     scenario = log.json_meta("scenario") or {}

@@ -101,7 +101,7 @@ def delta_log_sinks(out, sc: DeltaScenario, setup, twin: DeltaTwin, driver, live
     and per-muscle topics."""
     spec = load_robot("delta")
     atm = setup.params.gas.atmospheric_pa
-    scene = RobotScene(twin.model, spec, lambda: twin.data.qpos, atm, setup.params.valve.supply_pa - atm)
+    scene = RobotScene(twin.model, spec, lambda: twin.data.qpos, atm, setup.params.valve.supply_pa - atm)   # its view
     log = LogSink(out, dict(resolved(sc), robot="delta"), {**setup.params.to_dict(), "delta": _plain(setup.delta)},
                   scene=scene, live=live, robot=spec)
     return [log, DeltaTopics(log.writer, twin, driver),

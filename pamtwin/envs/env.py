@@ -76,7 +76,7 @@ from pamtwin.envs.randomization import Randomization
 from pamtwin.envs.reward import Reward
 from pamtwin.errors import ActionError, ScenarioError, SimulationDiverged, short_repr
 from pamtwin.extras import require
-from pamtwin.log.scene import TestbedScene
+from pamtwin.log.scene import scene_for
 from pamtwin.outputs import check_log_output
 from pamtwin.run.drivers import ClosedLoopDriver
 from pamtwin.run.loop import LogSink, StopLoop, loop_steps, prepare, steps_of
@@ -268,7 +268,7 @@ class PamArmEnv(gymnasium.Env):
         if self._log is not None:
             log = self._log_path(self.episode)
             atm = p.gas.atmospheric_pa
-            scene = TestbedScene(self._twin.model, atm, p.valve.supply_pa - atm) if self._twin.is_testbed else None
+            scene = scene_for(self._twin, atm, p.valve.supply_pa - atm)
             sinks.append(EpisodeLog(log, resolved(sc), p.to_dict(), scene))
         self._n = steps_of(sc.duration_s, p.sim.control_dt_s)
         self._dt = p.sim.control_dt_s

@@ -395,3 +395,14 @@ class RobotScene:
             dyn.append(_entity(frame, f"{self._prefix}.payload", **({kind: [prim]} if shown else {}), t_ns=t_ns))
         return (b'{"deletions":[],"entities":[' + self._static_json + b"," + b",".join(orjson.dumps(e) for e in dyn)
                 + b"]}")
+
+
+def scene_for(twin, atmospheric_pa: float, full_scale_pa: float):
+    """The 3D view of a twin's logs, as its robot's description says (``view``); None for a model of the user's."""
+    spec = getattr(twin, "robot", None) or getattr(twin, "spec", None)
+    if spec is None:
+        return None
+    if spec.view == "hinge":
+        return TestbedScene(twin.model, atmospheric_pa, full_scale_pa)
+    return RobotScene(twin.model, spec, lambda: twin.data.qpos, atmospheric_pa, full_scale_pa)
+

@@ -15,6 +15,8 @@ what the stages need to know of it by name:
   parameter file, their one definition);
 * ``payload``: the body that carries the payload, and the frames a viewer
   draws (``frames``: bodies named in ``/tf``);
+* ``view``: the log's 3D view (``bodies``: a frame per moving body;
+  ``hinge``: one hinge and a ghost at its reference, the testbed's);
 * ``code``: the module that holds what cannot be
   data (a robot's kinematics, trajectories and task metrics), or none.
 
@@ -75,6 +77,8 @@ class RobotSpec:
     description: str = field(default="")
     payload_body: str | None = field(default=None, doc="the body whose mass is the payload")
     frames: tuple[str, ...] = field(default=(), doc="bodies drawn in /tf beside the joints' bodies")
+    view: str = field(choices=("bodies", "hinge"), default="bodies",
+                      doc="the 3D view of its logs: a frame per moving body, or one hinge with its reference ghost")
     code: str | None = field(default=None, doc="the module that holds the robot's own code (kinematics, tasks)")
     folder: pathlib.Path = field(default=pathlib.Path("."), internal=True)
 

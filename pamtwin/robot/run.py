@@ -16,7 +16,7 @@ import numpy as np
 
 from pamtwin.errors import ScenarioError
 from pamtwin.log.robot import RobotTopics
-from pamtwin.log.scene import RobotScene
+from pamtwin.log.scene import scene_for
 from pamtwin.outputs import check_log_output
 from pamtwin.progress import Progress
 from pamtwin.robot import load_robot
@@ -154,7 +154,7 @@ def run_joint_scenario(sc: JointScenario, out, params=None, progress: bool | Non
         errors = JointErrors(twin, driver, spec.joints)
         sinks: list = []
         if out is not None:
-            scene = RobotScene(twin.model, spec, lambda: twin.data.qpos, atm, p.valve.supply_pa - atm)
+            scene = scene_for(twin, atm, p.valve.supply_pa - atm)
             log = LogSink(out, resolved(sc), p.to_dict(), scene=scene, live=live, robot=spec)
             refs = lambda smp: (None, None) if driver.last is None else driver.last   # noqa: E731
             sinks += [log, RobotTopics(log.writer.stream, spec, twin.core, refs)]

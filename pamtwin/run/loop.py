@@ -40,7 +40,7 @@ from pamtwin.log import RunLogWriter
 from pamtwin.log.writer import RunStream, scenario_label
 from pamtwin.log.live import LiveOptions, LiveServer
 from pamtwin.log.robot import RobotTopics
-from pamtwin.log.scene import TestbedScene
+from pamtwin.log.scene import TestbedScene, scene_for
 from pamtwin.outputs import check_log_output
 from pamtwin.params import TestbedParams, load_params, with_overrides
 from pamtwin.progress import Progress
@@ -421,8 +421,8 @@ def run_scenario(sc: Scenario, out: str | pathlib.Path | None, params: TestbedPa
         if out is not None:
             atm = p.gas.atmospheric_pa
             robot = twin.robot
-            log = LogSink(out, resolved(sc), p.to_dict(), TestbedScene(twin.model, atm, p.valve.supply_pa - atm)
-                          if twin.is_testbed else None, live, robot=robot)
+            log = LogSink(out, resolved(sc), p.to_dict(), scene_for(twin, atm, p.valve.supply_pa - atm), live,
+                          robot=robot)
             sinks.append(log)
             if robot is not None:
                 sinks.append(RobotTopics(log.writer.stream, robot, twin))
