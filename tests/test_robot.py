@@ -80,3 +80,29 @@ def test_the_general_stages_read_the_description_not_a_testbed_flag():
                    if "is_testbed" in p.read_text() and p.parent.name != "twin")
     assert users == []
     assert load_robot("testbed").view == "hinge" and load_robot("delta").view == "bodies"
+
+
+def test_the_twins_lifecycle_is_written_once():
+    """Every stage builds its twin in pamtwin.run.session (session() for a scenario, open_twin for a stage that
+    resets it itself); only the twin classes themselves, the benchmark and the Delta's log renderer (which
+    poses a Delta by its closed chains) construct one elsewhere.  Log renders and ``play`` pose a model
+    without physics (PosedModel)."""
+    import ast
+    import pamtwin
+    root = pathlib.Path(pamtwin.__file__).parent
+    allowed = {"run/session.py", "delta/twin.py", "robot/twin.py", "cli/bench.py", "delta/bench.py",
+               "delta/render.py"}
+    builders = {"Twin", "DeltaTwin", "RobotTwin"}
+    found = {}
+    for p in root.rglob("*.py"):
+        rel = p.relative_to(root).as_posix()
+        if rel.startswith("twin/"):
+            continue
+        for node in ast.walk(ast.parse(p.read_text())):
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in builders:
+                found.setdefault(rel, 0)
+                found[rel] += 1
+    assert set(found) <= allowed, {k: v for k, v in found.items() if k not in allowed}
+    assert found.get("run/session.py") == 4        # the testbed's, the Delta's, a joint robot's, open_twin's
+    delta_render = pathlib.Path(root / "delta" / "render.py").read_text()
+    assert delta_render.count("DeltaTwin(") == 1   # the log renderer's pose; its scenario render is a session

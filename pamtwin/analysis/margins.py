@@ -223,12 +223,12 @@ def _loop_runner(sc, p, point: str, k_at: int):
     """``run(excitation)`` for :func:`identify`: the scenario on a fresh twin with the break at ``point``."""
     from controllers.cascade import LoopBreak
     from pamtwin.run.loop import ArrayCollector, prepare, run_loop
-    from pamtwin.twin.core import Twin
+    from pamtwin.run.session import open_twin
 
     def run(exc: np.ndarray) -> dict:
         n = len(exc)
         sc_n = dataclasses.replace(sc, duration_s=(n + 1) * p.sim.control_dt_s)
-        twin = Twin(p)
+        twin = open_twin(p)
         try:
             driver = prepare(sc_n, twin, p)     # a cascade: measure_margins checked the scenario's controller
             ctrl = driver.ctrl
@@ -258,7 +258,7 @@ def measure_margins(sc, params=None, at_s: float = 0.0, settle_s: float = 1.0, p
     from controllers.cascade import CascadeController
     from pamtwin.run.drivers import ClosedLoopDriver
     from pamtwin.run.loop import prepare, scenario_params
-    from pamtwin.twin.core import Twin
+    from pamtwin.run.session import open_twin
     if sc.kind != "closed-loop":
         raise ScenarioError(f"kind = {sc.kind!r}: margins measures a closed loop (kind: closed-loop)")
     if not (math.isfinite(at_s) and 0.0 <= at_s <= sc.duration_s):
@@ -269,7 +269,7 @@ def measure_margins(sc, params=None, at_s: float = 0.0, settle_s: float = 1.0, p
     dt = p.sim.control_dt_s
     k_at = int(round(at_s / dt))
     lead = k_at + int(round(settle_s / dt))
-    twin = Twin(p)
+    twin = open_twin(p)
     try:
         driver = prepare(sc, twin, p)
         if not isinstance(driver, ClosedLoopDriver):

@@ -43,7 +43,7 @@ from pamtwin.analysis.modes import COMPLETE_FIELDS, MODES, NEEDS, WORDS
 from pamtwin.errors import LogError, PamtwinError, SimulationDiverged
 from pamtwin.log import RunLog, finite_signal, read_log, resample_signals, write_log
 from pamtwin.run.drivers import ClosedLoopDriver, Driver, ExternalTorque, RecordedInputs
-from pamtwin.run.loop import ArrayCollector, run_loop
+from pamtwin.run.loop import ArrayCollector
 from pamtwin.run.scenario import scenario_from_dict
 from pamtwin.twin.core import Twin
 
@@ -183,11 +183,11 @@ def simulate(inp: ReplayInputs, params, progress=None, rows: ArrayCollector | No
     ``progress``: a :class:`pamtwin.progress.Progress` over simulated seconds, or None.  ``rows``: the
     collector of the samples (:func:`collector`), so that a caller holds those made before a divergence.
     """
-    tw = Twin(params)
-    try:
-        return _simulate(inp, tw, params, progress, rows)
-    finally:
-        tw.close()
+    from pamtwin.run.session import twin_session
+    rows = rows if rows is not None else collector(inp)
+    with twin_session(params, lambda tw: (prepare_replay(inp, tw, params), inp.n_steps)) as s:
+        s.run([rows], progress)
+    return collected(rows, inp)
 
 
 def collector(inp: ReplayInputs) -> ArrayCollector:
@@ -202,8 +202,8 @@ def collected(rows: ArrayCollector, inp: ReplayInputs) -> dict[str, np.ndarray]:
     return res
 
 
-def _simulate(inp: ReplayInputs, tw: Twin, params, progress=None,
-              rows: ArrayCollector | None = None) -> dict[str, np.ndarray]:
+def prepare_replay(inp: ReplayInputs, tw: Twin, params) -> Driver:
+    """Put ``tw`` in the recording's initial state; return the replay's driver."""
     if abs(tw.control_dt_s - inp.dt) > 1e-12:
         raise ReplayError(f"sim.control_dt_s = {tw.control_dt_s}: the replay inputs were prepared for {inp.dt} s")
     atm = params.gas.atmospheric_pa
@@ -211,10 +211,7 @@ def _simulate(inp: ReplayInputs, tw: Twin, params, progress=None,
         [float(inp.p[0, 0]), float(inp.p[0, 1])] if inp.p is not None else [atm, atm])
     tw.reset(angle_rad=inp.angle0, velocity_rad_s=inp.velocity0, pressures_pa=p0,
              payload_kg=inp.payload_kg if inp.payload_kg is not None else None)
-    driver = replay_driver(inp, tw, params)
-    rows = rows if rows is not None else collector(inp)
-    run_loop(tw, driver, inp.n_steps, [rows], progress)
-    return collected(rows, inp)
+    return replay_driver(inp, tw, params)
 
 
 def replay_driver(inp: ReplayInputs, tw: Twin, params) -> Driver:

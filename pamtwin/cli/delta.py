@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 
-from pamtwin.errors import ScenarioError
 from pamtwin.outputs import jsonable
 
 

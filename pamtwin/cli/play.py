@@ -37,12 +37,12 @@ def play(path, options: LiveOptions, on_ready=None, wait_for_client_s: float = 0
     from pamtwin.log.writer import RunStream
     from pamtwin.params import load_params, params_from_dict
     from pamtwin.run.loop import catch_signals
-    from pamtwin.twin.core import Twin
+    from pamtwin.twin.model import PosedModel
 
     log = read_log(path)
     raw = log.json_meta("params")
     p = params_from_dict(raw) if raw else load_params()
-    twin = Twin(p)
+    twin = PosedModel(p)      # pose only: the 3D view needs the model, not its physics
     try:
         atm = p.gas.atmospheric_pa
         scene = scene_for(twin, atm, p.valve.supply_pa - atm)

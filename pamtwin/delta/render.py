@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 
 from pamtwin.delta.params import muscle_names
-from pamtwin.delta.run import delta_log_sinks, delta_setup, prepare_delta
+from pamtwin.delta.run import delta_log_sinks
 from pamtwin.delta.scenario import load_delta_scenario
 from pamtwin.delta.twin import DeltaTwin
 from pamtwin.render import backend
@@ -32,7 +32,6 @@ from pamtwin.render.backend import GLUnavailable, RenderError
 from pamtwin.render.jobs import RenderJob, RenderResult, frame_times
 from pamtwin.render.video import FrameOutput
 from pamtwin.render.view import HIGH_RGBA, LOW_RGBA, MID_RGBA, REF_GHOST_RGBA, WIDTH_SCALE, Caption
-from pamtwin.run.loop import run_loop
 
 WHITE, GREY = (255, 255, 255), (200, 200, 200)
 
@@ -222,11 +221,12 @@ def run_delta_job(job: RenderJob, gl: str) -> RenderResult:
     if job.compare or str(job.source).lower().endswith(".mcap"):
         return run_delta_log_job(job, gl)
     wall0 = time.perf_counter()
+    from pamtwin.run.session import session
     sc = load_delta_scenario(job.source, job.sets, duration_s=job.duration)
-    twin = DeltaTwin(delta_setup(sc, job.params))
+    s = session(sc, job.params)
+    twin, driver, n = s.twin, s.driver, s.n_steps
     view = None
     try:
-        path, driver, n = prepare_delta(sc, twin)
         dt = twin.control_dt_s
         t0 = job.start if job.start is not None else 0.0
         t1 = job.end if job.end is not None else n * dt
@@ -244,12 +244,12 @@ def run_delta_job(job: RenderJob, gl: str) -> RenderResult:
         grab = DeltaFrames(twin, driver, view, frames, take, f"{sc.name}  (Delta twin, {sc.controller.type})")
         sinks.append(grab)
         t_loop = time.perf_counter()
-        run_loop(twin, driver, n if job.log_out else int(take[-1]) + 1, sinks)
+        s.run(sinks, n_steps=n if job.log_out else int(take[-1]) + 1)
         sim_s = time.perf_counter() - t_loop - grab.draw_s
     finally:
         if view is not None:
             view.close()
-        twin.close()
+        s.close()
     return RenderResult(job.out, frames.n, job.width, job.height, job.fps, gl, time.perf_counter() - wall0,
                         draw_s=grab.draw_s, sim_s=sim_s, encode_s=grab.encode_s, first_t_s=float(take[0] * dt),
                         last_t_s=float(take[-1] * dt))

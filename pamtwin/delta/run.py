@@ -66,10 +66,9 @@ def run_delta_scenario(sc: DeltaScenario, out: str | pathlib.Path | None, params
         check_log_output(out, flag="output")
     elif live is not None:
         raise ScenarioError("--live: needs an output log (the live view streams what is written)")
-    setup = delta_setup(sc, params)
-    twin = DeltaTwin(setup)
-    try:
-        path, driver, n = prepare_delta(sc, twin)
+    from pamtwin.run.session import session
+    with session(sc, params) as s:
+        twin, driver, n, setup, path = s.twin, s.driver, s.n_steps, s.extra["setup"], s.extra["path"]
         rec = DeltaRecorder(twin, driver)
         sinks: list = []
         if out is not None:
@@ -92,8 +91,6 @@ def run_delta_scenario(sc: DeltaScenario, out: str | pathlib.Path | None, params
             summary["controller_us_per_step"] = 1e6 * driver.ctrl_time_s / driver.ctrl_steps
         summary.update(delta_metrics(rec.arrays(), path, setup.params.gas.atmospheric_pa).as_dict())
         return RunResult(pathlib.Path(out) if out else None, "complete", n, n * dt, wall, "", summary)
-    finally:
-        twin.close()
 
 
 def delta_log_sinks(out, sc: DeltaScenario, setup, twin: DeltaTwin, driver, live=None) -> list:

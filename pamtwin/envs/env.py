@@ -81,7 +81,7 @@ from pamtwin.outputs import check_log_output
 from pamtwin.run.drivers import ClosedLoopDriver
 from pamtwin.run.loop import LogSink, StopLoop, loop_steps, prepare, steps_of
 from pamtwin.run.scenario import resolved
-from pamtwin.twin.core import Twin
+from pamtwin.run.session import open_twin
 from pamtwin.units import rad_to_deg
 
 gymnasium = require("gymnasium", "gym", "pamtwin.envs")   # the 'gym' extra
@@ -171,7 +171,7 @@ class PamArmEnv(gymnasium.Env):
         self._log = st.log
         if st.log is not None:
             check_log_output(self._log_path(0), flag="log")
-        self._twin = Twin(self._p)
+        self._twin = open_twin(self._p)       # episodes reset it themselves (reset())
         self._check_view()
         self._driver = self._make_driver(self._sc, self._p)   # its allocation bounds the pressure mode
         p = self._p
@@ -259,7 +259,7 @@ class PamArmEnv(gymnasium.Env):
         if p != self._twin.params:       # randomized parameters of the twin itself: a twin of this episode's
             self._close_view()
             self._twin.close()
-            self._twin = Twin(p)
+            self._twin = open_twin(p)
         self.episode += 1
         self._driver = self._make_driver(sc, p)
         self._driver.inner.rng = np.random.default_rng(int(rng.integers(2 ** 63)))   # this episode's sensor noise
@@ -397,7 +397,7 @@ class PamArmEnv(gymnasium.Env):
         return self._driver.last
 
     @property
-    def twin(self) -> Twin:
+    def twin(self):
         """The twin of the current episode (read it; stepping it outside the environment breaks the episode)."""
         return self._twin
 

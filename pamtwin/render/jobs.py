@@ -29,10 +29,11 @@ from pamtwin.render import backend
 from pamtwin.render.backend import GLUnavailable, RenderError
 from pamtwin.render.video import STILL_SUFFIXES, VIDEO_SUFFIXES, FrameOutput, check_encoder
 from pamtwin.render.view import COMPARE_GHOST_RGBA, GREY, ORANGE, WHITE, ArmView, values_line
-from pamtwin.run.loop import (LogSink, Sink, catch_signals, exit_status, loop_steps, prepare, scenario_params,
-                              steps_of)
+from pamtwin.run.loop import LogSink, Sink, catch_signals, exit_status, loop_steps
 from pamtwin.run.scenario import load_scenario, resolved
-from pamtwin.twin.core import DEFAULT_MODEL, Twin
+from pamtwin.run.session import session
+from pamtwin.twin.core import DEFAULT_MODEL
+from pamtwin.twin.model import PosedModel
 
 FPS_RANGE = (1.0, 240.0)
 MIN_SIZE = 16
@@ -282,7 +283,7 @@ class FrameGrabber:
     the loop is simulation).
     """
 
-    def __init__(self, twin: Twin, view: ArmView, frames: FrameOutput, take: Sequence[int], head: str,
+    def __init__(self, twin, view: ArmView, frames: FrameOutput, take: Sequence[int], head: str,
                  atmospheric_pa: float, show_ref: bool, bar: Progress):
         self.twin, self.view, self.frames, self.bar = twin, view, frames, bar
         self.take = [int(j) for j in take]
@@ -341,9 +342,13 @@ def _render_scenario(job: RenderJob, gl: str) -> RenderResult:
 def _render_scenario_caught(job: RenderJob, gl: str, caught) -> RenderResult:
     wall0 = time.perf_counter()
     sc = load_scenario(job.source, job.sets, duration_s=job.duration)
-    p = scenario_params(sc, job.params)
+    with session(sc, job.params) as s:
+        return _render_session(job, gl, caught, sc, s, wall0)
+
+
+def _render_session(job: RenderJob, gl: str, caught, sc, s, wall0: float) -> RenderResult:
+    twin, driver, n, p = s.twin, s.driver, s.n_steps, s.params
     dt = p.sim.control_dt_s
-    n = steps_of(sc.duration_s, dt)
     times = _times_for(job, 0.0, n * dt, f"scenario {sc.name} (duration_s; --duration changes it)")
     # frame k is taken at the first control instant t_j = j dt >= t_k
     take = np.ceil(times / dt - 1e-6).astype(np.int64)
@@ -351,13 +356,11 @@ def _render_scenario_caught(job: RenderJob, gl: str, caught) -> RenderResult:
         raise RenderError(f"--frame = {times[-1]:g}: the last simulated instant is {(n - 1) * dt:g} s")
     n_run = n if job.log_out else int(take[-1]) + 1
     atm = p.gas.atmospheric_pa
-    twin = Twin(p)
     view = None
     try:
         widest = values_line("", 100.0, -1.0, -1.0, [p.valve.supply_pa] * 2, atm)
         view = ArmView(twin.model, job.width, job.height, job.camera, atm, p.valve.supply_pa - atm,
                        caption_lines=2 if job.caption else 0, widest_caption=widest)
-        driver = prepare(sc, twin, p)
         caught.check()               # a signal during the set-up: stop before any output exists
         frames = FrameOutput(job.out, job.width, job.height, job.fps, still=job.frame is not None)
         sinks: list[Sink] = []
@@ -382,7 +385,6 @@ def _render_scenario_caught(job: RenderJob, gl: str, caught) -> RenderResult:
     finally:
         if view is not None:
             view.close()
-        twin.close()
     return RenderResult(job.out, frames.n, job.width, job.height, job.fps, gl, time.perf_counter() - wall0,
                         draw_s=grab.draw_s, sim_s=sim_s, encode_s=grab.encode_s, first_t_s=float(take[0] * dt),
                         last_t_s=float(take[-1] * dt))
@@ -432,7 +434,7 @@ def _render_logs(job: RenderJob, path_a: str, path_b: str | None, gl: str) -> Re
     atm = p.gas.atmospheric_pa
     A = a.at(times)
     B = b.at(times) if b is not None else None
-    twin = Twin(p)
+    twin = PosedModel(p)              # pose only: the model with the parameters' geometry, no physics
     m, d = twin.model, twin.data
     view = sink = None
     ok = False

@@ -128,6 +128,23 @@ class JointErrors:
                            for n, m, r in zip(self.names, self.max, rms)}}
 
 
+def prepare_joints(sc: JointScenario, twin: RobotTwin):
+    """Put ``twin`` at the scenario's start (at rest, the controller's holding pressures unless given); return
+    (driver, control periods)."""
+    n = steps_of(sc.duration_s, twin.control_dt_s)
+    if n < 1:
+        raise ScenarioError(f"duration_s = {sc.duration_s:g}: shorter than one control period")
+    driver = JointCascadeDriver(sc, twin, n)
+    atm = twin.setup.params.gas.atmospheric_pa
+    th0 = [deg_to_rad(sc.initial.angles_deg[j]) if j in sc.initial.angles_deg else float(driver.refs[0, k])
+           for k, j in enumerate(twin.spec.joints)]
+    twin.reset(th0, payload_kg=sc.payload_kg)
+    pres = ([bar_gauge_to_pa_abs(x, atm) for x in sc.initial.pressures_bar_gauge]
+            if sc.initial.pressures_bar_gauge else driver.rest_pressures(th0))
+    twin.reset(th0, pres, sc.payload_kg)
+    return driver, n
+
+
 def run_joint_scenario(sc: JointScenario, out, params=None, progress: bool | None = None, on_sample=None,
                        live=None) -> RunResult:
     """Run a joint-space robot's scenario, logging to ``out`` (MCAP) if given; ``live`` streams it too."""
@@ -135,22 +152,11 @@ def run_joint_scenario(sc: JointScenario, out, params=None, progress: bool | Non
         check_log_output(out, flag="output")
     elif live is not None:
         raise ScenarioError("--live: needs an output log (the live view streams what is written)")
-    setup = scenario_setup(sc, params)
-    spec = setup.spec
-    twin = RobotTwin(setup)
-    try:
-        n = steps_of(sc.duration_s, twin.control_dt_s)
-        if n < 1:
-            raise ScenarioError(f"duration_s = {sc.duration_s:g}: shorter than one control period")
-        driver = JointCascadeDriver(sc, twin, n)
-        p = setup.params
+    from pamtwin.run.session import session
+    with session(sc, params) as s:
+        twin, driver, n, p = s.twin, s.driver, s.n_steps, s.params
+        spec = twin.spec
         atm = p.gas.atmospheric_pa
-        th0 = [deg_to_rad(sc.initial.angles_deg[j]) if j in sc.initial.angles_deg else float(driver.refs[0, k])
-               for k, j in enumerate(spec.joints)]
-        twin.reset(th0, payload_kg=sc.payload_kg)
-        pres = ([bar_gauge_to_pa_abs(x, atm) for x in sc.initial.pressures_bar_gauge]
-                if sc.initial.pressures_bar_gauge else driver.rest_pressures(th0))
-        twin.reset(th0, pres, sc.payload_kg)
         errors = JointErrors(twin, driver, spec.joints)
         sinks: list = []
         if out is not None:
@@ -176,5 +182,3 @@ def run_joint_scenario(sc: JointScenario, out, params=None, progress: bool | Non
         if driver.ctrl_steps:
             summary["controller_us_per_step"] = 1e6 * driver.ctrl_time_s / driver.ctrl_steps
         return RunResult(pathlib.Path(out) if out else None, "complete", n, n * dt, wall, "", summary)
-    finally:
-        twin.close()

@@ -9,6 +9,7 @@ import numpy as np
 
 from pamtwin.errors import ParameterError
 from pamtwin.twin.core import Twin
+from pamtwin.twin.model import payload_geoms, set_payload_mass
 
 __all__ = ["RobotTwin"]
 
@@ -28,8 +29,7 @@ class RobotTwin:
         ix = self.ix = setup.spec.indices(self.model)
         self.qadr, self.dadr = list(ix.qpos_adr), list(ix.dof_adr)
         self._payload_body = ix.payload_body
-        geoms = [g for g in range(self.model.ngeom) if self.model.geom_bodyid[g] == ix.payload_body]
-        self._payload_geoms = [(g, self.model.geom_rgba[g].copy()) for g in geoms]
+        self._payload_geoms = payload_geoms(self.model, ix.payload_body)
         self._scratch = mujoco.MjData(self.model)
         self.n_muscles, self.control_dt_s = self.core.n_muscles, self.core.control_dt_s
         self.payload_kg = 0.0
@@ -58,17 +58,10 @@ class RobotTwin:
         self.core.set_pressures(p)     # the gas contents at the muscle lengths of this pose
 
     def set_payload(self, mass_kg: float) -> None:
-        if not (mass_kg >= 0 and math.isfinite(mass_kg)):
-            raise ParameterError(f"payload_kg = {mass_kg!r}: must be >= 0")
-        m = self.model
         if self._payload_body >= 0:
-            mass = max(mass_kg, 1e-6)
-            m.body_mass[self._payload_body] = mass
-            m.body_inertia[self._payload_body] = [mass * 0.03 ** 2 * 0.4] * 3   # a 30 mm solid sphere
-            for g, rgba in self._payload_geoms:
-                m.geom_rgba[g] = rgba if mass_kg > 0 else [*rgba[:3], 0.0]
-            self._scratch.qpos[:] = m.qpos0
-            mujoco.mj_setConst(m, self._scratch)
+            set_payload_mass(self.model, self._scratch, self._payload_body, self._payload_geoms, mass_kg)
+        elif not (mass_kg >= 0 and math.isfinite(mass_kg)):
+            raise ParameterError(f"payload_kg = {mass_kg!r}: must be >= 0")
         self.payload_kg = float(mass_kg)
 
     def set_external_torque(self, torque_nm) -> None:

@@ -408,15 +408,10 @@ def run_scenario(sc: Scenario, out: str | pathlib.Path | None, params: TestbedPa
         check_log_output(out, flag="output")   # before any work: a bad output path costs nothing
     elif live is not None:
         raise ScenarioError("--live: needs an output log (the live view streams what is written)")
-    p = scenario_params(sc, params)
-    dt = p.sim.control_dt_s
-    n = steps_of(sc.duration_s, dt)
-    if n < 1:
-        raise ScenarioError(f"duration_s = {sc.duration_s:g}: shorter than one control period "
-                            f"(sim.control_dt_s = {dt:g} s), so the run would log no sample")
-    twin = Twin(p)
-    try:
-        driver = prepare(sc, twin, p)   # a bad scenario fails here, before any file exists
+    from pamtwin.run.session import session
+    with session(sc, params) as s:      # a bad scenario fails here, before any file exists
+        twin, driver, n, p = s.twin, s.driver, s.n_steps, s.params
+        dt = p.sim.control_dt_s
         sinks: list[Sink] = []
         if out is not None:
             atm = p.gas.atmospheric_pa
@@ -448,5 +443,3 @@ def run_scenario(sc: Scenario, out: str | pathlib.Path | None, params: TestbedPa
             if isinstance(driver, ClosedLoopDriver) and driver.ctrl_steps:
                 summary["controller_us_per_step"] = 1e6 * driver.ctrl_time_s / driver.ctrl_steps
         return RunResult(pathlib.Path(out) if out else None, "complete", n, n * dt, wall, "", summary)
-    finally:
-        twin.close()

@@ -44,7 +44,7 @@ from pamtwin.params import MODELS_DIR, TestbedParams, load_params, with_override
 from pamtwin.physics import elements, line, muscle
 from pamtwin.robot import robot_of_model
 from pamtwin.twin.kernels import make_physics
-from pamtwin.twin.model import PAM_CLASS, add_joint_friction, configure_pam_actuators, pam_actuators, testbed_mechanics
+from pamtwin.twin.model import PAM_CLASS, add_joint_friction, set_payload_mass, configure_pam_actuators, pam_actuators, testbed_mechanics
 
 DEFAULT_MODEL = MODELS_DIR / "testbed" / "scene.xml"
 _INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4,
@@ -311,19 +311,8 @@ class Twin:
         """
         if not self.is_testbed:
             return
-        if not (mass_kg >= 0 and math.isfinite(mass_kg)):
-            raise ParameterError(f"payload_kg = {mass_kg!r}: must be >= 0")
-        m = self.model
-        b = self._payload_body
-        mass = max(mass_kg, 1e-6)
-        r = 0.03
-        m.body_mass[b] = mass
-        m.body_inertia[b] = [0.4 * mass * r * r] * 3
-        rgba = self._payload_rgba.copy()
-        rgba[3] = rgba[3] if mass_kg > 0 else 0.0
-        m.geom_rgba[self._payload_geom] = rgba
-        self._scratch.qpos[:] = m.qpos0
-        mujoco.mj_setConst(m, self._scratch)
+        set_payload_mass(self.model, self._scratch, self._payload_body,
+                         [(self._payload_geom, self._payload_rgba)], mass_kg)
         self.payload_kg = float(mass_kg)
 
     def set_external_torque(self, torque_nm: float) -> None:

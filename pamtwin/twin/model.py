@@ -103,3 +103,69 @@ def add_joint_friction(spec: mujoco.MjSpec, joint: str, affine_bias: bool) -> No
     act.gainprm = [0.0] * len(act.gainprm)
     act.biastype = mujoco.mjtBias.mjBIAS_AFFINE if affine_bias else mujoco.mjtBias.mjBIAS_USER
     act.biasprm = [0.0] * len(act.biasprm)
+
+
+#: The payload is drawn and weighed as a solid sphere of this radius (m), as the models draw it.
+PAYLOAD_RADIUS_M = 0.03
+
+
+def payload_geoms(model: mujoco.MjModel, body: int) -> list[tuple[int, object]]:
+    """The geoms of the payload body with their colours as compiled (shown while a payload is on)."""
+    return [(g, model.geom_rgba[g].copy()) for g in range(model.ngeom) if model.geom_bodyid[g] == body]
+
+
+def set_payload_mass(model: mujoco.MjModel, scratch: mujoco.MjData, body: int, geoms, mass_kg: float) -> None:
+    """The payload body's mass now (0 = none, a negligible mass), its inertia a solid sphere's, its geoms hidden
+    while it is 0; MuJoCo's derived constants recomputed with ``mj_setConst`` on ``scratch`` (on a live
+    ``MjData`` it would reset its ``qpos``)."""
+    if not (mass_kg >= 0 and math.isfinite(mass_kg)):
+        raise ParameterError(f"payload_kg = {mass_kg!r}: must be >= 0")
+    mass = max(mass_kg, 1e-6)
+    r = PAYLOAD_RADIUS_M
+    model.body_mass[body] = mass
+    model.body_inertia[body] = [0.4 * mass * r * r] * 3
+    for g, rgba0 in geoms:
+        rgba = rgba0.copy()
+        rgba[3] = rgba[3] if mass_kg > 0 else 0.0
+        model.geom_rgba[g] = rgba
+    scratch.qpos[:] = model.qpos0
+    mujoco.mj_setConst(model, scratch)
+
+
+class PosedModel:
+    """A robot's model compiled without its physics, to be posed (log renders, ``play``, the 3D view).
+
+    The testbed's geometry and masses are written from ``params`` as the twin writes them; no callback is
+    attached, so nothing is simulated: set ``data.qpos`` and call MuJoCo's kinematics.  ``set_payload`` shows
+    the payload as the twin does.
+    """
+
+    def __init__(self, params: TestbedParams, model_path=None):
+        import pathlib
+
+        from pamtwin.robot import robot_of_model
+        from pamtwin.twin import callbacks
+        from pamtwin.twin.core import DEFAULT_MODEL
+        path = pathlib.Path(model_path or DEFAULT_MODEL)
+        spec = mujoco.MjSpec.from_file(str(path))
+        self.robot = robot_of_model(path)
+        self.params = params
+        if self.robot is not None and self.robot.view == "hinge":
+            testbed_mechanics(spec, params)
+        self.model = callbacks.compile_spec(spec)
+        self.data = mujoco.MjData(self.model)
+        self._scratch = mujoco.MjData(self.model)
+        body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY,
+                                 self.robot.payload_body if self.robot and self.robot.payload_body else "payload")
+        self._payload = (body, payload_geoms(self.model, body)) if body >= 0 else None
+        self.payload_kg = 0.0
+        self.set_payload(params.arm.payload_kg)
+        mujoco.mj_kinematics(self.model, self.data)
+
+    def set_payload(self, mass_kg: float) -> None:
+        if self._payload is not None:
+            set_payload_mass(self.model, self._scratch, *self._payload, mass_kg)
+        self.payload_kg = float(mass_kg)
+
+    def close(self) -> None:
+        pass

@@ -1,0 +1,142 @@
+"""The twin's lifecycle, written once: build the twin of a scenario's robot, put it in its initial state, make its
+driver, run the one loop, close.
+
+:func:`session` opens a :class:`Session` for any scenario of the package (the testbed's, the Delta's, a
+joint-space robot's); :meth:`Session.of` wraps a twin and a driver a caller set up itself (a replay from a
+recording, a Gymnasium episode).  Every stage that steps a twin goes through it: ``run``, ``render`` of a
+scenario, ``replay``, the Gymnasium environment (and, through ``run``, campaigns and calibration).  A
+session is a context manager: the twin is closed when it ends, whatever ends it.
+
+Example
+-------
+>>> from pamtwin.run.scenario import load_scenario
+>>> with session(load_scenario("open-loop-steps", duration_s=0.01)) as s:
+...     s.run()
+10
+"""
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+from typing import Any, Callable, Generator, Sequence
+
+__all__ = ["Session", "session"]
+
+
+@dataclasses.dataclass
+class Session:
+    """A twin, its driver, the number of control periods of the run and the parameters the twin was built from.
+
+    ``extra`` holds what a robot's own stage needs beside them (the Delta's plate path, a setup).
+    """
+    twin: Any
+    driver: Any
+    n_steps: int
+    params: Any
+    scenario: Any = None
+    extra: dict = dataclasses.field(default_factory=dict)
+
+    @classmethod
+    def of(cls, twin, driver, n_steps: int, params=None, scenario=None, **extra) -> "Session":
+        return cls(twin, driver, n_steps, params, scenario, extra)
+
+    def steps(self, sinks: Sequence = (), progress=None, caught=None, pause: bool = False,
+              n_steps: int | None = None) -> Generator[int, None, int]:
+        """The one loop over this session's twin and driver (:func:`pamtwin.run.loop.loop_steps`)."""
+        from pamtwin.run.loop import loop_steps
+        return loop_steps(self.twin, self.driver, self.n_steps if n_steps is None else n_steps, sinks, progress,
+                          caught, pause)
+
+    def run(self, sinks: Sequence = (), progress=None, n_steps: int | None = None) -> int:
+        """Run the one loop to its end under the run's signal handling (:func:`pamtwin.run.loop.run_loop`)."""
+        from pamtwin.run.loop import run_loop
+        return run_loop(self.twin, self.driver, self.n_steps if n_steps is None else n_steps, sinks, progress)
+
+    def close(self) -> None:
+        self.twin.close()
+
+    def __enter__(self) -> "Session":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _testbed(sc, params) -> Session:
+    from pamtwin.errors import ScenarioError
+    from pamtwin.run.loop import prepare, scenario_params, steps_of
+    from pamtwin.twin.core import Twin
+    p = scenario_params(sc, params)
+    dt = p.sim.control_dt_s
+    n = steps_of(sc.duration_s, dt)
+    if n < 1:
+        raise ScenarioError(f"duration_s = {sc.duration_s:g}: shorter than one control period "
+                            f"(sim.control_dt_s = {dt:g} s), so the run would log no sample")
+    twin = Twin(p)
+    try:
+        return Session(twin, prepare(sc, twin, p), n, p, sc)    # a bad scenario fails here, before any file exists
+    except BaseException:
+        twin.close()
+        raise
+
+
+def _delta(sc, params) -> Session:
+    from pamtwin.delta.run import delta_setup, prepare_delta
+    from pamtwin.delta.twin import DeltaTwin
+    setup = delta_setup(sc, params)
+    twin = DeltaTwin(setup)
+    try:
+        path, driver, n = prepare_delta(sc, twin)
+        return Session(twin, driver, n, setup.params, sc, {"setup": setup, "path": path})
+    except BaseException:
+        twin.close()
+        raise
+
+
+def _joints(sc, params) -> Session:
+    from pamtwin.robot.run import prepare_joints, scenario_setup
+    from pamtwin.robot.twin import RobotTwin
+    setup = scenario_setup(sc, params)
+    twin = RobotTwin(setup)
+    try:
+        driver, n = prepare_joints(sc, twin)
+        return Session(twin, driver, n, setup.params, sc, {"setup": setup})
+    except BaseException:
+        twin.close()
+        raise
+
+
+def _opener(sc) -> Callable[[Any, Any], Session]:
+    from pamtwin.delta.scenario import DeltaScenario
+    from pamtwin.robot.scenario import JointScenario
+    if isinstance(sc, DeltaScenario):
+        return _delta
+    if isinstance(sc, JointScenario):
+        return _joints
+    return _testbed
+
+
+def session(sc, params: Any | str | pathlib.Path | None = None) -> Session:
+    """The session of scenario ``sc`` (testbed, Delta or joint-space robot): its robot's twin at the scenario's
+    start, its driver and its number of control periods; ``params`` a parameter file or set (default the
+    scenario's own)."""
+    return _opener(sc)(sc, params)
+
+
+def open_twin(params, model=None):
+    """The testbed's (or a model's) twin for a stage that resets it itself (a replay from a recording, the
+    episodes of a Gymnasium environment, a loop analysis): the one place a stage builds a twin beside
+    :func:`session`."""
+    from pamtwin.twin.core import Twin
+    return Twin(params, model=model)
+
+
+def twin_session(params, prepare: Callable[[Any], tuple[Any, int]], model=None) -> Session:
+    """A session of a twin built from ``params`` and set up by ``prepare(twin) -> (driver, control periods)``."""
+    twin = open_twin(params, model)
+    try:
+        driver, n = prepare(twin)
+        return Session(twin, driver, n, params)
+    except BaseException:
+        twin.close()
+        raise
