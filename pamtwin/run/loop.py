@@ -85,11 +85,18 @@ def exit_status(exc: BaseException) -> tuple[str, str]:
     return "failed", f"{type(exc).__name__}: {exc}"
 
 
+#: A second signal this long after the first raises at once (the loop checks between two control periods,
+#: every few ms of wall time: one that has not stopped by then is stuck inside a step).  Sooner, it waits:
+#: raised at once it could land inside the log's own file writes, called back from the SDK.
+STUCK_AFTER_S = 1.0
+
+
 class CaughtSignals:
     """The SIGTERM/SIGINT caught by :func:`catch_signals`; :meth:`check` raises :class:`Interrupted` for it."""
 
     def __init__(self):
         self.signum = 0
+        self.at = 0.0             # when the first came (time.monotonic)
         self.finalizing = False   # set while the sinks are closed: a signal then only waits
 
     def check(self) -> None:
@@ -105,15 +112,17 @@ def catch_signals() -> Iterator[CaughtSignals]:
     The first signal is only recorded, so that it never lands in the middle
     of a sample being written (which would leave an MCAP chunk half
     indexed); ``check()``, or leaving the block, raises :class:`Interrupted`.
-    A second signal raises at once, for a loop stuck inside one step, except
-    while the loop finalizes its sinks (``caught.finalizing``): then it waits.
+    A second signal raises at once, for a loop stuck inside one step, if it
+    comes :data:`STUCK_AFTER_S` or more after the first and the loop is not
+    finalizing its sinks (``caught.finalizing``); otherwise it waits.
     """
     caught = CaughtSignals()
 
     def handler(signum, frame):
-        if caught.signum and not caught.finalizing:
+        if caught.signum and not caught.finalizing and time.monotonic() - caught.at >= STUCK_AFTER_S:
             raise Interrupted(signum)
-        caught.signum = caught.signum or signum
+        if not caught.signum:
+            caught.signum, caught.at = signum, time.monotonic()
     old = {}
     for s in (signal.SIGTERM, signal.SIGINT):
         try:
