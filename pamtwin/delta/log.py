@@ -21,12 +21,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Mapping
-
 import numpy as np
 import orjson
 
 from pamtwin.delta.params import AXES
+from pamtwin.log.contract import object_schema
 from pamtwin.log.reader import RunLog
 
 CONTRACT_VERSION = 1
@@ -60,10 +59,7 @@ PLATE_FIELDS: dict[str, tuple[str, str]] = {
 }
 
 
-def _schema(title: str, fields: Mapping[str, tuple[str, str]]) -> dict:
-    props = {k: {"type": ["number", "null"], "description": f"{d} ({u})"} for k, (u, d) in fields.items()}
-    return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": title, "type": "object",
-            "properties": props, "required": list(fields)}
+_schema = object_schema
 
 
 AXIS_SCHEMA = _schema(AXIS_SCHEMA_NAME, AXIS_FIELDS)

@@ -14,9 +14,6 @@ pamtwin.delta.render``) with the first backend that renders.
 """
 from __future__ import annotations
 
-import dataclasses
-import json
-import subprocess
 import sys
 import time
 
@@ -29,7 +26,7 @@ from pamtwin.delta.scenario import load_delta_scenario
 from pamtwin.delta.twin import DeltaTwin
 from pamtwin.render import backend
 from pamtwin.render.backend import GLUnavailable, RenderError
-from pamtwin.render.jobs import RenderJob, RenderResult, frame_times
+from pamtwin.render.jobs import RenderJob, RenderResult, frame_times, job_child_main, render_with_backend
 from pamtwin.render.video import FrameOutput
 from pamtwin.render.view import HIGH_RGBA, LOW_RGBA, MID_RGBA, REF_GHOST_RGBA, WIDTH_SCALE, Caption
 
@@ -257,46 +254,12 @@ def run_delta_job(job: RenderJob, gl: str) -> RenderResult:
 
 def render_delta(job: RenderJob) -> RenderResult:
     """Carry out a Delta render job with a working GL backend, here or in a child process."""
-    order = backend.backend_order()
-    here = backend.process_backend()
-    tried: dict[str, str] = {}
-    if here in order:
-        try:
-            return run_delta_job(job, here)
-        except GLUnavailable as exc:
-            tried[here] = str(exc)
-    for b in order:
-        if b in tried:
-            continue
-        ok, why = backend.probe_backend(b)
-        if not ok:
-            tried[b] = why
-            continue
-        res = subprocess.run([sys.executable, "-m", "pamtwin.delta.render", job.to_json()], env=backend.backend_env(b),
-                             capture_output=True, text=True)
-        out = json.loads(res.stdout.strip().splitlines()[-1]) if res.stdout.strip() else {}
-        if "result" in out:
-            return RenderResult(**out["result"])
-        if res.returncode == 130:
-            raise KeyboardInterrupt("interrupted")
-        raise RenderError(out.get("error") or f"Delta render child failed: {res.stderr.strip().splitlines()[-1:]}")
-    raise backend.no_backend_error(tried)
+    return render_with_backend(job, run_delta_job, "pamtwin.delta.render", "Delta render")
 
 
 def main(argv=None) -> int:
     """The render child: ``python -m pamtwin.delta.render JOB_JSON``; prints its result as JSON."""
-    from pamtwin.errors import PamtwinError
-    argv = sys.argv[1:] if argv is None else argv
-    try:
-        res = run_delta_job(RenderJob.from_json(argv[0]), backend.process_backend())
-        print(json.dumps({"result": dataclasses.asdict(res)}))
-        return 0
-    except KeyboardInterrupt:
-        print(json.dumps({"error": "interrupted"}))
-        return 130
-    except PamtwinError as exc:
-        print(json.dumps({"error": str(exc)}))
-        return 2
+    return job_child_main(run_delta_job, argv)
 
 
 if __name__ == "__main__":

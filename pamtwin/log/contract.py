@@ -67,6 +67,14 @@ def sample_schema() -> dict:
             "type": "object", "properties": props, "required": list(SAMPLE_FIELDS)}
 
 
+def object_schema(title: str, fields) -> dict:
+    """The JSON Schema of a message of ``fields`` (name -> (unit, description)), every one a number or null,
+    every one required: the project's own topics beside ``/pam/sample``."""
+    props = {k: {"type": ["number", "null"], "description": f"{d} ({u})"} for k, (u, d) in fields.items()}
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": title, "type": "object",
+            "properties": props, "required": list(fields)}
+
+
 def field_unit(name: str) -> str:
     """The SI unit of a contract field (``"1"`` for names outside the contract)."""
     return (SAMPLE_FIELDS.get(name) or OPTIONAL_FIELDS.get(name) or ("1", ""))[0]

@@ -31,6 +31,8 @@ from typing import Callable, Mapping
 import numpy as np
 import orjson
 
+from pamtwin.log.contract import object_schema
+
 JOINT_TOPIC = "/pam/joint/{}"
 MUSCLE_TOPIC = "/pam/muscle/{}"
 JOINT_SCHEMA_NAME = "pamtwin.Joint.v2"
@@ -55,10 +57,7 @@ MUSCLE_FIELDS: dict[str, tuple[str, str]] = {
 }
 
 
-def _schema(title: str, fields: Mapping[str, tuple[str, str]]) -> dict:
-    props = {k: {"type": ["number", "null"], "description": f"{d} ({u})"} for k, (u, d) in fields.items()}
-    return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": title, "type": "object",
-            "properties": props, "required": list(fields)}
+_schema = object_schema
 
 
 JOINT_SCHEMA = _schema(JOINT_SCHEMA_NAME, JOINT_FIELDS)

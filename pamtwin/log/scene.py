@@ -123,6 +123,21 @@ def pressure_rgba(p_pa: float, atmospheric_pa: float, full_scale_pa: float) -> t
     return tuple(a + (b - a) * f for a, b in zip(lo, hi))
 
 
+def muscle_lines(paths, sample: Mapping[str, float], widths, atm: float, full: float) -> list[dict]:
+    """Each muscle's tendon path as a Foxglove line, coloured and widened by the sample's pressure ``p{k}_pa``
+    as rendered videos are (atmospheric where the sample has none)."""
+    lines = []
+    for k, pts in enumerate(paths):
+        p = sample.get(f"p{k + 1}_pa")
+        p = atm if p is None or not p == p else p
+        x = min(max((p - atm) / max(full, 1.0), 0.0), 1.0)
+        width = widths[k] * (WIDTH_SCALE[0] + (WIDTH_SCALE[1] - WIDTH_SCALE[0]) * x)
+        lines.append({"type": 0, "pose": {"position": _vec((0, 0, 0)), "orientation": _quat((1, 0, 0, 0))},
+                      "thickness": 2 * width, "scale_invariant": False, "points": [_vec(q) for q in pts],
+                      "color": _color(pressure_rgba(p, atm, full)), "colors": [], "indices": []})
+    return lines
+
+
 def _vec(v) -> dict:
     return {"x": float(v[0]), "y": float(v[1]), "z": float(v[2])}
 
@@ -276,14 +291,7 @@ class TestbedScene:
         angle = sample["angle_rad"]
         lines = []
         if angle == angle:
-            for k, pts in enumerate(self.muscle_paths(angle)):
-                p = sample.get(f"p{k + 1}_pa")
-                p = self.atm if p is None or not p == p else p
-                x = min(max((p - self.atm) / max(self.full, 1.0), 0.0), 1.0)
-                width = self.tendon_width[k] * (WIDTH_SCALE[0] + (WIDTH_SCALE[1] - WIDTH_SCALE[0]) * x)
-                lines.append({"type": 0, "pose": {"position": _vec((0, 0, 0)), "orientation": _quat((1, 0, 0, 0))},
-                              "thickness": 2 * width, "scale_invariant": False, "points": [_vec(q) for q in pts],
-                              "color": _color(pressure_rgba(p, self.atm, self.full)), "colors": [], "indices": []})
+            lines = muscle_lines(self.muscle_paths(angle), sample, self.tendon_width, self.atm, self.full)
         dyn = [_entity(WORLD_FRAME, "testbed.muscles", lines=lines, t_ns=t_ns)]
         payload = sample.get("payload_kg")
         if self._payload is not None:
@@ -378,15 +386,7 @@ class RobotScene:
     def update(self, t_ns: int, sample: Mapping[str, float]) -> bytes:
         """``foxglove.SceneUpdate``: every entity, the muscles coloured by the sample's pressures."""
         self._pose()
-        lines = []
-        for k, pts in enumerate(self.muscle_paths()):
-            p = sample.get(f"p{k + 1}_pa")
-            p = self.atm if p is None or not p == p else p
-            x = min(max((p - self.atm) / max(self.full, 1.0), 0.0), 1.0)
-            width = self.tendon_width[k] * (WIDTH_SCALE[0] + (WIDTH_SCALE[1] - WIDTH_SCALE[0]) * x)
-            lines.append({"type": 0, "pose": {"position": _vec((0, 0, 0)), "orientation": _quat((1, 0, 0, 0))},
-                          "thickness": 2 * width, "scale_invariant": False, "points": [_vec(q) for q in pts],
-                          "color": _color(pressure_rgba(p, self.atm, self.full)), "colors": [], "indices": []})
+        lines = muscle_lines(self.muscle_paths(), sample, self.tendon_width, self.atm, self.full)
         dyn = [_entity(WORLD_FRAME, f"{self._prefix}.muscles", lines=lines, t_ns=t_ns)]
         if self._payload is not None:
             frame, kind, prim = self._payload

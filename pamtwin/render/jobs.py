@@ -499,3 +499,49 @@ def render_log(log: str | pathlib.Path, out: str | pathlib.Path, compare: str | 
         return render(RenderJob(out=str(out), compare=(str(log), str(compare)), **options))
     return render(RenderJob(out=str(out), source=str(log), **options))
 
+
+
+def render_with_backend(job: RenderJob, run_job, module: str, what: str = "render") -> RenderResult:
+    """Carry out ``job`` with ``run_job(job, gl)`` under a working GL backend: this process's if it renders,
+    else a child process (``python -m MODULE JOB_JSON``, whose ``main`` is :func:`job_child_main`) with the
+    first backend that does (the robots' own renderers; the testbed's has its own, older protocol)."""
+    order = backend.backend_order()
+    here = backend.process_backend()
+    tried: dict[str, str] = {}
+    if here in order:
+        try:
+            return run_job(job, here)
+        except GLUnavailable as exc:
+            tried[here] = str(exc)
+    for b in order:
+        if b in tried:
+            continue
+        ok, why = backend.probe_backend(b)
+        if not ok:
+            tried[b] = why
+            continue
+        import subprocess
+        res = subprocess.run([sys.executable, "-m", module, job.to_json()], env=backend.backend_env(b),
+                             capture_output=True, text=True)
+        out = json.loads(res.stdout.strip().splitlines()[-1]) if res.stdout.strip() else {}
+        if "result" in out:
+            return RenderResult(**out["result"])
+        if res.returncode == 130:
+            raise KeyboardInterrupt("interrupted")
+        raise RenderError(out.get("error") or f"{what} child failed: {res.stderr.strip().splitlines()[-1:]}")
+    raise backend.no_backend_error(tried)
+
+
+def job_child_main(run_job, argv=None) -> int:
+    """A render child's ``main``: runs the job of its JSON argument, prints its result (or error) as JSON."""
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        res = run_job(RenderJob.from_json(argv[0]), backend.process_backend())
+        print(json.dumps({"result": dataclasses.asdict(res)}))
+        return 0
+    except KeyboardInterrupt:
+        print(json.dumps({"error": "interrupted"}))
+        return 130
+    except PamtwinError as exc:
+        print(json.dumps({"error": str(exc)}))
+        return 2

@@ -12,7 +12,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import pathlib
-import subprocess
 import sys
 import tempfile
 import time
@@ -22,9 +21,8 @@ import numpy as np
 
 from pamtwin.delta.render import GREY, WHITE, DeltaView
 from pamtwin.log.robot import read_robot
-from pamtwin.render import backend
-from pamtwin.render.backend import GLUnavailable, RenderError
-from pamtwin.render.jobs import RenderJob, RenderResult, frame_times
+from pamtwin.render.backend import RenderError
+from pamtwin.render.jobs import RenderJob, RenderResult, frame_times, job_child_main, render_with_backend
 from pamtwin.render.video import FrameOutput
 
 __all__ = ["render_joints", "run_joints_job"]
@@ -135,46 +133,12 @@ def run_joints_job(job: RenderJob, gl: str) -> RenderResult:
 
 def render_joints(job: RenderJob) -> RenderResult:
     """Carry out a joint-space robot's render job with a working GL backend, here or in a child process."""
-    order = backend.backend_order()
-    here = backend.process_backend()
-    tried: dict[str, str] = {}
-    if here in order:
-        try:
-            return run_joints_job(job, here)
-        except GLUnavailable as exc:
-            tried[here] = str(exc)
-    for b in order:
-        if b in tried:
-            continue
-        ok, why = backend.probe_backend(b)
-        if not ok:
-            tried[b] = why
-            continue
-        res = subprocess.run([sys.executable, "-m", "pamtwin.robot.render", job.to_json()], env=backend.backend_env(b),
-                             capture_output=True, text=True)
-        out = json.loads(res.stdout.strip().splitlines()[-1]) if res.stdout.strip() else {}
-        if "result" in out:
-            return RenderResult(**out["result"])
-        if res.returncode == 130:
-            raise KeyboardInterrupt("interrupted")
-        raise RenderError(out.get("error") or f"render child failed: {res.stderr.strip().splitlines()[-1:]}")
-    raise backend.no_backend_error(tried)
+    return render_with_backend(job, run_joints_job, "pamtwin.robot.render", "render")
 
 
 def main(argv=None) -> int:
     """The render child: ``python -m pamtwin.robot.render JOB_JSON``; prints its result as JSON."""
-    from pamtwin.errors import PamtwinError
-    argv = sys.argv[1:] if argv is None else argv
-    try:
-        res = run_joints_job(RenderJob.from_json(argv[0]), backend.process_backend())
-        print(json.dumps({"result": dataclasses.asdict(res)}))
-        return 0
-    except KeyboardInterrupt:
-        print(json.dumps({"error": "interrupted"}))
-        return 130
-    except PamtwinError as exc:
-        print(json.dumps({"error": str(exc)}))
-        return 2
+    return job_child_main(run_joints_job, argv)
 
 
 if __name__ == "__main__":

@@ -72,9 +72,14 @@ def _testbed(sc, params) -> Session:
     if n < 1:
         raise ScenarioError(f"duration_s = {sc.duration_s:g}: shorter than one control period "
                             f"(sim.control_dt_s = {dt:g} s), so the run would log no sample")
-    twin = Twin(p)
+    # a bad scenario fails in prepare, before any file exists
+    return _built(Twin(p), lambda twin: Session(twin, prepare(sc, twin, p), n, p, sc))
+
+
+def _built(twin, build: Callable[[Any], Session]) -> Session:
+    """``build(twin)``, the twin closed if it fails (a bad scenario)."""
     try:
-        return Session(twin, prepare(sc, twin, p), n, p, sc)    # a bad scenario fails here, before any file exists
+        return build(twin)
     except BaseException:
         twin.close()
         raise
@@ -84,26 +89,22 @@ def _delta(sc, params) -> Session:
     from pamtwin.delta.run import delta_setup, prepare_delta
     from pamtwin.delta.twin import DeltaTwin
     setup = delta_setup(sc, params)
-    twin = DeltaTwin(setup)
-    try:
+
+    def build(twin):
         path, driver, n = prepare_delta(sc, twin)
         return Session(twin, driver, n, setup.params, sc, {"setup": setup, "path": path})
-    except BaseException:
-        twin.close()
-        raise
+    return _built(DeltaTwin(setup), build)
 
 
 def _joints(sc, params) -> Session:
     from pamtwin.robot.run import prepare_joints, scenario_setup
     from pamtwin.robot.twin import RobotTwin
     setup = scenario_setup(sc, params)
-    twin = RobotTwin(setup)
-    try:
+
+    def build(twin):
         driver, n = prepare_joints(sc, twin)
         return Session(twin, driver, n, setup.params, sc, {"setup": setup})
-    except BaseException:
-        twin.close()
-        raise
+    return _built(RobotTwin(setup), build)
 
 
 def _opener(sc) -> Callable[[Any, Any], Session]:
@@ -133,10 +134,7 @@ def open_twin(params, model=None):
 
 def twin_session(params, prepare: Callable[[Any], tuple[Any, int]], model=None) -> Session:
     """A session of a twin built from ``params`` and set up by ``prepare(twin) -> (driver, control periods)``."""
-    twin = open_twin(params, model)
-    try:
+    def build(twin):
         driver, n = prepare(twin)
         return Session(twin, driver, n, params)
-    except BaseException:
-        twin.close()
-        raise
+    return _built(open_twin(params, model), build)
