@@ -222,9 +222,13 @@ class _SignalsItself(OpenLoopDriver):
         return super().__call__(t, twin)
 
 
-@pytest.mark.parametrize("times,samples", [(1, 301), (2, 300)])
-def test_an_interrupt_stops_between_steps_and_a_second_one_at_once(tmp_path, times, samples):
-    """The first SIGTERM ends the run before the next step (step 300's sample is whole); a second raises now."""
+@pytest.mark.parametrize("times,stuck_after_s,samples", [(1, None, 301), (2, 0.0, 300), (2, None, 301)])
+def test_an_interrupt_stops_between_steps_and_a_second_one_at_once(tmp_path, monkeypatch, times, stuck_after_s,
+                                                                    samples):
+    """The first SIGTERM ends the run before the next step (step 300's sample is whole); a second one raises
+    now once the loop counts as stuck (STUCK_AFTER_S after the first: here 0), and waits sooner (the default)."""
+    if stuck_after_s is not None:
+        monkeypatch.setattr(loop, "STUCK_AFTER_S", stuck_after_s)
     before = signal.getsignal(signal.SIGTERM)
     sc = load_scenario("open-loop-steps", duration_s=1.0)
     p = load_params()

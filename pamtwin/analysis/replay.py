@@ -43,7 +43,7 @@ from pamtwin.analysis.modes import COMPLETE_FIELDS, MODES, NEEDS, WORDS
 from pamtwin.errors import LogError, PamtwinError, SimulationDiverged
 from pamtwin.log import RunLog, finite_signal, read_log, resample_signals, write_log
 from pamtwin.run.drivers import ClosedLoopDriver, Driver, ExternalTorque, RecordedInputs
-from pamtwin.run.loop import ArrayCollector
+from pamtwin.run.loop import ArrayCollector, run_loop
 from pamtwin.run.scenario import scenario_from_dict
 from pamtwin.twin.core import Twin
 
@@ -186,7 +186,7 @@ def simulate(inp: ReplayInputs, params, progress=None, rows: ArrayCollector | No
     from pamtwin.run.session import twin_session
     rows = rows if rows is not None else collector(inp)
     with twin_session(params, lambda tw: (prepare_replay(inp, tw, params), inp.n_steps)) as s:
-        s.run([rows], progress)
+        run_loop(s.twin, s.driver, s.n_steps, [rows], progress)
     return collected(rows, inp)
 
 

@@ -37,7 +37,7 @@ def play(path, options: LiveOptions, on_ready=None, wait_for_client_s: float = 0
     from pamtwin.log.writer import RunStream
     from pamtwin.params import load_params, params_from_dict
     from pamtwin.run.loop import catch_signals
-    from pamtwin.twin.model import PosedModel
+    from pamtwin.twin.posed import PosedModel
 
     log = read_log(path)
     raw = log.json_meta("params")

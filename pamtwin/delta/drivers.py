@@ -17,12 +17,14 @@ import time
 import numpy as np
 
 from pamtwin.delta.log import References
+from pamtwin.delta.params import DELTA_PARAMS, load_delta
 from pamtwin.delta.nominal import axis_plants, delta_model
 from pamtwin.delta.scenario import DeltaScenario
 from pamtwin.delta.trajectory import PlatePath, adept_cycle, circle, hold
 from pamtwin.errors import ScenarioError
 from pamtwin.run.closed_loop import pressure_loop_synthesis
 from pamtwin.run.drivers import Command, OpenLoopDriver
+from pamtwin.run.prepare import steps_of
 from pamtwin.units import bar_gauge_to_pa_abs
 
 
@@ -147,3 +149,30 @@ def make_delta_driver(sc: DeltaScenario, twin, path: PlatePath):
     if sc.kind == "open-loop":
         return OpenLoopDriver(_OpenLoopSignals(sc.valves, str(pathlib.Path(sc.base_dir))), twin)
     return DeltaClosedLoopDriver(sc, twin, path)
+
+
+def delta_setup(sc: DeltaScenario, params: str | pathlib.Path | None = None):
+    path = params or (pathlib.Path(sc.base_dir) / sc.params_file if sc.params_file else DELTA_PARAMS)
+    return load_delta(path, sc.params)
+
+
+def prepare_delta(sc: DeltaScenario, twin):
+    """Put the twin at the start of the scenario's path (at rest, pressures at pm); return (path, driver, steps)."""
+    dt = twin.control_dt_s
+    path = scenario_path(sc, twin.geometry, dt)
+    check_limits(path, twin.limits)
+    atm = twin.setup.params.gas.atmospheric_pa
+    twin.reset(theta=path.theta_rad[0], payload_kg=sc.payload_kg)
+    driver = make_delta_driver(sc, twin, path)
+    if sc.initial.pressures_bar_gauge:
+        pres = [bar_gauge_to_pa_abs(x, atm) for x in sc.initial.pressures_bar_gauge]
+    elif isinstance(driver, DeltaClosedLoopDriver):
+        pres = driver.ctrl.rest_pressures(path.theta_rad[0])    # the controller's own holding pressures
+    else:
+        pres = [bar_gauge_to_pa_abs(sc.controller.pm_bar, atm)] * 6
+    twin.reset(theta=path.theta_rad[0], pressures_pa=pres, payload_kg=sc.payload_kg)
+    duration = sc.duration_s if sc.duration_s is not None else len(path.t_s) * dt
+    n = steps_of(duration, dt)
+    if n < 1:
+        raise ScenarioError(f"duration_s = {duration:g}: shorter than one control period")
+    return path, driver, n

@@ -28,6 +28,7 @@ from pamtwin.render import backend
 from pamtwin.render.backend import GLUnavailable, RenderError
 from pamtwin.render.jobs import RenderJob, RenderResult, frame_times, job_child_main, render_with_backend
 from pamtwin.render.video import FrameOutput
+from pamtwin.run.loop import run_loop
 from pamtwin.render.view import HIGH_RGBA, LOW_RGBA, MID_RGBA, REF_GHOST_RGBA, WIDTH_SCALE, Caption
 
 WHITE, GREY = (255, 255, 255), (200, 200, 200)
@@ -241,7 +242,7 @@ def run_delta_job(job: RenderJob, gl: str) -> RenderResult:
         grab = DeltaFrames(twin, driver, view, frames, take, f"{sc.name}  (Delta twin, {sc.controller.type})")
         sinks.append(grab)
         t_loop = time.perf_counter()
-        s.run(sinks, n_steps=n if job.log_out else int(take[-1]) + 1)
+        run_loop(twin, driver, n if job.log_out else int(take[-1]) + 1, sinks)
         sim_s = time.perf_counter() - t_loop - grab.draw_s
     finally:
         if view is not None:

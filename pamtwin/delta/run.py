@@ -12,10 +12,9 @@ import pathlib
 import time
 from typing import Callable
 
-from pamtwin.delta.drivers import DeltaClosedLoopDriver, check_limits, make_delta_driver, scenario_path
+from pamtwin.delta.drivers import DeltaClosedLoopDriver
 from pamtwin.delta.log import DeltaTopics
 from pamtwin.delta.metrics import DeltaRecorder, delta_metrics
-from pamtwin.delta.params import DELTA_PARAMS, load_delta
 from pamtwin.delta.scenario import DeltaScenario, resolved
 from pamtwin.delta.twin import DeltaTwin
 from pamtwin.errors import ScenarioError
@@ -24,35 +23,7 @@ from pamtwin.log.scene import RobotScene
 from pamtwin.robot import load_robot
 from pamtwin.outputs import check_log_output
 from pamtwin.progress import Progress
-from pamtwin.run.loop import CallbackSink, LogSink, RunResult, run_loop, steps_of
-from pamtwin.units import bar_gauge_to_pa_abs
-
-
-def delta_setup(sc: DeltaScenario, params: str | pathlib.Path | None = None):
-    path = params or (pathlib.Path(sc.base_dir) / sc.params_file if sc.params_file else DELTA_PARAMS)
-    return load_delta(path, sc.params)
-
-
-def prepare_delta(sc: DeltaScenario, twin: DeltaTwin):
-    """Put the twin at the start of the scenario's path (at rest, pressures at pm); return (path, driver, steps)."""
-    dt = twin.control_dt_s
-    path = scenario_path(sc, twin.geometry, dt)
-    check_limits(path, twin.limits)
-    atm = twin.setup.params.gas.atmospheric_pa
-    twin.reset(theta=path.theta_rad[0], payload_kg=sc.payload_kg)
-    driver = make_delta_driver(sc, twin, path)
-    if sc.initial.pressures_bar_gauge:
-        pres = [bar_gauge_to_pa_abs(x, atm) for x in sc.initial.pressures_bar_gauge]
-    elif isinstance(driver, DeltaClosedLoopDriver):
-        pres = driver.ctrl.rest_pressures(path.theta_rad[0])    # the controller's own holding pressures
-    else:
-        pres = [bar_gauge_to_pa_abs(sc.controller.pm_bar, atm)] * 6
-    twin.reset(theta=path.theta_rad[0], pressures_pa=pres, payload_kg=sc.payload_kg)
-    duration = sc.duration_s if sc.duration_s is not None else len(path.t_s) * dt
-    n = steps_of(duration, dt)
-    if n < 1:
-        raise ScenarioError(f"duration_s = {duration:g}: shorter than one control period")
-    return path, driver, n
+from pamtwin.run.loop import CallbackSink, LogSink, RunResult, run_loop
 
 
 def run_delta_scenario(sc: DeltaScenario, out: str | pathlib.Path | None, params=None, progress: bool | None = None,

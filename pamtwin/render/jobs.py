@@ -33,7 +33,7 @@ from pamtwin.run.loop import LogSink, Sink, catch_signals, exit_status, loop_ste
 from pamtwin.run.scenario import load_scenario, resolved
 from pamtwin.run.session import session
 from pamtwin.twin.core import DEFAULT_MODEL
-from pamtwin.twin.model import PosedModel
+from pamtwin.twin.posed import PosedModel
 
 FPS_RANGE = (1.0, 240.0)
 MIN_SIZE = 16

@@ -7,7 +7,6 @@ each joint (:class:`controllers.joints.JointCascade`) with the robot's computed 
 """
 from __future__ import annotations
 
-import importlib
 import math
 import pathlib
 import time
@@ -19,87 +18,10 @@ from pamtwin.log.robot import RobotTopics
 from pamtwin.log.scene import scene_for
 from pamtwin.outputs import check_log_output
 from pamtwin.progress import Progress
-from pamtwin.robot import load_robot
 from pamtwin.robot.scenario import JointScenario, resolved
-from pamtwin.robot.setup import load_setup
-from pamtwin.robot.twin import RobotTwin
-from pamtwin.run.drivers import Command
-from pamtwin.run.loop import CallbackSink, LogSink, RunResult, run_loop, steps_of
-from pamtwin.run.signals import build_signal
-from pamtwin.units import bar_gauge_to_pa_abs, deg_to_rad
+from pamtwin.run.loop import CallbackSink, LogSink, RunResult, run_loop
 
-__all__ = ["JointCascadeDriver", "run_joint_scenario", "scenario_setup"]
-
-
-def scenario_setup(sc: JointScenario, params=None):
-    spec = load_robot(sc.robot)
-    path = params or (pathlib.Path(sc.base_dir) / sc.params_file if sc.params_file else None)
-    return load_setup(spec, path, sc.params)
-
-
-def robot_code(spec):
-    if not spec.code:
-        raise ScenarioError(f"robot {spec.name}: its robot.yaml names no code (the controller's model of it)")
-    return importlib.import_module(spec.code)
-
-
-class JointCascadeDriver:
-    """The cascade per joint on the twin's encoders and pressure sensors; ``last`` holds the period's references."""
-
-    def __init__(self, sc: JointScenario, twin: RobotTwin, n_steps: int):
-        from controllers.joints import JointCascade, JointCascadeConfig
-        from pamtwin.run.closed_loop import nominal_plant, pressure_loop_synthesis
-        setup, spec, cs = twin.setup, twin.spec, sc.controller
-        self.dt = dt = twin.control_dt_s
-        p = setup.params
-        atm = p.gas.atmospheric_pa
-        supply_bar = (p.valve.supply_pa - atm) / 1e5
-        if not 0.2 <= cs.pm_bar <= supply_bar - 0.2:
-            raise ScenarioError(f"controller.pm_bar = {cs.pm_bar}: must lie between 0.2 bar and the supply less "
-                                f"0.2 bar ({supply_bar - 0.2:.2f} bar gauge)")
-        code = robot_code(spec)
-        payload = sc.payload_kg if cs.nominal_payload_kg is None else cs.nominal_payload_kg
-        model = code.nominal_model(setup.mechanics, p.arm.gravity_m_s2, payload)
-        hinf = pressure_loop_synthesis(-100.0, 15.0, dt)     # the paper's disk
-        plants = [nominal_plant(p) for _ in spec.joints]
-        self.ctrl = JointCascade(model, plants, [0.0] * len(spec.joints), hinf, JointCascadeConfig(
-            sample_time_s=dt, pm_pa=bar_gauge_to_pa_abs(cs.pm_bar, atm), gpc_horizon=cs.gpc_horizon,
-            gpc_lambda=cs.gpc_lambda, gpc_preview=cs.preview, computed_torque=cs.computed_torque,
-            pressure_feedforward=False))
-        self.horizon = self.ctrl.horizon if cs.preview else 0
-        t = np.arange(n_steps + self.horizon + 2) * dt
-        cols = []
-        for j in spec.joints:
-            f = build_signal(sc.references[j], f"references.{j}", pathlib.Path(sc.base_dir))
-            if isinstance(f, tuple):
-                raise ScenarioError(f"references.{j}: a mirror signal has nothing to mirror here")
-            cols.append([deg_to_rad(f(x)) for x in t])
-        self.refs = np.array(cols).T
-        limit = p.arm.angle_limit_rad
-        if np.any(np.abs(self.refs) > limit):
-            raise ScenarioError(f"references: reach {np.degrees(np.abs(self.refs).max()):.1f} deg; the joints' "
-                                f"stops are at +/-{np.degrees(limit):.1f} deg")
-        self.n = n_steps
-        self.last = None
-        self.ctrl_time_s, self.ctrl_steps = 0.0, 0
-
-    def rest_pressures(self, theta) -> list[float]:
-        return self.ctrl.rest_pressures(theta)
-
-    def reset(self, twin) -> None:
-        self.ctrl.reset(twin.angles_rad(), twin.sensor_pressures_pa())
-        self.last = None
-
-    def __call__(self, t: float, twin) -> Command:
-        k = min(int(round(t / self.dt)), self.n - 1)
-        ref = self.refs[k]
-        future = self.refs[k + 1:k + 1 + self.horizon] if self.horizon else None
-        t0 = time.perf_counter()
-        out = self.ctrl.step(t, ref, twin.angles_rad(), twin.sensor_pressures_pa(), future)
-        self.ctrl_time_s += time.perf_counter() - t0
-        self.ctrl_steps += 1
-        self.last = ([float(x) for x in ref], [float(x) for x in out.tau_ref_nm])
-        return Command(list(out.u_v), None, float(ref[0]), list(out.p_ref_pa), float(out.tau_ref_nm[0]))
+__all__ = ["run_joint_scenario"]
 
 
 class JointErrors:
@@ -126,23 +48,6 @@ class JointErrors:
         rms = np.sqrt(self.sq / max(self.n, 1))
         return {"joints": {n: {"max_abs_error_deg": float(np.degrees(m)), "rms_error_deg": float(np.degrees(r))}
                            for n, m, r in zip(self.names, self.max, rms)}}
-
-
-def prepare_joints(sc: JointScenario, twin: RobotTwin):
-    """Put ``twin`` at the scenario's start (at rest, the controller's holding pressures unless given); return
-    (driver, control periods)."""
-    n = steps_of(sc.duration_s, twin.control_dt_s)
-    if n < 1:
-        raise ScenarioError(f"duration_s = {sc.duration_s:g}: shorter than one control period")
-    driver = JointCascadeDriver(sc, twin, n)
-    atm = twin.setup.params.gas.atmospheric_pa
-    th0 = [deg_to_rad(sc.initial.angles_deg[j]) if j in sc.initial.angles_deg else float(driver.refs[0, k])
-           for k, j in enumerate(twin.spec.joints)]
-    twin.reset(th0, payload_kg=sc.payload_kg)
-    pres = ([bar_gauge_to_pa_abs(x, atm) for x in sc.initial.pressures_bar_gauge]
-            if sc.initial.pressures_bar_gauge else driver.rest_pressures(th0))
-    twin.reset(th0, pres, sc.payload_kg)
-    return driver, n
 
 
 def run_joint_scenario(sc: JointScenario, out, params=None, progress: bool | None = None, on_sample=None,

@@ -42,12 +42,14 @@ from pamtwin.log.live import LiveOptions, LiveServer
 from pamtwin.log.robot import RobotTopics
 from pamtwin.log.scene import TestbedScene, scene_for
 from pamtwin.outputs import check_log_output
-from pamtwin.params import TestbedParams, load_params, with_overrides
+from pamtwin.params import TestbedParams
 from pamtwin.progress import Progress
-from pamtwin.run.drivers import ClosedLoopDriver, Command, Driver, make_driver
+from pamtwin.run.drivers import ClosedLoopDriver, Command, Driver
+# the scenario's set-up lives in pamtwin.run.prepare (pamtwin.run.session builds on it); these names stay here too
+from pamtwin.run.prepare import prepare, scenario_params, steps_of
 from pamtwin.run.scenario import Scenario, resolved
 from pamtwin.twin.core import Twin
-from pamtwin.units import bar_gauge_to_pa_abs, deg_to_rad, pa_abs_to_bar_gauge, rad_to_deg
+from pamtwin.units import pa_abs_to_bar_gauge, rad_to_deg
 
 #: Steps between two progress-bar updates of :func:`run_loop`.
 PROGRESS_EVERY = 250
@@ -375,33 +377,6 @@ def run_loop(twin: Twin, driver: Driver, n_steps: int, sinks: Sequence[Sink] = (
     return n_steps
 
 
-def steps_of(duration_s: float, dt: float) -> int:
-    """Control periods in a run of ``duration_s``."""
-    return int(math.floor(duration_s / dt + 1e-9))
-
-
-# ---- scenarios ---------------------------------------------------------------------------
-def scenario_params(sc: Scenario, params: TestbedParams | str | pathlib.Path | None = None) -> TestbedParams:
-    if params is None or isinstance(params, (str, pathlib.Path)):
-        path = params or (pathlib.Path(sc.base_dir) / sc.params_file if sc.params_file else None)
-        return load_params(path, sc.params)
-    return with_overrides(params, sc.params) if sc.params else params
-
-
-def prepare(sc: Scenario, twin: Twin, p: TestbedParams) -> Driver:
-    """Put ``twin`` in the scenario's initial state and payload schedule; return its driver."""
-    atm = p.gas.atmospheric_pa
-    pres = list(sc.initial.pressures_bar_gauge)
-    if len(pres) != twin.n_muscles:
-        raise ScenarioError(f"initial.pressures_bar_gauge = {pres}: needs {twin.n_muscles} values, one per muscle")
-    payload0 = p.arm.payload_kg if sc.payload.mass_kg is None else sc.payload.mass_kg
-    twin.reset(angle_rad=deg_to_rad(sc.initial.angle_deg), velocity_rad_s=deg_to_rad(sc.initial.velocity_deg_s),
-               pressures_pa=[bar_gauge_to_pa_abs(x, atm) for x in pres], payload_kg=payload0)
-    for c in sc.payload.changes:
-        twin.schedule_payload(c.t_s, c.mass_kg)
-    return make_driver(sc, twin, p)
-
-
 def run_scenario(sc: Scenario, out: str | pathlib.Path | None, params: TestbedParams | str | pathlib.Path | None = None,
                  progress: bool | None = None, on_sample: Callable[[dict], None] | None = None,
                  live: LiveOptions | None = None) -> RunResult:
@@ -452,3 +427,8 @@ def run_scenario(sc: Scenario, out: str | pathlib.Path | None, params: TestbedPa
             if isinstance(driver, ClosedLoopDriver) and driver.ctrl_steps:
                 summary["controller_us_per_step"] = 1e6 * driver.ctrl_time_s / driver.ctrl_steps
         return RunResult(pathlib.Path(out) if out else None, "complete", n, n * dt, wall, "", summary)
+
+
+__all__ = ["CallbackSink", "ArrayCollector", "LogSink", "RunResult", "Sink", "StopLoop", "Interrupted", "catch_signals",
+           "exit_status", "loop_steps", "prepare", "run_loop", "run_scenario", "sample_builder", "scenario_params",
+           "steps_of"]

@@ -1,5 +1,6 @@
 """The twin's lifecycle, written once: build the twin of a scenario's robot, put it in its initial state, make its
-driver, run the one loop, close.
+driver, and close it when the stage is done; between the two the stage runs the one loop
+(:func:`pamtwin.run.loop.run_loop` or :func:`~pamtwin.run.loop.loop_steps`) over ``twin`` and ``driver``.
 
 :func:`session` opens a :class:`Session` for any scenario of the package (the testbed's, the Delta's, a
 joint-space robot's); :meth:`Session.of` wraps a twin and a driver a caller set up itself (a replay from a
@@ -9,16 +10,17 @@ session is a context manager: the twin is closed when it ends, whatever ends it.
 
 Example
 -------
+>>> from pamtwin.run.loop import run_loop
 >>> from pamtwin.run.scenario import load_scenario
 >>> with session(load_scenario("open-loop-steps", duration_s=0.01)) as s:
-...     s.run()
+...     run_loop(s.twin, s.driver, s.n_steps)
 10
 """
 from __future__ import annotations
 
 import dataclasses
 import pathlib
-from typing import Any, Callable, Generator, Sequence
+from typing import Any, Callable
 
 __all__ = ["Session", "session"]
 
@@ -40,18 +42,6 @@ class Session:
     def of(cls, twin, driver, n_steps: int, params=None, scenario=None, **extra) -> "Session":
         return cls(twin, driver, n_steps, params, scenario, extra)
 
-    def steps(self, sinks: Sequence = (), progress=None, caught=None, pause: bool = False,
-              n_steps: int | None = None) -> Generator[int, None, int]:
-        """The one loop over this session's twin and driver (:func:`pamtwin.run.loop.loop_steps`)."""
-        from pamtwin.run.loop import loop_steps
-        return loop_steps(self.twin, self.driver, self.n_steps if n_steps is None else n_steps, sinks, progress,
-                          caught, pause)
-
-    def run(self, sinks: Sequence = (), progress=None, n_steps: int | None = None) -> int:
-        """Run the one loop to its end under the run's signal handling (:func:`pamtwin.run.loop.run_loop`)."""
-        from pamtwin.run.loop import run_loop
-        return run_loop(self.twin, self.driver, self.n_steps if n_steps is None else n_steps, sinks, progress)
-
     def close(self) -> None:
         self.twin.close()
 
@@ -64,7 +54,7 @@ class Session:
 
 def _testbed(sc, params) -> Session:
     from pamtwin.errors import ScenarioError
-    from pamtwin.run.loop import prepare, scenario_params, steps_of
+    from pamtwin.run.prepare import prepare, scenario_params, steps_of
     from pamtwin.twin.core import Twin
     p = scenario_params(sc, params)
     dt = p.sim.control_dt_s
@@ -86,7 +76,7 @@ def _built(twin, build: Callable[[Any], Session]) -> Session:
 
 
 def _delta(sc, params) -> Session:
-    from pamtwin.delta.run import delta_setup, prepare_delta
+    from pamtwin.delta.drivers import delta_setup, prepare_delta
     from pamtwin.delta.twin import DeltaTwin
     setup = delta_setup(sc, params)
 
@@ -97,7 +87,7 @@ def _delta(sc, params) -> Session:
 
 
 def _joints(sc, params) -> Session:
-    from pamtwin.robot.run import prepare_joints, scenario_setup
+    from pamtwin.robot.driver import prepare_joints, scenario_setup
     from pamtwin.robot.twin import RobotTwin
     setup = scenario_setup(sc, params)
 
