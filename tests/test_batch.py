@@ -1,0 +1,117 @@
+"""pamtwin.batch: a batch member gives the single run of its scenario and parameters, bit for bit."""
+import mujoco
+import numpy as np
+import pytest
+
+from pamtwin.errors import ParameterError
+from pamtwin.run.loop import ArrayCollector, run_scenario
+from pamtwin.run.scenario import load_scenario
+from pamtwin.twin import native
+
+pytestmark = pytest.mark.skipif(not native.available(), reason="the batch runs the native kernel")
+
+KEYS = ["t_s", "angle_rad", "velocity_rad_s", "angle_ref_rad", "p1_pa", "p2_pa", "p1_ref_pa", "u1_v", "u2_v",
+        "f1_n", "f2_n", "s1_m", "s2_m", "payload_kg"]
+
+
+def _single(sc):
+    c = ArrayCollector(KEYS)
+    res = run_scenario(sc, None, on_sample=c.write, progress=False)
+    return res, c.arrays()
+
+
+def _batch(scs, nthread, shared=True):
+    from pamtwin.batch import Batch
+    cols = {}
+
+    def sinks(m):
+        cols[m.index] = ArrayCollector(KEYS)
+        return [cols[m.index]]
+    with Batch(scs, nthread=nthread, sinks=sinks) as b:
+        before = b.model_bytes()
+        res = b.run()
+        after = b.model_bytes()
+        if shared:      # members of equal parameters and payload share a model
+            assert len(b._copies) < len(scs)
+    return res, [cols[i].arrays() for i in range(len(scs))], before, after
+
+
+def _scenarios():
+    d = 0.3
+    return [
+        load_scenario("square-4bar", ["payload.mass_kg=1.5", "initial.angle_deg=0"], duration_s=d),
+        load_scenario("square-4bar", ["payload.mass_kg=4.0", "initial.angle_deg=6"], duration_s=d),
+        load_scenario("square-4bar", ["payload.mass_kg=0.5", "initial.angle_deg=-5",
+                                      "initial.pressures_bar_gauge=[3.5, 4.5]"], duration_s=d),
+        # friction and a mismatched controller (its nominal model), per member
+        load_scenario("square-4bar", ["params.arm.stiction_nm=0.03", "params.arm.bristle_damping_nm_s_rad=1.0",
+                                      "controller.nominal_payload_kg=2.5"], duration_s=d),
+        # sensor noise: each member its own stream
+        load_scenario("square-4bar", ["controller.noise.pressure_std_bar=0.02", "controller.noise.seed=3",
+                                      "controller.noise.angle_std_deg=0.05"], duration_s=d),
+        load_scenario("square-4bar", ["controller.noise.pressure_std_bar=0.02", "controller.noise.seed=4",
+                                      "controller.noise.angle_std_deg=0.05"], duration_s=d),
+        # a payload change during the run, and a shorter run that ends first
+        load_scenario("square-4bar", ["payload.mass_kg=1.0", "payload.changes=[{t_s: 0.1, mass_kg: 3.0}]"],
+                      duration_s=d),
+        load_scenario("pid-square-4bar", [], duration_s=0.2),
+        load_scenario("open-loop-chirp", ["payload.mass_kg=1.5"], duration_s=d),
+        load_scenario("square-4bar", ["payload.mass_kg=1.5", "initial.angle_deg=0"], duration_s=d),
+    ]
+
+
+def test_members_equal_single_runs_at_one_and_two_threads():
+    """Varied payloads, initial states, friction, controllers, noise seeds and a payload schedule: every
+    member's samples are the single run's, bit for bit, at 1 and at 2 threads; the models are not written."""
+    scs = _scenarios()
+    singles = [_single(sc) for sc in scs]
+    runs = {n: _batch(scs, n) for n in (1, 2)}
+    for n, (res, arrays, before, after) in runs.items():
+        assert before == after, "stepping wrote a model"
+        for i, ((sres, s), r, a) in enumerate(zip(singles, res, arrays)):
+            assert r.status == "complete" and r.samples == sres.samples, (n, i)
+            for k in KEYS:
+                assert np.array_equal(a[k], s[k], equal_nan=True), (n, i, k)
+            assert r.summary["final_angle_deg"] == sres.summary["final_angle_deg"]
+            assert r.summary.get("max_abs_error_deg") == sres.summary.get("max_abs_error_deg")
+    assert not np.array_equal(runs[1][1][4]["p1_pa"], runs[1][1][5]["p1_pa"])   # the seeds differ
+
+
+def test_tube_lengths_per_member():
+    """Tube lengths > 0 (the two-node line's constants are per member in C) in one batch, against single runs."""
+    scs = [load_scenario("tube-10m", [f"params.line.tube_length_m={x}", f"payload.mass_kg={m}"], duration_s=0.2)
+           for x, m in ((10.0, 1.5), (4.0, 1.5), (20.0, 3.0))]
+    singles = [_single(sc) for sc in scs]
+    res, arrays, before, after = _batch(scs, 2, shared=False)
+    assert before == after
+    for (sres, s), r, a in zip(singles, res, arrays):
+        assert r.status == "complete"
+        for k in KEYS:
+            assert np.array_equal(a[k], s[k], equal_nan=True), k
+
+
+def test_structure_must_be_shared():
+    """A tube of 0 and one of 10 m give the two-node line different state layouts: not one batch."""
+    from pamtwin.batch import Batch, structure_key
+    a = load_scenario("square-4bar", duration_s=0.05)
+    b = load_scenario("tube-10m", duration_s=0.05)
+    from pamtwin.run.loop import scenario_params
+    assert structure_key(scenario_params(a)) != structure_key(scenario_params(b))
+    with pytest.raises(ParameterError, match="structure"):
+        Batch([a, b])
+
+
+def test_member_log(tmp_path):
+    """A member's MCAP log (the run's LogSink) holds the single run's samples."""
+    from pamtwin.batch import log_sinks, run_batch
+    from pamtwin.log.reader import read_log
+    sc = load_scenario("square-4bar", ["payload.mass_kg=2.0"], duration_s=0.1)
+    res = run_batch([sc, sc], sinks=log_sinks([tmp_path / "a.mcap", tmp_path / "b.mcap"]))
+    single = run_scenario(sc, tmp_path / "s.mcap", progress=False)
+    assert [r.status for r in res] == ["complete", "complete"]
+    ref = read_log(single.path)
+    for name in ("a.mcap", "b.mcap"):
+        got = read_log(tmp_path / name)
+        assert got.status == "complete" and set(got.signals) == set(ref.signals)
+        for k, v in ref.signals.items():
+            assert np.array_equal(got.signals[k], v, equal_nan=True), k
