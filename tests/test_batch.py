@@ -115,3 +115,13 @@ def test_member_log(tmp_path):
         assert got.status == "complete" and set(got.signals) == set(ref.signals)
         for k, v in ref.signals.items():
             assert np.array_equal(got.signals[k], v, equal_nan=True), k
+
+
+def test_bench_keys():
+    """``pamtwin bench --json``'s batch figures, on a small batch."""
+    from pamtwin.batch.bench import measure_batch, report_batch
+    r = measure_batch(4, 0.05)
+    assert r["statuses_complete"] == 4 and r["nthread"] >= 1
+    assert r["efficiency"] > 0 and r["aggregate_real_time_factor"] > 0
+    assert abs(r["share_controller"] + r["share_batch_step"] + r["share_python_loop"] - 1.0) < 1e-9
+    assert "efficiency" in report_batch(r)

@@ -250,7 +250,14 @@ class Batch:
             plist = list(params)
         else:
             plist = [params] * len(scenarios)
-        resolved = [scenario_params(sc, p) for sc, p in zip(scenarios, plist)]
+        memo: dict[tuple, TestbedParams] = {}     # a parameter file is read once per distinct override set
+        resolved = []
+        for sc, p in zip(scenarios, plist):
+            key = (p if p is None or isinstance(p, (str, pathlib.Path)) else id(p), sc.base_dir, sc.params_file,
+                   json.dumps(sc.params, sort_keys=True, default=str))
+            if key not in memo:
+                memo[key] = scenario_params(sc, p)
+            resolved.append(memo[key])
         keys = {structure_key(p) for p in resolved}
         if len(keys) > 1:
             raise ParameterError("a batch's members must share the model's structure (state layout and periods: "
@@ -260,12 +267,15 @@ class Batch:
         self._copies: list[mujoco.MjModel] = []
         self.members: list[Member] = []
         shared: dict[tuple, mujoco.MjModel] = {}
+        gkeys: dict[int, str] = {}
         try:
             for i, (sc, p) in enumerate(zip(scenarios, resolved)):
                 n = steps_of(sc.duration_s, p.sim.control_dt_s)
                 if n < 1:
                     raise ScenarioError(f"{sc.name}: duration_s = {sc.duration_s:g}: shorter than one control period")
-                gk = _group_key(p)
+                gk = gkeys.get(id(p))
+                if gk is None:
+                    gk = gkeys[id(p)] = _group_key(p)
                 tw = self._twins.get(gk)
                 if tw is None:
                     tw = self._twins[gk] = Twin(p)

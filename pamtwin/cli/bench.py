@@ -15,7 +15,8 @@ step (measured around the controller's step inside the closed-loop run), and the
 Then the two parameter profiles (``ideal``, ``bench``) side by side, per
 simulated second, with ``Twin.step`` on the native kernel too.  Last, the Gymnasium environment (``pamtwin.envs``): its
 steps per second, alone and in a ``gymnasium.vector.AsyncVectorEnv`` of 2
-workers, as a ratio to ``Twin.step`` alone.
+workers, as a ratio to ``Twin.step`` alone.  And the batch (:mod:`pamtwin.batch.bench`): 256
+closed-loop twins on all cores against bare ``mj_step`` on one core (``batch.efficiency``).
 """
 from __future__ import annotations
 
@@ -394,12 +395,15 @@ def main(args) -> int:
     pr = measure_profiles(seconds)
     e = measure_env(seconds)
     dl = measure_delta(min(seconds, 2.0))
+    from pamtwin.batch.bench import measure_batch, report_batch
+    bt = measure_batch(256, min(seconds, 0.5))
     if getattr(args, "json", False):
-        print(json.dumps({"twin": r, "controller": c, "profiles": pr, "env": e, "delta": dl}, indent=2))
+        print(json.dumps({"twin": r, "controller": c, "profiles": pr, "env": e, "delta": dl, "batch": bt}, indent=2))
     else:
         print(report(r))
         print(report_controller(c))
         print(report_profiles(pr))
         print(report_env(e))
         print(report_delta(dl))
+        print(report_batch(bt))
     return 0
