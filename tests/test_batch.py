@@ -125,3 +125,40 @@ def test_bench_keys():
     assert r["efficiency"] > 0 and r["aggregate_real_time_factor"] > 0
     assert abs(r["share_controller"] + r["share_batch_step"] + r["share_python_loop"] - 1.0) < 1e-9
     assert "efficiency" in report_batch(r)
+
+
+def test_sweep_points_in_batches_equal_points_one_by_one(tmp_path):
+    """``pamtwin sweep --batch``'s worker task: every row as the point's single run gives it (but the wall
+    times and the pid), with payloads, a mismatch, tubes (another structure), a diverging and a failing point."""
+    import yaml
+
+    from pamtwin.campaigns import load_sweep, make_plan
+    from pamtwin.campaigns.worker import run_point, run_points
+    from pamtwin.params import PROFILES
+    doc = {"base": "square-4bar", "duration_s": 0.3,
+           "grid": [{"study": "payload", "controller.type": ["cascade", "pid-cascade"], "payload.mass_kg": [0, 3]},
+                    {"study": "mismatch", "mismatch.valve_pct": [-30, 30]},
+                    {"study": "tube", "params.line.tube_length_m": [5.0, 10.0]},
+                    {"study": "bad", "initial.pressures_bar_gauge": [[3.0, 3.0, 3.0]]}]}
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(doc))
+    tasks = [e.task for e in make_plan(load_sweep(tmp_path / "s.yaml"))]
+    div = {"base": "open-loop-steps", "duration_s": 1.0, "sets": [f"params_file={PROFILES['ideal']}"],
+           "grid": {"params.valve.sonic_conductance_m3_s_pa": [2.75e-8, "1e-4"]}}
+    (tmp_path / "d.yaml").write_text(yaml.safe_dump(div))
+    tasks += [e.task for e in make_plan(load_sweep(tmp_path / "d.yaml"))]
+    one = [run_point(t) for t in tasks]
+    many = run_points(tasks)
+    assert [r.status for r in one] == [r.status for r in many], [(r.run_id, r.status, r.error) for r in many]
+    assert {"complete", "diverged", "failed"} <= {r.status for r in one}, [(r.status, r.error) for r in one]
+    for a, b in zip(one, many):
+        ca, cb = a.cells(), b.cells()
+        for k in ("sim_wall_s", "wall_s", "real_time_factor", "worker_pid"):
+            ca.pop(k), cb.pop(k)
+        if a.status == "diverged":
+            # the same period and the same check; the pressure it quotes is at the muscle's current length in the
+            # batch, at the start of the last substep in the twin (Twin._check reads before Twin._sync)
+            ea, eb = ca.pop("error"), cb.pop("error")
+            assert ea.split(" = ")[:2] == eb.split(" = ")[:2] and ea.split(" Pa ")[1] == eb.split(" Pa ")[1]
+        same = {k: ca[k] == cb[k] or (isinstance(ca[k], float) and isinstance(cb[k], float)
+                                      and np.isnan(ca[k]) and np.isnan(cb[k])) for k in ca}
+        assert ca.keys() == cb.keys() and all(same.values()), (a.run_id, [k for k, v in same.items() if not v])

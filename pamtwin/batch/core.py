@@ -24,7 +24,9 @@ methods), from the batch's rows: the batch step ends with MuJoCo's
 position stage, which makes the muscle lengths current as ``Twin._sync``
 does and leaves the velocities of the last substep, as ``mj_step`` leaves
 them.  The commands are saturated (and passed through the valve's play) as
-``Twin.step`` does it.
+``Twin.step`` does it.  One difference in words only: a diverging member stops in the same period
+with the same check as its twin, but the pressure the message quotes is at the muscle's current
+length, where the twin quotes it at the length of the last substep's start.
 
 What is per member and what is shared
 -------------------------------------
@@ -237,10 +239,14 @@ class Batch:
     sinks : callable, optional
         ``sinks(member) -> list`` of the member's sinks (a :class:`~pamtwin.run.loop.LogSink` for a
         log, an :class:`~pamtwin.run.loop.ArrayCollector`...), closed with the member's exit status.
+    resolved : sequence of TestbedParams, optional
+        Each member's parameters already resolved (:func:`pamtwin.run.loop.scenario_params`): ``params``
+        is then not used.
     """
 
     def __init__(self, scenarios: Sequence[Scenario], params: Any = None, nthread: int = 0,
-                 controllers: Any = None, sinks: Callable[[Member], Sequence[Sink]] | None = None):
+                 controllers: Any = None, sinks: Callable[[Member], Sequence[Sink]] | None = None,
+                 resolved: Sequence[TestbedParams] | None = None):
         scenarios = list(scenarios)
         if not scenarios:
             raise ScenarioError("a batch needs at least one scenario")
@@ -251,8 +257,13 @@ class Batch:
         else:
             plist = [params] * len(scenarios)
         memo: dict[tuple, TestbedParams] = {}     # a parameter file is read once per distinct override set
-        resolved = []
-        for sc, p in zip(scenarios, plist):
+        given, resolved = resolved, []
+        if given is not None and len(given) != len(scenarios):
+            raise ScenarioError(f"{len(given)} resolved parameter sets for {len(scenarios)} scenarios")
+        for j, (sc, p) in enumerate(zip(scenarios, plist)):
+            if given is not None:
+                resolved.append(given[j])
+                continue
             key = (p if p is None or isinstance(p, (str, pathlib.Path)) else id(p), sc.base_dir, sc.params_file,
                    json.dumps(sc.params, sort_keys=True, default=str))
             if key not in memo:

@@ -23,7 +23,7 @@ from pamtwin.campaigns.plots import summary_plots
 from pamtwin.campaigns.report import write_report
 from pamtwin.campaigns.spec import SweepError, SweepSpec, check_count, load_sweep
 from pamtwin.campaigns.table import HEAD_COLUMNS, STATUSES, TABLE, ResultsTable, columns_for, load_results, parse_cell
-from pamtwin.campaigns.worker import PointResult, run_point, warm
+from pamtwin.campaigns.worker import PointResult, run_point, run_points, warm
 from pamtwin.extras import check
 from pamtwin.outputs import FileLock, check_output, write_text
 from pamtwin.progress import Progress
@@ -135,12 +135,13 @@ def check_table_owner(spec: SweepSpec, outdir: pathlib.Path, force: bool) -> Non
 def run_sweep(spec: SweepSpec | str | pathlib.Path, outdir: str | pathlib.Path, *, scheduler: str | None = None,
               workers: int | None = None, keep_logs: bool = False, progress: bool | None = None,
               max_runs: int | None = None, retry_failed: bool = False, density: int = 1,
-              plots: bool = True, client=None, force: bool = False) -> SweepOutcome:
+              plots: bool = True, client=None, force: bool = False, batch: int | None = None) -> SweepOutcome:
     """Run the missing points of a sweep into ``outdir``; see the module doc.
 
     ``max_runs`` stops after that many new runs (the rest stays missing for a restart);
     ``client`` reuses a ``distributed.Client``; ``force`` starts a new table in a folder
-    that holds another sweep's (:func:`check_table_owner`).
+    that holds another sweep's (:func:`check_table_owner`); ``batch`` runs a worker's points
+    ``batch`` at a time as one batch of twins (:func:`pamtwin.campaigns.worker.run_points`).
     """
     t_all = time.perf_counter()
     if client is None:
@@ -153,6 +154,8 @@ def run_sweep(spec: SweepSpec | str | pathlib.Path, outdir: str | pathlib.Path, 
         check_count("--workers", workers, 1)
     if max_runs is not None:
         check_count("--max-runs", max_runs, 0)
+    if batch is not None:
+        check_count("--batch", batch, 1)
     outdir = check_output(outdir, inputs=[spec.path], flag="-o", folder=True)
     made = not outdir.exists()
     outdir.mkdir(parents=True, exist_ok=True)
@@ -166,7 +169,7 @@ def run_sweep(spec: SweepSpec | str | pathlib.Path, outdir: str | pathlib.Path, 
         raise
     try:
         return _sweep_locked(spec, outdir, keep_logs, force, retry_failed, max_runs, plots, client, scheduler,
-                             workers, progress, t_all)
+                             workers, progress, t_all, batch)
     finally:
         lock.release()
         if made and not any(outdir.iterdir()):   # refused before anything was written: no folder left
@@ -174,7 +177,7 @@ def run_sweep(spec: SweepSpec | str | pathlib.Path, outdir: str | pathlib.Path, 
 
 
 def _sweep_locked(spec, outdir, keep_logs, force, retry_failed, max_runs, plots, client, scheduler, workers,
-                  progress, t_all) -> SweepOutcome:
+                  progress, t_all, batch=None) -> SweepOutcome:
     """:func:`run_sweep` once the folder's lock is held."""
     check_table_owner(spec, outdir, force)
     plan = make_plan(spec, outdir, keep_logs)
@@ -213,7 +216,7 @@ def _sweep_locked(spec, outdir, keep_logs, force, retry_failed, max_runs, plots,
     counts = {s: 0 for s in STATUSES}
     out = SweepOutcome(outdir, table.path, len(plan), len(by_id), skipped, 0, counts, len(by_id) - skipped)
     if todo:
-        _run(todo, by_id, keys, table, out, spec.name, client, scheduler, workers, progress)
+        _run(todo, by_id, keys, table, out, spec.name, client, scheduler, workers, progress, batch)
     rows = [r for r in load_results(table.path) if r.get("run_id") in by_id]
     out.rows = rows
     if plots and rows:
@@ -225,8 +228,19 @@ def _sweep_locked(spec, outdir, keep_logs, force, retry_failed, max_runs, plots,
 
 
 def _run(todo: list[str], by_id: dict[str, list[PlanEntry]], keys: list[str], table: ResultsTable,
-         out: SweepOutcome, name: str, client, scheduler: str | None, workers: int | None, progress) -> None:
-    """Submit ``todo`` to Dask and append each result as it arrives; closes what it started."""
+         out: SweepOutcome, name: str, client, scheduler: str | None, workers: int | None, progress,
+         batch: int | None = None) -> None:
+    """Submit ``todo`` to Dask and append each result as it arrives; closes what it started.
+
+    With ``batch`` > 1 a task is ``batch`` points run as one batch of twins (on one thread: the
+    workers already take the cores), the points ordered by their parameter overrides first so that
+    points of one model structure (a tube or none) tend to share a batch.
+    """
+    chunks = [[rid] for rid in todo]
+    if batch and batch > 1:
+        order = sorted(todo, key=lambda r: json.dumps(by_id[r][0].task.raw.get("params") or {}, sort_keys=True,
+                                                      default=str))
+        chunks = [order[i:i + batch] for i in range(0, len(order), batch)]
     from distributed import Client, as_completed   # Dask only when there is something to run
     cluster = own_client = None
     finished = False
@@ -239,7 +253,7 @@ def _run(todo: list[str], by_id: dict[str, list[PlanEntry]], keys: list[str], ta
                 except Exception as exc:  # noqa: BLE001
                     raise SweepError(f"--scheduler {scheduler}: cannot connect ({type(exc).__name__}: {exc})") from None
             else:
-                n = min(workers or os.cpu_count() or 1, len(todo))
+                n = min(workers or os.cpu_count() or 1, len(chunks))
                 cluster = local_cluster(n)
                 own_client = Client(cluster)
             client = own_client
@@ -250,24 +264,31 @@ def _run(todo: list[str], by_id: dict[str, list[PlanEntry]], keys: list[str], ta
         out.cluster_start_s = time.perf_counter() - t0
         t1 = time.perf_counter()
         futs = {}
-        for rid in todo:
-            f = client.submit(run_point, by_id[rid][0].task, key=f"pamtwin-sweep-{rid}", pure=False)
-            futs[f] = rid
+        for chunk in chunks:
+            if len(chunk) == 1:
+                f = client.submit(run_point, by_id[chunk[0]][0].task, key=f"pamtwin-sweep-{chunk[0]}", pure=False)
+            else:
+                f = client.submit(run_points, [by_id[rid][0].task for rid in chunk],
+                                  key=f"pamtwin-sweep-batch-{chunk[0]}-{len(chunk)}", pure=False)
+            futs[f] = chunk
         failed = 0
         with Progress(len(todo), f"sweep {name}", enabled=progress) as bar:
             bar.update(0, f"done 0 failed 0 remaining {len(todo)}")
             for fut in as_completed(list(futs)):
-                rid = futs[fut]
+                chunk = futs[fut]
                 try:
-                    res = fut.result()
+                    got = fut.result()
+                    results = got if isinstance(got, list) else [got]
                 except Exception as exc:  # noqa: BLE001 - a lost worker, a task killed: recorded
-                    res = PointResult(rid, "failed", f"{type(exc).__name__}: {exc}".splitlines()[0])
+                    results = [PointResult(rid, "failed", f"{type(exc).__name__}: {exc}".splitlines()[0])
+                               for rid in chunk]
                 fut.release()
-                table.append(rows_for(by_id[rid], res.cells(), keys))
-                out.counts[res.status] += 1
-                failed += res.status != "complete"
-                out.executed += 1
-                out.remaining -= 1
+                for rid, res in zip(chunk, results):
+                    table.append(rows_for(by_id[rid], res.cells(), keys))
+                    out.counts[res.status] += 1
+                    failed += res.status != "complete"
+                    out.executed += 1
+                    out.remaining -= 1
                 bar.update(out.executed, f"done {out.executed} failed {failed} remaining {len(todo) - out.executed}")
             finished = True
         out.run_phase_s = time.perf_counter() - t1

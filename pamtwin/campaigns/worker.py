@@ -72,37 +72,29 @@ def metrics_of(t, ref_rad, angle_rad, settings: dict | None = None) -> tuple[dic
     return {k: float(m[k]) if k in m else None for k in METRIC_KEYS}, len(m.get("steps", []))
 
 
-def run_point(task: PointTask) -> PointResult:
-    """Run one resolved scenario; never raises for a run's own failure (the status says it)."""
-    # the run stage imports MuJoCo: in the worker, when it runs a point (warm imports it ahead)
-    from pamtwin.run.loop import run_scenario
+class _Trace:
+    """What a point keeps of its samples: time, reference and angle for the metrics, the peak, the last one."""
 
-    t0 = time.perf_counter()
-    t, r, y = [], [], []
-    last: dict = {}
-    peak = [0.0]
+    def __init__(self):
+        self.t, self.r, self.y = [], [], []
+        self.last: dict = {}
+        self.peak = 0.0
 
-    def on_sample(s: dict) -> None:
-        t.append(s["t_s"])
-        r.append(s["angle_ref_rad"])
-        y.append(s["angle_rad"])
-        peak[0] = max(peak[0], abs(s["angle_rad"]))
-        last.clear()
-        last.update(s)
+    def __call__(self, s: dict) -> None:
+        self.t.append(s["t_s"])
+        self.r.append(s["angle_ref_rad"])
+        self.y.append(s["angle_rad"])
+        a = abs(s["angle_rad"])
+        if a > self.peak:
+            self.peak = a
+        self.last = s
 
-    status, error, sim_wall = "complete", "", math.nan
+
+def _result(task: PointTask, tr: _Trace, status: str, error: str, sim_wall: float, wall: float) -> PointResult:
+    """The point's row from its samples and its run's outcome."""
+    t = tr.t
     try:
-        sc = scenario_from_dict(task.raw, task.base_dir)
-        if task.log:
-            os.makedirs(os.path.dirname(task.log), exist_ok=True)
-        res = run_scenario(sc, task.log, progress=False, on_sample=on_sample)
-        sim_wall = res.wall_s
-    except SimulationDiverged as exc:
-        status, error = "diverged", str(exc)
-    except Exception as exc:  # noqa: BLE001 - recorded in the table, the sweep goes on
-        status, error = "failed", f"{type(exc).__name__}: {exc}".splitlines()[0]
-    try:
-        metrics, n_steps = metrics_of(t, r, y, task.metrics)
+        metrics, n_steps = metrics_of(t, tr.r, tr.y, task.metrics)
     except Exception as exc:  # noqa: BLE001
         metrics, n_steps = {}, None
         if status == "complete":
@@ -110,15 +102,99 @@ def run_point(task: PointTask) -> PointResult:
     dt = (t[1] - t[0]) if len(t) > 1 else 0.0
     t_end = (t[-1] + dt) if t else 0.0
     final = {}
+    last = tr.last
     if last:
         atm = task.atmospheric_pa
         final = {"final_angle_deg": rad_to_deg(last["angle_rad"]),
                  "final_p1_bar_gauge": pa_abs_to_bar_gauge(last["p1_pa"], atm),
                  "final_p2_bar_gauge": pa_abs_to_bar_gauge(last["p2_pa"], atm)}
     lim = task.angle_limit_rad
-    wall = time.perf_counter() - t0
     return PointResult(
         run_id=task.run_id, status=status, error=error, metrics=metrics, n_steps=n_steps, samples=len(t),
-        t_end_s=t_end, **final, max_abs_angle_deg=rad_to_deg(peak[0]) if t else None,
-        hit_stop=(peak[0] >= 0.97 * lim) if (t and lim) else None, sim_wall_s=sim_wall, wall_s=wall,
+        t_end_s=t_end, **final, max_abs_angle_deg=rad_to_deg(tr.peak) if t else None,
+        hit_stop=(tr.peak >= 0.97 * lim) if (t and lim) else None, sim_wall_s=sim_wall, wall_s=wall,
         real_time_factor=t_end / wall if wall > 0 else None, worker_pid=os.getpid(), log=task.log or "")
+
+
+def run_point(task: PointTask) -> PointResult:
+    """Run one resolved scenario; never raises for a run's own failure (the status says it)."""
+    # the run stage imports MuJoCo: in the worker, when it runs a point (warm imports it ahead)
+    from pamtwin.run.loop import run_scenario
+
+    t0 = time.perf_counter()
+    tr = _Trace()
+    status, error, sim_wall = "complete", "", math.nan
+    try:
+        sc = scenario_from_dict(task.raw, task.base_dir)
+        if task.log:
+            os.makedirs(os.path.dirname(task.log), exist_ok=True)
+        res = run_scenario(sc, task.log, progress=False, on_sample=tr)
+        sim_wall = res.wall_s
+    except SimulationDiverged as exc:
+        status, error = "diverged", str(exc)
+    except Exception as exc:  # noqa: BLE001 - recorded in the table, the sweep goes on
+        status, error = "failed", f"{type(exc).__name__}: {exc}".splitlines()[0]
+    return _result(task, tr, status, error, sim_wall, time.perf_counter() - t0)
+
+
+def run_points(tasks: list[PointTask], nthread: int = 1) -> list[PointResult]:
+    """Run points as batches of twins (:mod:`pamtwin.batch`), one per model structure among them.
+
+    Each point's row is the one :func:`run_point` gives (the batch's members equal single runs bit
+    for bit), but for the wall times: ``sim_wall_s`` and ``wall_s`` are its batch's loop and whole
+    times shared evenly among its points.  Points that cannot run in a batch (a scenario
+    that does not validate, the Python kernel, the lumped line's delay) run one by one.
+    """
+    from pamtwin.batch import Batch, structure_key
+    from pamtwin.batch.core import log_sinks
+    from pamtwin.run.loop import scenario_params
+
+    out: dict[int, PointResult] = {}
+    groups: dict[tuple, list[tuple[int, object, object]]] = {}
+    memo: dict[str, object] = {}
+    for i, task in enumerate(tasks):
+        try:
+            sc = scenario_from_dict(task.raw, task.base_dir)
+            key = repr((sc.base_dir, sc.params_file, sorted(sc.params.items())))
+            if key not in memo:
+                memo[key] = scenario_params(sc)
+            p = memo[key]
+            groups.setdefault(structure_key(p), []).append((i, sc, p))
+        except Exception:  # noqa: BLE001 - run_point records why
+            out[i] = run_point(task)
+    for members in groups.values():
+        t0 = time.perf_counter()
+        traces = [_Trace() for _ in members]
+        logs = [tasks[i].log for i, _, _ in members]
+        for path in logs:
+            if path:
+                os.makedirs(os.path.dirname(path), exist_ok=True)
+        make_logs = log_sinks(logs) if any(logs) else None
+
+        def sinks(m, traces=traces, make_logs=make_logs):
+            from pamtwin.run.loop import CallbackSink
+            return (make_logs(m) if make_logs else []) + [CallbackSink(traces[m.index])]
+        try:
+            b = Batch([sc for _, sc, _ in members], nthread=nthread, sinks=sinks,
+                      resolved=[p for _, _, p in members])
+        except Exception:  # noqa: BLE001 - not batchable: one by one
+            for i, _, _ in members:
+                out[i] = run_point(tasks[i])
+            continue
+        try:
+            results = b.run()
+        except Exception as exc:  # noqa: BLE001 - the batch as a whole failed: its points say why
+            results = None
+            why = f"{type(exc).__name__}: {exc}".splitlines()[0]
+        finally:
+            b.close()
+        wall = (time.perf_counter() - t0) / len(members)
+        for j, (i, _, _) in enumerate(members):
+            if results is None:
+                out[i] = _result(tasks[i], traces[j], "failed", why, math.nan, wall)
+                continue
+            r = results[j]
+            status = r.status if r.status in ("complete", "diverged") else "failed"
+            out[i] = _result(tasks[i], traces[j], status, r.reason.splitlines()[0] if r.reason else "",
+                             b.wall_s / len(members), wall)
+    return [out[i] for i in range(len(tasks))]

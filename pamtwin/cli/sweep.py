@@ -23,7 +23,7 @@ def _cmd_sweep(args) -> int:
     try:
         out = run_sweep(spec, args.output, scheduler=args.scheduler, workers=args.workers, keep_logs=args.keep_logs,
                         progress=False if args.no_progress else None, max_runs=args.max_runs,
-                        retry_failed=args.retry_failed, force=args.force)
+                        retry_failed=args.retry_failed, force=args.force, batch=args.batch)
     except KeyboardInterrupt as exc:
         ignore_further_interrupts()
         sys.stderr.write(f"pamtwin: sweep {str(exc) or 'interrupted by signal 2 (SIGINT)'}; finished runs are in "
@@ -68,6 +68,8 @@ def add_parsers(sub) -> None:
     s.add_argument("--density", type=int, default=1,
                    help="refine every linspace grid axis K times (and K times the random samples); default 1")
     s.add_argument("--max-runs", type=int, help="stop after this many new runs (the rest stays for a restart)")
+    s.add_argument("--batch", type=int, metavar="N",
+                   help="run a worker's points N at a time as one batch of twins (pamtwin.batch; the same results)")
     s.add_argument("--retry-failed", action="store_true", help="run again the points recorded as failed")
     s.add_argument("--force", action="store_true",
                    help="DIR holds another sweep's results.csv: keep it as results.csv.bak and start a new table "
