@@ -66,7 +66,7 @@ from pamtwin.errors import ParameterError, ScenarioError, SimulationDiverged
 from pamtwin.params import TestbedParams
 from pamtwin.physics import elements
 from pamtwin.run.drivers import ClosedLoopDriver, Command, Driver
-from pamtwin.run.loop import (ErrorPeak, RunResult, Sink, _close_all, exit_status, prepare, sample_builder,
+from pamtwin.run.loop import (ErrorPeak, RunResult, Sink, close_all, exit_status, prepare, sample_builder,
                               scenario_params, steps_of)
 from pamtwin.run.scenario import Scenario
 from pamtwin.twin import callbacks
@@ -440,7 +440,7 @@ class Batch:
     def _end(self, m: Member, status: str, reason: str) -> None:
         m.status, m.reason = status, reason
         try:
-            _close_all(m.sinks, status, reason, m.step_count * m.control_dt_s)
+            close_all(m.sinks, status, reason, m.step_count * m.control_dt_s)
         except Exception as exc:  # noqa: BLE001 - one member's sink must not stop the others
             if m.status == "complete":
                 m.status, m.reason = "failed", f"{type(exc).__name__}: {exc}"

@@ -268,7 +268,7 @@ class ErrorPeak:
         pass
 
 
-def _close_all(sinks: Sequence[Sink], status: str, reason: str, t_end_s: float) -> None:
+def close_all(sinks: Sequence[Sink], status: str, reason: str, t_end_s: float) -> None:
     """Close every sink, even when one fails to; the first failure is raised after."""
     first = None
     for s in sinks:
@@ -345,7 +345,7 @@ def loop_steps(twin: Twin, driver: Driver, n_steps: int, sinks: Sequence[Sink] =
         escaping = sys.exc_info()[1]
         if status == "complete" and escaping is not None:   # raised before the except clause set it
             status, reason = exit_status(escaping)
-        _close_all(sinks, status, reason, k * dt)
+        close_all(sinks, status, reason, k * dt)
     return k
 
 
