@@ -325,11 +325,14 @@ class Batch:
                     m.sinks.append(m.peak)
                 else:
                     m.peak = None
+                m.peak_only = m.sinks == [m.peak]
         except BaseException:
             self.close()
             raise
         self.substeps = first.substeps
         self.control_dt_s = first.control_dt_s
+        self._check_adrs = list(first._check_adrs)          # the same layout in every member
+        self._limits = np.array([m._limit for m in self.members])
         self.wall_s = 0.0
         self.batch_step_s = 0.0        # wall time in the batch's physics step
         self.controller_s = 0.0        # wall time in the controllers (all members)
@@ -377,7 +380,13 @@ class Batch:
                 self.controller_s += time.perf_counter() - t0
                 changed = False
                 for m, (p, s, f), cmd in zip(active, readouts, cmds):
-                    if m.sinks:
+                    if m.peak_only:       # ErrorPeak.write without building the sample it would be given
+                        angle = m.angle_rad
+                        ref = cmd.angle_ref_rad
+                        e = abs((angle if ref is None else ref) - angle)
+                        if e > m.peak.max_abs_rad:
+                            m.peak.max_abs_rad = e
+                    elif m.sinks:
                         smp = samples[m.n_muscles](t, m.angle_rad, m.velocity_rad_s, p, s, f, m.payload_kg, cmd)
                         for sink in m.sinks:
                             sink.write(smp)
@@ -400,6 +409,7 @@ class Batch:
                 self.batch_step_s += time.perf_counter() - t0
                 k += 1
                 still = []
+                suspect = self._suspects(k, ids)
                 for m in active:
                     m.step_count = k
                     m._cache = None
@@ -407,7 +417,7 @@ class Batch:
                         self._end(m, "failed", f"MuJoCo: {self.batch.error(m.index)}")
                         continue
                     try:
-                        if not self._fine(m):
+                        if m.index in suspect:
                             m._check(m.data)
                     except SimulationDiverged as exc:
                         self._end(m, *exit_status(exc))
@@ -426,16 +436,17 @@ class Batch:
             self.wall_s = time.perf_counter() - wall0
         return [self.result(m) for m in members]
 
-    @staticmethod
-    def _fine(m: Member) -> bool:
-        """The checks of ``pam_period`` (time advanced, joint finite, contents in range); details by Twin._check."""
-        d = m.data
-        if d.time < 0.5 * m.step_count * m.control_dt_s:
-            return False
-        if not (math.isfinite(d.qpos[0]) and math.isfinite(d.qvel[0])):
-            return False
-        act, limit = d.act, m._limit
-        return all(0.0 < act[a] < limit for a in m._check_adrs)
+    def _suspects(self, k: int, ids: np.ndarray | None) -> set[int]:
+        """The members that fail a check of ``pam_period`` after period ``k`` (time advanced, joint finite,
+        every content and valve-end pressure in range), for all members at once; ``Twin._check`` then
+        says which and raises, or finds nothing (as after ``pam_period``'s return of 1)."""
+        b = self.batch
+        sel = np.arange(self.nsim) if ids is None else ids
+        act = b.bind("act")[sel][:, self._check_adrs]
+        lim = self._limits[sel][:, None]
+        ok = ((b.bind("time")[sel] >= 0.5 * k * self.control_dt_s) & np.isfinite(b.bind("qpos")[sel, 0])
+              & np.isfinite(b.bind("qvel")[sel, 0]) & ((0.0 < act) & (act < lim)).all(axis=1))
+        return set(sel[~ok].tolist()) if not ok.all() else set()
 
     def _end(self, m: Member, status: str, reason: str) -> None:
         m.status, m.reason = status, reason
