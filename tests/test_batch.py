@@ -101,6 +101,14 @@ def test_structure_must_be_shared():
         Batch([a, b])
 
 
+def test_the_python_kernel_does_not_batch():
+    """The batch's physics callbacks must be C: a member on the Python kernel is refused in one line."""
+    from pamtwin.batch import Batch
+    sc = load_scenario("square-4bar", ["params.sim.kernel=python"], duration_s=0.05)
+    with pytest.raises(ParameterError, match="native kernel"):
+        Batch([sc])
+
+
 def test_member_log(tmp_path):
     """A member's MCAP log (the run's LogSink) holds the single run's samples."""
     from pamtwin.batch import log_sinks, run_batch

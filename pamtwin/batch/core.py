@@ -45,7 +45,8 @@ against viscous joint friction), and the control and physics periods (one
 batch step is the same number of substeps for all).  :func:`structure_key`
 says which members may share a batch.  The native kernel is required, and
 the lumped line's transport delay (which changes the commands between
-substeps) is not supported.
+substeps) is not supported.  The native kernel's registry holds 256 models a process, so a batch
+holds at most about 250 distinct models (members of equal parameters and payload count once).
 """
 from __future__ import annotations
 

@@ -137,6 +137,11 @@ def run_point(task: PointTask) -> PointResult:
     return _result(task, tr, status, error, sim_wall, time.perf_counter() - t0)
 
 
+#: The most points of one batch in :func:`run_points`: each may bring a model of its own, and the native
+#: kernel's registry holds 256 models a process (pamtwin/twin/native/pam_kernel.c).
+MAX_BATCH = 128
+
+
 def run_points(tasks: list[PointTask], nthread: int = 1) -> list[PointResult]:
     """Run points as batches of twins (:mod:`pamtwin.batch`), one per model structure among them.
 
@@ -162,7 +167,9 @@ def run_points(tasks: list[PointTask], nthread: int = 1) -> list[PointResult]:
             groups.setdefault(structure_key(p), []).append((i, sc, p))
         except Exception:  # noqa: BLE001 - run_point records why
             out[i] = run_point(task)
-    for members in groups.values():
+    # the native kernel registers each distinct model of a batch: at most MAX_BATCH members per batch
+    chunks = [g[i:i + MAX_BATCH] for g in groups.values() for i in range(0, len(g), MAX_BATCH)]
+    for members in chunks:
         t0 = time.perf_counter()
         traces = [_Trace() for _ in members]
         logs = [tasks[i].log for i, _, _ in members]
