@@ -6,6 +6,17 @@ physics hooks): 1 would be every core doing nothing but bare MuJoCo steps.  Wher
 time goes is split into the members' controllers (one Python cascade per member), the batch's
 physics step (MuJoCo's pool), and the rest of the loop in Python (readouts, commands, samples,
 checks); ``physics_efficiency`` is the batch's physics step alone against the same ideal.
+
+Measured on a 2-core machine shared with other work (two busy processes got 1.1 and 1.3 CPU seconds
+in 2 s there, so a second thread buys nothing): 256 twins of ``square-4bar``, 0.3 s each, ran at
+26-29x real time together against 139-192x for bare ``mj_step`` on one core, an efficiency of 0.08-0.09
+(target 0.6).  Per member and control period: the Python cascade 16-18 us (46 %), the batch's step
+(2 substeps, native PAM kernel, the position stage) 8-9 us (23 %), the rest of the loop in Python
+(readouts, commands, checks) 11-12 us (30 %).  The physics step alone reached 0.34-0.39 of the
+ideal: the native kernel's callbacks and the readouts' position stage cost about 1.5x bare stepping.
+With a compiled cascade in place of the Python one, the per-member Python would be the readout and
+the command (about 11 us against 8 us of physics): the loop's next step is to do those for all
+members at once.
 """
 from __future__ import annotations
 
