@@ -305,3 +305,20 @@ def test_bad_sweep_exit_status_from_the_command_line(tmp_path):
     res = subprocess.run([sys.executable, "-m", "pamtwin", "sweep", "robustness", "-o", str(tmp_path / "o"),
                           "--workers", "0"], capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert res.returncode == 2 and "--workers = 0: must be an integer >= 1" in res.stderr
+
+
+def test_batch_option_gives_the_same_table(scheduler, tmp_path):
+    """``--batch 4``: the points run as batches of twins on the workers; every row's values are those of the
+    sweep without it (the wall times, pids and finishing times aside)."""
+    a = run_sweep(FRICTION, tmp_path / "a", scheduler=scheduler, progress=False, plots=False)
+    b = run_sweep(FRICTION, tmp_path / "b", scheduler=scheduler, progress=False, plots=False, batch=4)
+    assert a.counts == b.counts == {"complete": 6, "diverged": 0, "failed": 0}
+    skip = {"sim_wall_s", "wall_s", "real_time_factor", "worker_pid", "finished_utc"}
+    ra = {r["point"]: r for r in load_results(a.table)}
+    rb = {r["point"]: r for r in load_results(b.table)}
+    assert ra.keys() == rb.keys()
+    assert len({r["sim_wall_s"] for r in rb.values()}) == 2      # two batches (4 + 2), their times shared evenly
+    for p in ra:
+        for k, v in ra[p].items():
+            if k not in skip:
+                assert _same(v, rb[p][k]) if isinstance(v, float) else v == rb[p][k], (p, k)
