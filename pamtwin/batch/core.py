@@ -51,13 +51,11 @@ holds at most about 250 distinct models (members of equal parameters and payload
 from __future__ import annotations
 
 import copy
-import dataclasses
 import json
-import math
 import pathlib
 import sys
 import time
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Sequence
 
 import mujoco
 import mujoco.batch
@@ -71,6 +69,7 @@ from pamtwin.run.loop import (ErrorPeak, RunResult, Sink, close_all, exit_status
                               scenario_params, steps_of)
 from pamtwin.run.scenario import Scenario
 from pamtwin.twin import callbacks
+from pamtwin.run.session import open_twin
 from pamtwin.twin.core import Twin
 from pamtwin.units import pa_abs_to_bar_gauge, rad_to_deg
 
@@ -109,6 +108,7 @@ class Member:
         self.index, self.scenario, self.params, self.n_steps = index, scenario, params, n_steps
         self.model = model
         self.physics = twin.physics         # the constants of this member's parameters (read only here)
+        # the twin's own attributes that its borrowed methods (set_payload, readout...) read
         self.robot, self.is_testbed = twin.robot, twin.is_testbed
         self.n_muscles, self.substeps, self.control_dt_s = twin.n_muscles, twin.substeps, twin.control_dt_s
         self._payload_body, self._payload_geom = twin._payload_body, twin._payload_geom
@@ -290,7 +290,7 @@ class Batch:
                     gk = gkeys[id(p)] = _group_key(p)
                 tw = self._twins.get(gk)
                 if tw is None:
-                    tw = self._twins[gk] = Twin(p)
+                    tw = self._twins[gk] = open_twin(p)
                     if tw.kernel != "native" or tw._period is None:
                         raise ParameterError("a batch runs the native kernel without the lumped line's delay "
                                              "(sim.kernel: native, line.model: two-node or no tube)")
@@ -482,7 +482,7 @@ def log_sinks(paths: Sequence[str | pathlib.Path | None]) -> Callable[[Member], 
     """``sinks`` for :class:`Batch`: member ``i`` logged to ``paths[i]`` (``None``: not logged) as
     :func:`pamtwin.run.loop.run_scenario` logs a run (its MCAP log with the 3D view and the robot topics)."""
     from pamtwin.log.robot import RobotTopics
-    from pamtwin.log.scene import TestbedScene
+    from pamtwin.log.scene import scene_for
     from pamtwin.outputs import check_log_output
     from pamtwin.run.loop import LogSink
     from pamtwin.run.scenario import resolved
@@ -496,8 +496,8 @@ def log_sinks(paths: Sequence[str | pathlib.Path | None]) -> Callable[[Member], 
             return []
         p = m.params
         atm = p.gas.atmospheric_pa
-        log = LogSink(path, resolved(m.scenario), p.to_dict(), TestbedScene(m.model, atm, p.valve.supply_pa - atm)
-                      if m.is_testbed else None, None, robot=m.robot)
+        log = LogSink(path, resolved(m.scenario), p.to_dict(), scene_for(m, atm, p.valve.supply_pa - atm), None,
+                      robot=m.robot)
         out: list[Sink] = [log]
         if m.robot is not None:
             out.append(RobotTopics(log.writer.stream, m.robot, m))
