@@ -138,6 +138,16 @@ class ClosedLoopDriver:
             r = np.asarray(reference_rad, dtype=float)
             self.ref_rad = np.concatenate([r, np.full(max(0, n - len(r)), r[-1])])[:n]
         self.ref_list = self.ref_rad.tolist()   # floats for the per-step lookup, the array for preview slices
+        self.native = None       # the cascade's C step (controller.runtime: native), else the Python step
+        if self.cs.runtime == "native":
+            if self.cs.type != "cascade":
+                raise ScenarioError(f"controller.runtime = 'native': the C step is the GPC cascade's (type "
+                                    f"'cascade'); type {self.cs.type!r} runs in Python (runtime: python)")
+            from pamtwin.run.native_cascade import native_cascade
+            try:
+                self.native = native_cascade(self.ctrl, self.ref_rad, self.horizon)
+            except ControllerConfigError as exc:
+                raise ScenarioError(f"controller: {exc}") from None
         nz = self.cs.noise
         self.rng = np.random.default_rng(nz.seed)
         self.angle_std = deg_to_rad(nz.angle_std_deg)
@@ -161,11 +171,18 @@ class ClosedLoopDriver:
 
     def reset(self, twin: Twin) -> None:
         angle, p1, p2 = self.measure(twin)
-        self.ctrl.reset(angle, p1, p2)
+        (self.ctrl if self.native is None else self.native).reset(angle, p1, p2)
 
     def __call__(self, t: float, twin: Twin) -> Command:
         k = int(round(t / self.dt))
         angle, p1, p2 = self.measure(twin)
+        if self.native is not None:      # the C step: one call, the reference and its preview read in C
+            t0 = time.perf_counter()
+            u1, u2, p1_ref, p2_ref, tau_ref = self.native.period(k, t, angle, p1, p2)
+            self.ctrl_time_s += time.perf_counter() - t0
+            self.ctrl_steps += 1
+            return Command([u1, u2], None, self.ref_list[k], [p1_ref, p2_ref] if math.isfinite(p1_ref) else None,
+                           tau_ref if math.isfinite(tau_ref) else None)
         ref = self.ref_list[k]
         future = self.ref_rad[k + 1:k + 1 + self.horizon] if self.horizon else None
         t0 = time.perf_counter()

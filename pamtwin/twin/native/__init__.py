@@ -95,8 +95,11 @@ def _compiler() -> tuple[str, str]:
     return path, version
 
 
-def build(source: pathlib.Path = SOURCE, folder: pathlib.Path | None = None) -> pathlib.Path:
-    """Compile ``source`` into the cache (if not there yet) and return the library's path."""
+def build(source: pathlib.Path = SOURCE, folder: pathlib.Path | None = None, name: str = "pam_kernel") -> pathlib.Path:
+    """Compile ``source`` into the cache (if not there yet) as ``NAME-KEY.so`` and return the library's path.
+
+    ``KEY`` hashes the source's text, the MuJoCo version, the compiler and the flags; ``source``
+    must be one translation unit (what it includes beside itself is not in the key)."""
     cc, version = _compiler()
     include = os.path.join(os.path.dirname(mujoco.__file__), "include")
     text = source.read_bytes()
@@ -104,7 +107,7 @@ def build(source: pathlib.Path = SOURCE, folder: pathlib.Path | None = None) -> 
                                      " ".join(FLAGS).encode()])).hexdigest()[:20]
     folder = folder or cache_dir()
     folder.mkdir(parents=True, exist_ok=True)
-    target = folder / f"pam_kernel-{key}.so"
+    target = folder / f"{name}-{key}.so"
     if target.is_file():
         return target
     fd, tmp = tempfile.mkstemp(prefix=target.name + ".", suffix=".tmp", dir=folder)

@@ -1,0 +1,209 @@
+"""`controller.runtime: native`: the exported C cascade stepped in the closed loop, against the Python cascade.
+
+Whole closed-loop runs of the twin with each runtime give the same valve
+commands, pressure references and torque references: bit for bit without
+preview (the same operations in the same order), to rounding with it (the
+GPC's preview sum adds in the C's order, numpy's dot product in its own);
+and the C step fed the Python run's own measurements gives the Python
+cascade's outputs to rounding, sample by sample.
+"""
+from __future__ import annotations
+
+import dataclasses
+import shutil
+
+import numpy as np
+import pytest
+
+from pamtwin.errors import ScenarioError
+from pamtwin.run import native_cascade as nc
+from pamtwin.run.loop import ArrayCollector, prepare, run_loop, scenario_params, steps_of
+from pamtwin.run.scenario import load_scenario
+from pamtwin.twin.core import Twin
+
+KEYS = ("u1_v", "u2_v", "p1_ref_pa", "p2_ref_pa", "tau_ref_nm", "angle_rad", "p1_pa", "p2_pa")
+COMMANDS = ("u1_v", "u2_v", "p1_ref_pa", "p2_ref_pa", "tau_ref_nm")
+OUT_FIELDS = ("u1_v", "u2_v", "p1_ref_pa", "p2_ref_pa", "tau_ref_nm", "v", "v1_pa_s", "v2_pa_s", "angle_rate_rad_s")
+#: Whole runs with preview: the largest difference of each logged command, against its largest magnitude
+#: (measured about 1e-10 in degrees; the twin carries each rounding difference into the next period).
+RUN_RTOL = 1e-8
+
+
+def _compiler() -> bool:
+    import os
+    return any(shutil.which(c) for c in (os.environ.get("CC") or "cc", "cc", "gcc", "clang") if c)
+
+
+pytestmark = pytest.mark.skipif(not _compiler(), reason="no C compiler ($CC, cc, gcc or clang) on this machine: "
+                                                        "the native cascade cannot be built here")
+
+
+def record(sets=(), duration_s=None):
+    """A closed-loop run of ``square-4bar`` with ``--set`` strings ``sets``: (the logged commands, the driver)."""
+    sc = load_scenario("square-4bar", list(sets), duration_s=duration_s)
+    p = scenario_params(sc)
+    twin = Twin(p)
+    try:
+        driver = prepare(sc, twin, p)
+        col = ArrayCollector(KEYS)
+        run_loop(twin, driver, steps_of(sc.duration_s, p.sim.control_dt_s), [col])
+    finally:
+        twin.close()
+    return col.arrays(), driver
+
+
+def pair(sets=(), duration_s=None):
+    py, dpy = record(sets, duration_s)
+    nat, dnat = record([*sets, "controller.runtime=native"], duration_s)
+    assert dpy.native is None and dnat.native is not None, nc.why()
+    return py, nat
+
+
+def test_python_is_the_default_runtime():
+    _, driver = record(duration_s=0.01)
+    assert driver.cs.runtime == "python" and driver.native is None
+
+
+def test_whole_default_run_matches_the_python_cascade():
+    """square-4bar as shipped (GPC in rad, N = 300 with preview), all 8.4 s."""
+    py, nat = pair()
+    assert len(py["u1_v"]) == 8400
+    for k in COMMANDS:
+        scale = np.max(np.abs(py[k]))
+        assert np.max(np.abs(nat[k] - py[k])) <= RUN_RTOL * scale, k
+    assert np.any(py["u1_v"] > 0) and np.any(py["u1_v"] < 10)      # the loop acts: not saturated throughout
+
+
+@pytest.mark.parametrize("sets", [
+    pytest.param(["controller.preview=false"], id="rad-no-preview"),
+    pytest.param(["controller.preview=false", "controller.gpc_error_units=deg", "controller.gpc_horizon=60"],
+                 id="deg-no-preview"),
+])
+def test_without_preview_the_runs_are_bit_for_bit(sets):
+    py, nat = pair(sets, duration_s=3.0)
+    for k in KEYS:
+        np.testing.assert_array_equal(nat[k], py[k], err_msg=k)
+
+
+@pytest.mark.parametrize("sets", [
+    pytest.param(["controller.gpc_error_units=deg"], id="deg-preview"),
+    pytest.param(["controller.pressure_feedforward=true", "controller.v_limit_rad_s2=40",
+                  "controller.nominal_tube=true"], id="feedforward-clip-tube"),
+])
+def test_other_settings_match_the_python_cascade(sets):
+    py, nat = pair(sets, duration_s=3.0)
+    for k in COMMANDS:
+        assert np.max(np.abs(nat[k] - py[k])) <= RUN_RTOL * np.max(np.abs(py[k])), k
+
+
+class Recording:
+    """A scenario's driver, with what it measured at each period written down."""
+
+    def __init__(self, inner):
+        self.inner, self.rows = inner, []
+
+    def reset(self, twin):
+        self.reset_measure = self.inner.measure(twin)
+        self.inner.reset(twin)
+
+    def __call__(self, t, twin):
+        self.rows.append((t, *self.inner.measure(twin)))
+        return self.inner(t, twin)
+
+
+@pytest.fixture(scope="module")
+def measured():
+    sc = load_scenario("square-4bar", duration_s=2.0)
+    p = scenario_params(sc)
+    twin = Twin(p)
+    try:
+        rec = Recording(prepare(sc, twin, p))
+        run_loop(twin, rec, steps_of(sc.duration_s, p.sim.control_dt_s))
+    finally:
+        twin.close()
+    return rec
+
+
+def lockstep(ctrl, rec, horizon):
+    """The Python ``ctrl`` and its C step over the same measurements: two arrays of :data:`OUT_FIELDS`."""
+    ref = rec.inner.ref_rad
+    native = nc.native_cascade(ctrl, ref, horizon)
+    assert native is not None, nc.why()
+    ctrl.reset(*rec.reset_measure)
+    native.reset(*rec.reset_measure)
+    py, c = [], []
+    for k, (t, angle, p1, p2) in enumerate(rec.rows):
+        o = ctrl.step(t, ref[k], angle, p1, p2, ref[k + 1:k + 1 + horizon] if horizon else None)
+        n = native.step(k, t, angle, p1, p2)
+        assert n.allocation_mode == o.allocation_mode, k
+        py.append([getattr(o, f) for f in OUT_FIELDS])
+        c.append([getattr(n, f) for f in OUT_FIELDS])
+    return np.array(py), np.array(c)
+
+
+def test_the_c_step_gives_the_python_outputs_from_the_same_measurements(measured):
+    py, c = lockstep(measured.inner.ctrl, measured, measured.inner.horizon)
+    for j, name in enumerate(OUT_FIELDS):
+        np.testing.assert_allclose(c[:, j], py[:, j], rtol=0, atol=1e-12 * np.max(np.abs(py[:, j])), err_msg=name)
+
+
+def test_a_second_order_pressure_controller(measured):
+    """The C pressure loop's general state-space form (the paper's plant gives a first-order controller)."""
+    from controllers import CascadeController, HinfPlant, LMIRegion, synthesize_hinf
+    base = measured.inner.ctrl
+    lagged = HinfPlant(A=[[0, 0], [200, -200]], B1=[[1, 0], [0, 0]], B2=[[1], [0]], C1=[[-1, 0], [0, 0]],
+                       C2=[[0, 1]], D11=[[1, 0], [0, 0]], D12=[[0], [1]], D21=[[0, 1]])   # (37) with a sensor lag
+    hinf = synthesize_hinf(lagged, LMIRegion.half_plane(20.0))
+    ctrl = CascadeController(base.nominal, dataclasses.replace(base.config, hinf_result=hinf))
+    assert "#define PAM_HINF_NX 2\n" in nc.translation_unit(ctrl)
+    py, c = lockstep(ctrl, measured, measured.inner.horizon)
+    for j, name in enumerate(OUT_FIELDS):
+        np.testing.assert_allclose(c[:, j], py[:, j], rtol=0, atol=1e-12 * np.max(np.abs(py[:, j])), err_msg=name)
+
+
+def test_one_library_per_design_in_the_cache(measured, tmp_path, monkeypatch):
+    monkeypatch.setenv("PAMTWIN_CACHE", str(tmp_path))
+    monkeypatch.setattr(nc, "_libs", {})
+    ctrl = measured.inner.ctrl
+    assert nc.native_cascade(ctrl, measured.inner.ref_rad, 0) is not None
+    assert nc.native_cascade(ctrl, measured.inner.ref_rad, 300) is not None     # the same design: no new build
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert sorted(n.rsplit(".", 1)[1] for n in names) == ["c", "so"], names    # no temporary left
+    assert all(n.startswith("pam_cascade-") for n in names)
+
+
+@pytest.mark.parametrize("kind", ["pid-cascade", "valve-pid"])
+def test_another_controller_type_is_refused_in_one_line(kind):
+    with pytest.raises(ScenarioError) as info:
+        record([f"controller.type={kind}", "controller.runtime=native"], duration_s=0.01)
+    msg = str(info.value)
+    assert "\n" not in msg and "runtime" in msg and kind in msg
+
+
+def test_a_loop_break_is_refused(measured):
+    from controllers.cascade import LoopBreak
+    from controllers.errors import ControllerConfigError
+    ctrl = measured.inner.ctrl
+    old = ctrl.torque_loop.loop_break
+    ctrl.torque_loop.loop_break = LoopBreak("torque", [0.0])
+    try:
+        with pytest.raises(ControllerConfigError, match="loop break"):
+            nc.native_cascade(ctrl, measured.inner.ref_rad, 0)
+    finally:
+        ctrl.torque_loop.loop_break = old
+
+
+def test_without_a_compiler_the_python_cascade_runs_and_says_so_once(monkeypatch, tmp_path, capsys):
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    monkeypatch.setenv("PAMTWIN_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(nc, "_libs", {})
+    monkeypatch.setattr(nc, "_told", False)
+    py, _ = record(duration_s=0.5)
+    capsys.readouterr()
+    runs = [record(["controller.runtime=native"], duration_s=0.5) for _ in range(2)]
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "native cascade is unavailable" in err[0] and "Python cascade" in err[0], err
+    for arrays, driver in runs:
+        assert driver.native is None
+        for k in KEYS:
+            np.testing.assert_array_equal(arrays[k], py[k])
