@@ -207,3 +207,16 @@ def test_without_a_compiler_the_python_cascade_runs_and_says_so_once(monkeypatch
         assert driver.native is None
         for k in KEYS:
             np.testing.assert_array_equal(arrays[k], py[k])
+
+
+def test_the_bench_row_gives_the_native_closed_loop_ratio():
+    from pamtwin.cli.bench import measure_native_closed_loop, report_native_closed_loop
+    from pamtwin.twin import native
+    if not native.available():
+        pytest.skip(f"the native kernel is unavailable here ({native.why()})")
+    c = measure_native_closed_loop(0.2)
+    assert c["native_cascade"] is True
+    for name in ("native", "python_cascade", "python"):
+        assert c[f"ratio_{name}_closed_loop_logged_to_bare"] > 1.0
+    assert c["native_controller_step_us"] < c["python_cascade_controller_step_us"]
+    assert "target <= 3x" in report_native_closed_loop(c)

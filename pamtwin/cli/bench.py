@@ -11,7 +11,9 @@ the ideal profile on the Python and on the native kernel
 (``sim.kernel``), each against bare stepping of its own model.  Then the
 cascade: H-infinity and GPC synthesis times, the controller's cost per 1 kHz
 step (measured around the controller's step inside the closed-loop run), and the closed-loop
-``square-4bar`` run with its ratio to bare stepping, unlogged and logged.
+``square-4bar`` run with its ratio to bare stepping, unlogged and logged, and the logged run on the
+native kernel with the native cascade (``controller.runtime: native``), with the Python cascade and all in
+Python, each against bare stepping of its own model.
 Then the two parameter profiles (``ideal``, ``bench``) side by side, per
 simulated second, with ``Twin.step`` on the native kernel too.  Last, the Gymnasium environment (``pamtwin.envs``): its
 steps per second, alone and in a ``gymnasium.vector.AsyncVectorEnv`` of 2
@@ -178,11 +180,73 @@ def measure_controller(seconds: float = 8.4) -> dict:
         mujoco.mj_step(m, d)
     bare = (time.perf_counter() - t0) / steps
     per_phys = res.wall_s / (res.samples * tw.substeps)
+    tw.close()
     return {"hinf_synthesis_s": t_hinf, "gpc_synthesis_s": t_gpc, "controller_step_us": best * 1e6,
             "closed_loop_real_time_factor": res.summary["real_time_factor"],
             "closed_loop_logged_real_time_factor": logged.summary["real_time_factor"],
             "closed_loop_us_per_physics_step": per_phys * 1e6, "bare_mj_step_us": bare * 1e6,
-            "ratio_closed_loop_to_bare": per_phys / bare}
+            "ratio_closed_loop_to_bare": per_phys / bare, **measure_native_closed_loop(seconds)}
+
+
+#: The closed loops of :func:`measure_native_closed_loop`: (name, --set strings of square-4bar).
+CLOSED_LOOP_PATHS = (("native", ("params.sim.kernel=native", "controller.runtime=native")),
+                     ("python_cascade", ("params.sim.kernel=native", "controller.runtime=python")),
+                     ("python", ("params.sim.kernel=python", "controller.runtime=python")))
+
+
+def measure_native_closed_loop(seconds: float = 8.4) -> dict:
+    """Per simulated second, the logged closed loop of ``square-4bar`` on the native kernel with the native
+    cascade (``controller.runtime: native``), with the Python cascade, and all in Python (the Python
+    kernel too), each against bare ``mj_step`` of its own twin's model (no hooks), taking turns, best of 3."""
+    import pamtwin.twin.callbacks as callbacks
+    from pamtwin.run import native_cascade
+    from pamtwin.run.loop import run_scenario, scenario_params
+    from pamtwin.run.scenario import load_scenario
+    from pamtwin.twin.core import Twin
+
+    why = _native_or_none()
+    if why is not None:
+        return {"native_cascade": False, "native_cascade_unavailable": f"native kernel: {why}",
+                "ratio_native_closed_loop_logged_to_bare": None}
+    scs = {name: load_scenario("square-4bar", list(sets), duration_s=seconds) for name, sets in CLOSED_LOOP_PATHS}
+    twins = {name: Twin(scenario_params(sc)) for name, sc in scs.items()}
+
+    def bare(tw):
+        m, d = tw.model, tw.data
+        mujoco.mj_resetData(m, d)
+        d.ctrl[:] = 5.0
+        n = int(round(seconds / m.opt.timestep))
+        with callbacks.hooks_removed():      # the same model, no hooks at all (the other twins' neither)
+            t0 = time.perf_counter()
+            mujoco.mj_step(m, d, n)
+            return (time.perf_counter() - t0) / (n * m.opt.timestep)
+
+    with tempfile.TemporaryDirectory() as tmp:
+        def logged(sc):
+            res = run_scenario(sc, os.path.join(tmp, "n.mcap"), progress=False)
+            return res.wall_s / res.t_end_s, res.summary.get("controller_us_per_step", math.nan)
+        rows = []
+        for _ in range(3):
+            row = {}
+            for name, sc in scs.items():
+                row[name] = (*logged(sc), bare(twins[name]))
+                if name == "native" and native_cascade.why() is not None:
+                    for tw in twins.values():
+                        tw.close()
+                    return {"native_cascade": False, "native_cascade_unavailable": native_cascade.why(),
+                            "ratio_native_closed_loop_logged_to_bare": None}
+            rows.append(row)
+    for tw in twins.values():
+        tw.close()
+    out: dict = {"native_cascade": True}
+    for name, _ in CLOSED_LOOP_PATHS:
+        run_s = min(r[name][0] for r in rows)
+        bare_s = min(r[name][2] for r in rows)
+        out[f"{name}_closed_loop_logged_s_per_sim_s"] = run_s
+        out[f"{name}_bare_s_per_sim_s"] = bare_s
+        out[f"{name}_controller_step_us"] = min(r[name][1] for r in rows)
+        out[f"ratio_{name}_closed_loop_logged_to_bare"] = run_s / bare_s
+    return out
 
 
 def measure_profiles(seconds: float = 10.0) -> dict:
@@ -278,7 +342,20 @@ def report_controller(c: dict) -> str:
         f"  closed loop: {c['closed_loop_real_time_factor']:.1f}x real time, "
         f"{c['closed_loop_us_per_physics_step']:.2f} us per physics step = "
         f"{c['ratio_closed_loop_to_bare']:.2f}x bare mj_step ({c['bare_mj_step_us']:.2f} us), no log; "
-        f"logged to MCAP {c['closed_loop_logged_real_time_factor']:.1f}x real time (target >= 40x)"])
+        f"logged to MCAP {c['closed_loop_logged_real_time_factor']:.1f}x real time (target >= 40x)",
+        report_native_closed_loop(c)])
+
+
+def report_native_closed_loop(c: dict) -> str:
+    if not c.get("native_cascade"):
+        return f"  native cascade unavailable: {c.get('native_cascade_unavailable')}"
+    names = {"native": "native kernel + native cascade", "python_cascade": "native kernel + Python cascade",
+             "python": "Python kernel + Python cascade"}
+    return "\n".join(["  logged closed loop per simulated second, against bare mj_step of its own model:"] + [
+        f"    {label:32s} {c[f'{k}_closed_loop_logged_s_per_sim_s'] * 1e3:7.2f} ms = "
+        f"{c[f'ratio_{k}_closed_loop_logged_to_bare']:5.2f}x ({1.0 / c[f'{k}_closed_loop_logged_s_per_sim_s']:.1f}x "
+        f"real time), controller {c[f'{k}_controller_step_us']:.1f} us per step"
+        + (" (target <= 3x)" if k == "native" else "") for k, label in names.items()])
 
 
 def report(r: dict) -> str:
