@@ -96,7 +96,7 @@ class RobotTopics:
         m = twin.model
         self.twin, self.references = twin, references
         ix = spec.indices(m)
-        self._qadr, self._dadr = list(ix.qpos_adr), list(ix.dof_adr)
+        self._qadr, self._dadr = [int(a) for a in ix.qpos_adr], [int(a) for a in ix.dof_adr]
         pam = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in twin.physics.ids]
         nums = [pam.index(name) + 1 for name in spec.muscles]     # sample field numbers
         self._keys = [(f"p{n}_pa", f"p{n}_ref_pa", f"u{n}_v", f"f{n}_n", f"s{n}_m", n - 1) for n in nums]
@@ -110,7 +110,8 @@ class RobotTopics:
     def write(self, smp: dict) -> None:
         d = self.twin.data
         q_ref, tau_ref = self.references(smp)
-        self._rows.append((smp, d.qpos[self._qadr].tolist(), d.qvel[self._dadr].tolist(), q_ref, tau_ref,
+        qpos, qvel = d.qpos.tolist(), d.qvel.tolist()     # lists, then picked: a fancy index costs a microsecond
+        self._rows.append((smp, [qpos[a] for a in self._qadr], [qvel[a] for a in self._dadr], q_ref, tau_ref,
                            self._sensed()))
 
     def flush(self) -> None:

@@ -182,6 +182,7 @@ class Twin:
         self._dirty = False
         self._cache = None
         self._cache_key = -1
+        self._sensed = None
         self.payload_kg = 0.0
         self._events: list[tuple[float, float]] = []
         self._delay: deque = deque()
@@ -295,6 +296,21 @@ class Twin:
         ph = self.physics
         if at_valve is None:
             at_valve = ph.sensor_at_valve
+        read, sensed = self._cache, self._sensed
+        if read is not None and self._cache_key == self.step_count:
+            # the closed loop's controller and the log's muscle topics both read the sensors of one state:
+            # kept beside the readout of that state (the reference held keeps the tuple's identity unique)
+            if sensed is not None and sensed[0] is read and sensed[1] == at_valve:
+                return list(sensed[2])
+        else:
+            read = None
+        p = self._sensor_pressures(ph, at_valve)
+        if read is not None:
+            self._sensed = (read, at_valve, p)
+            return list(p)
+        return p
+
+    def _sensor_pressures(self, ph, at_valve: bool) -> list[float]:
         if ph.sensor_lag:
             act = self.data.act.tolist()
             p = [act[ph.actadr[k] + ph.layout[k].sensor] for k in range(self.n_muscles)]
