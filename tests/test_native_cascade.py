@@ -220,3 +220,23 @@ def test_the_bench_row_gives_the_native_closed_loop_ratio():
         assert c[f"ratio_{name}_closed_loop_logged_to_bare"] > 1.0
     assert c["native_controller_step_us"] < c["python_cascade_controller_step_us"]
     assert "target <= 3x" in report_native_closed_loop(c)
+
+
+def test_a_non_finite_measurement_fails_as_in_python(measured):
+    """A NaN angle: both raise ControllerConfigError; a NaN pressure: both give a NaN valve command."""
+    import math
+
+    from controllers.errors import ControllerConfigError
+    ctrl, ref = measured.inner.ctrl, measured.inner.ref_rad
+    native = nc.native_cascade(ctrl, ref, 300)
+    t, angle, p1, p2 = measured.rows[10]
+    for step in (lambda: ctrl.step(t, ref[10], math.nan, p1, p2, ref[11:311]),
+                 lambda: native.step(10, t, math.nan, p1, p2)):
+        with pytest.raises(ControllerConfigError, match="v_rad_s2"):
+            step()
+    ctrl.reset(*measured.reset_measure)
+    native.reset(*measured.reset_measure)
+    o = ctrl.step(t, ref[0], angle, math.nan, p2, ref[1:301])
+    n = native.step(0, t, angle, math.nan, p2)
+    assert math.isnan(o.u1_v) and math.isnan(n.u1_v)
+    assert n.u2_v == pytest.approx(o.u2_v, rel=1e-12) and n.p1_ref_pa == pytest.approx(o.p1_ref_pa, rel=1e-12)
