@@ -240,3 +240,20 @@ def test_a_non_finite_measurement_fails_as_in_python(measured):
     n = native.step(0, t, angle, math.nan, p2)
     assert math.isnan(o.u1_v) and math.isnan(n.u1_v)
     assert n.u2_v == pytest.approx(o.u2_v, rel=1e-12) and n.p1_ref_pa == pytest.approx(o.p1_ref_pa, rel=1e-12)
+
+
+def test_a_loop_break_set_after_the_driver_was_built_runs_the_python_cascade():
+    """The margin analysis breaks a loop of a built driver's controller: the run must see the break."""
+    from controllers.cascade import LoopBreak
+    sc = load_scenario("square-4bar", ["controller.runtime=native"], duration_s=0.2)
+    p = scenario_params(sc)
+    twin = Twin(p)
+    try:
+        driver = prepare(sc, twin, p)
+        assert driver.native is not None
+        lb = LoopBreak("torque", [0.1] * 100)
+        driver.ctrl.torque_loop.loop_break = lb
+        run_loop(twin, driver, 150)
+    finally:
+        twin.close()
+    assert driver.native is None and len(lb.applied) == 150

@@ -170,6 +170,8 @@ class ClosedLoopDriver:
         return angle, p1, p2
 
     def reset(self, twin: Twin) -> None:
+        if self.native is not None and self.ctrl.torque_loop.loop_break is not None:
+            self.native = None       # a loop break set since (the margin analysis): only the Python cascade has it
         angle, p1, p2 = self.measure(twin)
         (self.ctrl if self.native is None else self.native).reset(angle, p1, p2)
 
