@@ -1,11 +1,12 @@
-"""`controller.runtime: native`: the exported C cascade stepped in the closed loop, against the Python cascade.
+"""`controller.runtime`: the exported C cascade stepped in the closed loop, against the Python cascade.
 
 Whole closed-loop runs of the twin with each runtime give the same valve
-commands, pressure references and torque references: bit for bit without
-preview (the same operations in the same order), to rounding with it (the
-GPC's preview sum adds in the C's order, numpy's dot product in its own);
-and the C step fed the Python run's own measurements gives the Python
-cascade's outputs to rounding, sample by sample.
+commands, pressure references and torque references bit for bit where the
+C's preview sum goes through numpy's own dot product (``NativeCascade.exact``:
+the BLAS numpy loaded is found), else to rounding (then bit for bit without
+preview only); and the C step fed the Python run's own measurements gives
+the Python cascade's outputs sample by sample.  ``native`` is the default
+where the step is exact.
 """
 from __future__ import annotations
 
@@ -53,24 +54,41 @@ def record(sets=(), duration_s=None):
 
 
 def pair(sets=(), duration_s=None):
-    py, dpy = record(sets, duration_s)
+    """The run with the Python cascade and with the native one; and whether the native one is exact."""
+    py, dpy = record([*sets, "controller.runtime=python"], duration_s)
     nat, dnat = record([*sets, "controller.runtime=native"], duration_s)
     assert dpy.native is None and dnat.native is not None, nc.why()
-    return py, nat
+    return py, nat, dnat.native.exact
 
 
-def test_python_is_the_default_runtime():
+def assert_same_run(py, nat, exact):
+    for k in KEYS if exact else COMMANDS:
+        if exact:
+            np.testing.assert_array_equal(nat[k], py[k], err_msg=k)
+        else:
+            assert np.max(np.abs(nat[k] - py[k])) <= RUN_RTOL * np.max(np.abs(py[k])), k
+
+
+def test_native_is_the_default_where_it_is_exact():
     _, driver = record(duration_s=0.01)
-    assert driver.cs.runtime == "python" and driver.native is None
+    assert driver.cs.runtime == "native"
+    assert (driver.native is not None) == (nc.host_dot() is not None)
+
+
+def test_numpy_s_dot_is_found_here():
+    """The wheels of numpy on Linux and macOS ship scipy-openblas: its ddot must be found (or say which BLAS)."""
+    import numpy
+    blas = numpy.show_config(mode="dicts")["Build Dependencies"]["blas"].get("name", "")
+    if "openblas" not in blas:
+        pytest.skip(f"numpy is built with {blas!r}, not scipy-openblas: the native cascade is exact only to rounding")
+    assert nc.host_dot() is not None
 
 
 def test_whole_default_run_matches_the_python_cascade():
     """square-4bar as shipped (GPC in rad, N = 300 with preview), all 8.4 s."""
-    py, nat = pair()
+    py, nat, exact = pair()
     assert len(py["u1_v"]) == 8400
-    for k in COMMANDS:
-        scale = np.max(np.abs(py[k]))
-        assert np.max(np.abs(nat[k] - py[k])) <= RUN_RTOL * scale, k
+    assert_same_run(py, nat, exact)
     assert np.any(py["u1_v"] > 0) and np.any(py["u1_v"] < 10)      # the loop acts: not saturated throughout
 
 
@@ -80,7 +98,7 @@ def test_whole_default_run_matches_the_python_cascade():
                  id="deg-no-preview"),
 ])
 def test_without_preview_the_runs_are_bit_for_bit(sets):
-    py, nat = pair(sets, duration_s=3.0)
+    py, nat, _ = pair(sets, duration_s=3.0)
     for k in KEYS:
         np.testing.assert_array_equal(nat[k], py[k], err_msg=k)
 
@@ -91,9 +109,20 @@ def test_without_preview_the_runs_are_bit_for_bit(sets):
                   "controller.nominal_tube=true"], id="feedforward-clip-tube"),
 ])
 def test_other_settings_match_the_python_cascade(sets):
-    py, nat = pair(sets, duration_s=3.0)
-    for k in COMMANDS:
-        assert np.max(np.abs(nat[k] - py[k])) <= RUN_RTOL * np.max(np.abs(py[k])), k
+    py, nat, exact = pair(sets, duration_s=3.0)
+    assert_same_run(py, nat, exact)
+
+
+def test_without_numpy_s_dot_the_default_is_python_and_native_agrees_to_rounding(monkeypatch):
+    monkeypatch.setattr(nc, "_libs", {})
+    monkeypatch.setattr(nc, "_host_dot", [None])
+    sets = ["controller.gpc_error_units=deg"]
+    _, default = record(sets, duration_s=0.01)
+    assert default.native is None
+    py, nat, exact = pair(sets, duration_s=3.0)
+    assert not exact
+    assert_same_run(py, nat, False)
+    assert any(np.any(nat[k] != py[k]) for k in COMMANDS)       # the preview sum's order shows
 
 
 class Recording:
@@ -113,7 +142,7 @@ class Recording:
 
 @pytest.fixture(scope="module")
 def measured():
-    sc = load_scenario("square-4bar", duration_s=2.0)
+    sc = load_scenario("square-4bar", ["controller.runtime=python"], duration_s=2.0)
     p = scenario_params(sc)
     twin = Twin(p)
     try:
@@ -129,6 +158,7 @@ def lockstep(ctrl, rec, horizon):
     ref = rec.inner.ref_rad
     native = nc.native_cascade(ctrl, ref, horizon)
     assert native is not None, nc.why()
+    assert native.exact == (nc.host_dot() is not None and np.shape(ctrl.torque_loop.loop1.A) == (1, 1))
     ctrl.reset(*rec.reset_measure)
     native.reset(*rec.reset_measure)
     py, c = [], []
@@ -141,10 +171,34 @@ def lockstep(ctrl, rec, horizon):
     return np.array(py), np.array(c)
 
 
-def test_the_c_step_gives_the_python_outputs_from_the_same_measurements(measured):
-    py, c = lockstep(measured.inner.ctrl, measured, measured.inner.horizon)
+def assert_same_outputs(py, c, exact=True):
+    if exact and nc.host_dot() is not None:
+        np.testing.assert_array_equal(c, py)
     for j, name in enumerate(OUT_FIELDS):
         np.testing.assert_allclose(c[:, j], py[:, j], rtol=0, atol=1e-12 * np.max(np.abs(py[:, j])), err_msg=name)
+
+
+def test_the_c_step_gives_the_python_outputs_from_the_same_measurements(measured):
+    py, c = lockstep(measured.inner.ctrl, measured, measured.inner.horizon)
+    assert_same_outputs(py, c)
+
+
+def test_a_short_preview_at_the_end_of_the_reference(measured):
+    """The last periods' previews are padded with the reference's last value (Python: reference_vector)."""
+    from pamtwin.run.native_cascade import native_cascade
+    ctrl, rows = measured.inner.ctrl, measured.rows
+    n = 400
+    ref = measured.inner.ref_rad[:n].copy()
+    native = native_cascade(ctrl, ref, 300)
+    ctrl.reset(*measured.reset_measure)
+    native.reset(*measured.reset_measure)
+    py, c = [], []
+    for k, (t, angle, p1, p2) in enumerate(rows[:n]):
+        o = ctrl.step(t, ref[k], angle, p1, p2, ref[k + 1:k + 301])
+        m = native.step(k, t, angle, p1, p2)
+        py.append([getattr(o, f) for f in OUT_FIELDS])
+        c.append([getattr(m, f) for f in OUT_FIELDS])
+    assert_same_outputs(np.array(py), np.array(c))
 
 
 def test_a_second_order_pressure_controller(measured):
@@ -157,8 +211,7 @@ def test_a_second_order_pressure_controller(measured):
     ctrl = CascadeController(base.nominal, dataclasses.replace(base.config, hinf_result=hinf))
     assert "#define PAM_HINF_NX 2\n" in nc.translation_unit(ctrl)
     py, c = lockstep(ctrl, measured, measured.inner.horizon)
-    for j, name in enumerate(OUT_FIELDS):
-        np.testing.assert_allclose(c[:, j], py[:, j], rtol=0, atol=1e-12 * np.max(np.abs(py[:, j])), err_msg=name)
+    assert_same_outputs(py, c, exact=False)      # the 2x2 state-space sums add in the C's order
 
 
 def test_one_library_per_design_in_the_cache(measured, tmp_path, monkeypatch):
@@ -170,6 +223,17 @@ def test_one_library_per_design_in_the_cache(measured, tmp_path, monkeypatch):
     names = sorted(p.name for p in tmp_path.iterdir())
     assert sorted(n.rsplit(".", 1)[1] for n in names) == ["c", "so"], names    # no temporary left
     assert all(n.startswith("pam_cascade-") for n in names)
+
+
+@pytest.mark.parametrize("kind", ["pid-cascade", "valve-pid"])
+def test_another_controller_type_runs_in_python_by_default(kind):
+    sc = load_scenario("square-4bar", [f"controller.type={kind}"], duration_s=0.01)
+    p = scenario_params(sc)
+    twin = Twin(p)
+    try:
+        assert prepare(sc, twin, p).native is None
+    finally:
+        twin.close()
 
 
 @pytest.mark.parametrize("kind", ["pid-cascade", "valve-pid"])
@@ -198,9 +262,9 @@ def test_without_a_compiler_the_python_cascade_runs_and_says_so_once(monkeypatch
     monkeypatch.setenv("PAMTWIN_CACHE", str(tmp_path / "cache"))
     monkeypatch.setattr(nc, "_libs", {})
     monkeypatch.setattr(nc, "_told", False)
-    py, _ = record(duration_s=0.5)
+    py, _ = record(["controller.runtime=python"], duration_s=0.5)
     capsys.readouterr()
-    runs = [record(["controller.runtime=native"], duration_s=0.5) for _ in range(2)]
+    runs = [record(["controller.runtime=native"], duration_s=0.5), record(duration_s=0.5)]
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "native cascade is unavailable" in err[0] and "Python cascade" in err[0], err
     for arrays, driver in runs:

@@ -5,7 +5,8 @@
  * `controllers` (named in its comment), with the same floating-point
  * operations in the same order, so that the outputs agree to rounding.
  * The one place where they cannot agree bit for bit is the GPC preview
- * sum K . w (numpy's dot product adds in an order of its own).
+ * sum K . w (numpy's dot product adds in an order of its own), unless the
+ * build defines PAM_CASCADE_DOT(n, x, y) as that same dot product.
  */
 #define PAM_CASCADE_DATA_DEFINE   /* pam_cascade_data.h: define the numbers here, once */
 #include "pam_cascade.h"
@@ -70,12 +71,25 @@ static double gpc_step(pam_cascade_state *s, double angle_ref_rad, const double 
     s->y[0] = angle_rad * pam_gpc_scale;
     if (pam_gpc_preview && future != NULL && n_future > 0) {
         /* w = [w(t+1) .. w(t+N)], padded with its last value */
+#ifdef PAM_CASCADE_DOT
+        /* a build that must give the bits of a host's own dot product defines
+           PAM_CASCADE_DOT(n, x, y) (pamtwin's closed loop: numpy's) */
+        double w[PAM_GPC_N];
+        const double *wp = future;
+        if (n_future < (size_t)PAM_GPC_N) {
+            for (i = 0; i < PAM_GPC_N; ++i)
+                w[i] = (size_t)i < n_future ? future[i] : future[n_future - 1];
+            wp = w;
+        }
+        kw = PAM_CASCADE_DOT(PAM_GPC_N, pam_gpc_K, wp) * pam_gpc_scale;
+#else
         double acc = 0.0;
         for (i = 0; i < PAM_GPC_N; ++i) {
             double w = (size_t)i < n_future ? future[i] : future[n_future - 1];
             acc += pam_gpc_K[i] * w;
         }
         kw = acc * pam_gpc_scale;
+#endif
     } else {
         kw = pam_gpc_K_sum * angle_ref_rad * pam_gpc_scale;
     }

@@ -148,7 +148,8 @@ def measure_kernels(seconds: float) -> dict:
 
 
 def measure_controller(seconds: float = 8.4) -> dict:
-    """Synthesis times, the cascade's cost per 1 kHz step, and the closed-loop square-4bar run."""
+    """Synthesis times, the Python cascade's cost per 1 kHz step, the closed-loop square-4bar run with it, and
+    the logged closed loops of :func:`measure_native_closed_loop`."""
     from controllers import LMIRegion, synthesize_hinf
     from controllers.gpc import design_gpc
 
@@ -165,7 +166,8 @@ def measure_controller(seconds: float = 8.4) -> dict:
     t0 = time.perf_counter()
     design_gpc(horizon=cs.gpc_horizon, lam=cs.gpc_lambda, error_units=cs.gpc_error_units)
     t_gpc = time.perf_counter() - t0
-    sc = load_scenario("square-4bar", duration_s=seconds)
+    # the Python cascade, as these keys always measured it (the native one: measure_native_closed_loop)
+    sc = load_scenario("square-4bar", ["controller.runtime=python"], duration_s=seconds)
     res = min((run_scenario(sc, None, progress=False) for _ in range(2)), key=lambda r: r.wall_s)
     with tempfile.TemporaryDirectory() as tmp:
         logged = min((run_scenario(sc, os.path.join(tmp, "c.mcap"), progress=False) for _ in range(2)),
@@ -335,7 +337,7 @@ def report_profiles(pr: dict) -> str:
 
 def report_controller(c: dict) -> str:
     return "\n".join([
-        "cascade controller (square-4bar, GPC N = 300 with preview):",
+        "cascade controller (square-4bar, GPC N = 300 with preview; the Python cascade unless said):",
         f"  synthesis: H-infinity {c['hinf_synthesis_s']:.2f} s, GPC {c['gpc_synthesis_s']:.2f} s, "
         f"together {c['hinf_synthesis_s'] + c['gpc_synthesis_s']:.2f} s",
         f"  controller cost per 1 kHz step: {c['controller_step_us']:.1f} us",

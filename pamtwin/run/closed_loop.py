@@ -37,9 +37,10 @@ class ControllerSettings:
     """Scenario ``controller:`` section (edge units: bar gauge, degrees)."""
     type: str = field(choices=("cascade", "pid-cascade", "valve-pid", "python"), default="cascade",
                       doc="python: a plug-in named by entry (pamtwin.run.plugins)")
-    runtime: str = field(choices=("python", "native"), default="python",
-                         doc="cascade: its step in Python or in C (the exported C, built at first use; "
-                             "pamtwin.run.native_cascade); python where no C compiler is found")
+    runtime: str = field(choices=("python", "native"), default="native",
+                         doc="cascade: its step in C (the exported C, built at first use; pamtwin.run.native_cascade) "
+                             "or in Python; by default native where it builds and gives the Python cascade's bits, "
+                             "else python; other controller types run in Python")
     pm_bar: float = field("bar", lo=0.1, hi=9, default=4.0, doc="average pressure, gauge")
     gpc_horizon: int = field("-", lo=1, hi=2000, default=300, doc="also the preview length given to a python plug-in")
     gpc_lambda: float = field("-", lo=0, lo_open=True, default=0.09, doc="GPC control weighting")

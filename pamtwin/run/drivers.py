@@ -139,15 +139,19 @@ class ClosedLoopDriver:
             self.ref_rad = np.concatenate([r, np.full(max(0, n - len(r)), r[-1])])[:n]
         self.ref_list = self.ref_rad.tolist()   # floats for the per-step lookup, the array for preview slices
         self.native = None       # the cascade's C step (controller.runtime: native), else the Python step
+        asked = "runtime" in sc.controller       # said in the scenario (or --set), not the default
         if self.cs.runtime == "native":
-            if self.cs.type != "cascade":
+            if self.cs.type != "cascade" and asked:
                 raise ScenarioError(f"controller.runtime = 'native': the C step is the GPC cascade's (type "
                                     f"'cascade'); type {self.cs.type!r} runs in Python (runtime: python)")
-            from pamtwin.run.native_cascade import native_cascade
-            try:
-                self.native = native_cascade(self.ctrl, self.ref_rad, self.horizon)
-            except ControllerConfigError as exc:
-                raise ScenarioError(f"controller: {exc}") from None
+            if self.cs.type == "cascade":
+                from pamtwin.run.native_cascade import native_cascade
+                try:
+                    self.native = native_cascade(self.ctrl, self.ref_rad, self.horizon)
+                except ControllerConfigError as exc:
+                    raise ScenarioError(f"controller: {exc}") from None
+                if self.native is not None and not (asked or self.native.exact):
+                    self.native = None   # the default promises the Python cascade's bits: here only to rounding
         nz = self.cs.noise
         self.rng = np.random.default_rng(nz.seed)
         self.angle_std = deg_to_rad(nz.angle_std_deg)

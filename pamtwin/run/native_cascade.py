@@ -27,10 +27,19 @@ Where no library can be built (no compiler, a read-only cache...),
 :func:`native_cascade` returns ``None`` after one line on stderr, once per
 process, and the closed loop runs the Python cascade.
 
-The C reproduces the Python cascade to rounding, not bit for bit: the GPC's
-preview sum ``K . w`` adds in the C's order, numpy's dot product in its own
-(the other operations are the same, in the same order).  Without preview
-the two agree bit for bit.
+The C repeats the Python cascade's operations in order, but for one: the
+GPC's preview sum ``K . w``, which numpy hands to its BLAS (``ddot``, adding
+in an order of its own).  :func:`host_dot` finds that same function in the
+BLAS library numpy loaded (checked against ``numpy.dot`` on random vectors)
+and the C calls it through the ``PAM_CASCADE_DOT`` hook of the exported
+step: the native cascade then gives the Python cascade's bits over whole
+runs (:attr:`NativeCascade.exact`), with the first-order pressure
+controller that every scenario's pole region gives (a higher-order one,
+built by hand, sums its state-space products in another order than numpy).  Where it is not found (another BLAS),
+the C adds in its own order and agrees to rounding (about 1e-11 of each
+command's range over a run); without preview it agrees bit for bit anyway.
+That is why ``controller.runtime`` defaults to ``native`` only where the
+step is exact: the scenario hashes are those of the Python cascade.
 """
 from __future__ import annotations
 
@@ -38,6 +47,7 @@ import ctypes
 import hashlib
 import math
 import os
+import pathlib
 import sys
 import tempfile
 import threading
@@ -97,6 +107,25 @@ int pam_cascade_period(pam_cascade_call *c)
 }
 """
 
+#: Put before the exported step: its preview sum through a host's dot product where one is given
+#: (:func:`host_dot`: numpy's own), else in the exported C's order.
+DOT = r"""
+typedef double (*pam_dot_fn)(long long n, const double *x, long long incx, const double *y, long long incy);
+static pam_dot_fn pam_host_dot = 0;
+static double pam_dot(int n, const double *x, const double *y)
+{
+    double acc = 0.0;
+    int i;
+    if (pam_host_dot)
+        return pam_host_dot((long long)n, x, 1, y, 1);
+    for (i = 0; i < n; ++i)
+        acc += x[i] * y[i];
+    return acc;
+}
+#define PAM_CASCADE_DOT(n, x, y) pam_dot((n), (x), (y))
+void pam_cascade_set_dot(pam_dot_fn f) { pam_host_dot = f; }
+"""
+
 IO_OUT = 8
 _MODES = {0: "free", 1: "shifted_mean", 2: "torque_saturated", -1: "none"}
 
@@ -123,6 +152,7 @@ def translation_unit(ctrl) -> str:
     locals_ = ("pam_cascade_data.h", "pam_cascade.h")
     return ("/* pamtwin: the exported cascade of one design, in one translation unit */\n"
             "#define PAM_CASCADE_DATA_DEFINE\n"
+            + DOT
             + c_data_header(cascade_document(ctrl))
             + _strip_includes(template_text("pam_cascade.h"), locals_)
             + _strip_includes(template_text("pam_cascade.c"), locals_)
@@ -161,8 +191,54 @@ def _library(source: str) -> ctypes.CDLL:
         lib.pam_cascade_period.restype = ctypes.c_int
         if lib.pam_cascade_call_size() != ctypes.sizeof(_Call):
             raise RuntimeError("the cascade library's call record does not match pamtwin.run.native_cascade")
+        lib.pam_cascade_set_dot.argtypes = [ctypes.c_void_p]
+        lib.pam_cascade_set_dot.restype = None
+        dot = host_dot()
+        lib.exact = dot is not None        # the preview sum gives numpy's bits
+        # always set (NULL: the C's own sum): a library loaded again is the same one, with its pointer
+        lib.pam_cascade_set_dot(None if dot is None else ctypes.cast(dot, ctypes.c_void_p).value)
         _libs[key] = lib
         return lib
+
+
+_DOT = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_longlong, ctypes.c_void_p, ctypes.c_longlong, ctypes.c_void_p,
+                        ctypes.c_longlong)
+_host_dot: list = []      # [the function, or None] once looked for
+
+
+def host_dot():
+    """numpy's own dot product of two float64 vectors (its BLAS ``ddot`` with 64-bit sizes), as a C function
+    pointer, or ``None`` where it is not found or does not give ``numpy.dot``'s bits on a check."""
+    if _host_dot:
+        return _host_dot[0]
+    found = None
+    folder = pathlib.Path(np.__file__).parent
+    paths = sorted(folder.parent.glob("numpy.libs/*openblas*")) + sorted(folder.glob(".dylibs/*openblas*"))
+    for path in paths:
+        try:
+            lib = ctypes.CDLL(str(path))
+        except OSError:
+            continue
+        for name in ("scipy_cblas_ddot64_", "cblas_ddot64_"):
+            fn = getattr(lib, name, None)
+            if fn is not None:
+                found = _DOT(ctypes.cast(fn, ctypes.c_void_p).value)
+                break
+        if found is not None:
+            break
+    if found is not None:
+        rng = np.random.default_rng(0)
+        for n in (1, 2, 3, 8, 31, 60, 300, 301, 1000, 2000):
+            for _ in range(5):
+                x, y = rng.standard_normal(n), rng.standard_normal(n)
+                ref = float(x.dot(y))
+                if ref != float(x @ y) or found(n, x.ctypes.data, 1, y.ctypes.data, 1) != ref:
+                    found = None
+                    break
+            if found is None:
+                break
+    _host_dot.append(found)
+    return found
 
 
 def why() -> str | None:
@@ -220,6 +296,9 @@ class NativeCascade:
                           ctypes.addressof(self.io))
         self.ref_call = ctypes.byref(self.call)
         self.run = lib.pam_cascade_period
+        #: whether its outputs are the Python cascade's bits (the preview sum through numpy's own dot)
+        #: and a first-order pressure controller (the C's general state-space sums differ from numpy's in order)
+        self.exact = bool(getattr(lib, "exact", False)) and np.asarray(ctrl.torque_loop.loop1.A).shape == (1, 1)
 
     def reset(self, angle_rad: float, p1_pa: float, p2_pa: float) -> None:
         self.lib.pam_cascade_call_reset(self.ref_call, angle_rad, p1_pa, p2_pa)
