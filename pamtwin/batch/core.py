@@ -121,6 +121,7 @@ class Member:
         self.data: _Rows | None = None
         self.step_count = 0
         self._cache, self._cache_key, self._dirty = None, -1, False
+        self._sensed = None          # the sensors of the cached readout (Twin.sensor_pressures_pa keeps it)
         self._last_u = [self._closed] * self.n_muscles     # the held command (Twin.step's, saturated)
         self._play = [self._closed] * self.n_muscles
         self._p_cmd = False
@@ -138,6 +139,7 @@ class Member:
     forces_n = Twin.forces_n
     valve_end_pressures_pa = Twin.valve_end_pressures_pa
     sensor_pressures_pa = Twin.sensor_pressures_pa
+    _sensor_pressures = Twin._sensor_pressures
     _read = Twin._read
     _check = Twin._check
     _check_len = Twin._check_len
