@@ -62,9 +62,11 @@ its first step leaves no file.
 """
 from __future__ import annotations
 
+import atexit
 import dataclasses
 import math
 import pathlib
+import weakref
 from typing import Any, Mapping
 
 import mujoco
@@ -172,6 +174,7 @@ class PamArmEnv(gymnasium.Env):
         if st.log is not None:
             check_log_output(self._log_path(0), flag="log")
         self._twin = open_twin(self._p)       # episodes reset it themselves (reset())
+        _OPEN.add(self)
         self._check_view()
         self._driver = self._make_driver(self._sc, self._p)   # its allocation bounds the pressure mode
         p = self._p
@@ -381,6 +384,7 @@ class PamArmEnv(gymnasium.Env):
             self._view = None
 
     def close(self) -> None:
+        _OPEN.discard(self)
         if self._twin is None:
             return
         if self._steps is not None:
@@ -406,3 +410,18 @@ class PamArmEnv(gymnasium.Env):
             self.close()
         except Exception:
             pass
+
+
+#: The environments not closed yet: closed at interpreter exit, so that an episode's log is finalized even
+#: where the environment is still referenced (a cycle is not collected at exit; ``__del__`` may never run).
+_OPEN: "weakref.WeakSet[PamArmEnv]" = weakref.WeakSet()
+
+
+@atexit.register
+def _close_open_envs() -> None:
+    for env in list(_OPEN):
+        try:
+            env.close()
+        except Exception:   # noqa: BLE001 - at exit, a failure to close one must not stop the others
+            pass
+
