@@ -1,7 +1,6 @@
 """The third robot, a planar 2-DOF PAM arm, as data (``models/arm2/``) plus its inverse dynamics
 (``pamtwin.robots.arm2``): its geometry, its nominal model against MuJoCo's, and every stage on it."""
 import json
-import math
 import subprocess
 import sys
 
@@ -134,7 +133,6 @@ def test_run_live_streams_the_arm2_and_the_delta(tmp_path):
         assert r.returncode == 0, r.stderr
         assert "live: ws://127.0.0.1:" in r.stdout
         assert out.is_file()
-    assert math.isfinite(0.0)
 
 
 def test_metrics_of_an_arm2_log_are_the_runs_own_per_joint_errors(arm2_logs):

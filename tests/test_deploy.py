@@ -249,8 +249,7 @@ def test_json_follows_its_schema(exported, doc):
 
 
 def test_json_follows_its_schema_by_jsonschema(exported, doc):
-    jsonschema = pytest.importorskip("jsonschema", reason="jsonschema is not installed (not a dependency); "
-                                                          "test_json_follows_its_schema checks with its own checker")
+    import jsonschema   # the test extra's reference validator (test_json_follows_its_schema has its own checker too)
     schema = json.loads((exported[0] / "cascade.schema.json").read_text())
     jsonschema.Draft202012Validator.check_schema(schema)
     jsonschema.Draft202012Validator(schema).validate(doc)
@@ -348,8 +347,7 @@ def test_c_header_holds_the_json_numbers(exported, doc):
 # ------------------------------------------------------------------------------------------- the C step
 @pytest.fixture(scope="module")
 def replay(exported):
-    if c_compiler() is None:
-        pytest.skip("no C compiler (cc, gcc or clang, or $CC) on this machine: the C export cannot be compiled here")
+    """The C step's replay harness, built (the tests that use it are marked needs_cc)."""
     return build_replay(exported[0])
 
 

@@ -611,7 +611,6 @@ def test_sweep_lock_is_removed_when_the_sweep_is_interrupted(tmp_path, monkeypat
     assert not (tmp_path / "s").exists()                       # made by the sweep, left empty: removed
 
 
-@pytest.mark.skipif(pytest.importorskip("distributed") is None, reason="needs Dask")
 def test_two_sweeps_at_once_one_is_refused_and_the_table_holds_each_point_once(tmp_path):
     """Before the lock, both exited 0 and the table held every point twice."""
     from pamtwin.campaigns.runner import LOCK
@@ -788,21 +787,21 @@ def _on_full_disk(size, argv, cwd):
 
 
 @pytest.mark.skipif(not _tmpfs_available(), reason="needs unshare -rm and tmpfs in a user namespace")
-def test_a_real_full_disk_run_and_render(tmp_path):
-    """On a real full device (a 64 KiB tmpfs): the run, and a render over an existing video that must survive
-    (before: exit 0 with an unplayable file in its place)."""
+def test_a_real_full_disk_run(tmp_path):
+    """On a real full device (a 64 KiB tmpfs): one line, exit 2, no partial log left."""
     (tmp_path / "small.yaml").write_text(SMALL.replace("duration_s: 0.05", "duration_s: 5"))
     rc, err, files = _on_full_disk("64k", ["run", "small.yaml", "-o", "full/x.mcap", "--no-progress"], tmp_path)
     assert rc == 2 and err.count("\n") == 1 and "No space left on device" in err and files == [], err
-    from pamtwin.extras import MissingExtra
-    try:
-        importlib.import_module("pamtwin.render")
-    except MissingExtra:
-        return
+
+
+@pytest.mark.skipif(not _tmpfs_available(), reason="needs unshare -rm and tmpfs in a user namespace")
+def test_a_render_on_a_real_full_disk_keeps_the_existing_video(tmp_path, gl):
+    """A render over an existing video on a full device: the video survives (before: exit 0 with an unplayable
+    file in its place)."""
+    (tmp_path / "small.yaml").write_text(SMALL.replace("duration_s: 0.05", "duration_s: 5"))
     r = pamtwin("render", "small.yaml", "-o", "keep.mp4", "--end", "0.1", "--size", "320x180", "--no-progress",
-                cwd=tmp_path, env=dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl")))
-    if r.returncode != 0:
-        pytest.skip(f"no GL backend here: {r.stderr.strip()[:200]}")
+                cwd=tmp_path, env=dict(os.environ, MUJOCO_GL=gl))
+    assert r.returncode == 0, r.stderr
     before = (tmp_path / "keep.mp4").read_bytes()
     rc, err, files = _on_full_disk(f"{len(before) // 1024 + 8}k", ["render", "small.yaml", "-o", "full/v.mp4",
                                                                     "--end", "1", "--size", "320x180", "--no-progress"],

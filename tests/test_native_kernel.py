@@ -12,8 +12,10 @@ also reports the largest difference it saw).  Then whole runs, open and
 closed loop; the model's bytes across stepping; and two MjData of one model
 stepping on two threads.
 """
-import gc
 import math
+import os
+import subprocess
+import sys
 import threading
 
 import mujoco
@@ -339,24 +341,20 @@ def test_two_mjdata_of_one_model_on_two_threads_give_the_sequential_results(prof
     tw.close()
 
 
-def test_without_a_compiler_the_twin_runs_on_the_python_kernel_and_says_so_once(monkeypatch, tmp_path, capsys):
-    gc.collect()
-    from pamtwin.twin import callbacks
-    if callbacks._NATIVE:
-        pytest.skip("a native twin of another test is still alive")
-    monkeypatch.setattr(native, "_lib", None)
-    monkeypatch.setattr(native, "_tried", False)
-    monkeypatch.setattr(native, "_why", None)
-    monkeypatch.setattr(native, "_told", False)
-    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
-    monkeypatch.setenv("PAMTWIN_CACHE", str(tmp_path / "cache"))
-    twins = [Twin(PROFILES["ideal"], overrides={"sim.kernel": "native"}) for _ in range(2)]
-    assert [tw.kernel for tw in twins] == ["python", "python"]
-    twins[0].step([6.0, 4.0])
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "native PAM kernel is unavailable" in err[0] and "no C compiler" in err[0]
-    for tw in twins:
-        tw.close()
+def test_without_a_compiler_the_twin_runs_on_the_python_kernel_and_says_so_once(tmp_path):
+    """In a fresh process (no native library loaded yet, none in its empty cache), a compiler that does not
+    exist: two twins asking for the native kernel run on the Python kernel, and one line says why."""
+    code = ("from pamtwin import Twin\n"
+            "from pamtwin.params import PROFILES\n"
+            "twins = [Twin(PROFILES['ideal'], overrides={'sim.kernel': 'native'}) for _ in range(2)]\n"
+            "twins[0].step([6.0, 4.0])\n"
+            "print(' '.join(tw.kernel for tw in twins))\n")
+    env = dict(os.environ, CC=str(tmp_path / "no-such-cc"), PAMTWIN_CACHE=str(tmp_path / "cache"))
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["python", "python"]
+    err = r.stderr.strip().splitlines()
+    assert len(err) == 1 and "native PAM kernel is unavailable" in err[0] and "no C compiler" in err[0], err
 
 
 def test_the_library_is_built_once_per_source_and_renamed_into_place(tmp_path):

@@ -32,7 +32,8 @@ def scheduler():
     cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                            dashboard_address=None, silence_logs=logging.ERROR, memory_limit=0)
     with Client(cluster) as c:
-        assert all(a.startswith("tcp://127.0.0.1:") for a in c.scheduler_info()["workers"])
+        workers = list(c.scheduler_info()["workers"])
+        assert len(workers) == 2 and all(a.startswith("tcp://127.0.0.1:") for a in workers), workers
     yield cluster.scheduler_address
     cluster.close()
 
@@ -316,9 +317,9 @@ def test_batch_option_gives_the_same_table(scheduler, tmp_path):
     skip = {"sim_wall_s", "wall_s", "real_time_factor", "worker_pid", "finished_utc"}
     ra = {r["point"]: r for r in load_results(a.table)}
     rb = {r["point"]: r for r in load_results(b.table)}
-    assert ra.keys() == rb.keys()
+    assert len(ra) == 6 and ra.keys() == rb.keys()
     assert len({r["sim_wall_s"] for r in rb.values()}) == 2      # two batches (4 + 2), their times shared evenly
-    for p in ra:
-        for k, v in ra[p].items():
-            if k not in skip:
-                assert _same(v, rb[p][k]) if isinstance(v, float) else v == rb[p][k], (p, k)
+    differ = [(p, k) for p in ra for k, v in ra[p].items() if k not in skip
+              and not (_same(v, rb[p][k]) if isinstance(v, float) else v == rb[p][k])]
+    assert differ == []
+    assert "final_angle_deg" in ra[next(iter(ra))]                # the values compared include the run's results
