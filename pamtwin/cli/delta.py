@@ -1,8 +1,9 @@
-"""The Delta robot behind `pamtwin run`, `pamtwin render` and `pamtwin metrics` (see :mod:`pamtwin.delta`).
+"""The Delta robot behind `pamtwin run` and `pamtwin metrics` (see :mod:`pamtwin.delta`).
 
-`run` and `render` hand a Delta scenario (a bundled ``delta-*`` name, or a
-YAML file with ``robot: delta``) here; `metrics` a log with the
-``/pam/plate`` topic.
+`run` hands a Delta scenario (a bundled ``delta-*`` name, or a YAML file
+with ``robot: delta``) here; `metrics` a log with the ``/pam/plate`` topic;
+`render` tells a Delta by :func:`is_delta` and draws it with
+:mod:`pamtwin.delta.render`.
 """
 from __future__ import annotations
 
@@ -56,24 +57,6 @@ def cmd_run_delta(args, live=None) -> int:
           + (f"; controller {s['controller_us_per_step']:.0f} us per step" if "controller_us_per_step" in s else ""))
     print(format_delta_metrics(m))
     print(f"log: {args.output}")
-    return 0
-
-
-def cmd_render_delta(args) -> int:
-    from pamtwin.delta.render import render_delta
-    from pamtwin.render import RenderJob, parse_size
-    width, height = parse_size(args.size)
-    job = RenderJob(out=args.output, source=args.source, compare=tuple(args.compare) if args.compare else None,
-                    fps=args.fps, width=width, height=height,
-                    camera=args.camera, start=args.start, end=args.end, frame=args.frame, sets=tuple(args.set or ()),
-                    duration=args.duration, params=args.params, log_out=args.log, progress=False,
-                    caption=not args.no_caption)
-    res = render_delta(job)
-    if args.json:
-        import dataclasses
-        print(json.dumps(dataclasses.asdict(res), indent=2))
-    else:
-        print(res.line())
     return 0
 
 

@@ -52,38 +52,29 @@ def _is_joint_robot(source) -> bool:
         return False
 
 
-def _cmd_render_joints(args) -> int:
-    from pamtwin.render import RenderJob, parse_size
-    from pamtwin.robot.render import render_joints
-    width, height = parse_size(args.size)
-    job = RenderJob(out=args.output, source=args.source, compare=tuple(args.compare) if args.compare else None,
-                    fps=args.fps, width=width, height=height, camera=args.camera, start=args.start, end=args.end,
-                    frame=args.frame, sets=tuple(args.set or ()), duration=args.duration, params=params_file(args),
-                    log_out=args.log, progress=False, caption=not args.no_caption)
-    res = render_joints(job)
-    if args.json:
-        import dataclasses
-        print(json.dumps(dataclasses.asdict(res), indent=2))
-    else:
-        print(res.line())
-    return 0
-
-
 @interruptible("render", _left_behind)
 def _cmd_render(args) -> int:
     args.out_before, args.log_before = snapshot(args.output), snapshot(args.log)
-    from pamtwin.cli.delta import cmd_render_delta, is_delta
-    if _is_joint_robot(args.source if args.compare is None else args.compare[0]):
-        return _cmd_render_joints(args)
-    if is_delta(args.source) if args.compare is None else (args.source is None and is_delta(args.compare[0])):
-        return cmd_render_delta(args)
-    from pamtwin.render import RenderJob, parse_size, render
+    from pamtwin.cli.delta import is_delta
+    from pamtwin.render import RenderJob, parse_size
+    first = args.source if args.compare is None else args.compare[0]
+    robot, progress = None, False            # the robots' renderers draw without a progress bar
+    if _is_joint_robot(first):
+        from pamtwin.robot.render import render_joints as renderer
+        robot = _robot_of(first)
+    elif is_delta(args.source) if args.compare is None else (args.source is None and is_delta(first)):
+        from pamtwin.delta.render import render_delta as renderer
+        robot = "delta"
+    else:
+        from pamtwin.render import render as renderer
+        progress = False if args.no_progress else None
     width, height = parse_size(args.size)
     job = RenderJob(out=args.output, source=args.source, compare=tuple(args.compare) if args.compare else None,
                     fps=args.fps, width=width, height=height, camera=args.camera, start=args.start, end=args.end,
-                    frame=args.frame, sets=tuple(args.set or ()), duration=args.duration, params=params_file(args),
-                    log_out=args.log, progress=False if args.no_progress else None, caption=not args.no_caption)
-    res = render(job)
+                    frame=args.frame, sets=tuple(args.set or ()), duration=args.duration,
+                    params=params_file(args, robot=robot), log_out=args.log, progress=progress,
+                    caption=not args.no_caption)
+    res = renderer(job)
     if args.json:
         import dataclasses
         d = dataclasses.asdict(res)
@@ -92,6 +83,14 @@ def _cmd_render(args) -> int:
     else:
         print(res.line())
     return 0
+
+
+def _robot_of(source) -> str | None:
+    """The robot of a joint-space robot's scenario or log (its name), for ``--profile``."""
+    if str(source).lower().endswith(".mcap"):
+        return None                        # a log is drawn from its own parameters
+    from pamtwin.robot.scenario import load_joint_scenario
+    return load_joint_scenario(source).robot
 
 
 def add_parsers(sub) -> None:

@@ -7,9 +7,7 @@ the sinks are the MCAP log (``/pam/sample``), the extension's topics
 """
 from __future__ import annotations
 
-import math
 import pathlib
-import time
 from typing import Callable
 
 from pamtwin.delta.drivers import DeltaClosedLoopDriver
@@ -22,8 +20,7 @@ from pamtwin.log.robot import RobotTopics
 from pamtwin.log.scene import RobotScene
 from pamtwin.robot import load_robot
 from pamtwin.outputs import check_log_output
-from pamtwin.progress import Progress
-from pamtwin.run.loop import CallbackSink, LogSink, RunResult, run_loop
+from pamtwin.run.loop import CallbackSink, LogSink, RunResult, controller_time, timed_run
 
 
 def run_delta_scenario(sc: DeltaScenario, out: str | pathlib.Path | None, params=None, progress: bool | None = None,
@@ -48,20 +45,12 @@ def run_delta_scenario(sc: DeltaScenario, out: str | pathlib.Path | None, params
         if on_sample is not None:
             sinks.append(CallbackSink(on_sample))
         sinks += list(sinks_extra)
-        dt = twin.control_dt_s
-        bar = Progress(n * dt, sc.name, enabled=progress if progress is not None else None)
-        if n < 3000 and progress is None:
-            bar.enabled = False
-        wall0 = time.perf_counter()
-        with bar:
-            run_loop(twin, driver, n, sinks, bar)
-        wall = time.perf_counter() - wall0
-        summary = {"scenario": sc.name, "samples": n, "duration_s": n * dt, "wall_s": wall,
-                   "real_time_factor": (n * dt / wall) if wall > 0 else math.inf}
-        if isinstance(driver, DeltaClosedLoopDriver) and driver.ctrl_steps:
-            summary["controller_us_per_step"] = 1e6 * driver.ctrl_time_s / driver.ctrl_steps
+        summary = {"scenario": sc.name, **timed_run(twin, driver, n, sinks, sc.name, progress)}
+        if isinstance(driver, DeltaClosedLoopDriver):
+            summary.update(controller_time(driver))
         summary.update(delta_metrics(rec.arrays(), path, setup.params.gas.atmospheric_pa).as_dict())
-        return RunResult(pathlib.Path(out) if out else None, "complete", n, n * dt, wall, "", summary)
+        return RunResult(pathlib.Path(out) if out else None, "complete", n, summary["duration_s"], summary["wall_s"], "",
+                         summary)
 
 
 def delta_log_sinks(out, sc: DeltaScenario, setup, twin: DeltaTwin, driver, live=None) -> list:

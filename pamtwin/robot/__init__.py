@@ -83,9 +83,6 @@ class RobotSpec:
     folder: pathlib.Path = field(default=pathlib.Path("."), internal=True)
 
     # ---- paths --------------------------------------------------------------------
-    def path(self, rel: str) -> pathlib.Path:
-        return self.folder / rel
-
     @property
     def scene_path(self) -> pathlib.Path:
         return self.folder / self.scene
@@ -111,10 +108,6 @@ class RobotSpec:
         return {p.stem: p for p in sorted(self.scenarios_dir.glob("*.yaml"))}
 
     # ---- names -----------------------------------------------------------------------
-    def muscles_of(self, joint: str) -> tuple[str, str]:
-        pair = self.pairs[joint]
-        return pair.a, pair.b
-
     def indices(self, model) -> "RobotIndices":
         """The names resolved to indices of a compiled ``mujoco.MjModel`` (once; a missing name is an error)."""
         return RobotIndices.of(self, model)

@@ -7,9 +7,7 @@ each joint (:class:`controllers.joints.JointCascade`) with the robot's computed 
 """
 from __future__ import annotations
 
-import math
 import pathlib
-import time
 
 import numpy as np
 
@@ -17,9 +15,8 @@ from pamtwin.errors import ScenarioError
 from pamtwin.log.robot import RobotTopics
 from pamtwin.log.scene import scene_for
 from pamtwin.outputs import check_log_output
-from pamtwin.progress import Progress
 from pamtwin.robot.scenario import JointScenario, resolved
-from pamtwin.run.loop import CallbackSink, LogSink, RunResult, run_loop
+from pamtwin.run.loop import CallbackSink, LogSink, RunResult, controller_time, timed_run
 
 __all__ = ["run_joint_scenario"]
 
@@ -72,18 +69,8 @@ def run_joint_scenario(sc: JointScenario, out, params=None, progress: bool | Non
         sinks.append(errors)
         if on_sample is not None:
             sinks.append(CallbackSink(on_sample))
-        dt = twin.control_dt_s
-        bar = Progress(n * dt, sc.name, enabled=progress if progress is not None else None)
-        if n < 3000 and progress is None:
-            bar.enabled = False
-        wall0 = time.perf_counter()
-        with bar:
-            run_loop(twin, driver, n, sinks, bar)
-        wall = time.perf_counter() - wall0
-        summary = {"scenario": sc.name, "robot": spec.name, "samples": n, "duration_s": n * dt, "wall_s": wall,
-                   "real_time_factor": (n * dt / wall) if wall > 0 else math.inf,
+        summary = {"scenario": sc.name, "robot": spec.name, **timed_run(twin, driver, n, sinks, sc.name, progress),
                    "final_angles_deg": {j: float(np.degrees(x)) for j, x in zip(spec.joints, twin.angles_rad())},
-                   **errors.summary()}
-        if driver.ctrl_steps:
-            summary["controller_us_per_step"] = 1e6 * driver.ctrl_time_s / driver.ctrl_steps
-        return RunResult(pathlib.Path(out) if out else None, "complete", n, n * dt, wall, "", summary)
+                   **errors.summary(), **controller_time(driver)}
+        return RunResult(pathlib.Path(out) if out else None, "complete", n, summary["duration_s"], summary["wall_s"], "",
+                         summary)

@@ -377,6 +377,30 @@ def run_loop(twin: Twin, driver: Driver, n_steps: int, sinks: Sequence[Sink] = (
     return n_steps
 
 
+def timed_run(twin, driver, n_steps: int, sinks: Sequence[Sink], label: str, progress: bool | None,
+              total_s: float | None = None) -> dict:
+    """:func:`run_loop` under a progress bar over simulated seconds (``total_s``, default the run's; off for
+    runs under 3000 periods unless ``progress`` asks), timed; returns ``samples``, ``duration_s``, ``wall_s``
+    and ``real_time_factor`` of the run's summary."""
+    dt = twin.control_dt_s
+    bar = Progress(n_steps * dt if total_s is None else total_s, label,
+                   enabled=progress if progress is not None else None)
+    if n_steps < 3000 and progress is None:
+        bar.enabled = False
+    wall0 = time.perf_counter()
+    with bar:
+        run_loop(twin, driver, n_steps, sinks, bar)
+    wall = time.perf_counter() - wall0
+    return {"samples": n_steps, "duration_s": n_steps * dt, "wall_s": wall,
+            "real_time_factor": (n_steps * dt / wall) if wall > 0 else math.inf}
+
+
+def controller_time(driver) -> dict:
+    """``controller_us_per_step`` of a closed-loop driver that timed its controller ({} where none stepped)."""
+    steps = getattr(driver, "ctrl_steps", 0)
+    return {"controller_us_per_step": 1e6 * driver.ctrl_time_s / steps} if steps else {}
+
+
 def run_scenario(sc: Scenario, out: str | pathlib.Path | None, params: TestbedParams | str | pathlib.Path | None = None,
                  progress: bool | None = None, on_sample: Callable[[dict], None] | None = None,
                  live: LiveOptions | None = None) -> RunResult:
@@ -410,22 +434,15 @@ def run_scenario(sc: Scenario, out: str | pathlib.Path | None, params: TestbedPa
         peak = ErrorPeak() if sc.kind == "closed-loop" else None
         if peak is not None:
             sinks.append(peak)
-        bar = Progress(sc.duration_s, f"{sc.name}", enabled=progress if progress is not None else None)
-        if n < 3000:
-            bar.enabled = False if progress is None else bar.enabled
-        wall0 = time.perf_counter()
-        with bar:
-            run_loop(twin, driver, n, sinks, bar)
-        wall = time.perf_counter() - wall0
+        timing = timed_run(twin, driver, n, sinks, f"{sc.name}", progress, sc.duration_s)
+        wall = timing["wall_s"]
         atm = p.gas.atmospheric_pa
-        summary = {"scenario": sc.name, "samples": n, "duration_s": n * dt, "wall_s": wall,
-                   "real_time_factor": (n * dt / wall) if wall > 0 else math.inf,
-                   "final_angle_deg": rad_to_deg(twin.angle_rad),
+        summary = {"scenario": sc.name, **timing, "final_angle_deg": rad_to_deg(twin.angle_rad),
                    "final_pressures_bar_gauge": [pa_abs_to_bar_gauge(x, atm) for x in twin.pressures_pa()]}
         if peak is not None and n:
             summary["max_abs_error_deg"] = rad_to_deg(peak.max_abs_rad)
-            if isinstance(driver, ClosedLoopDriver) and driver.ctrl_steps:
-                summary["controller_us_per_step"] = 1e6 * driver.ctrl_time_s / driver.ctrl_steps
+            if isinstance(driver, ClosedLoopDriver):
+                summary.update(controller_time(driver))
         return RunResult(pathlib.Path(out) if out else None, "complete", n, n * dt, wall, "", summary)
 
 

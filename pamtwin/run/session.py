@@ -3,8 +3,9 @@ driver, and close it when the stage is done; between the two the stage runs the 
 (:func:`pamtwin.run.loop.run_loop` or :func:`~pamtwin.run.loop.loop_steps`) over ``twin`` and ``driver``.
 
 :func:`session` opens a :class:`Session` for any scenario of the package (the testbed's, the Delta's, a
-joint-space robot's); :meth:`Session.of` wraps a twin and a driver a caller set up itself (a replay from a
-recording, a Gymnasium episode).  Every stage that steps a twin goes through it: ``run``, ``render`` of a
+joint-space robot's); :func:`twin_session` opens one on a twin a caller sets up itself (a replay from a
+recording), :func:`open_twin` gives the twin alone to a stage that resets it itself (the Gymnasium
+episodes, the loop analysis, a batch's members).  Every stage that steps a twin goes through it: ``run``, ``render`` of a
 scenario, ``replay``, the Gymnasium environment (and, through ``run``, campaigns and calibration).  A
 session is a context manager: the twin is closed when it ends, whatever ends it.
 
@@ -37,10 +38,6 @@ class Session:
     params: Any
     scenario: Any = None
     extra: dict = dataclasses.field(default_factory=dict)
-
-    @classmethod
-    def of(cls, twin, driver, n_steps: int, params=None, scenario=None, **extra) -> "Session":
-        return cls(twin, driver, n_steps, params, scenario, extra)
 
     def close(self) -> None:
         self.twin.close()
