@@ -17,7 +17,7 @@ from pamtwin.delta.scenario import DeltaScenario, resolved
 from pamtwin.delta.twin import DeltaTwin
 from pamtwin.errors import ScenarioError
 from pamtwin.log.robot import RobotTopics
-from pamtwin.log.scene import RobotScene
+from pamtwin.log.scene import scene_for
 from pamtwin.robot import load_robot
 from pamtwin.outputs import check_log_output
 from pamtwin.run.loop import CallbackSink, LogSink, RunResult, controller_time, timed_run
@@ -56,9 +56,9 @@ def run_delta_scenario(sc: DeltaScenario, out: str | pathlib.Path | None, params
 def delta_log_sinks(out, sc: DeltaScenario, setup, twin: DeltaTwin, driver, live=None) -> list:
     """The sinks of a Delta run's log: the MCAP log with its 3D view, the Delta's topics, the per-joint
     and per-muscle topics."""
-    spec = load_robot("delta")
+    spec = twin.robot or load_robot("delta")     # a Delta model of the user's: named as the package's
     atm = setup.params.gas.atmospheric_pa
-    scene = RobotScene(twin.model, spec, lambda: twin.data.qpos, atm, setup.params.valve.supply_pa - atm)   # its view
+    scene = scene_for(twin, atm, setup.params.valve.supply_pa - atm)
     log = LogSink(out, dict(resolved(sc), robot="delta"), {**setup.params.to_dict(), "delta": _plain(setup.delta)},
                   scene=scene, live=live, robot=spec)
     return [log, DeltaTopics(log.writer, twin, driver),

@@ -55,6 +55,7 @@ class DeltaTwin:
         self.model_path = pathlib.Path(model or DELTA_MODEL)
         self.core = Twin(setup.params, model=self.model_path)
         self.model, self.data = self.core.model, self.core.data
+        self.robot = self.core.robot      # the Delta's description (models/delta/robot.yaml)
         m = self.model
         jid = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, a) for a in AXES]
         if min(jid) < 0:

@@ -399,7 +399,7 @@ class RobotScene:
 
 def scene_for(twin, atmospheric_pa: float, full_scale_pa: float):
     """The 3D view of a twin's logs, as its robot's description says (``view``); None for a model of the user's."""
-    spec = getattr(twin, "robot", None) or getattr(twin, "spec", None)
+    spec = twin.robot
     if spec is None:
         return None
     if spec.view == "hinge":

@@ -24,6 +24,7 @@ class RobotTwin:
 
     def __init__(self, setup):
         self.setup, self.spec = setup, setup.spec
+        self.robot = setup.spec           # as every twin names its robot's description
         self.core = Twin(setup.params, model=setup.spec.scene_path)
         self.model, self.data, self.physics = self.core.model, self.core.data, self.core.physics
         ix = self.ix = setup.spec.indices(self.model)
