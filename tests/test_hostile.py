@@ -498,7 +498,7 @@ def test_designs_in_threads_take_turns_each_on_one_blas_thread():
     """A design in a second thread while one runs waits for it, then runs on one BLAS thread too (threadpoolctl
     lets one Python thread at a time set OpenBLAS's limit: overlapping, the second's limit was ignored and the
     first one's exit restored two threads under it); afterwards the process's counts are those from before."""
-    threadpoolctl = pytest.importorskip("threadpoolctl")
+    import threadpoolctl     # a dependency of the core (it pins BLAS threads in the designs)
     from controllers.threads import single_threaded
 
     def counts():
