@@ -468,7 +468,13 @@ if not DMSP.is_dir():
 @pytest.mark.skipif(not DMSP.is_dir(), reason="the public DMSP-20 force map (../shared/data) is not on this machine")
 def test_bench_force_law_is_the_fit_to_the_measured_map():
     """The bench profile's map law is a fresh censored fit of the DMSP-20 map (tools/force_map_fit.py), and it meets
-    the map: 12.6 N RMS on the measured forces, at most 2 of the 66 zeros predicted above 10 N."""
+    the map: 12.6 N RMS on the measured forces, at most 2 of the 66 zeros predicted above 10 N.
+
+    "The fit" is judged by the forces it predicts: the censored residual (a zero measured force penalises only a
+    positive prediction) makes the optimum flat along some directions, so the coefficients a fresh fit lands on
+    move with the numpy/scipy release (by 2e-8 relative from one release to another) while its forces over the
+    map move by 1e-5 N of up to 1650 N.  The shipped law must give the fresh fit's forces to 1e-3 N (a hundredth
+    of the map's resolution: its forces are given to 0.1 N) and its coefficients to 1e-6 relative."""
     import importlib.util
     spec = importlib.util.spec_from_file_location("force_map_fit", pathlib.Path(__file__).resolve().parents[1]
                                                   / "tools" / "force_map_fit.py")
@@ -476,10 +482,13 @@ def test_bench_force_law_is_the_fit_to_the_measured_map():
     spec.loader.exec_module(fmf)
     kappa, p, F = fmf.load(DMSP)
     g, h = fmf.in_length(fmf.fit(kappa, p, F))
-    np.testing.assert_allclose(g, PB.muscle.map_pressure_coeffs, rtol=1e-9)
-    np.testing.assert_allclose(h, PB.muscle.map_offset_coeffs, rtol=1e-9)
+    np.testing.assert_allclose(g, PB.muscle.map_pressure_coeffs, rtol=1e-6)
+    np.testing.assert_allclose(h, PB.muscle.map_offset_coeffs, rtol=1e-6)
     s = PB.muscle.rest_length_m * (1.0 - kappa)
-    model = muscle.map_force_n(p + PB.gas.atmospheric_pa, s, PB.gas.atmospheric_pa, g, h)
+    fresh = muscle.map_force_n(p + PB.gas.atmospheric_pa, s, PB.gas.atmospheric_pa, g, h)
+    model = muscle.map_force_n(p + PB.gas.atmospheric_pa, s, PB.gas.atmospheric_pa, PB.muscle.map_pressure_coeffs,
+                               PB.muscle.map_offset_coeffs)
+    assert np.abs(model - fresh).max() < 1e-3
     nz = F > 0
     assert np.sqrt(np.mean((model[nz] - F[nz]) ** 2)) < 13.0
     assert np.sum(model[~nz] > 10.0) <= 2
