@@ -2,7 +2,7 @@
 
 No MuJoCo: the nominal model is the classical simplified Delta of Codourey
 (1998) and Olsson (2009) (D1, D2 of the reference notes' section 4), written
-with numpy on the kinematics of :mod:`pamtwin.delta.kinematics`:
+with numpy on the kinematics of :mod:`pamtwin.robots.delta.kinematics`:
 
 * upper arms rigid about their axes; each forearm pair's mass ``m_fb`` split,
   a share ``r`` (:attr:`DeltaModel.elbow_share`) at the elbow and ``1 - r``
@@ -34,7 +34,7 @@ from typing import Sequence
 
 import numpy as np
 
-from pamtwin.delta.kinematics import DeltaGeometry, jacobian, kinematic_state, kinematic_state_floats
+from pamtwin.robots.delta.kinematics import DeltaGeometry, jacobian, kinematic_state, kinematic_state_floats
 
 from .errors import config_error
 from .hinf import HinfResult

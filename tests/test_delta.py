@@ -5,9 +5,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from pamtwin.delta import kinematics as kin
-from pamtwin.delta.mjcf import robot_xml
-from pamtwin.delta.params import DELTA_MODEL, DELTA_ROBOT, muscle_names, load_delta
+from pamtwin.robots.delta import kinematics as kin
+from pamtwin.robots.delta.mjcf import robot_xml
+from pamtwin.robots.delta.params import DELTA_MODEL, DELTA_ROBOT, muscle_names, load_delta
 from pamtwin.errors import ParameterError
 
 SETUP = load_delta()
@@ -18,7 +18,7 @@ LIM = np.array([SETUP.delta.axis(k).angle_limit_rad for k in range(3)])
 
 @pytest.fixture(scope="module")
 def delta():
-    from pamtwin.delta.twin import DeltaTwin
+    from pamtwin.robots.delta.twin import DeltaTwin
     tw = DeltaTwin(SETUP)
     yield tw
     tw.close()
@@ -167,7 +167,7 @@ def test_a_saved_state_resumes_bit_for_bit_payload_included(delta):
 def test_one_dof_and_delta_twins_in_one_process_do_not_interfere():
     """The 1-DOF twin's samples are bit-identical whether or not a Delta twin steps between its steps."""
     from pamtwin import Twin
-    from pamtwin.delta.twin import DeltaTwin
+    from pamtwin.robots.delta.twin import DeltaTwin
 
     def run(other):
         tw = Twin()
@@ -192,10 +192,10 @@ def test_one_dof_and_delta_twins_in_one_process_do_not_interfere():
 def test_delta_run_log_keeps_pam_sample_and_adds_the_axis_and_plate_topics(tmp_path):
     """Through the one loop: /pam/sample readable by the 1-DOF reader (axis 1 as the arm, six muscles),
     /pam/axis/<name> and /pam/plate at every control period, and the metrics of the log equal the run's."""
-    from pamtwin.delta.log import AXIS_SCHEMA_NAME, PLATE_TOPIC, read_delta
-    from pamtwin.delta.metrics import delta_log_metrics
-    from pamtwin.delta.run import run_delta_scenario
-    from pamtwin.delta.scenario import delta_scenario_from_dict
+    from pamtwin.robots.delta.log import AXIS_SCHEMA_NAME, PLATE_TOPIC, read_delta
+    from pamtwin.robots.delta.metrics import delta_log_metrics
+    from pamtwin.robots.delta.run import run_delta_scenario
+    from pamtwin.robots.delta.scenario import delta_scenario_from_dict
     from pamtwin.log.reader import read_log
     sc = delta_scenario_from_dict({"name": "t", "robot": "delta", "trajectory": {"type": "hold", "hold_s": 0.2}})
     res = run_delta_scenario(sc, tmp_path / "d.mcap", progress=False)
@@ -218,9 +218,9 @@ def test_nominal_statics_equal_mujocos_where_the_lumping_is_exact(delta):
     """At rest the rods' weight splits half and half (a uniform rod's centre of mass): with r = 1/2 the lumped
     model's torques are MuJoCo's to 1e-9 N m, whatever the pose and payload (an empty payload body weighs
     1 mg in the model: counted here)."""
-    from pamtwin.delta.inverse import mujoco_axis_torques
-    from pamtwin.delta.nominal import delta_model
-    from pamtwin.delta.trajectory import PlatePath
+    from pamtwin.robots.delta.inverse import mujoco_axis_torques
+    from pamtwin.robots.delta.nominal import delta_model
+    from pamtwin.robots.delta.trajectory import PlatePath
     pts = np.array(workspace_points(5))
     th = np.array([kin.inverse(G, p) for p in pts])
     z = np.zeros_like(th)
@@ -237,9 +237,9 @@ def test_nominal_dynamics_against_mj_inverse_on_the_adept_cycle(delta):
     """The lumped model (r = 2/3, forearm inertia neglected) on the fastest cycle's trajectory: its torque
     error, per axis, stays under 2 % of the peak torque rms (measured 0.84 % of 25.5 N m on axis 1, 1.0 % of
     13.2 N m on axes 2 and 3) and under 5 % at worst (measured 2.9 %, 3.3 %): docs/delta.md."""
-    from pamtwin.delta.inverse import mujoco_axis_torques
-    from pamtwin.delta.nominal import delta_model
-    from pamtwin.delta.trajectory import adept_cycle
+    from pamtwin.robots.delta.inverse import mujoco_axis_torques
+    from pamtwin.robots.delta.nominal import delta_model
+    from pamtwin.robots.delta.trajectory import adept_cycle
     path = adept_cycle(1e-3, 0.5).joints(G)
     every = 10
     tm = mujoco_axis_torques(delta, path, 0.5, every=every)
@@ -257,8 +257,8 @@ def test_nominal_dynamics_against_mj_inverse_on_the_adept_cycle(delta):
 
 # ---- (4) control: pick and place -----------------------------------------------------------------
 def _adept(controller, cycle_time_s, payload_kg=0.0):
-    from pamtwin.delta.run import run_delta_scenario
-    from pamtwin.delta.scenario import delta_scenario_from_dict
+    from pamtwin.robots.delta.run import run_delta_scenario
+    from pamtwin.robots.delta.scenario import delta_scenario_from_dict
     sc = delta_scenario_from_dict({"name": "t", "robot": "delta", "payload_kg": payload_kg,
                                    "trajectory": {"type": "adept", "cycle_time_s": cycle_time_s, "cycles": 2},
                                    "controller": {"type": controller}})
@@ -266,7 +266,7 @@ def _adept(controller, cycle_time_s, payload_kg=0.0):
 
 
 def test_the_cascade_places_within_1_mm_at_its_fastest_cycle_where_the_pid_baseline_does_not():
-    """The fastest Adept cycle of the study (python -m pamtwin.delta.study, docs/delta.md), no payload: the
+    """The fastest Adept cycle of the study (python -m pamtwin.robots.delta.study, docs/delta.md), no payload: the
     cascade at 0.4 s places every part within 1 mm (measured 0.61 mm), the chains closed (< 0.1 mm) and the
     plate level (< 0.5 deg); the PID baseline misses 1 mm already at 0.45 s."""
     s = _adept("cascade", 0.4)
@@ -278,8 +278,8 @@ def test_the_cascade_places_within_1_mm_at_its_fastest_cycle_where_the_pid_basel
 
 
 def test_a_scenario_out_of_reach_or_past_the_stops_is_a_one_line_error():
-    from pamtwin.delta.run import run_delta_scenario
-    from pamtwin.delta.scenario import delta_scenario_from_dict
+    from pamtwin.robots.delta.run import run_delta_scenario
+    from pamtwin.robots.delta.scenario import delta_scenario_from_dict
     from pamtwin.errors import ScenarioError
     far = delta_scenario_from_dict({"name": "t", "robot": "delta",
                                     "trajectory": {"type": "adept", "across_m": 0.6}})
@@ -330,7 +330,7 @@ def test_cli_renders_a_delta_scenario_and_its_log_alike(cli, gl, tmp_path):
 
 def test_the_float_kinematics_and_the_float_dynamics_are_the_numpy_ones():
     """The controller's every-period versions (plain floats) against the numpy functions they copy."""
-    from pamtwin.delta.nominal import delta_model
+    from pamtwin.robots.delta.nominal import delta_model
     model = delta_model(SETUP, 0.3)
     rng = np.random.default_rng(5)
     for p in workspace_points(8):
@@ -348,8 +348,8 @@ def test_the_float_kinematics_and_the_float_dynamics_are_the_numpy_ones():
 def test_a_carried_part_is_picked_and_let_go_at_the_ends_of_the_dwells():
     """carry: the payload (the part) is on from the start (at rest at the pick) to the end of the dwell after
     the place, off until the end of the dwell after the pick; the log's payload_kg says so."""
-    from pamtwin.delta.run import run_delta_scenario
-    from pamtwin.delta.scenario import delta_scenario_from_dict
+    from pamtwin.robots.delta.run import run_delta_scenario
+    from pamtwin.robots.delta.scenario import delta_scenario_from_dict
     sc = delta_scenario_from_dict({"name": "t", "robot": "delta", "payload_kg": 0.5, "carry": True,
                                    "trajectory": {"type": "adept", "cycle_time_s": 1.0, "settle_s": 0.05}})
     seen = []

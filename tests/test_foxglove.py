@@ -475,8 +475,8 @@ def test_the_testbeds_joint_and_muscle_topics_are_its_samples_values(square_log)
 
 @pytest.fixture(scope="module")
 def delta_logs(tmp_path_factory):
-    from pamtwin.delta.run import run_delta_scenario
-    from pamtwin.delta.scenario import load_delta_scenario
+    from pamtwin.robots.delta.run import run_delta_scenario
+    from pamtwin.robots.delta.scenario import load_delta_scenario
     d = tmp_path_factory.mktemp("delta")
     out = []
     for name, sets in (("a", ()), ("b", ("payload_kg=0.3",))):

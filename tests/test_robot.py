@@ -5,12 +5,12 @@ import shutil
 import mujoco
 import pytest
 
-from pamtwin.delta.params import DELTA_MODEL, DELTA_PARAMS
+from pamtwin.robots.delta.params import DELTA_MODEL, DELTA_PARAMS
 from pamtwin.errors import ParameterError
 from pamtwin.params import DEFAULT_PARAMS, PROFILES
 from pamtwin.robot import load_robot, robot_of_scenario, robots
 from pamtwin.run.scenario import bundled as bundled_testbed
-from pamtwin.delta.scenario import bundled as bundled_delta
+from pamtwin.robots.delta.scenario import bundled as bundled_delta
 from pamtwin.twin.core import DEFAULT_MODEL
 
 
@@ -90,8 +90,8 @@ def test_the_twins_lifecycle_is_written_once():
     import ast
     import pamtwin
     root = pathlib.Path(pamtwin.__file__).parent
-    allowed = {"run/session.py", "delta/twin.py", "robot/twin.py", "cli/bench.py", "delta/bench.py",
-               "delta/render.py"}
+    allowed = {"run/session.py", "robots/delta/twin.py", "robot/twin.py", "cli/bench.py", "robots/delta/bench.py",
+               "robots/delta/render.py"}
     builders = {"Twin", "DeltaTwin", "RobotTwin"}
     found = {}
     for p in root.rglob("*.py"):
@@ -104,5 +104,5 @@ def test_the_twins_lifecycle_is_written_once():
                 found[rel] += 1
     assert set(found) <= allowed, {k: v for k, v in found.items() if k not in allowed}
     assert found.get("run/session.py") == 4        # the testbed's, the Delta's, a joint robot's, open_twin's
-    delta_render = pathlib.Path(root / "delta" / "render.py").read_text()
+    delta_render = pathlib.Path(root / "robots" / "delta" / "render.py").read_text()
     assert delta_render.count("DeltaTwin(") == 1   # the log renderer's pose; its scenario render is a session

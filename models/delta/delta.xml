@@ -5,9 +5,9 @@
   The robot alone; scene.xml adds the floor, the lights, the fixed
   cameras and the work table.
 
-  Generated from params/ideal.yaml by `python -m pamtwin.delta.mjcf` (do not edit by
+  Generated from params/ideal.yaml by `python -m pamtwin.robots.delta.mjcf` (do not edit by
   hand: tests/test_delta.py checks that this file is what it writes).  Frame
-  and conventions: pamtwin/delta/kinematics.py.  Each axis's joint angle is the
+  and conventions: pamtwin/robots/delta/kinematics.py.  Each axis's joint angle is the
   upper arm's angle below the horizontal; its `ref` is the axis's mid angle,
   where both muscles are 0.405 m long, so qpos0 is the assembled reference
   pose (the `home` keyframe).  Parallelograms: two rods per leg on universal

@@ -23,4 +23,4 @@ pairs:
   axis_3: {a: axis_3_a, b: axis_3_b, pulley_radius: arm.pulley_radius_m, length_at_zero: arm.length_at_zero_m}
 payload_body: payload
 frames: [upper_arm_1, upper_arm_2, upper_arm_3, rod_1_a, rod_1_b, rod_2_a, rod_2_b, rod_3_a, rod_3_b, plate]
-code: pamtwin.delta
+code: pamtwin.robots.delta

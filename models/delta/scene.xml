@@ -2,7 +2,7 @@
   The PAM Delta in its cell: delta.xml (the robot) over a floor with a work
   table at the pick and place height, sky, lights and the fixed cameras
   `front`, `side` and `top` (the robot brings `track`, following the plate).
-  pamtwin.delta.DeltaTwin loads this file; `python -m mujoco.viewer
+  pamtwin.robots.delta.DeltaTwin loads this file; `python -m mujoco.viewer
   --mjcf models/delta/scene.xml` opens it as it is (the muscles slack).
 -->
 <mujoco model="pam_delta scene">

@@ -468,7 +468,7 @@ def main(args) -> int:
     if not (math.isfinite(seconds) and lo <= seconds <= hi):
         from pamtwin.errors import ScenarioError
         raise ScenarioError(f"--seconds = {seconds!r}: must be simulated seconds in [{lo:g}, {hi:g}]")
-    from pamtwin.delta.bench import measure_delta, report_delta
+    from pamtwin.robots.delta.bench import measure_delta, report_delta
     r = measure(seconds)
     c = measure_controller()
     pr = measure_profiles(seconds)

@@ -1,9 +1,9 @@
-"""The Delta robot behind `pamtwin run` and `pamtwin metrics` (see :mod:`pamtwin.delta`).
+"""The Delta robot behind `pamtwin run` and `pamtwin metrics` (see :mod:`pamtwin.robots.delta`).
 
 `run` hands a Delta scenario (a bundled ``delta-*`` name, or a YAML file
 with ``robot: delta``) here; `metrics` a log with the ``/pam/plate`` topic;
 `render` tells a Delta by :func:`is_delta` and draws it with
-:mod:`pamtwin.delta.render`.
+:mod:`pamtwin.robots.delta.render`.
 """
 from __future__ import annotations
 
@@ -17,14 +17,14 @@ def is_delta(source) -> bool:
 
     A log is read to tell (a render reads it anyway; the read is a small share of a render's time).
     """
-    from pamtwin.delta.scenario import is_delta_scenario
+    from pamtwin.robots.delta.scenario import is_delta_scenario
     if source is None:
         return False
     if str(source).lower().endswith(".mcap"):
         import pathlib
         if not pathlib.Path(source).is_file():
             return False
-        from pamtwin.delta.log import PLATE_TOPIC
+        from pamtwin.robots.delta.log import PLATE_TOPIC
         from pamtwin.errors import LogError
         from pamtwin.log.reader import read_log
         try:
@@ -35,9 +35,9 @@ def is_delta(source) -> bool:
 
 
 def cmd_run_delta(args, live=None) -> int:
-    from pamtwin.delta.metrics import DeltaMetrics, format_delta_metrics
-    from pamtwin.delta.run import run_delta_scenario
-    from pamtwin.delta.scenario import load_delta_scenario
+    from pamtwin.robots.delta.metrics import DeltaMetrics, format_delta_metrics
+    from pamtwin.robots.delta.run import run_delta_scenario
+    from pamtwin.robots.delta.scenario import load_delta_scenario
     from pamtwin.cli.params_option import params_file
     from pamtwin.cli.signals import snapshot
     sc = load_delta_scenario(args.scenario, args.set or (), duration_s=args.duration)
@@ -64,7 +64,7 @@ def cmd_metrics_delta(log, args, per_joint=None) -> int:
     """The Delta's task metrics, and beside them each joint's and muscle's (``joints``, ``muscles``) where the
     log has the contract's version 2."""
     from pamtwin.analysis.metrics import format_joint_metrics
-    from pamtwin.delta.metrics import delta_log_metrics, format_delta_metrics
+    from pamtwin.robots.delta.metrics import delta_log_metrics, format_delta_metrics
     m = delta_log_metrics(log)
     if args.json:
         print(json.dumps(jsonable({**m.as_dict(), **(per_joint or {})}), indent=2))

@@ -16,7 +16,7 @@ def _cmd_metrics(args) -> int:
     if not math.isfinite(args.start):
         raise MetricsError(f"--start = {args.start}: must be a finite time in seconds")
     log = read_log_noted(args.log)
-    from pamtwin.delta.log import PLATE_TOPIC
+    from pamtwin.robots.delta.log import PLATE_TOPIC
     from pamtwin.analysis.metrics import format_joint_metrics, joint_metrics
     per_joint = joint_metrics(log, args.start)
     if PLATE_TOPIC in log.extra:      # a Delta run log: the plate's metrics (its /pam/sample is axis 1's)

@@ -132,8 +132,8 @@ def _cmd_scenarios(args) -> int:
 
 def scenario_rows() -> list[dict]:
     """Every bundled scenario, grouped by robot (the testbed's first): name, robot, kind, duration_s, description."""
-    from pamtwin.delta.drivers import plate_path
-    from pamtwin.delta.scenario import bundled as delta_bundled, load_delta_scenario
+    from pamtwin.robots.delta.drivers import plate_path
+    from pamtwin.robots.delta.scenario import bundled as delta_bundled, load_delta_scenario
     from pamtwin.run.scenario import bundled, load_scenario
     rows = [{"name": sc.name, "robot": "testbed", "kind": sc.kind, "duration_s": sc.duration_s,
              "description": sc.description} for sc in (load_scenario(name) for name in bundled())]

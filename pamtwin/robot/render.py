@@ -19,7 +19,7 @@ import time
 import mujoco
 import numpy as np
 
-from pamtwin.delta.render import GREY, WHITE, DeltaView
+from pamtwin.robots.delta.render import GREY, WHITE, DeltaView
 from pamtwin.log.robot import read_robot
 from pamtwin.render.backend import RenderError
 from pamtwin.render.jobs import RenderJob, RenderResult, frame_times, job_child_main, render_with_backend

@@ -73,8 +73,8 @@ def _built(twin, build: Callable[[Any], Session]) -> Session:
 
 
 def _delta(sc, params) -> Session:
-    from pamtwin.delta.drivers import delta_setup, prepare_delta
-    from pamtwin.delta.twin import DeltaTwin
+    from pamtwin.robots.delta.drivers import delta_setup, prepare_delta
+    from pamtwin.robots.delta.twin import DeltaTwin
     setup = delta_setup(sc, params)
 
     def build(twin):
@@ -95,7 +95,7 @@ def _joints(sc, params) -> Session:
 
 
 def _opener(sc) -> Callable[[Any, Any], Session]:
-    from pamtwin.delta.scenario import DeltaScenario
+    from pamtwin.robots.delta.scenario import DeltaScenario
     from pamtwin.robot.scenario import JointScenario
     if isinstance(sc, DeltaScenario):
         return _delta

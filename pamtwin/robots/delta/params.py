@@ -17,7 +17,7 @@ from typing import Any, Mapping
 from pamtwin.config import build, field, load_yaml, set_dotted
 from pamtwin.errors import ParameterError
 from pamtwin.params import MODELS_DIR, TestbedParams, params_from_dict
-from pamtwin.delta.kinematics import DeltaGeometry
+from pamtwin.robots.delta.kinematics import DeltaGeometry
 
 DELTA_DIR = MODELS_DIR / "delta"     # the Delta's robot folder (its robot.yaml: pamtwin.robot)
 DELTA_PARAMS = DELTA_DIR / "params" / "ideal.yaml"

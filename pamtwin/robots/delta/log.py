@@ -24,7 +24,7 @@ import math
 import numpy as np
 import orjson
 
-from pamtwin.delta.params import AXES
+from pamtwin.robots.delta.params import AXES
 from pamtwin.log.contract import object_schema
 from pamtwin.log.reader import RunLog
 

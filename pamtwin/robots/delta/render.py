@@ -10,7 +10,7 @@ plate error, axis 1's pressures).  A Delta run *log* (one with
 pressures of ``/pam/axis/*`` interpolated linearly, the robot assembled at
 those angles.  The GL backend is chosen as for the testbed: this process's
 if it is EGL or OSMesa, else a child process (``python -m
-pamtwin.delta.render``) with the first backend that renders.
+pamtwin.robots.delta.render``) with the first backend that renders.
 """
 from __future__ import annotations
 
@@ -20,10 +20,10 @@ import time
 import mujoco
 import numpy as np
 
-from pamtwin.delta.params import muscle_names
-from pamtwin.delta.run import delta_log_sinks
-from pamtwin.delta.scenario import load_delta_scenario
-from pamtwin.delta.twin import DeltaTwin
+from pamtwin.robots.delta.params import muscle_names
+from pamtwin.robots.delta.run import delta_log_sinks
+from pamtwin.robots.delta.scenario import load_delta_scenario
+from pamtwin.robots.delta.twin import DeltaTwin
 from pamtwin.render import backend
 from pamtwin.render.backend import GLUnavailable, RenderError
 from pamtwin.render.jobs import RenderJob, RenderResult, frame_times, job_child_main, render_with_backend
@@ -133,7 +133,7 @@ class DeltaFrames:
 
 def _read_delta_log(path, twin):
     from pamtwin.config import to_plain
-    from pamtwin.delta.log import read_delta
+    from pamtwin.robots.delta.log import read_delta
     from pamtwin.log.reader import read_log
     log = read_log(path)
     d = read_delta(log)
@@ -255,11 +255,11 @@ def run_delta_job(job: RenderJob, gl: str) -> RenderResult:
 
 def render_delta(job: RenderJob) -> RenderResult:
     """Carry out a Delta render job with a working GL backend, here or in a child process."""
-    return render_with_backend(job, run_delta_job, "pamtwin.delta.render", "Delta render")
+    return render_with_backend(job, run_delta_job, "pamtwin.robots.delta.render", "Delta render")
 
 
 def main(argv=None) -> int:
-    """The render child: ``python -m pamtwin.delta.render JOB_JSON``; prints its result as JSON."""
+    """The render child: ``python -m pamtwin.robots.delta.render JOB_JSON``; prints its result as JSON."""
     return job_child_main(run_delta_job, argv)
 
 

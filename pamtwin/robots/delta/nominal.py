@@ -1,7 +1,7 @@
 """The controllers' nominal models of the Delta, from its parameter file: the lumped Delta and each axis's plant."""
 from __future__ import annotations
 
-from pamtwin.delta.params import DeltaSetup
+from pamtwin.robots.delta.params import DeltaSetup
 from pamtwin.run.closed_loop import nominal_plant
 
 

@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from pamtwin.delta.kinematics import DeltaGeometry, inverse, jacobian, jacobian_dot
+from pamtwin.robots.delta.kinematics import DeltaGeometry, inverse, jacobian, jacobian_dot
 
 __all__ = ["PlatePath", "quintic", "adept_cycle", "circle", "hold"]
 

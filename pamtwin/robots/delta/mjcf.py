@@ -1,4 +1,4 @@
-"""The Delta's MJCF, written from ``models/delta/params/ideal.yaml``: ``python -m pamtwin.delta.mjcf > models/delta/delta.xml``.
+"""The Delta's MJCF, written from ``models/delta/params/ideal.yaml``: ``python -m pamtwin.robots.delta.mjcf > models/delta/delta.xml``.
 
 The robot file is generated (and checked in) rather than drawn by hand
 because the closed chains must be assembled exactly at the reference pose:
@@ -7,7 +7,7 @@ equalities take their anchors on the plate from that pose, so a pose that is
 off by a rounding would be a standing constraint violation.
 ``tests/test_delta.py`` checks that the file is what this module writes.
 
-Layout (see ``pamtwin.delta.kinematics`` for the frame): body ``base``;
+Layout (see ``pamtwin.robots.delta.kinematics`` for the frame): body ``base``;
 per axis ``shoulder_i`` (fixed, x radial, y along the motor axis) holding
 the muscle anchors, and ``upper_arm_i`` (hinge about y, angle below the
 horizontal, ``ref`` = the axis's mid angle) with the pulley, the upper arm
@@ -25,8 +25,8 @@ import sys
 
 import numpy as np
 
-from pamtwin.delta.kinematics import forward
-from pamtwin.delta.params import AXES, DeltaSetup, load_delta
+from pamtwin.robots.delta.kinematics import forward
+from pamtwin.robots.delta.params import AXES, DeltaSetup, load_delta
 
 #: rim sites sit this fraction outside the pulley radius so the wrap is well defined (as the testbed's)
 RIM_EPS = 1e-4
@@ -99,9 +99,9 @@ def robot_xml(s: DeltaSetup) -> str:
   The robot alone; scene.xml adds the floor, the lights, the fixed
   cameras and the work table.
 
-  Generated from params/ideal.yaml by `python -m pamtwin.delta.mjcf` (do not edit by
+  Generated from params/ideal.yaml by `python -m pamtwin.robots.delta.mjcf` (do not edit by
   hand: tests/test_delta.py checks that this file is what it writes).  Frame
-  and conventions: pamtwin/delta/kinematics.py.  Each axis's joint angle is the
+  and conventions: pamtwin/robots/delta/kinematics.py.  Each axis's joint angle is the
   upper arm's angle below the horizontal; its `ref` is the axis's mid angle,
   where both muscles are {L0} m long, so qpos0 is the assembled reference
   pose (the `home` keyframe).  Parallelograms: two rods per leg on universal

@@ -25,9 +25,9 @@ class _Hold:
 
 def measure_delta(seconds: float = 2.0) -> dict:
     import pamtwin.twin.callbacks as callbacks
-    from pamtwin.delta.run import run_delta_scenario
-    from pamtwin.delta.scenario import load_delta_scenario
-    from pamtwin.delta.twin import DeltaTwin
+    from pamtwin.robots.delta.run import run_delta_scenario
+    from pamtwin.robots.delta.scenario import load_delta_scenario
+    from pamtwin.robots.delta.twin import DeltaTwin
     from pamtwin.run.loop import run_loop
 
     tw = DeltaTwin()

@@ -18,8 +18,8 @@ import mujoco
 import numpy as np
 
 import pamtwin.twin.callbacks as callbacks
-from pamtwin.delta.kinematics import forward, inverse
-from pamtwin.delta.params import AXES, DELTA_MODEL, DeltaSetup, load_delta
+from pamtwin.robots.delta.kinematics import forward, inverse
+from pamtwin.robots.delta.params import AXES, DELTA_MODEL, DeltaSetup, load_delta
 from pamtwin.errors import ParameterError
 from pamtwin.twin.core import Twin
 

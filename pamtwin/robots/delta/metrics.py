@@ -13,7 +13,7 @@ from typing import Mapping
 
 import numpy as np
 
-from pamtwin.delta.trajectory import PlatePath
+from pamtwin.robots.delta.trajectory import PlatePath
 
 #: the band within which a place counts as settled, m
 SETTLE_BAND_M = 1e-3
@@ -117,9 +117,9 @@ def delta_metrics(a: Mapping[str, np.ndarray], path: PlatePath, atmospheric_pa: 
 
 def delta_log_metrics(log) -> DeltaMetrics:
     """The metrics of a Delta run log (its scenario, from the log's metadata, gives the moves)."""
-    from pamtwin.delta.drivers import plate_path
-    from pamtwin.delta.log import read_delta
-    from pamtwin.delta.scenario import delta_scenario_from_dict
+    from pamtwin.robots.delta.drivers import plate_path
+    from pamtwin.robots.delta.log import read_delta
+    from pamtwin.robots.delta.scenario import delta_scenario_from_dict
     from pamtwin.errors import LogError
     d = read_delta(log)
     if d is None:

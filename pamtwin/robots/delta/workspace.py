@@ -1,6 +1,6 @@
 """The Delta's workspace: where the plate can go with every joint inside its stops (less a margin).
 
-``python -m pamtwin.delta.workspace docs/delta-workspace.png`` draws two
+``python -m pamtwin.robots.delta.workspace docs/delta-workspace.png`` draws two
 slices (the base plane at the Adept cycle's low level, and the vertical
 plane through axis 1) with the Adept path, and prints the largest circle
 about the axis inside each horizontal slice.
@@ -11,7 +11,7 @@ import sys
 
 import numpy as np
 
-from pamtwin.delta.kinematics import DeltaGeometry, KinematicsError, inverse
+from pamtwin.robots.delta.kinematics import DeltaGeometry, KinematicsError, inverse
 
 #: joints kept this far from their stops (rad) for a point to count as reachable
 MARGIN_RAD = 0.05
@@ -46,8 +46,8 @@ def inscribed_radius(g: DeltaGeometry, limits: np.ndarray, z: float, n_dirs: int
 def plot_workspace(out: str) -> dict:
     from pamtwin.analysis.plots import pyplot
     plt = pyplot("the workspace figure")
-    from pamtwin.delta.params import load_delta
-    from pamtwin.delta.trajectory import adept_cycle
+    from pamtwin.robots.delta.params import load_delta
+    from pamtwin.robots.delta.trajectory import adept_cycle
     s = load_delta()
     g = s.delta.kinematics()
     lim = np.array([[s.delta.axis(k).mid_angle_rad - s.delta.axis(k).angle_limit_rad,

@@ -16,11 +16,11 @@ import time
 
 import numpy as np
 
-from pamtwin.delta.log import References
-from pamtwin.delta.params import DELTA_PARAMS, load_delta
-from pamtwin.delta.nominal import axis_plants, delta_model
-from pamtwin.delta.scenario import DeltaScenario
-from pamtwin.delta.trajectory import PlatePath, adept_cycle, circle, hold
+from pamtwin.robots.delta.log import References
+from pamtwin.robots.delta.params import DELTA_PARAMS, load_delta
+from pamtwin.robots.delta.nominal import axis_plants, delta_model
+from pamtwin.robots.delta.scenario import DeltaScenario
+from pamtwin.robots.delta.trajectory import PlatePath, adept_cycle, circle, hold
 from pamtwin.errors import ScenarioError
 from pamtwin.run.closed_loop import pressure_loop_synthesis
 from pamtwin.run.drivers import Command, OpenLoopDriver
@@ -44,7 +44,7 @@ def plate_path(sc: DeltaScenario, dt: float) -> PlatePath:
 
 def scenario_path(sc: DeltaScenario, geometry, dt: float) -> PlatePath:
     """The plate path of a scenario with its joint references; a point out of reach is a ScenarioError."""
-    from pamtwin.delta.kinematics import KinematicsError
+    from pamtwin.robots.delta.kinematics import KinematicsError
     path = plate_path(sc, dt)
     try:
         return path.joints(geometry)

@@ -1,20 +1,20 @@
 """Running a Delta scenario through the one loop, logged with the many-axes extension of the contract.
 
 The loop is :func:`pamtwin.run.loop.run_loop`, unchanged: the Delta twin has
-the attributes it reads, the driver is a :mod:`pamtwin.delta.drivers` one,
+the attributes it reads, the driver is a :mod:`pamtwin.robots.delta.drivers` one,
 the sinks are the MCAP log (``/pam/sample``), the extension's topics
-(:class:`pamtwin.delta.log.DeltaTopics`) and a recorder for the metrics.
+(:class:`pamtwin.robots.delta.log.DeltaTopics`) and a recorder for the metrics.
 """
 from __future__ import annotations
 
 import pathlib
 from typing import Callable
 
-from pamtwin.delta.drivers import DeltaClosedLoopDriver
-from pamtwin.delta.log import DeltaTopics
-from pamtwin.delta.metrics import DeltaRecorder, delta_metrics
-from pamtwin.delta.scenario import DeltaScenario, resolved
-from pamtwin.delta.twin import DeltaTwin
+from pamtwin.robots.delta.drivers import DeltaClosedLoopDriver
+from pamtwin.robots.delta.log import DeltaTopics
+from pamtwin.robots.delta.metrics import DeltaRecorder, delta_metrics
+from pamtwin.robots.delta.scenario import DeltaScenario, resolved
+from pamtwin.robots.delta.twin import DeltaTwin
 from pamtwin.errors import ScenarioError
 from pamtwin.log.robot import RobotTopics
 from pamtwin.log.scene import scene_for

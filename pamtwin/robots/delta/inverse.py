@@ -18,8 +18,8 @@ import mujoco
 import numpy as np
 
 import pamtwin.twin.callbacks as callbacks
-from pamtwin.delta.trajectory import PlatePath
-from pamtwin.delta.twin import DeltaTwin
+from pamtwin.robots.delta.trajectory import PlatePath
+from pamtwin.robots.delta.twin import DeltaTwin
 
 __all__ = ["mujoco_axis_torques"]
 

@@ -1,4 +1,4 @@
-"""The fastest Adept cycle each controller holds with a placement error under 1 mm: ``python -m pamtwin.delta.study``.
+"""The fastest Adept cycle each controller holds with a placement error under 1 mm: ``python -m pamtwin.robots.delta.study``.
 
 For each controller (the per-axis cascade, the PID baseline) and payload
 (0 and 0.5 kg), the Adept cycle (2 cycles, 35 ms dwells) runs at cycle times
@@ -13,8 +13,8 @@ import json
 import math
 import sys
 
-from pamtwin.delta.run import run_delta_scenario
-from pamtwin.delta.scenario import delta_scenario_from_dict
+from pamtwin.robots.delta.run import run_delta_scenario
+from pamtwin.robots.delta.scenario import delta_scenario_from_dict
 
 TIMES = (1.0, 0.8, 0.7, 0.6, 0.55, 0.5, 0.45, 0.4, 0.35, 0.3)
 LIMIT_MM = 1.0
