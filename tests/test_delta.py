@@ -1,14 +1,21 @@
 """The PAM Delta: model, kinematics against MuJoCo, the Delta twin, the nominal dynamics, control, logs, metrics."""
+import importlib.util
 import math
+import pathlib
 
 import mujoco
 import numpy as np
 import pytest
 
 from pamtwin.robots.delta import kinematics as kin
-from pamtwin.robots.delta.mjcf import robot_xml
 from pamtwin.robots.delta.params import DELTA_MODEL, DELTA_ROBOT, muscle_names, load_delta
 from pamtwin.errors import ParameterError
+
+_spec = importlib.util.spec_from_file_location(
+    "delta_mjcf", pathlib.Path(__file__).resolve().parents[1] / "tools" / "delta_mjcf.py")
+_mjcf = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_mjcf)
+robot_xml = _mjcf.robot_xml     # the generator is an authoring tool of the checkout, not package code
 
 SETUP = load_delta()
 G = SETUP.delta.kinematics()
@@ -266,7 +273,7 @@ def _adept(controller, cycle_time_s, payload_kg=0.0):
 
 
 def test_the_cascade_places_within_1_mm_at_its_fastest_cycle_where_the_pid_baseline_does_not():
-    """The fastest Adept cycle of the study (python -m pamtwin.robots.delta.study, docs/delta.md), no payload: the
+    """The fastest Adept cycle of the study (python tools/delta_study.py, docs/delta.md), no payload: the
     cascade at 0.4 s places every part within 1 mm (measured 0.61 mm), the chains closed (< 0.1 mm) and the
     plate level (< 0.5 deg); the PID baseline misses 1 mm already at 0.45 s."""
     s = _adept("cascade", 0.4)

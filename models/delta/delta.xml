@@ -5,7 +5,7 @@
   The robot alone; scene.xml adds the floor, the lights, the fixed
   cameras and the work table.
 
-  Generated from params/ideal.yaml by `python -m pamtwin.robots.delta.mjcf` (do not edit by
+  Generated from params/ideal.yaml by `python tools/delta_mjcf.py` (do not edit by
   hand: tests/test_delta.py checks that this file is what it writes).  Frame
   and conventions: pamtwin/robots/delta/kinematics.py.  Each axis's joint angle is the
   upper arm's angle below the horizontal; its `ref` is the axis's mid angle,

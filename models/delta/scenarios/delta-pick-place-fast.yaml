@@ -1,5 +1,5 @@
 # The fastest Adept cycle the per-axis cascade holds with placement errors under 1 mm
-# carrying a 0.5 kg part from the pick to the place (python -m pamtwin.robots.delta.study --carry;
+# carrying a 0.5 kg part from the pick to the place (python tools/delta_study.py --carry;
 # docs/delta.md): picked at the end of each pick's dwell, let go at the end of each place's.
 name: delta-pick-place-fast
 robot: delta

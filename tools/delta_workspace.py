@@ -1,6 +1,6 @@
 """The Delta's workspace: where the plate can go with every joint inside its stops (less a margin).
 
-``python -m pamtwin.robots.delta.workspace docs/delta-workspace.png`` draws two
+``python tools/delta_workspace.py docs/delta-workspace.png`` draws two
 slices (the base plane at the Adept cycle's low level, and the vertical
 plane through axis 1) with the Adept path, and prints the largest circle
 about the axis inside each horizontal slice.

@@ -1,4 +1,4 @@
-"""The fastest Adept cycle each controller holds with a placement error under 1 mm: ``python -m pamtwin.robots.delta.study``.
+"""The fastest Adept cycle each controller holds with a placement error under 1 mm: ``python tools/delta_study.py``.
 
 For each controller (the per-axis cascade, the PID baseline) and payload
 (0 and 0.5 kg), the Adept cycle (2 cycles, 35 ms dwells) runs at cycle times

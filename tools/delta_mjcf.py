@@ -1,4 +1,4 @@
-"""The Delta's MJCF, written from ``models/delta/params/ideal.yaml``: ``python -m pamtwin.robots.delta.mjcf > models/delta/delta.xml``.
+"""The Delta's MJCF, written from ``models/delta/params/ideal.yaml``: ``python tools/delta_mjcf.py > models/delta/delta.xml``.
 
 The robot file is generated (and checked in) rather than drawn by hand
 because the closed chains must be assembled exactly at the reference pose:
@@ -99,7 +99,7 @@ def robot_xml(s: DeltaSetup) -> str:
   The robot alone; scene.xml adds the floor, the lights, the fixed
   cameras and the work table.
 
-  Generated from params/ideal.yaml by `python -m pamtwin.robots.delta.mjcf` (do not edit by
+  Generated from params/ideal.yaml by `python tools/delta_mjcf.py` (do not edit by
   hand: tests/test_delta.py checks that this file is what it writes).  Frame
   and conventions: pamtwin/robots/delta/kinematics.py.  Each axis's joint angle is the
   upper arm's angle below the horizontal; its `ref` is the axis's mid angle,
