@@ -310,8 +310,8 @@ def test_cli_runs_a_delta_scenario_and_reads_its_metrics(cli, tmp_path):
 
 
 def test_cli_renders_a_delta_scenario_and_its_log_alike(cli, gl, tmp_path):
-    """A still of a scenario (run to its first control instant at or after the frame time) and of its log
-    (interpolated at exactly that time, here a control instant): the same picture below the caption."""
+    """A still of a scenario (run into a log, then drawn from it) and of the log it kept (``--log``): the same
+    picture below the caption; the closed chains assembled from the logged joint angles."""
     from PIL import Image
     log, a, b = tmp_path / "d.mcap", tmp_path / "a.png", tmp_path / "b.png"
     r = cli("render", "delta-pick-place", "-o", a, "--frame", "0.05", "--size", "320x180", "--camera", "side",

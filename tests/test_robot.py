@@ -84,14 +84,12 @@ def test_the_general_stages_read_the_description_not_a_testbed_flag():
 
 def test_the_twins_lifecycle_is_written_once():
     """Every stage builds its twin in pamtwin.run.session (session() for a scenario, open_twin for a stage that
-    resets it itself); only the twin classes themselves, the benchmark and the Delta's log renderer (which
-    poses a Delta by its closed chains) construct one elsewhere.  Log renders and ``play`` pose a model
-    without physics (PosedModel)."""
+    resets it itself); only the twin classes themselves and the benchmarks construct one elsewhere.  Log renders
+    (the Delta's too, posed by its closed chains) and ``play`` pose a model without physics."""
     import ast
     import pamtwin
     root = pathlib.Path(pamtwin.__file__).parent
-    allowed = {"run/session.py", "robots/delta/twin.py", "robot/twin.py", "cli/bench.py", "robots/delta/bench.py",
-               "robots/delta/render.py"}
+    allowed = {"run/session.py", "robots/delta/twin.py", "robot/twin.py", "cli/bench.py", "robots/delta/bench.py"}
     builders = {"Twin", "DeltaTwin", "RobotTwin"}
     found = {}
     for p in root.rglob("*.py"):
@@ -104,5 +102,3 @@ def test_the_twins_lifecycle_is_written_once():
                 found[rel] += 1
     assert set(found) <= allowed, {k: v for k, v in found.items() if k not in allowed}
     assert found.get("run/session.py") == 4        # the testbed's, the Delta's, a joint robot's, open_twin's
-    delta_render = pathlib.Path(root / "robots" / "delta" / "render.py").read_text()
-    assert delta_render.count("DeltaTwin(") == 1   # the log renderer's pose; its scenario render is a session

@@ -3,7 +3,7 @@
 `run` hands a Delta scenario (a bundled ``delta-*`` name, or a YAML file
 with ``robot: delta``) here; `metrics` a log with the ``/pam/plate`` topic;
 `render` tells a Delta by :func:`is_delta` and draws it with
-:mod:`pamtwin.robots.delta.render`.
+:mod:`pamtwin.robot.render`, as every robot but the testbed.
 """
 from __future__ import annotations
 

@@ -63,7 +63,7 @@ def _cmd_render(args) -> int:
         from pamtwin.robot.render import render_joints as renderer
         robot = _robot_of(first)
     elif is_delta(args.source) if args.compare is None else (args.source is None and is_delta(first)):
-        from pamtwin.robots.delta.render import render_delta as renderer
+        from pamtwin.robot.render import render_joints as renderer
         robot = "delta"
     else:
         from pamtwin.render import render as renderer

@@ -15,7 +15,7 @@ from pamtwin.config import build, field, load_yaml, nearest, parse_key_value, pa
 from pamtwin.errors import ScenarioError
 from pamtwin.robot import load_robot, robots
 
-__all__ = ["JointScenario", "load_joint_scenario", "joint_robots", "is_joint_scenario", "bundled"]
+__all__ = ["JointScenario", "load_joint_scenario", "joint_robots", "is_joint_scenario", "bundled", "scenario_robot"]
 
 #: robots with a stack of their own (not this generic one)
 OWN_STACK = ("testbed", "delta")
@@ -67,6 +67,24 @@ def bundled() -> dict[str, pathlib.Path]:
     for spec in joint_robots().values():
         out.update(spec.bundled())
     return out
+
+
+def scenario_robot(name_or_path):
+    """The description of the robot a scenario is for: the robot whose folder bundles it, or the one its file
+    names (``robot:``); None where it names none (a testbed scenario) or is not a scenario file."""
+    text = str(name_or_path)
+    for spec in robots().values():
+        if text in spec.bundled():
+            return spec
+    p = pathlib.Path(text)
+    if p.suffix.lower() in (".yaml", ".yml") and p.is_file():
+        try:
+            raw = load_yaml(p, ScenarioError)
+        except ScenarioError:
+            return None
+        name = raw.get("robot") if isinstance(raw, dict) else None
+        return robots().get(name) if isinstance(name, str) else None
+    return None
 
 
 def is_joint_scenario(name_or_path) -> bool:

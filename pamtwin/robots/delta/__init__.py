@@ -6,3 +6,15 @@ muscles of ``models/delta/delta.xml``; ``drivers`` holds the Delta's drivers of 
 one loop (:func:`pamtwin.run.loop.run_loop`); ``log`` the versioned per-axis
 and plate topics; ``metrics`` what a Delta user reads.
 """
+
+
+def log_view(model, log, times):
+    """The Delta's poses, marker and caption for a render of ``log`` (:mod:`pamtwin.robot.render`)."""
+    from pamtwin.robots.delta.render import DeltaLogView
+    return DeltaLogView(model, log, times)
+
+
+def run_scenario(source, sets, duration_s, out, params) -> None:
+    """Run a Delta scenario into a log for a render (:mod:`pamtwin.robot.render`)."""
+    from pamtwin.robots.delta.render import run_delta_for_render
+    run_delta_for_render(source, sets, duration_s, out, params)

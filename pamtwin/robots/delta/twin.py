@@ -18,17 +18,13 @@ import mujoco
 import numpy as np
 
 import pamtwin.twin.callbacks as callbacks
-from pamtwin.robots.delta.kinematics import forward, inverse
-from pamtwin.robots.delta.params import AXES, DELTA_MODEL, DeltaSetup, load_delta
+from pamtwin.robots.delta.kinematics import inverse
+from pamtwin.robots.delta.params import DELTA_MODEL, DeltaSetup, load_delta
+from pamtwin.robots.delta.pose import ClosedChains
 from pamtwin.errors import ParameterError
 from pamtwin.twin.core import Twin
 
 __all__ = ["DeltaTwin"]
-
-
-def _rx(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
 
 
 class DeltaTwin:
@@ -57,28 +53,15 @@ class DeltaTwin:
         self.model, self.data = self.core.model, self.core.data
         self.robot = self.core.robot      # the Delta's description (models/delta/robot.yaml)
         m = self.model
-        jid = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, a) for a in AXES]
-        if min(jid) < 0:
-            raise ParameterError(f"model: needs the hinge joints {', '.join(AXES)}")
-        self.qadr = [int(m.jnt_qposadr[j]) for j in jid]
-        self.dadr = [int(m.jnt_dofadr[j]) for j in jid]
-        if self.qadr[0] != 0:
+        self.chains = ClosedChains(m, self.geometry)
+        if self.chains.qadr[0] != 0:
             raise ParameterError("model: axis_1 must be the first joint (the Twin reads joint 0)")
-        self._plate_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "plate_center")
-        self._plate_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "plate")
-        self._base_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "base")
+        self.qadr, self.dadr = self.chains.qadr, self.chains.dadr
+        self._plate_body, self._plate_qadr = self.chains.plate_body, self.chains.plate_qadr
         self._payload_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "payload")
         self._payload_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "payload")
         self._payload_rgba = m.geom_rgba[self._payload_geom].copy()
-        self._plate_qadr = int(m.jnt_qposadr[m.body_jntadr[self._plate_body]])
-        self._rods = []   # (pin qpos address, reference frame of the rod in its upper arm, axis index, side)
-        for k in range(3):
-            for j in ("a", "b"):
-                b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"rod_{k + 1}_{j}")
-                r0 = np.empty(9)
-                mujoco.mju_quat2Mat(r0, m.body_quat[b])
-                self._rods.append((int(m.jnt_qposadr[m.body_jntadr[b]]), r0.reshape(3, 3), k))
-        self.base_pos = np.array(m.body_pos[self._base_body])
+        self.base_pos = self.chains.base_pos
         self.mid_angles = np.array([setup.delta.axis(k).mid_angle_rad for k in range(3)])
         self.limits = np.array([[setup.delta.axis(k).mid_angle_rad - setup.delta.axis(k).angle_limit_rad,
                                  setup.delta.axis(k).mid_angle_rad + setup.delta.axis(k).angle_limit_rad]
@@ -103,26 +86,7 @@ class DeltaTwin:
     # ---- setup ----------------------------------------------------------------------
     def assembled_qpos(self, theta: Sequence[float]) -> np.ndarray:
         """The full ``qpos`` of the assembled robot at joint angles ``theta`` (rods and plate solved)."""
-        th = np.asarray(theta, float).reshape(3)
-        g = self.geometry
-        p = forward(g, th)
-        q = np.array(self.model.qpos0)
-        for k in range(3):
-            q[self.qadr[k]] = th[k]
-        e = p[None, :] + g.plate_radius_m * g.radial - (g.base_radius_m * g.radial + g.upper_arm_m * (
-            np.cos(th)[:, None] * g.radial - np.sin(th)[:, None] * np.array([0, 0, 1.0])))
-        for adr, r0, k in self._rods:
-            c, s = math.cos(g.azimuths_rad[k]), math.sin(g.azimuths_rad[k])
-            rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-            ct, st = math.cos(th[k]), math.sin(th[k])
-            ry = np.array([[ct, 0, st], [0, 1, 0], [-st, 0, ct]])
-            v = r0.T @ ((rz @ ry).T @ (e[k] / np.linalg.norm(e[k])))    # the rod's direction in its reference frame
-            q2 = math.asin(max(-1.0, min(1.0, v[0])))
-            q1 = math.atan2(-v[1], v[2])
-            q[adr], q[adr + 1] = q1, q2
-        q[self._plate_qadr:self._plate_qadr + 3] = p + self.base_pos
-        q[self._plate_qadr + 3:self._plate_qadr + 7] = [1.0, 0.0, 0.0, 0.0]
-        return q
+        return self.chains.qpos(theta)
 
     def reset(self, theta: Sequence[float] | None = None, plate_m: Sequence[float] | None = None,
               pressures_pa: Sequence[float] | None = None, payload_kg: float | None = None) -> None:
