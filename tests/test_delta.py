@@ -10,6 +10,7 @@ import pytest
 from pamtwin.robots.delta import kinematics as kin
 from pamtwin.robots.delta.params import DELTA_MODEL, DELTA_ROBOT, muscle_names, load_delta
 from pamtwin.errors import ParameterError
+import pamtwin.twin.callbacks as callbacks
 
 _spec = importlib.util.spec_from_file_location(
     "delta_mjcf", pathlib.Path(__file__).resolve().parents[1] / "tools" / "delta_mjcf.py")
@@ -221,11 +222,78 @@ def test_delta_run_log_keeps_pam_sample_and_adds_the_axis_and_plate_topics(tmp_p
 
 
 # ---- (3) the nominal dynamics against MuJoCo's inverse dynamics --------------------------------
+# MuJoCo's inverse dynamics of the Delta along a path: the axis torques the full multibody model needs.
+# 
+# The model is a closed chain, so ``mj_inverse`` alone does not give the three
+# axis torques: with the constraints disabled it gives the generalized force
+# ``f = M qacc + c - passive`` over all 21 degrees of freedom (axes, rod
+# joints, plate), and ``f = S^T tau + J_eq^T lambda`` (``S`` picks the axes,
+# ``J_eq`` the 18 rows of the six connect equalities) is solved exactly for the
+# torques ``tau`` and the rod forces ``lambda``.  ``qvel`` and ``qacc`` of the
+# whole chain come from the assembled pose as a function of the joint angles,
+# differentiated along the path (central differences of step ``h`` rad).
+# Joint Coulomb friction (a constraint in MuJoCo) is left out, as it is of the
+# nominal model.  The rods' rotational inertia is in; the lumped model of
+# :mod:`controllers.delta` neglects it: that is what this comparison measures.
+
+
+def mujoco_axis_torques(tw, path, payload_kg: float = 0.0, every: int = 1,
+                        h: float = 1e-5) -> np.ndarray:
+    """Axis torques (N m), one row per ``every``-th sample of ``path`` (which needs its joint references)."""
+    m = _plain_model(tw)
+    m.body_mass[m.body("payload").id] = max(payload_kg, 1e-6)
+    m.body_inertia[m.body("payload").id] = [max(payload_kg, 1e-6) * 0.04 ** 2 / 6] * 3
+    d = mujoco.MjData(m)
+    mujoco.mj_setConst(m, d)
+    nv = m.nv
+    s = np.zeros((nv, 3))
+    for k, a in enumerate(tw.dadr):
+        s[a, k] = 1.0
+    out = []
+    for i in range(0, len(path.t_s), every):
+        th, w, al = path.theta_rad[i], path.thetadot_rad_s[i], path.thetaddot_rad_s2[i]
+        q0 = tw.assembled_qpos(th)
+        qp, qm = tw.assembled_qpos(th + h * w), tw.assembled_qpos(th - h * w)
+        vp, vm = np.empty(nv), np.empty(nv)
+        mujoco.mj_differentiatePos(m, vp, h, q0, qp)
+        mujoco.mj_differentiatePos(m, vm, h, qm, q0)
+        qvel = (vp + vm) / 2
+        curv = (vp - vm) / h                       # d2q along thetadot
+        jq = np.empty((nv, 3))                     # dq/dtheta
+        for k in range(3):
+            e = np.zeros(3)
+            e[k] = h
+            a, b = np.empty(nv), np.empty(nv)
+            mujoco.mj_differentiatePos(m, a, h, q0, tw.assembled_qpos(th + e))
+            mujoco.mj_differentiatePos(m, b, h, tw.assembled_qpos(th - e), q0)
+            jq[:, k] = (a + b) / 2
+        qacc = jq @ al + curv
+        d.qpos[:], d.qvel[:], d.qacc[:] = q0, qvel, qacc
+        # the equality rows at this pose
+        m.opt.disableflags = 0
+        mujoco.mj_forward(m, d)
+        eq = d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+        jeq = d.efc_J.reshape(d.nefc, nv)[eq]
+        d.qacc[:] = qacc
+        m.opt.disableflags = int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+        mujoco.mj_inverse(m, d)
+        f = d.qfrc_inverse.copy()
+        sol = np.linalg.solve(np.hstack([s, jeq.T]), f)
+        out.append(sol[:3])
+    m.opt.disableflags = 0
+    return np.array(out)
+
+
+def _plain_model(tw) -> mujoco.MjModel:
+    """The Delta's model without the twin's PAM physics (a plain compile of the same files)."""
+    with callbacks.hooks_removed():   # a compile must not run with the hooks set (see pamtwin.twin.callbacks)
+        return mujoco.MjModel.from_xml_path(str(tw.model_path))
+
+
 def test_nominal_statics_equal_mujocos_where_the_lumping_is_exact(delta):
     """At rest the rods' weight splits half and half (a uniform rod's centre of mass): with r = 1/2 the lumped
     model's torques are MuJoCo's to 1e-9 N m, whatever the pose and payload (an empty payload body weighs
     1 mg in the model: counted here)."""
-    from pamtwin.robots.delta.inverse import mujoco_axis_torques
     from pamtwin.robots.delta.nominal import delta_model
     from pamtwin.robots.delta.trajectory import PlatePath
     pts = np.array(workspace_points(5))
@@ -244,7 +312,6 @@ def test_nominal_dynamics_against_mj_inverse_on_the_adept_cycle(delta):
     """The lumped model (r = 2/3, forearm inertia neglected) on the fastest cycle's trajectory: its torque
     error, per axis, stays under 2 % of the peak torque rms (measured 0.84 % of 25.5 N m on axis 1, 1.0 % of
     13.2 N m on axes 2 and 3) and under 5 % at worst (measured 2.9 %, 3.3 %): docs/delta.md."""
-    from pamtwin.robots.delta.inverse import mujoco_axis_torques
     from pamtwin.robots.delta.nominal import delta_model
     from pamtwin.robots.delta.trajectory import adept_cycle
     path = adept_cycle(1e-3, 0.5).joints(G)
