@@ -89,7 +89,7 @@ def test_the_twins_lifecycle_is_written_once():
     import ast
     import pamtwin
     root = pathlib.Path(pamtwin.__file__).parent
-    allowed = {"run/session.py", "robots/delta/twin.py", "robot/twin.py", "cli/bench.py", "robots/delta/bench.py"}
+    allowed = {"run/session.py", "robots/delta/twin.py", "robot/twin.py", "cli/bench.py"}
     builders = {"Twin", "DeltaTwin", "RobotTwin"}
     found = {}
     for p in root.rglob("*.py"):

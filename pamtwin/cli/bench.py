@@ -468,21 +468,23 @@ def main(args) -> int:
     if not (math.isfinite(seconds) and lo <= seconds <= hi):
         from pamtwin.errors import ScenarioError
         raise ScenarioError(f"--seconds = {seconds!r}: must be simulated seconds in [{lo:g}, {hi:g}]")
-    from pamtwin.robots.delta.bench import measure_delta, report_delta
+    from pamtwin.robot.bench import measure_robot, report_robot
     r = measure(seconds)
     c = measure_controller()
     pr = measure_profiles(seconds)
     e = measure_env(seconds)
-    dl = measure_delta(min(seconds, 2.0))
+    dl = measure_robot("delta-pick-place", min(seconds, 2.0))
+    a2 = measure_robot("arm2-square", min(seconds, 2.0))
     from pamtwin.batch.bench import measure_batch, report_batch
     bt = measure_batch(256, min(seconds, 0.5))
     if getattr(args, "json", False):
-        print(json.dumps({"twin": r, "controller": c, "profiles": pr, "env": e, "delta": dl, "batch": bt}, indent=2))
+        print(json.dumps({"twin": r, "controller": c, "profiles": pr, "env": e, "delta": dl, "arm2": a2, "batch": bt}, indent=2))
     else:
         print(report(r))
         print(report_controller(c))
         print(report_profiles(pr))
         print(report_env(e))
-        print(report_delta(dl))
+        print(report_robot(dl))
+        print(report_robot(a2))
         print(report_batch(bt))
     return 0

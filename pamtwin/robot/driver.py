@@ -16,7 +16,7 @@ from pamtwin.run.prepare import steps_of
 from pamtwin.run.signals import build_signal
 from pamtwin.units import bar_gauge_to_pa_abs, deg_to_rad
 
-__all__ = ["JointCascadeDriver", "prepare_joints", "robot_code", "scenario_setup"]
+__all__ = ["JointCascadeDriver", "own_stage", "prepare_joints", "robot_code", "scenario_setup"]
 
 
 def scenario_setup(sc: JointScenario, params=None):
@@ -29,6 +29,12 @@ def robot_code(spec):
     if not spec.code:
         raise ScenarioError(f"robot {spec.name}: its robot.yaml names no code (the controller's model of it)")
     return importlib.import_module(spec.code)
+
+
+def own_stage(spec, hook: str):
+    """The robot's own function ``hook`` for a generic stage (its code's module's), or None where it has none."""
+    code = robot_code(spec) if spec.code else None
+    return getattr(code, hook, None) if code is not None else None
 
 
 class JointCascadeDriver:

@@ -1,7 +1,7 @@
 """Videos and stills of any robot of the package but the testbed, drawn from its run log, pose only.
 
-A scenario is first run into a log (``--log`` keeps it) by the robot's own runner (its code's
-``run_scenario``: the Delta's) or the joint-space robots' (:mod:`pamtwin.robot.run`); a log is drawn at the
+A scenario is first run into a log (``--log`` keeps it) by its robot's stage
+(:func:`pamtwin.robot.run.run_robot_scenario`); a log is drawn at the
 frame times from its per-joint and per-muscle topics (contract v2): the model compiled without its physics,
 each joint set to its angle (interpolated linearly), or the whole pose from the joint angles where the
 robot's code says how (its ``log_view``: the Delta's closed chains, its plate reference marked and its
@@ -121,25 +121,9 @@ def _posed(path):
 
 def _own_view(spec, model, log, times):
     """The robot's own poses, marker and caption (its code's ``log_view``), or None: joints set, qpos0 else."""
-    from pamtwin.robot.driver import robot_code
-    code = robot_code(spec) if spec.code else None
-    return code.log_view(model, log, times) if code is not None and hasattr(code, "log_view") else None
-
-
-def _run_into_log(job: RenderJob, out: str) -> None:
-    """Run the job's scenario into the log ``out``: the robot's own runner (its code's ``run_scenario``) or the
-    joint-space robots' one."""
-    from pamtwin.robot.driver import robot_code
-    from pamtwin.robot.scenario import scenario_robot
-    spec = scenario_robot(job.source)
-    code = robot_code(spec) if spec is not None and spec.code else None
-    if code is not None and hasattr(code, "run_scenario"):
-        code.run_scenario(job.source, job.sets, job.duration, out, job.params)
-        return
-    from pamtwin.robot.run import run_joint_scenario
-    from pamtwin.robot.scenario import load_joint_scenario
-    run_joint_scenario(load_joint_scenario(job.source, job.sets, duration_s=job.duration), out, params=job.params,
-                       progress=False)
+    from pamtwin.robot.driver import own_stage
+    own = own_stage(spec, "log_view")
+    return own(model, log, times) if own is not None else None
 
 
 def run_joints_job(job: RenderJob, gl: str) -> RenderResult:
@@ -153,7 +137,9 @@ def run_joints_job(job: RenderJob, gl: str) -> RenderResult:
             out = str(pathlib.Path(tmp.name) / f"{pathlib.Path(str(job.source)).stem}.mcap")
         try:
             t_sim = time.perf_counter()
-            _run_into_log(job, out)
+            from pamtwin.robot.run import load_robot_scenario, run_robot_scenario
+            run_robot_scenario(load_robot_scenario(job.source, job.sets, job.duration), out, params=job.params,
+                               progress=False)
             sim_s = time.perf_counter() - t_sim
             res = run_joints_job(dataclasses.replace(job, source=out, log_out=None), gl)
         finally:

@@ -15,10 +15,11 @@ from pamtwin.errors import ScenarioError
 from pamtwin.log.robot import RobotTopics
 from pamtwin.log.scene import scene_for
 from pamtwin.outputs import check_log_output
+from pamtwin.robot.driver import own_stage
 from pamtwin.robot.scenario import JointScenario, resolved
 from pamtwin.run.loop import CallbackSink, LogSink, RunResult, controller_time, timed_run
 
-__all__ = ["run_joint_scenario"]
+__all__ = ["load_robot_scenario", "run_joint_scenario", "run_robot_scenario"]
 
 
 class JointErrors:
@@ -74,3 +75,20 @@ def run_joint_scenario(sc: JointScenario, out, params=None, progress: bool | Non
                    **errors.summary(), **controller_time(driver)}
         return RunResult(pathlib.Path(out) if out else None, "complete", n, summary["duration_s"], summary["wall_s"], "",
                          summary)
+
+
+def load_robot_scenario(source, sets=(), duration_s: float | None = None):
+    """A scenario of any robot but the testbed: by its robot's own loader (its code's ``load_scenario``: the
+    Delta's) or as a joint-space robot's (:func:`pamtwin.robot.scenario.load_joint_scenario`)."""
+    from pamtwin.robot.scenario import load_joint_scenario, scenario_robot
+    spec = scenario_robot(source)
+    own = own_stage(spec, "load_scenario") if spec is not None else None
+    return own(source, sets, duration_s) if own is not None else load_joint_scenario(source, sets, duration_s)
+
+
+def run_robot_scenario(sc, out, params=None, progress: bool | None = None, live=None) -> RunResult:
+    """Run a scenario of :func:`load_robot_scenario` by its robot's own runner (its code's ``run_scenario``) or
+    :func:`run_joint_scenario`."""
+    from pamtwin.robot import load_robot
+    own = own_stage(load_robot(sc.robot), "run_scenario")
+    return (own or run_joint_scenario)(sc, out, params=params, progress=progress, live=live)

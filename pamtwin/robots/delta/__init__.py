@@ -1,10 +1,12 @@
-"""The PAM-driven Delta robot: kinematics, parameters, the Delta twin, trajectories, drivers and metrics.
+"""The PAM-driven Delta robot's own code (``models/delta/robot.yaml`` names it): what cannot be data.
 
-``kinematics``, ``params`` and ``trajectory`` are numpy only; ``twin`` (MuJoCo)
-wraps :class:`pamtwin.twin.core.Twin`, whose PAM physics binds to the six
-muscles of ``models/delta/delta.xml``; ``drivers`` holds the Delta's drivers of the
-one loop (:func:`pamtwin.run.loop.run_loop`); ``log`` the versioned per-axis
-and plate topics; ``metrics`` what a Delta user reads.
+``kinematics``, ``params`` and ``trajectory`` are numpy only; ``pose`` assembles the closed chains at any
+joint angles; ``twin`` (MuJoCo) wraps :class:`pamtwin.twin.core.Twin`, whose PAM physics binds to the six
+muscles of ``models/delta/delta.xml``; ``drivers`` holds the Delta's drivers of the one loop
+(:func:`pamtwin.run.loop.run_loop`); ``log`` the Delta's plate topic (and its v1 per-axis topics);
+``metrics`` what a Delta user reads; ``render`` its part of a render.  The functions here are what the
+generic stages ask a robot's code for (each optional): ``load_scenario`` and ``run_scenario``
+(:mod:`pamtwin.robot.run`), ``log_view`` (:mod:`pamtwin.robot.render`).
 """
 
 
@@ -14,7 +16,13 @@ def log_view(model, log, times):
     return DeltaLogView(model, log, times)
 
 
-def run_scenario(source, sets, duration_s, out, params) -> None:
-    """Run a Delta scenario into a log for a render (:mod:`pamtwin.robot.render`)."""
-    from pamtwin.robots.delta.render import run_delta_for_render
-    run_delta_for_render(source, sets, duration_s, out, params)
+def load_scenario(source, sets=(), duration_s=None):
+    """A Delta scenario (:func:`pamtwin.robot.run.load_robot_scenario` asks its robot's code)."""
+    from pamtwin.robots.delta.scenario import load_delta_scenario
+    return load_delta_scenario(source, sets, duration_s=duration_s)
+
+
+def run_scenario(sc, out, params=None, progress=None, live=None):
+    """Run a Delta scenario (:func:`pamtwin.robot.run.run_robot_scenario` asks its robot's code)."""
+    from pamtwin.robots.delta.run import run_delta_scenario
+    return run_delta_scenario(sc, out, params=params, progress=progress, live=live)

@@ -3,7 +3,7 @@
 What the generic renderer cannot know from the description: a Delta is posed by its closed chains
 (:class:`pamtwin.robots.delta.pose.ClosedChains`: the rods and the plate follow from the three joint
 angles), the plate's reference is marked by a translucent sphere, and the caption gives the plate's
-error and axis 1's pressures.  A scenario is drawn by running it into a log first.
+error and axis 1's pressures.
 """
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from pamtwin.robots.delta.log import read_delta
 from pamtwin.robots.delta.params import load_delta
 from pamtwin.robots.delta.pose import ClosedChains
 
-__all__ = ["DeltaLogView", "run_delta_for_render"]
+__all__ = ["DeltaLogView"]
 
 
 class DeltaLogView:
@@ -47,9 +47,3 @@ class DeltaLogView:
         return (f"plate error {self.err_mm[i]:.2f} mm  axis 1: {(pressures_pa[0] - atm) / 1e5:.2f} / "
                 f"{(pressures_pa[1] - atm) / 1e5:.2f} bar")
 
-
-def run_delta_for_render(source, sets, duration_s, out, params) -> None:
-    """Run a Delta scenario into the log ``out`` (no progress bar: a render draws it afterwards)."""
-    from pamtwin.robots.delta.run import run_delta_scenario
-    from pamtwin.robots.delta.scenario import load_delta_scenario
-    run_delta_scenario(load_delta_scenario(source, sets, duration_s=duration_s), out, params=params, progress=False)
