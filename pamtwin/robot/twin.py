@@ -22,10 +22,10 @@ class RobotTwin:
     ``angles_rad()``, ``velocities_rad_s()`` and ``sensor_pressures_pa()`` for a controller.
     """
 
-    def __init__(self, setup):
+    def __init__(self, setup, model=None):
         self.setup, self.spec = setup, setup.spec
         self.robot = setup.spec           # as every twin names its robot's description
-        self.core = Twin(setup.params, model=setup.spec.scene_path)
+        self.core = Twin(setup.params, model=model or setup.spec.scene_path)
         self.model, self.data, self.physics = self.core.model, self.core.data, self.core.physics
         ix = self.ix = setup.spec.indices(self.model)
         self.qadr, self.dadr = list(ix.qpos_adr), list(ix.dof_adr)
@@ -34,7 +34,11 @@ class RobotTwin:
         self._scratch = mujoco.MjData(self.model)
         self.n_muscles, self.control_dt_s = self.core.n_muscles, self.core.control_dt_s
         self.payload_kg = 0.0
+        self.bind(self.model)
         self.reset()
+
+    def bind(self, model) -> None:
+        """What a robot's own twin reads of the compiled model before the first reset (nothing here)."""
 
     def close(self) -> None:
         self.core.close()
@@ -52,11 +56,16 @@ class RobotTwin:
         th = np.zeros(n) if theta is None else np.asarray(theta, float).reshape(n)
         p = [self.setup.params.gas.atmospheric_pa] * self.n_muscles if pressures_pa is None else list(pressures_pa)
         self.core.reset(angle_rad=float(th[0]), pressures_pa=p)
-        self.data.qpos[:] = self.model.qpos0
-        self.data.qpos[self.qadr] = th
+        self.data.qpos[:] = self.pose_qpos(th)
         self.data.qvel[:] = 0.0
         self.set_payload(payload_kg)
         self.core.set_pressures(p)     # the gas contents at the muscle lengths of this pose
+
+    def pose_qpos(self, theta) -> np.ndarray:
+        """The full ``qpos`` at joint angles ``theta``: ``qpos0`` with the joints set (a closed chain says more)."""
+        q = np.array(self.model.qpos0)
+        q[self.qadr] = theta
+        return q
 
     def set_payload(self, mass_kg: float) -> None:
         if self._payload_body >= 0:
@@ -66,7 +75,11 @@ class RobotTwin:
         self.payload_kg = float(mass_kg)
 
     def set_external_torque(self, torque_nm) -> None:
-        self.data.qfrc_applied[self.dadr[0]] = float(torque_nm)
+        """External torques on the joints (N m; one value applies to the first joint, as the testbed's twin's)."""
+        n = len(self.dadr)
+        tau = np.broadcast_to(np.asarray(torque_nm, float), (n,)) if np.ndim(torque_nm) else [torque_nm] + [0.0] * (n - 1)
+        for k in range(n):
+            self.data.qfrc_applied[self.dadr[k]] = float(tau[k])
 
     def step(self, u_v=None, pressures_pa=None) -> None:
         self.core.step(u_v, pressures_pa)
@@ -97,3 +110,11 @@ class RobotTwin:
 
     def sensor_pressures_pa(self) -> list[float]:
         return self.core.sensor_pressures_pa()
+
+    def get_state(self):
+        return self.core.get_state(), self.payload_kg
+
+    def set_state(self, st) -> None:
+        tw_state, payload = st
+        self.set_payload(payload)
+        self.core.set_state(tw_state)

@@ -98,6 +98,12 @@ class DeltaSetup:
     delta: DeltaParams
     path: pathlib.Path
 
+    @property
+    def spec(self):
+        """The Delta's description (``models/delta/robot.yaml``), as a robot's setup names it."""
+        from pamtwin.robot import load_robot
+        return load_robot("delta")
+
 
 def load_delta(path: str | pathlib.Path | None = None, overrides: Mapping[str, Any] | None = None) -> DeltaSetup:
     """Read the Delta's parameter file (default the shipped one) with dotted ``overrides`` (``delta.masses.plate_kg``

@@ -1,12 +1,12 @@
-"""The Delta twin: :class:`pamtwin.twin.core.Twin` on ``models/delta/scene.xml``, read for three axes and a plate.
+"""The Delta twin: :class:`pamtwin.robot.twin.RobotTwin` on ``models/delta/scene.xml``, with its closed chains and plate.
 
 The PAM physics is the Twin's own (one per actuator of class ``pam``, six
-here, with their valves); this wrapper adds what the Twin reads only for one
-joint: the three axis angles, the plate, the closed chains, the payload at
-the plate, and a reset to any assembled pose.  It has the attributes the one
-loop reads (``readout``, ``angle_rad``, ``velocity_rad_s``, ``payload_kg``,
-``step``, ``control_dt_s``, ``n_muscles``), where ``angle_rad`` is axis 1's,
-so that :func:`pamtwin.run.loop.run_loop` steps it unchanged.
+here, with their valves) and the joints are read as any robot's; this adds
+what only a Delta has: a reset to any assembled pose (the rods and the plate
+solved from the joint angles, :class:`pamtwin.robots.delta.pose.ClosedChains`)
+or to a plate position, the plate's readings and the chains' closure, and
+the payload at the plate weighed as a 4 cm cube (the inertia its logged
+values were pinned with).
 """
 from __future__ import annotations
 
@@ -18,16 +18,16 @@ import mujoco
 import numpy as np
 
 import pamtwin.twin.callbacks as callbacks
+from pamtwin.robot.twin import RobotTwin
 from pamtwin.robots.delta.kinematics import inverse
 from pamtwin.robots.delta.params import DELTA_MODEL, DeltaSetup, load_delta
 from pamtwin.robots.delta.pose import ClosedChains
 from pamtwin.errors import ParameterError
-from pamtwin.twin.core import Twin
 
 __all__ = ["DeltaTwin"]
 
 
-class DeltaTwin:
+class DeltaTwin(RobotTwin):
     """The Delta robot twin (SI; pressures absolute; plate positions in the base frame).
 
     Examples
@@ -46,47 +46,29 @@ class DeltaTwin:
             setup = load_delta(setup, overrides)
         elif overrides:
             raise ParameterError("overrides: give them to load_delta with the parameter file")
-        self.setup = setup
         self.geometry = setup.delta.kinematics()
         self.model_path = pathlib.Path(model or DELTA_MODEL)
-        self.core = Twin(setup.params, model=self.model_path)
-        self.model, self.data = self.core.model, self.core.data
-        self.robot = self.core.robot      # the Delta's description (models/delta/robot.yaml)
-        m = self.model
-        self.chains = ClosedChains(m, self.geometry)
+        ax = [setup.delta.axis(k) for k in range(3)]
+        self.mid_angles = np.array([a.mid_angle_rad for a in ax])
+        self.limits = np.array([[a.mid_angle_rad - a.angle_limit_rad, a.mid_angle_rad + a.angle_limit_rad] for a in ax])
+        self._closure = None
+        super().__init__(setup, model=self.model_path)
+
+    def bind(self, model) -> None:
+        self.chains = ClosedChains(model, self.geometry)
         if self.chains.qadr[0] != 0:
             raise ParameterError("model: axis_1 must be the first joint (the Twin reads joint 0)")
-        self.qadr, self.dadr = self.chains.qadr, self.chains.dadr
         self._plate_body, self._plate_qadr = self.chains.plate_body, self.chains.plate_qadr
-        self._payload_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "payload")
-        self._payload_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "payload")
-        self._payload_rgba = m.geom_rgba[self._payload_geom].copy()
+        self._payload_geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "payload")
+        self._payload_rgba = model.geom_rgba[self._payload_geom].copy()
         self.base_pos = self.chains.base_pos
-        self.mid_angles = np.array([setup.delta.axis(k).mid_angle_rad for k in range(3)])
-        self.limits = np.array([[setup.delta.axis(k).mid_angle_rad - setup.delta.axis(k).angle_limit_rad,
-                                 setup.delta.axis(k).mid_angle_rad + setup.delta.axis(k).angle_limit_rad]
-                                for k in range(3)])
-        self._scratch = mujoco.MjData(m)   # for mj_setConst only, which evaluates no actuation
-        self.n_muscles = self.core.n_muscles
-        self.control_dt_s = self.core.control_dt_s
-        self.payload_kg = 0.0
-        self._closure = None
-        self.reset()
-
-    # ---- lifecycle ----------------------------------------------------------------
-    def close(self) -> None:
-        self.core.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
     # ---- setup ----------------------------------------------------------------------
     def assembled_qpos(self, theta: Sequence[float]) -> np.ndarray:
         """The full ``qpos`` of the assembled robot at joint angles ``theta`` (rods and plate solved)."""
         return self.chains.qpos(theta)
+
+    pose_qpos = assembled_qpos
 
     def reset(self, theta: Sequence[float] | None = None, plate_m: Sequence[float] | None = None,
               pressures_pa: Sequence[float] | None = None, payload_kg: float | None = None) -> None:
@@ -94,12 +76,7 @@ class DeltaTwin:
         if plate_m is not None:
             theta = inverse(self.geometry, np.asarray(plate_m, float))
         th = self.mid_angles if theta is None else np.asarray(theta, float)
-        p = [self.setup.params.gas.atmospheric_pa] * self.n_muscles if pressures_pa is None else list(pressures_pa)
-        self.core.reset(angle_rad=float(th[0]), pressures_pa=p)
-        self.data.qpos[:] = self.assembled_qpos(th)
-        self.data.qvel[:] = 0.0
-        self.set_payload(self.setup.params.arm.payload_kg if payload_kg is None else payload_kg)
-        self.core.set_pressures(p)    # the gas contents at the muscle lengths of this pose
+        super().reset(th, pressures_pa, self.setup.params.arm.payload_kg if payload_kg is None else payload_kg)
 
     def set_payload(self, mass_kg: float) -> None:
         """The payload mass at the plate now (0 = none); ``mj_setConst`` on a scratch MjData."""
@@ -116,45 +93,7 @@ class DeltaTwin:
         mujoco.mj_setConst(m, self._scratch)
         self.payload_kg = float(mass_kg)
 
-    def set_external_torque(self, torque_nm) -> None:
-        """External torques on the axes (N m; one value applies to axis 1, as the 1-DOF twin's)."""
-        tau = np.broadcast_to(np.asarray(torque_nm, float), (3,)) if np.ndim(torque_nm) else [torque_nm, 0, 0]
-        for k in range(3):
-            self.data.qfrc_applied[self.dadr[k]] = float(tau[k])
-
-    # ---- stepping -----------------------------------------------------------------
-    @property
-    def time_s(self) -> float:
-        return self.core.time_s
-
-    def step(self, u_v: Sequence[float] | None = None, pressures_pa: Sequence[float] | None = None) -> None:
-        self.core.step(u_v, pressures_pa)
-
     # ---- reading -------------------------------------------------------------------
-    @property
-    def angle_rad(self) -> float:
-        return float(self.data.qpos[0])
-
-    @property
-    def velocity_rad_s(self) -> float:
-        return float(self.data.qvel[0])
-
-    def angles_rad(self) -> np.ndarray:
-        return self.data.qpos[self.qadr].copy()
-
-    def velocities_rad_s(self) -> np.ndarray:
-        return self.data.qvel[self.dadr].copy()
-
-    def readout(self):
-        return self.core.readout()
-
-    def pressures_pa(self) -> list[float]:
-        return self.core.pressures_pa()
-
-    def sensor_pressures_pa(self) -> list[float]:
-        """What the six pressure sensors read (the twin's sensor model: lag, offset), Pa absolute."""
-        return self.core.sensor_pressures_pa()
-
     def plate_m(self) -> np.ndarray:
         """The plate centre in the base frame, m (the free body's position: exact after any step)."""
         a = self._plate_qadr
@@ -190,10 +129,3 @@ class DeltaTwin:
             worst = max(worst, float(np.linalg.norm(a1 - a2)))
         return worst
 
-    def get_state(self):
-        return self.core.get_state(), self.payload_kg
-
-    def set_state(self, st) -> None:
-        tw_state, payload = st
-        self.set_payload(payload)
-        self.core.set_state(tw_state)
