@@ -1,14 +1,22 @@
 """The PAM Delta: model, kinematics against MuJoCo, the Delta twin, the nominal dynamics, control, logs, metrics."""
+import importlib.util
 import math
+import pathlib
 
 import mujoco
 import numpy as np
 import pytest
 
-from pamtwin.delta import kinematics as kin
-from pamtwin.delta.mjcf import robot_xml
-from pamtwin.delta.params import DELTA_MODEL, DELTA_ROBOT, muscle_names, load_delta
+from pamtwin.robots.delta import kinematics as kin
+from pamtwin.robots.delta.params import DELTA_MODEL, DELTA_ROBOT, muscle_names, load_delta
 from pamtwin.errors import ParameterError
+import pamtwin.twin.callbacks as callbacks
+
+_spec = importlib.util.spec_from_file_location(
+    "delta_mjcf", pathlib.Path(__file__).resolve().parents[1] / "tools" / "delta_mjcf.py")
+_mjcf = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_mjcf)
+robot_xml = _mjcf.robot_xml     # the generator is an authoring tool of the checkout, not package code
 
 SETUP = load_delta()
 G = SETUP.delta.kinematics()
@@ -18,7 +26,7 @@ LIM = np.array([SETUP.delta.axis(k).angle_limit_rad for k in range(3)])
 
 @pytest.fixture(scope="module")
 def delta():
-    from pamtwin.delta.twin import DeltaTwin
+    from pamtwin.robots.delta.twin import DeltaTwin
     tw = DeltaTwin(SETUP)
     yield tw
     tw.close()
@@ -167,7 +175,7 @@ def test_a_saved_state_resumes_bit_for_bit_payload_included(delta):
 def test_one_dof_and_delta_twins_in_one_process_do_not_interfere():
     """The 1-DOF twin's samples are bit-identical whether or not a Delta twin steps between its steps."""
     from pamtwin import Twin
-    from pamtwin.delta.twin import DeltaTwin
+    from pamtwin.robots.delta.twin import DeltaTwin
 
     def run(other):
         tw = Twin()
@@ -192,10 +200,10 @@ def test_one_dof_and_delta_twins_in_one_process_do_not_interfere():
 def test_delta_run_log_keeps_pam_sample_and_adds_the_axis_and_plate_topics(tmp_path):
     """Through the one loop: /pam/sample readable by the 1-DOF reader (axis 1 as the arm, six muscles),
     /pam/axis/<name> and /pam/plate at every control period, and the metrics of the log equal the run's."""
-    from pamtwin.delta.log import AXIS_SCHEMA_NAME, PLATE_TOPIC, read_delta
-    from pamtwin.delta.metrics import delta_log_metrics
-    from pamtwin.delta.run import run_delta_scenario
-    from pamtwin.delta.scenario import delta_scenario_from_dict
+    from pamtwin.robots.delta.log import AXIS_SCHEMA_NAME, PLATE_TOPIC, read_delta
+    from pamtwin.robots.delta.metrics import delta_log_metrics
+    from pamtwin.robots.delta.run import run_delta_scenario
+    from pamtwin.robots.delta.scenario import delta_scenario_from_dict
     from pamtwin.log.reader import read_log
     sc = delta_scenario_from_dict({"name": "t", "robot": "delta", "trajectory": {"type": "hold", "hold_s": 0.2}})
     res = run_delta_scenario(sc, tmp_path / "d.mcap", progress=False)
@@ -214,13 +222,80 @@ def test_delta_run_log_keeps_pam_sample_and_adds_the_axis_and_plate_topics(tmp_p
 
 
 # ---- (3) the nominal dynamics against MuJoCo's inverse dynamics --------------------------------
+# MuJoCo's inverse dynamics of the Delta along a path: the axis torques the full multibody model needs.
+# 
+# The model is a closed chain, so ``mj_inverse`` alone does not give the three
+# axis torques: with the constraints disabled it gives the generalized force
+# ``f = M qacc + c - passive`` over all 21 degrees of freedom (axes, rod
+# joints, plate), and ``f = S^T tau + J_eq^T lambda`` (``S`` picks the axes,
+# ``J_eq`` the 18 rows of the six connect equalities) is solved exactly for the
+# torques ``tau`` and the rod forces ``lambda``.  ``qvel`` and ``qacc`` of the
+# whole chain come from the assembled pose as a function of the joint angles,
+# differentiated along the path (central differences of step ``h`` rad).
+# Joint Coulomb friction (a constraint in MuJoCo) is left out, as it is of the
+# nominal model.  The rods' rotational inertia is in; the lumped model of
+# :mod:`controllers.delta` neglects it: that is what this comparison measures.
+
+
+def mujoco_axis_torques(tw, path, payload_kg: float = 0.0, every: int = 1,
+                        h: float = 1e-5) -> np.ndarray:
+    """Axis torques (N m), one row per ``every``-th sample of ``path`` (which needs its joint references)."""
+    m = _plain_model(tw)
+    m.body_mass[m.body("payload").id] = max(payload_kg, 1e-6)
+    m.body_inertia[m.body("payload").id] = [max(payload_kg, 1e-6) * 0.04 ** 2 / 6] * 3
+    d = mujoco.MjData(m)
+    mujoco.mj_setConst(m, d)
+    nv = m.nv
+    s = np.zeros((nv, 3))
+    for k, a in enumerate(tw.dadr):
+        s[a, k] = 1.0
+    out = []
+    for i in range(0, len(path.t_s), every):
+        th, w, al = path.theta_rad[i], path.thetadot_rad_s[i], path.thetaddot_rad_s2[i]
+        q0 = tw.assembled_qpos(th)
+        qp, qm = tw.assembled_qpos(th + h * w), tw.assembled_qpos(th - h * w)
+        vp, vm = np.empty(nv), np.empty(nv)
+        mujoco.mj_differentiatePos(m, vp, h, q0, qp)
+        mujoco.mj_differentiatePos(m, vm, h, qm, q0)
+        qvel = (vp + vm) / 2
+        curv = (vp - vm) / h                       # d2q along thetadot
+        jq = np.empty((nv, 3))                     # dq/dtheta
+        for k in range(3):
+            e = np.zeros(3)
+            e[k] = h
+            a, b = np.empty(nv), np.empty(nv)
+            mujoco.mj_differentiatePos(m, a, h, q0, tw.assembled_qpos(th + e))
+            mujoco.mj_differentiatePos(m, b, h, tw.assembled_qpos(th - e), q0)
+            jq[:, k] = (a + b) / 2
+        qacc = jq @ al + curv
+        d.qpos[:], d.qvel[:], d.qacc[:] = q0, qvel, qacc
+        # the equality rows at this pose
+        m.opt.disableflags = 0
+        mujoco.mj_forward(m, d)
+        eq = d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+        jeq = d.efc_J.reshape(d.nefc, nv)[eq]
+        d.qacc[:] = qacc
+        m.opt.disableflags = int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+        mujoco.mj_inverse(m, d)
+        f = d.qfrc_inverse.copy()
+        sol = np.linalg.solve(np.hstack([s, jeq.T]), f)
+        out.append(sol[:3])
+    m.opt.disableflags = 0
+    return np.array(out)
+
+
+def _plain_model(tw) -> mujoco.MjModel:
+    """The Delta's model without the twin's PAM physics (a plain compile of the same files)."""
+    with callbacks.hooks_removed():   # a compile must not run with the hooks set (see pamtwin.twin.callbacks)
+        return mujoco.MjModel.from_xml_path(str(tw.model_path))
+
+
 def test_nominal_statics_equal_mujocos_where_the_lumping_is_exact(delta):
     """At rest the rods' weight splits half and half (a uniform rod's centre of mass): with r = 1/2 the lumped
     model's torques are MuJoCo's to 1e-9 N m, whatever the pose and payload (an empty payload body weighs
     1 mg in the model: counted here)."""
-    from pamtwin.delta.inverse import mujoco_axis_torques
-    from pamtwin.delta.nominal import delta_model
-    from pamtwin.delta.trajectory import PlatePath
+    from pamtwin.robots.delta.nominal import delta_model
+    from pamtwin.robots.delta.trajectory import PlatePath
     pts = np.array(workspace_points(5))
     th = np.array([kin.inverse(G, p) for p in pts])
     z = np.zeros_like(th)
@@ -237,9 +312,8 @@ def test_nominal_dynamics_against_mj_inverse_on_the_adept_cycle(delta):
     """The lumped model (r = 2/3, forearm inertia neglected) on the fastest cycle's trajectory: its torque
     error, per axis, stays under 2 % of the peak torque rms (measured 0.84 % of 25.5 N m on axis 1, 1.0 % of
     13.2 N m on axes 2 and 3) and under 5 % at worst (measured 2.9 %, 3.3 %): docs/delta.md."""
-    from pamtwin.delta.inverse import mujoco_axis_torques
-    from pamtwin.delta.nominal import delta_model
-    from pamtwin.delta.trajectory import adept_cycle
+    from pamtwin.robots.delta.nominal import delta_model
+    from pamtwin.robots.delta.trajectory import adept_cycle
     path = adept_cycle(1e-3, 0.5).joints(G)
     every = 10
     tm = mujoco_axis_torques(delta, path, 0.5, every=every)
@@ -257,8 +331,8 @@ def test_nominal_dynamics_against_mj_inverse_on_the_adept_cycle(delta):
 
 # ---- (4) control: pick and place -----------------------------------------------------------------
 def _adept(controller, cycle_time_s, payload_kg=0.0):
-    from pamtwin.delta.run import run_delta_scenario
-    from pamtwin.delta.scenario import delta_scenario_from_dict
+    from pamtwin.robots.delta.run import run_delta_scenario
+    from pamtwin.robots.delta.scenario import delta_scenario_from_dict
     sc = delta_scenario_from_dict({"name": "t", "robot": "delta", "payload_kg": payload_kg,
                                    "trajectory": {"type": "adept", "cycle_time_s": cycle_time_s, "cycles": 2},
                                    "controller": {"type": controller}})
@@ -266,7 +340,7 @@ def _adept(controller, cycle_time_s, payload_kg=0.0):
 
 
 def test_the_cascade_places_within_1_mm_at_its_fastest_cycle_where_the_pid_baseline_does_not():
-    """The fastest Adept cycle of the study (python -m pamtwin.delta.study, docs/delta.md), no payload: the
+    """The fastest Adept cycle of the study (python tools/delta_study.py, docs/delta.md), no payload: the
     cascade at 0.4 s places every part within 1 mm (measured 0.61 mm), the chains closed (< 0.1 mm) and the
     plate level (< 0.5 deg); the PID baseline misses 1 mm already at 0.45 s."""
     s = _adept("cascade", 0.4)
@@ -278,8 +352,8 @@ def test_the_cascade_places_within_1_mm_at_its_fastest_cycle_where_the_pid_basel
 
 
 def test_a_scenario_out_of_reach_or_past_the_stops_is_a_one_line_error():
-    from pamtwin.delta.run import run_delta_scenario
-    from pamtwin.delta.scenario import delta_scenario_from_dict
+    from pamtwin.robots.delta.run import run_delta_scenario
+    from pamtwin.robots.delta.scenario import delta_scenario_from_dict
     from pamtwin.errors import ScenarioError
     far = delta_scenario_from_dict({"name": "t", "robot": "delta",
                                     "trajectory": {"type": "adept", "across_m": 0.6}})
@@ -303,8 +377,8 @@ def test_cli_runs_a_delta_scenario_and_reads_its_metrics(cli, tmp_path):
 
 
 def test_cli_renders_a_delta_scenario_and_its_log_alike(cli, gl, tmp_path):
-    """A still of a scenario (run to its first control instant at or after the frame time) and of its log
-    (interpolated at exactly that time, here a control instant): the same picture below the caption."""
+    """A still of a scenario (run into a log, then drawn from it) and of the log it kept (``--log``): the same
+    picture below the caption; the closed chains assembled from the logged joint angles."""
     from PIL import Image
     log, a, b = tmp_path / "d.mcap", tmp_path / "a.png", tmp_path / "b.png"
     r = cli("render", "delta-pick-place", "-o", a, "--frame", "0.05", "--size", "320x180", "--camera", "side",
@@ -330,7 +404,7 @@ def test_cli_renders_a_delta_scenario_and_its_log_alike(cli, gl, tmp_path):
 
 def test_the_float_kinematics_and_the_float_dynamics_are_the_numpy_ones():
     """The controller's every-period versions (plain floats) against the numpy functions they copy."""
-    from pamtwin.delta.nominal import delta_model
+    from pamtwin.robots.delta.nominal import delta_model
     model = delta_model(SETUP, 0.3)
     rng = np.random.default_rng(5)
     for p in workspace_points(8):
@@ -348,8 +422,8 @@ def test_the_float_kinematics_and_the_float_dynamics_are_the_numpy_ones():
 def test_a_carried_part_is_picked_and_let_go_at_the_ends_of_the_dwells():
     """carry: the payload (the part) is on from the start (at rest at the pick) to the end of the dwell after
     the place, off until the end of the dwell after the pick; the log's payload_kg says so."""
-    from pamtwin.delta.run import run_delta_scenario
-    from pamtwin.delta.scenario import delta_scenario_from_dict
+    from pamtwin.robots.delta.run import run_delta_scenario
+    from pamtwin.robots.delta.scenario import delta_scenario_from_dict
     sc = delta_scenario_from_dict({"name": "t", "robot": "delta", "payload_kg": 0.5, "carry": True,
                                    "trajectory": {"type": "adept", "cycle_time_s": 1.0, "settle_s": 0.05}})
     seen = []

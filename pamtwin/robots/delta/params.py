@@ -17,7 +17,7 @@ from typing import Any, Mapping
 from pamtwin.config import build, field, load_yaml, set_dotted
 from pamtwin.errors import ParameterError
 from pamtwin.params import MODELS_DIR, TestbedParams, params_from_dict
-from pamtwin.delta.kinematics import DeltaGeometry
+from pamtwin.robots.delta.kinematics import DeltaGeometry
 
 DELTA_DIR = MODELS_DIR / "delta"     # the Delta's robot folder (its robot.yaml: pamtwin.robot)
 DELTA_PARAMS = DELTA_DIR / "params" / "ideal.yaml"
@@ -97,6 +97,12 @@ class DeltaSetup:
     params: TestbedParams
     delta: DeltaParams
     path: pathlib.Path
+
+    @property
+    def spec(self):
+        """The Delta's description (``models/delta/robot.yaml``), as a robot's setup names it."""
+        from pamtwin.robot import load_robot
+        return load_robot("delta")
 
 
 def load_delta(path: str | pathlib.Path | None = None, overrides: Mapping[str, Any] | None = None) -> DeltaSetup:
