@@ -145,6 +145,11 @@ class Member:
     _check_len = Twin._check_len
     set_external_torque = Twin.set_external_torque
 
+    @property
+    def payload_changes(self) -> tuple:
+        """The payload changes still to come, ``(t_s, mass_kg)`` each (:meth:`Batch.apply_payload_changes`)."""
+        return tuple(self._events)
+
     def _sync(self) -> None:
         """Nothing to do: the batch's step ends with the position stage (muscle lengths current)."""
 
@@ -280,7 +285,8 @@ class Batch:
         self._twins: dict[str, Twin] = {}
         self._copies: list[mujoco.MjModel] = []
         self.members: list[Member] = []
-        shared: dict[tuple, mujoco.MjModel] = {}
+        self._shared: dict[tuple, mujoco.MjModel] = {}
+        shared = self._shared
         gkeys: dict[int, str] = {}
         try:
             for i, (sc, p) in enumerate(zip(scenarios, resolved)):
@@ -307,7 +313,7 @@ class Batch:
                     if not tw._events:
                         shared[mk] = model
                 m = Member(i, sc, p, tw, model, n)
-                m.driver, m._state0 = driver, state
+                m.driver, m._state0, m.group = driver, state, gk
                 self.members.append(m)
             first = self.members[0]
             self.nsim = len(self.members)
@@ -438,6 +444,107 @@ class Batch:
         finally:
             self.wall_s = time.perf_counter() - wall0
         return [self.result(m) for m in members]
+
+    # ---- one period at a time (a vector environment's steps) ----------------------------
+    def replace(self, index: int, scenario: Scenario, params: TestbedParams) -> Member:
+        """Member ``index`` starts afresh as ``scenario`` with the resolved ``params``: a new member in the
+        scenario's initial state, as :func:`pamtwin.run.loop.prepare` leaves a twin of ``params``, its
+        driver (``Member.driver``) prepared and not reset, its sinks none.  Models and twins no member
+        runs on any more are released.  Returns the new member."""
+        old = self.members[index]
+        gk = _group_key(params)
+        tw = self._twins.get(gk)
+        if tw is None:
+            tw = open_twin(params)
+            if tw.kernel != "native" or tw._period is None or structure_key(params) != structure_key(old.params):
+                tw.close()
+                raise ParameterError("a batch member must keep the batch's structure (pamtwin.batch.structure_key) "
+                                     "on the native kernel without the lumped line's delay")
+            self._twins[gk] = tw
+        driver = prepare(scenario, tw, params)
+        state = np.empty(mujoco.mj_stateSize(tw.model, _STATE_SPEC))
+        mujoco.mj_getState(tw.model, tw.data, state, _STATE_SPEC)
+        mk = (gk, tw.payload_kg)
+        model = None if tw._events else self._shared.get(mk)
+        if model is None:
+            model = copy.copy(tw.model)
+            self._attach(model, tw)
+            if not tw._events:
+                self._shared[mk] = model
+        m = Member(index, scenario, params, tw, model, steps_of(scenario.duration_s, params.sim.control_dt_s))
+        m.driver, m.group = driver, gk
+        m.peak, m.peak_only = None, False
+        m.data = old.data
+        self.members[index] = m
+        self._limits[index] = m._limit
+        if model is not old.model:
+            self.batch.set_models([x.model for x in self.members])
+            self._release()
+        self.batch.state[index] = state
+        with callbacks.LOCK:
+            self.batch.forward(np.array([index], np.int32))
+        return m
+
+    def apply_payload_changes(self, members: Sequence[Member]) -> None:
+        """The payload changes due at each of ``members``' time (its scenario's ``payload.changes``), as
+        :meth:`Twin.step` applies them at the start of a period; the batch is told of the changed models."""
+        changed = False
+        for m in members:
+            ev = m._events
+            while ev and ev[0][0] <= m.time_s + 1e-12:
+                m.set_payload(ev.pop(0)[1])
+                changed = True
+        if changed:
+            self.batch.set_models([x.model for x in self.members])
+
+    def _release(self) -> None:
+        from pamtwin.twin import native
+        used = {id(m.model) for m in self.members}
+        for x in [x for x in self._copies if id(x) not in used]:
+            native.detach(x._address)
+            self._copies.remove(x)
+        self._shared = {k: x for k, x in self._shared.items() if id(x) in used}
+        groups = {m.group for m in self.members}
+        for gk in [g for g in self._twins if g not in groups]:
+            self._twins.pop(gk).close()
+
+    def step(self, ids: Sequence[int] | None = None) -> dict[int, SimulationDiverged]:
+        """One control period of the members ``ids`` (default all), with the commands in their rows
+        (:meth:`Member.command`, or ``ctrl`` written directly): one batch step of every physics substep,
+        then the twin's checks.  Returns the members that diverged, by index, with what their twin
+        would raise (a MuJoCo error of the member as a divergence); the others have advanced."""
+        members = self.members
+        sel = None if ids is None or len(ids) == self.nsim else np.asarray(ids, np.int32)
+        with callbacks.LOCK:    # no compile may unhook the callbacks mid-step (see callbacks.LOCK)
+            try:
+                self.batch.step(sel, nstep=self.substeps, stage=_STAGE_POS)
+                failed: set[int] = set()
+            except mujoco.batch.SimulationError as exc:
+                failed = set(int(i) for i in exc.ids)
+        idx = np.arange(self.nsim) if sel is None else sel
+        counts = np.empty(len(idx))
+        for j, i in enumerate(idx.tolist()):
+            m = members[i]
+            m.step_count += 1
+            m._cache = None
+            counts[j] = m.step_count
+        b = self.batch
+        act = b.bind("act")[idx][:, self._check_adrs]
+        ok = ((b.bind("time")[idx] >= 0.5 * counts * self.control_dt_s) & np.isfinite(b.bind("qpos")[idx, 0])
+              & np.isfinite(b.bind("qvel")[idx, 0]) & ((0.0 < act) & (act < self._limits[idx][:, None])).all(axis=1))
+        out: dict[int, SimulationDiverged] = {}
+        for i in failed:
+            out[i] = SimulationDiverged(members[i].time_s, f"MuJoCo: {b.error(i)}")
+        if not ok.all():
+            for i in idx[~ok].tolist():
+                if i in out:
+                    continue
+                m = members[i]
+                try:
+                    m._check(m.data)
+                except SimulationDiverged as exc:
+                    out[i] = exc
+        return out
 
     def _suspects(self, k: int, ids: np.ndarray | None) -> set[int]:
         """The members that fail a check of ``pam_period`` after period ``k`` (time advanced, joint finite,

@@ -67,7 +67,7 @@ import dataclasses
 import math
 import pathlib
 import weakref
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import mujoco
 import numpy as np
@@ -130,6 +130,28 @@ class EnvSettings:
     render_width: int = field("px", lo=16, hi=4096, default=640)
     render_height: int = field("px", lo=16, hi=4096, default=360)
     camera: str = field(default="front", doc="a camera of the MJCF model")
+
+
+def check_task(sc, p, mode: str) -> None:
+    """A closed-loop scenario of at least one control period, whose controller the action ``mode`` can use."""
+    if sc.kind != "closed-loop":
+        raise ScenarioError(f"scenario {sc.name!r}: is {sc.kind}; the environment needs a closed-loop scenario "
+                            f"(its reference is the task)")
+    dt = p.sim.control_dt_s
+    if steps_of(sc.duration_s, dt) < 1:
+        raise ScenarioError(f"duration_s = {sc.duration_s:g}: shorter than one control period "
+                            f"(sim.control_dt_s = {dt:g} s)")
+    check_mode(mode, str(sc.controller.get("type", "cascade")))
+
+
+def action_error(action, why: str, low: Sequence[float], high: Sequence[float], mode: str,
+                 name: str = "action") -> ActionError:
+    """The one-line :class:`ActionError` of a refused action (``name`` = the value as quoted)."""
+    n = len(low)
+    bounds = ", ".join(f"{lo:g}..{hi:g}" for lo, hi in zip(low, high))
+    return ActionError(f"{name} = {short_repr(action)}: {why}; must be {n} finite real number"
+                       f"{'s' if n > 1 else ''}, shape ({n},), within [{bounds}] ({mode} mode; finite values "
+                       f"outside are clipped)")
 
 
 class PamArmEnv(gymnasium.Env):
@@ -206,15 +228,7 @@ class PamArmEnv(gymnasium.Env):
         self._view = None
 
     def _check_task(self, sc, p) -> None:
-        """A closed-loop scenario of at least one control period, whose controller the action mode can use."""
-        if sc.kind != "closed-loop":
-            raise ScenarioError(f"scenario {sc.name!r}: is {sc.kind}; the environment needs a closed-loop scenario "
-                                f"(its reference is the task)")
-        dt = p.sim.control_dt_s
-        if steps_of(sc.duration_s, dt) < 1:
-            raise ScenarioError(f"duration_s = {sc.duration_s:g}: shorter than one control period "
-                                f"(sim.control_dt_s = {dt:g} s)")
-        check_mode(self.settings.action, str(sc.controller.get("type", "cascade")))
+        check_task(sc, p, self.settings.action)
 
     def _check_view(self) -> None:
         """The camera and the frame size fit the model (before any frame is asked for)."""
@@ -316,11 +330,7 @@ class PamArmEnv(gymnasium.Env):
         return a
 
     def _bad_action(self, action, why: str) -> ActionError:
-        n, mode = self._n_act, self.settings.action
-        bounds = ", ".join(f"{lo:g}..{hi:g}" for lo, hi in zip(self._low, self._high))
-        return ActionError(f"action = {short_repr(action)}: {why}; must be {n} finite real number"
-                           f"{'s' if n > 1 else ''}, shape ({n},), within [{bounds}] ({mode} mode; finite values "
-                           f"outside are clipped)")
+        return action_error(action, why, self._low, self._high, self.settings.action)
 
     def step(self, action):
         self._closed("step")

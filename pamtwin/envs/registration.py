@@ -4,15 +4,18 @@ from __future__ import annotations
 #: ``gymnasium.make(ENV_ID, scenario=..., action=...)``
 ENV_ID = "pamtwin/PamArm-v0"
 ENTRY_POINT = "pamtwin.envs.env:PamArmEnv"
+#: ``gymnasium.make_vec(ENV_ID, num_envs=N, vectorization_mode="vector_entry_point")``: one batch of N twins
+VECTOR_ENTRY_POINT = "pamtwin.envs.vector:PamArmVectorEnv"
 
 
 def register_envs() -> None:
     """Register :data:`ENV_ID` with Gymnasium (once; later calls change nothing).
 
     Also the target of the package's ``gymnasium.envs`` entry point (``pyproject.toml``), for
-    loaders that read that plug-in group.  No time limit wrapper: an episode ends at its
+    loaders that read that plug-in group.  ``gymnasium.make_vec`` with
+    ``vectorization_mode="vector_entry_point"`` makes :class:`pamtwin.envs.vector.PamArmVectorEnv`.  No time limit wrapper: an episode ends at its
     scenario's duration by itself (truncation).
     """
     import gymnasium
     if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point=ENTRY_POINT)
+        gymnasium.register(id=ENV_ID, entry_point=ENTRY_POINT, vector_entry_point=VECTOR_ENTRY_POINT)
