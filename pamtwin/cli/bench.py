@@ -17,7 +17,8 @@ Python, each against bare stepping of its own model.
 Then the two parameter profiles (``ideal``, ``bench``) side by side, per
 simulated second, with ``Twin.step`` on the native kernel too.  Last, the Gymnasium environment (``pamtwin.envs``): its
 steps per second, alone and in a ``gymnasium.vector.AsyncVectorEnv`` of 2
-workers, as a ratio to ``Twin.step`` alone.  And the batch (:mod:`pamtwin.batch.bench`): 256
+workers, as a ratio to ``Twin.step`` alone, and the native vector environment (``PamArmVectorEnv``, 64
+environments in one batch) against one environment (``env.ratio_native_vector_env_to_env``).  And the batch (:mod:`pamtwin.batch.bench`): 256
 closed-loop twins on all cores against bare ``mj_step`` on one core (``batch.efficiency``).
 """
 from __future__ import annotations
@@ -443,7 +444,57 @@ def measure_env(seconds: float = 5.0) -> dict:
         venv.close()
     return {"steps": n, "twin_step_per_s": 1.0 / twin_s, "env_step_per_s": 1.0 / env_s,
             "vector_env_step_per_s": 1.0 / vec_s, "ratio_env_to_twin_step": twin_s / env_s,
-            "ratio_vector_env_to_twin_step": twin_s / vec_s, "cpu_count": os.cpu_count()}
+            "ratio_vector_env_to_twin_step": twin_s / vec_s, "cpu_count": os.cpu_count(),
+            **measure_native_vector_env(n)}
+
+
+#: Sub-environments of the native vector environment's measurement.
+NATIVE_VECTOR_ENVS = 64
+
+
+def measure_native_vector_env(steps: int, num_envs: int = NATIVE_VECTOR_ENVS) -> dict:
+    """Steps per second of ``PamArmVectorEnv`` (``num_envs`` sub-environments, one batch; every sub-environment's
+    step counted) against one ``PamArmEnv``, in the same run, both in the voltage mode (the valves at 5.1 and
+    4.9 V), ``square-4bar``, unlogged; ended episodes reset (the vector env by itself) and counted.  The single
+    env takes ``steps`` steps, best of 3; the vector env ``steps // 8`` (at least 10) on all CPUs, best of 2."""
+    import numpy as np
+
+    from pamtwin.envs import PamArmEnv
+    from pamtwin.envs.vector import PamArmVectorEnv
+
+    action = np.array([5.1, 4.9])
+    env = PamArmEnv("square-4bar", "voltage")
+
+    def loop_env():
+        env.reset(seed=0)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            _, _, term, trunc, _ = env.step(action)
+            if term or trunc:
+                env.reset()
+        return (time.perf_counter() - t0) / steps
+    try:
+        env_s = _best(loop_env)
+    finally:
+        env.close()
+    venv = PamArmVectorEnv(num_envs, "square-4bar", "voltage")
+    actions = np.tile(action, (num_envs, 1))
+    m = max(10, steps // 8)
+
+    def loop_vec():
+        venv.reset(seed=0)
+        t0 = time.perf_counter()
+        for _ in range(m):
+            venv.step(actions)
+        return (time.perf_counter() - t0) / (m * num_envs)
+    try:
+        vec_s = _best(loop_vec, 2)
+        nthread = venv.batch.nthread
+    finally:
+        venv.close()
+    return {"native_vector_env_envs": num_envs, "native_vector_env_steps": m, "native_vector_env_nthread": nthread,
+            "env_voltage_step_per_s": 1.0 / env_s, "native_vector_env_step_per_s": 1.0 / vec_s,
+            "ratio_native_vector_env_to_env": env_s / vec_s}
 
 
 def report_env(e: dict) -> str:
@@ -454,7 +505,11 @@ def report_env(e: dict) -> str:
         f"  {'Twin.step alone (one period)':34s} {e['twin_step_per_s']:9.0f} {1.0:17.2f}",
         f"  {'PamArmEnv.step':34s} {e['env_step_per_s']:9.0f} {e['ratio_env_to_twin_step']:17.2f}",
         f"  {'AsyncVectorEnv, 2 workers (both)':34s} {e['vector_env_step_per_s']:9.0f} "
-        f"{e['ratio_vector_env_to_twin_step']:17.2f}"])
+        f"{e['ratio_vector_env_to_twin_step']:17.2f}",
+        f"  native vector env, {e['native_vector_env_envs']} envs in one batch ({e['native_vector_env_nthread']} "
+        f"thread(s), voltage mode): {e['native_vector_env_step_per_s']:.0f} env steps/s against "
+        f"{e['env_voltage_step_per_s']:.0f} of one PamArmEnv = {e['ratio_native_vector_env_to_env']:.2f}x "
+        f"(target >= 20x)"])
 
 
 #: Simulated seconds a bench measurement may ask for: at least ten control periods, at most an hour
