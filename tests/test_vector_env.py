@@ -214,3 +214,30 @@ def test_the_bench_measures_the_native_vector_env_against_one_env():
     assert r["native_vector_env_envs"] == 4 and r["env_voltage_step_per_s"] > 0
     assert r["ratio_native_vector_env_to_env"] == pytest.approx(
         r["native_vector_env_step_per_s"] / r["env_voltage_step_per_s"])
+
+
+def test_a_diverged_sub_env_terminates_with_its_last_observation_and_the_others_go_on():
+    from pamtwin.errors import SimulationDiverged
+    a = np.full((2, 2), 5.3)
+    clean = PamArmVectorEnv(2, "square-4bar", "voltage", duration_s=0.02)
+    ref = _vector_run(clean, 1, [a] * 5)
+    clean.close()
+    venv = PamArmVectorEnv(2, "square-4bar", "voltage", duration_s=0.02)
+    step = venv.batch.step
+
+    def failing(ids=None):
+        out = step(ids)
+        if venv.batch.members[1].step_count == 3:
+            out[1] = SimulationDiverged(0.003, "injected")
+        return out
+    venv.batch.step = failing
+    run = _vector_run(venv, 1, [a] * 5)
+    venv.close()
+    info = run["infos"][2]
+    assert run["terminated"][2][1] and not run["truncated"][2][1]
+    assert run["reward"][2][1] == -venv.reward_spec.early_end(20 - 2)
+    np.testing.assert_array_equal(run["obs"][3][1], run["obs"][2][1])          # the last good observation
+    assert "injected" in info["diverged"][1] and info["_diverged"].tolist() == [False, True]
+    assert not info["_angle_rad"][1] and info["_angle_rad"][0]
+    np.testing.assert_array_equal(run["obs"][:, 0], ref["obs"][:, 0])           # the other sub-env goes on
+    assert run["infos"][3]["episode"][1] == 1 and run["infos"][3]["_episode"].tolist() == [False, True]

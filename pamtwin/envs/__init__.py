@@ -10,7 +10,8 @@ the package first).  Modules: :mod:`~pamtwin.envs.env` (the environment: its
 observation, action, termination), :mod:`~pamtwin.envs.driver` (the action
 modes, a driver of the one loop), :mod:`~pamtwin.envs.reward`,
 :mod:`~pamtwin.envs.randomization` (domain randomization from a sweep-style
-spec), :mod:`~pamtwin.envs.registration`.  See ``docs/gym.md``.
+spec), :mod:`~pamtwin.envs.vector` (N environments as one batch, ``gymnasium.make_vec``),
+:mod:`~pamtwin.envs.registration`.  See ``docs/gym.md``.
 """
 from pamtwin.envs.env import EnvSettings, PamArmEnv
 from pamtwin.envs.registration import ENV_ID, register_envs
