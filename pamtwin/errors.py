@@ -46,12 +46,12 @@ def short(text: str, limit: int = 60) -> str:
 
 
 def short_repr(value, limit: int = 60) -> str:
-    """``repr(value)`` cut to ``limit`` characters (:func:`short`)."""
+    """``repr(value)`` on one line (a 2-D array's rows joined by spaces), cut to ``limit`` characters (:func:`short`)."""
     try:
         text = repr(value)
     except Exception:  # noqa: BLE001 - a value whose repr fails is still named
         text = f"<{type(value).__name__}>"
-    return short(text, limit)
+    return short(re.sub(r"\n\s*", " ", text), limit)
 
 
 #: what a key may look like to be quoted in a message: a plain name (letters, digits, ``_ . - [ ]``, spaces,

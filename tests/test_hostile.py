@@ -894,6 +894,7 @@ def test_messages_quote_a_key_only_as_a_short_name():
     assert key_name("root:x:0:0:root:/root:/bin/bash") == "<a key of 31 characters that is not a name>"
     assert key_name("a$b", what="column") == "<a column of 3 characters that is not a name>"
     assert short("v" * 61) == "v" * 59 + "\u2026" and short_repr("abc") == "'abc'"
+    assert short_repr(np.zeros((2, 2))) == "array([[0., 0.], [0., 0.]])"      # a message stays one line
     assert names_list(["t", "root:x:0"] + [f"c{i}" for i in range(20)]).endswith(", ... (22 in all)")
 
 

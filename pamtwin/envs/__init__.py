@@ -1,6 +1,7 @@
 """The twin as a Gymnasium environment, for learning-based and data-driven controllers.
 
-``import pamtwin.envs`` registers ``pamtwin/PamArm-v0``::
+``import pamtwin.envs`` registers ``pamtwin/PamArm-v0`` (the testbed) and ``pamtwin/PamDelta-v0`` (the Delta,
+or any other robot's scenario: :mod:`~pamtwin.envs.robot_env`)::
 
     import gymnasium, pamtwin.envs
     env = gymnasium.make("pamtwin/PamArm-v0", scenario="square-4bar", action="pressure")

@@ -1,0 +1,255 @@
+"""``PamRobotEnv``: any robot of the package but the testbed as a Gymnasium environment (``pamtwin/PamDelta-v0``).
+
+An episode is a run of the task scenario (a Delta or a joint-space robot's, closed loop: its joint
+references are the task) through the one loop (:func:`pamtwin.run.loop.loop_steps`, paused before
+each control period), on the twin :func:`pamtwin.run.session.session` builds for it, as ``pamtwin run``
+builds it.  One ``step`` is one control period.
+
+Observation (``float64``, SI, :attr:`PamRobotEnv.observation_names`)
+    per joint its angle (rad, what the controller reads), then per joint the angle's backward
+    difference over the last period (rad/s, 0 after a reset), then per muscle its pressure sensor
+    (Pa absolute, the twin's sensor model), then per joint its reference now and every
+    ``preview_stride`` periods ahead (``preview_steps`` values each).
+
+Action (``float64``; a finite value outside the space is clipped to it)
+    ``voltage``: ``Box(0, u_max, (n_muscles,))``, the valve voltages (V), in the robot's muscle order.
+    Anything but an array of exactly that shape of finite real numbers is refused with
+    :class:`pamtwin.errors.ActionError`, the episode left as it was.
+
+Reward: :class:`pamtwin.envs.reward.Reward` with the error the norm of the joints' errors after the
+period (true angles against the references), the effort the valves' mean squared opening.
+Termination: a joint within ``stop_margin_rad`` of one of its stops, or the simulation diverged
+(``info["diverged"]`` says why).  Truncation: the scenario's duration (``duration_s`` overrides it).
+A carried part's pick-ups and releases (the Delta's ``carry``) happen at the scenario's steps.
+Episodes are deterministic: the robots' scenarios draw no random numbers.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import pathlib
+from typing import Any
+
+import numpy as np
+
+from pamtwin.config import build, field
+from pamtwin.envs.reward import Reward
+from pamtwin.envs.env import action_error
+from pamtwin.errors import ScenarioError, SimulationDiverged
+from pamtwin.extras import require
+from pamtwin.run.drivers import Command
+from pamtwin.run.loop import StopLoop, loop_steps
+
+gymnasium = require("gymnasium", "gym", "pamtwin.envs")   # the 'gym' extra
+from gymnasium import spaces  # noqa: E402
+
+__all__ = ["PamRobotEnv", "RobotEnvSettings"]
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotEnvSettings:
+    """The robot environment's keyword arguments (besides the scenario)."""
+    action: str = field(choices=("voltage",), default="voltage", doc="what the agent's action is")
+    duration_s: float | None = field("s", lo=0, lo_open=True, hi=36000, default=None,
+                                     doc="episode length; default: the scenario's duration")
+    tracking_weight: float = field("1/rad^2", lo=0, default=100.0, doc="reward: weight of the squared joint error")
+    effort_weight: float = field("-", lo=0, default=0.1, doc="reward: weight of the valve effort (0..1)")
+    termination_penalty: float | None = field("-", lo=0, default=None,
+                                              doc="paid once on an early end; default: see pamtwin.envs.reward")
+    preview_steps: int = field("-", lo=0, hi=2000, default=10, doc="future reference values per joint")
+    preview_stride: int = field("-", lo=1, hi=10000, default=10, doc="control periods between two of them")
+    stop_margin_rad: float = field("rad", lo=0, default=0.01, doc="terminate this close to a joint's stop")
+
+
+class _Valves:
+    """The loop's driver of an episode: the action as the valve voltages; the scenario's payload changes."""
+
+    def __init__(self, inner, n_muscles: int):
+        self.inner, self.action = inner, [5.0] * n_muscles
+        self.events = list(getattr(inner, "events", ()))     # (control step, payload kg): a carried part
+        self.dt, self.next, self.last = inner.dt, 0, None
+
+    def reset(self, twin) -> None:
+        self.next, self.last = 0, None
+
+    def __call__(self, t: float, twin) -> Command:
+        k = int(round(t / self.dt))
+        while self.next < len(self.events) and self.events[self.next][0] <= k:
+            twin.set_payload(self.events[self.next][1])
+            self.next += 1
+        self.last = Command(list(self.action))
+        return self.last
+
+
+class PamRobotEnv(gymnasium.Env):
+    """A robot's twin as a Gymnasium environment (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : str or Path
+        The task: a bundled scenario of a robot other than the testbed (``delta-pick-place``,
+        ``arm2-square``) or such a scenario file, closed loop.
+    action : {'voltage'}
+    **settings
+        :class:`RobotEnvSettings` fields (weights, preview, margin, duration).
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, scenario: str | pathlib.Path = "delta-pick-place", action: str = "voltage", **settings: Any):
+        super().__init__()
+        from pamtwin.robot.run import load_robot_scenario
+        from pamtwin.robot.scenario import scenario_robot
+        self.settings = st = build(RobotEnvSettings, {"action": action, **settings}, "", ScenarioError)
+        spec = scenario_robot(scenario)
+        if spec is None or spec.name == "testbed":
+            raise ScenarioError(f"scenario = {str(scenario)!r}: not a scenario of a robot other than the testbed "
+                                f"(the testbed's environment is pamtwin/PamArm-v0)")
+        self._sc = load_robot_scenario(scenario, duration_s=st.duration_s)
+        if getattr(self._sc, "kind", "closed-loop") != "closed-loop":
+            raise ScenarioError(f"scenario {self._sc.name!r}: is {self._sc.kind}; the environment needs a "
+                                f"closed-loop scenario (its references are the task)")
+        self.spec_robot = spec
+        self._session = None
+        s = self._open()
+        tw, p = s.twin, s.params
+        self._nj, self._nm = len(spec.joints), tw.n_muscles
+        limits = getattr(tw, "limits", None)
+        self._limits = (np.asarray(limits, float) if limits is not None else
+                        np.array([[-p.arm.angle_limit_rad, p.arm.angle_limit_rad]] * self._nj))
+        half = float(np.max(self._limits[:, 1] - self._limits[:, 0])) / 2
+        v = p.valve
+        self.reward_spec = Reward(st.tracking_weight, st.effort_weight, v.closed_voltage_v, v.max_voltage_v,
+                                  half * math.sqrt(self._nj), st.termination_penalty)
+        self.action_space = spaces.Box(0.0, v.max_voltage_v, (self._nm,), np.float64)
+        self._low, self._high = self.action_space.low.tolist(), self.action_space.high.tolist()
+        joints, muscles = list(spec.joints), list(spec.muscles)
+        self.observation_names = ([f"{j}_angle_rad" for j in joints] + [f"{j}_rate_rad_s" for j in joints]
+                                  + [f"{m}_p_pa" for m in muscles] + [f"{j}_ref_rad[+{i * st.preview_stride}]"
+                                                                      for i in range(st.preview_steps + 1)
+                                                                      for j in joints])
+        self.observation_space = spaces.Box(-np.inf, np.inf, (len(self.observation_names),), np.float64)
+        self._steps, self._k, self._n, self.episode = None, 0, 0, -1
+        self._driver = _Valves(s.driver, self._nm)
+        self._prev = np.zeros(self._nj)
+        self._obs = np.zeros(len(self.observation_names))
+
+    def _open(self):
+        """The episode's session (the twin at the scenario's start, the scenario's driver): a fresh one."""
+        from pamtwin.run.session import session
+        if self._session is not None:
+            self._session.close()
+        self._session = None
+        self._session = session(self._sc)
+        return self._session
+
+    def _closed(self, what: str) -> None:
+        if self._session is None:
+            raise gymnasium.error.ClosedEnvironmentError(f"{what}(): the environment was closed; make a new one")
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        self._closed("reset")
+        super().reset(seed=seed)
+        self._end()
+        s = self._open() if self.episode >= 0 else self._session
+        self.episode += 1
+        self._driver = _Valves(s.driver, self._nm)
+        self._refs = np.asarray(s.driver.refs, float)
+        self._dt, self._n = s.twin.control_dt_s, s.n_steps
+        self._steps = loop_steps(s.twin, self._driver, self._n, (), pause=True)
+        self._k = next(self._steps)
+        self._prev = s.twin.angles_rad()
+        return self._observe(), {"episode": self.episode, "t_s": 0.0}
+
+    def _observe(self) -> np.ndarray:
+        tw, st = self._session.twin, self.settings
+        q = tw.angles_rad()
+        rate = (q - self._prev) / self._dt
+        self._prev = q
+        idx = np.minimum(self._k + st.preview_stride * np.arange(st.preview_steps + 1), len(self._refs) - 1)
+        self._obs = np.concatenate([q, rate, tw.sensor_pressures_pa(), self._refs[idx].ravel()])
+        return self._obs.copy()
+
+    def _action(self, action) -> list[float]:
+        n = self._nm
+        bad = lambda why: action_error(action, why, self._low, self._high, self.settings.action)  # noqa: E731
+        if isinstance(action, (str, bytes, dict)):
+            raise bad(f"a {type(action).__name__}")
+        try:
+            arr = action if isinstance(action, np.ndarray) else np.asarray(action)
+        except (TypeError, ValueError):
+            raise bad("not an array of numbers") from None
+        if arr.dtype.kind not in "fiu":
+            raise bad(f"of dtype {arr.dtype}")
+        if arr.shape != (n,):
+            raise bad(f"of shape {arr.shape}")
+        a = arr.astype(np.float64)
+        if not np.all(np.isfinite(a)):
+            raise bad("not finite")
+        return np.clip(a, self._low, self._high).tolist()
+
+    def step(self, action):
+        self._closed("step")
+        if self._steps is None:
+            raise gymnasium.error.ResetNeeded("step(): the episode has ended (or none began); call reset() first")
+        self._driver.action = a = self._action(action)
+        k, rw = self._k, self.reward_spec
+        truncated = False
+        try:
+            self._k = next(self._steps)
+        except StopIteration:
+            self._k, self._steps, truncated = self._n, None, True
+        except SimulationDiverged as exc:
+            self._steps, self._k = None, k + 1
+            return self._obs.copy(), -rw.early_end(self._n - k), True, False, {"t_s": self._k * self._dt,
+                                                                                "diverged": str(exc)}
+        except BaseException:
+            self._steps = None
+            raise
+        obs = self._observe()
+        q = obs[:self._nj]
+        err = float(np.linalg.norm(self._refs[min(self._k, len(self._refs) - 1)] - q))
+        effort = rw.effort(a)
+        reward = rw.step(err, effort)
+        m = self.settings.stop_margin_rad
+        terminated = bool(np.any(q <= self._limits[:, 0] + m) or np.any(q >= self._limits[:, 1] - m))
+        if terminated:
+            reward -= rw.early_end(self._n - self._k)
+            self._end()
+        return obs, reward, terminated, truncated, {"t_s": self._k * self._dt, "error_rad": err, "effort": effort}
+
+    def _end(self) -> None:
+        steps, self._steps = self._steps, None
+        if steps is not None:
+            try:
+                steps.throw(StopLoop("complete", "the episode ended"))
+            except (StopLoop, StopIteration):
+                pass
+
+    @property
+    def twin(self):
+        """The twin of the current episode (read it; stepping it outside the environment breaks the episode)."""
+        return None if self._session is None else self._session.twin
+
+    @property
+    def limits_rad(self) -> np.ndarray:
+        """Each joint's stops, rad: one row (low, high) per joint."""
+        return self._limits.copy()
+
+    @property
+    def payload_events(self) -> list:
+        """The episode's payload changes: (control period, kg) (a carried part's pick-ups and releases)."""
+        return list(self._driver.events) if self._steps is not None or self.episode >= 0 else []
+
+    @property
+    def last_action(self) -> list[float]:
+        """The valve voltages of the last period (the action as clipped), V."""
+        return list(self._driver.action)
+
+    def close(self) -> None:
+        if self._session is None:
+            return
+        self._end()
+        self._session.close()
+        self._session = None
+        super().close()

@@ -1,0 +1,135 @@
+"""The robots' Gymnasium environment (``pamtwin/PamDelta-v0``): API, the episode against the twin it drives,
+reward, termination, a carried part, errors."""
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from pamtwin.envs.registration import DELTA_ENV_ID, register_envs
+from pamtwin.errors import ActionError, ScenarioError
+from pamtwin.run.loop import loop_steps
+from pamtwin.run.drivers import Command
+from pamtwin.run.session import session
+from pamtwin.robot.run import load_robot_scenario
+
+register_envs()
+
+
+def test_the_delta_environment_passes_gymnasiums_checker():
+    env = gymnasium.make(DELTA_ENV_ID, duration_s=0.05)
+    try:
+        check_env(env.unwrapped, skip_render_check=True)
+        assert env.action_space.shape == (6,) and env.observation_space.shape == (3 + 3 + 6 + 3 * 11,)
+    finally:
+        env.close()
+
+
+class _Fixed:
+    """Valve voltages per period, as the agent gives them."""
+
+    def __init__(self, actions):
+        self.actions, self.k = actions, 0
+
+    def reset(self, twin):
+        self.k = 0
+
+    def __call__(self, t, twin):
+        self.k += 1
+        return Command(list(self.actions[self.k - 1]))
+
+
+@pytest.mark.parametrize("scenario", ["delta-pick-place", "arm2-square"])
+def test_an_episode_is_the_twin_driven_by_the_actions(scenario):
+    """The observations are the angles, their backward differences, the pressure sensors and the references of a
+    twin of the scenario driven by the same voltages through the one loop (built apart here); the reward is the
+    module's formula on the true angles; two episodes with the same actions are equal bit for bit."""
+    n = 40
+    env = gymnasium.make(DELTA_ENV_ID, scenario=scenario, duration_s=0.1, preview_steps=2, preview_stride=5)
+    rng = np.random.default_rng(3)
+    actions = 5.0 + rng.uniform(-1.5, 1.5, size=(n, env.action_space.shape[0]))
+    runs = []
+    for _ in range(2):
+        obs, _ = env.reset()
+        got = [obs]
+        rewards = []
+        for a in actions:
+            obs, r, term, trunc, info = env.step(a)
+            assert not term and not trunc
+            got.append(obs)
+            rewards.append(r)
+        runs.append((np.array(got), np.array(rewards)))
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+    env.close()
+    with session(load_robot_scenario(scenario, duration_s=0.1)) as s:
+        tw, refs, nj = s.twin, np.asarray(s.driver.refs), len(s.twin.qadr)
+        steps = loop_steps(tw, _Fixed(actions), n + 1, (), pause=True)
+        prev = None
+        for k in range(n + 1):
+            assert next(steps) == k
+            q = tw.angles_rad()
+            obs = runs[0][0][k]
+            np.testing.assert_array_equal(obs[:nj], q)
+            if prev is not None:
+                np.testing.assert_allclose(obs[nj:2 * nj], (q - prev) / tw.control_dt_s, rtol=1e-12)
+                e = np.linalg.norm(refs[k] - q)
+                u = actions[k - 1]
+                effort = np.mean(((u - 5.0) / 5.0) ** 2)
+                assert runs[0][1][k - 1] == pytest.approx(-(100.0 * e * e + 0.1 * effort), rel=1e-12)
+            np.testing.assert_array_equal(obs[2 * nj:2 * nj + tw.n_muscles], tw.sensor_pressures_pa())
+            np.testing.assert_array_equal(obs[2 * nj + tw.n_muscles:], refs[[k, k + 5, k + 10]].ravel())
+            prev = q
+        steps.close()
+
+
+def test_a_joint_at_its_stop_ends_the_episode_with_the_penalty():
+    """Axis 1's muscle a full open and b vented drive axis 1 onto its stop: terminated, the penalty paid, then
+    ``step`` needs a reset."""
+    env = gymnasium.make(DELTA_ENV_ID, duration_s=2.0, stop_margin_rad=0.05)
+    env.reset()
+    u = np.array([10.0, 0.0, 5.0, 5.0, 5.0, 5.0])
+    for k in range(2000):
+        obs, r, term, trunc, info = env.step(u)
+        if term or trunc:
+            break
+    assert term and not trunc
+    lim = env.unwrapped.limits_rad
+    assert obs[0] >= lim[0, 1] - 0.05 or obs[0] <= lim[0, 0] + 0.05
+    assert r < -env.unwrapped.reward_spec.worst_step          # the periods left are paid
+    with pytest.raises(gymnasium.error.ResetNeeded):
+        env.step(u)
+    env.close()
+    with pytest.raises(gymnasium.error.ClosedEnvironmentError):
+        env.reset()
+
+
+def test_a_carried_part_is_picked_and_placed_as_in_the_scenario():
+    """delta-pick-place-fast carries its part: the twin's payload changes at the scenario's steps."""
+    env = gymnasium.make(DELTA_ENV_ID, scenario="delta-pick-place-fast", stop_margin_rad=0.0)
+    env.reset()
+    events = env.unwrapped.payload_events
+    assert events, "the scenario carries a part"
+    tw = env.unwrapped.twin
+    seen = {tw.payload_kg}
+    first = events[0][0]
+    for _ in range(first + 1):
+        env.step(np.full(6, 5.0))
+        seen.add(tw.payload_kg)
+    assert events[0][1] in seen and len(seen) == 2
+    env.close()
+
+
+def test_bad_input_is_refused_in_one_line():
+    env = gymnasium.make(DELTA_ENV_ID, duration_s=0.05)
+    env.reset()
+    for bad in ([1.0, 2.0], [np.nan] * 6, "x", np.zeros((2, 3))):
+        with pytest.raises(ActionError) as e:
+            env.step(bad)
+        assert "\n" not in str(e.value) and "6 finite real numbers" in str(e.value)
+    obs, *_ = env.step(np.full(6, 99.0))     # clipped to the space
+    assert env.unwrapped.last_action == [10.0] * 6
+    env.close()
+    with pytest.raises(ScenarioError, match="PamArm-v0"):
+        gymnasium.make(DELTA_ENV_ID, scenario="square-4bar")
+    with pytest.raises(ScenarioError, match="action"):
+        gymnasium.make(DELTA_ENV_ID, action="pressure")
