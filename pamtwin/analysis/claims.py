@@ -141,13 +141,50 @@ CLAIMS = (
 )
 
 
+def _entry(m: dict, complete: bool) -> dict:
+    """A scenario's metrics as the claims read them: the numbers, and ``status`` complete or diverged."""
+    m = {k: v for k, v in m.items() if isinstance(v, (int, float)) or v is None}
+    m["status"] = "complete" if complete else "diverged"
+    return m
+
+
 def _run(args):
     from pamtwin.analysis.report import run_one
     name, sets = args
     m, _, status = run_one(name, list(sets))
-    m = {k: v for k, v in m.items() if isinstance(v, (int, float)) or v is None}
-    m["status"] = "complete" if status == "complete" else "diverged"
-    return name, m
+    return name, _entry(m, status == "complete")
+
+
+def _run_batch(jobs):
+    """Run ``jobs`` (scenario name, settings) of one model structure as one batch of twins (:mod:`pamtwin.batch`).
+
+    Returns ``([(name, metrics)], why)``: each job's entry as :func:`_run` gives it (a member equals the
+    single run of its scenario bit for bit, and its metrics are read by the same code); ``why`` is empty,
+    or says why the jobs could not share a batch (the Python kernel, the lumped line's delay), and they
+    ran one by one.  A member that MuJoCo stopped (``failed``) runs again on its own, so that it ends as
+    its single run does.
+    """
+    from pamtwin.analysis.report import scenario_metrics
+    from pamtwin.batch import Batch
+    from pamtwin.run.loop import CallbackSink
+    from pamtwin.run.scenario import load_scenario
+    scs = [load_scenario(name, list(sets)) for name, sets in jobs]
+    rows: list[list[dict]] = [[] for _ in jobs]
+    try:
+        b = Batch(scs, nthread=1, sinks=lambda m: [CallbackSink(rows[m.index].append)])
+    except ParameterError as exc:
+        return [_run(j) for j in jobs], str(exc)
+    try:
+        results = b.run()
+    finally:
+        b.close()
+    out = []
+    for job, sc, r, rw in zip(jobs, scs, results, rows):
+        if r.status in ("complete", "diverged"):
+            out.append((job[0], _entry(scenario_metrics(job[0], sc, rw)[0], r.status == "complete")))
+        else:
+            out.append(_run(job))
+    return out, ""
 
 
 def _worker_init(parent_pid: int) -> None:
@@ -198,20 +235,14 @@ def stop_workers(ex: ProcessPoolExecutor, timeout_s: float = 5.0) -> None:
             return
 
 
-def measure(params_file: str | pathlib.Path | None = None, sets: Sequence[str] = (), workers: int = 1,
-            scenarios: Sequence[str] = CLAIM_SCENARIOS) -> dict[str, dict]:
-    """Run the claims' scenarios on a parameter file (default: the bench) and return their metrics.
-
-    With ``workers > 1`` they run in that many processes; an interrupt (Ctrl-C, SIGTERM as
-    ``KeyboardInterrupt``) or any error stops the workers before it propagates.
-    """
+def _map(fn, items: list, workers: int) -> list:
+    """``fn`` over ``items``, in that many worker processes with ``workers > 1``; an interrupt (Ctrl-C,
+    SIGTERM as ``KeyboardInterrupt``) or any error stops the workers before it propagates."""
     import os
-    extra = ([f"params_file={pathlib.Path(params_file).resolve()}"] if params_file else []) + list(sets)
-    jobs = [(name, tuple(extra)) for name in scenarios]
     if workers > 1:
         ex = ProcessPoolExecutor(max_workers=workers, initializer=_worker_init, initargs=(os.getpid(),))
         try:
-            result = dict(ex.map(_run, jobs))
+            result = list(ex.map(fn, items))
         except BaseException:
             from pamtwin.outputs import deferred_signals
             with deferred_signals():    # a second Ctrl-C waits for the workers to be stopped
@@ -219,7 +250,77 @@ def measure(params_file: str | pathlib.Path | None = None, sets: Sequence[str] =
             raise
         ex.shutdown(wait=True)
         return result
-    return dict(map(_run, jobs))
+    return list(map(fn, items))
+
+
+#: The most members of one batch of :func:`measure_many`: each candidate brings models of its own, and the
+#: native kernel's registry holds 256 models a process (pamtwin/twin/native/pam_kernel.c).
+MAX_BATCH = 128
+
+
+def batch_tasks(jobs: Sequence[tuple[str, tuple[str, ...]]], batch: int, workers: int = 1) -> list[list[int]]:
+    """The batches that run ``jobs`` (scenario name, settings): lists of job indices, in order.
+
+    Jobs are grouped by the model's structure (:func:`pamtwin.batch.structure_key`: a tube or none...),
+    which the members of a batch must share; a group is split into as few batches of at most ``batch``
+    members as there are, but at least one per worker (while it has members for them), of even sizes.
+    """
+    from pamtwin.batch import structure_key
+    from pamtwin.run.loop import scenario_params
+    from pamtwin.run.scenario import load_scenario
+    groups: dict[tuple, list[int]] = {}
+    for i, (name, sets) in enumerate(jobs):
+        groups.setdefault(structure_key(scenario_params(load_scenario(name, list(sets)))), []).append(i)
+    out = []
+    for g in groups.values():
+        k = max(-(-len(g) // batch), min(workers, len(g)))
+        q, r = divmod(len(g), k)
+        start = 0
+        for j in range(k):
+            n = q + (j < r)
+            out.append(g[start:start + n])
+            start += n
+    return out
+
+
+def measure_many(params_files: Sequence[str | pathlib.Path | None], sets: Sequence[str] = (), workers: int = 1,
+                 scenarios: Sequence[str] = CLAIM_SCENARIOS, batch: int | None = None,
+                 note: Callable[[str], None] | None = None) -> list[dict[str, dict]]:
+    """:func:`measure` of several parameter files; one metrics mapping per file.
+
+    With ``batch`` the runs (every scenario of every file) are members of batches of twins of at most
+    ``batch`` members (:func:`batch_tasks`), spread over the worker processes; the metrics are the same
+    as without, bit for bit.  ``note(text)`` hears of runs that could not be batched (they ran one by one).
+    """
+    jobs = []
+    for f in params_files:
+        extra = ([f"params_file={pathlib.Path(f).resolve()}"] if f else []) + list(sets)
+        jobs += [(name, tuple(extra)) for name in scenarios]
+    if batch is None:
+        results = _map(_run, jobs, workers)
+    else:
+        if isinstance(batch, bool) or not isinstance(batch, int) or not 1 <= batch <= MAX_BATCH:
+            raise ParameterError(f"--batch = {batch!r}: must be an integer in 1..{MAX_BATCH}")
+        tasks = batch_tasks(jobs, batch, workers)
+        results = [None] * len(jobs)
+        for task, (got, why) in zip(tasks, _map(_run_batch, [[jobs[i] for i in t] for t in tasks], workers)):
+            for i, r in zip(task, got):
+                results[i] = r
+            if why and note:
+                note(f"{', '.join(sorted({jobs[i][0] for i in task}))}: run one by one, not as a batch ({why})")
+    n = len(scenarios)
+    return [dict(results[k * n:(k + 1) * n]) for k in range(len(params_files))]
+
+
+def measure(params_file: str | pathlib.Path | None = None, sets: Sequence[str] = (), workers: int = 1,
+            scenarios: Sequence[str] = CLAIM_SCENARIOS, batch: int | None = None) -> dict[str, dict]:
+    """Run the claims' scenarios on a parameter file (default: the bench) and return their metrics.
+
+    With ``workers > 1`` they run in that many processes; an interrupt (Ctrl-C, SIGTERM as
+    ``KeyboardInterrupt``) or any error stops the workers before it propagates.  With ``batch`` they
+    run as batches of twins (:func:`measure_many`), with the same metrics.
+    """
+    return measure_many([params_file], sets, workers, scenarios, batch)[0]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -329,10 +430,37 @@ ABLATION = {
 }
 
 
+def initial_points(init) -> list[np.ndarray]:
+    """The points :func:`scipy.optimize.differential_evolution` hands the objective for an initial
+    population ``init`` on the bounds [0, 1]: its own scaling there and back (``(z - 0.5) + 0.5`` need not
+    give ``z`` bit for bit), so that they can be measured ahead, together; a point it hands over otherwise
+    is measured when it comes (the same cost, later)."""
+    z = np.clip((np.asarray(init, dtype=np.float64) - 0.5) * 1.0 + 0.5, 0, 1)
+    return list(0.5 + (z - 0.5) * 1.0)
+
+
+#: How :func:`calibrate`'s differential evolution takes in its trials: one at a time, each accepted
+#: before the next is drawn (``immediate``, the default), or a whole generation at once
+#: (``deferred``, Storn and Price's original), which batches can measure together.
+UPDATING = ("immediate", "deferred")
+
+
 def calibrate(base: pathlib.Path, names: Sequence[str], max_evals: int = 40, workers: int = 1,
-              progress: Callable[[int, float], None] | None = None, sets: Sequence[str] = ()):
-    """Fit ``names`` within their stated ranges to the claims; returns (values, scores, cost, evaluations)."""
+              progress: Callable[[int, float], None] | None = None, sets: Sequence[str] = (),
+              batch: int | None = None, updating: str = "immediate", scenarios: Sequence[str] = CLAIM_SCENARIOS,
+              note: Callable[[str], None] | None = None):
+    """Fit ``names`` within their stated ranges to the claims; returns (values, scores, cost, evaluations).
+
+    Each evaluation measures ``scenarios`` (default: the claims') with the candidate's values.  With
+    ``batch`` the candidates that are known together, and the scenarios each needs, run as batches of
+    twins of at most ``batch`` members (:func:`measure_many`): with ``updating="immediate"`` the first
+    generation (the file's values among it), then each trial's scenarios; with ``"deferred"`` every
+    generation.  The batch members equal single runs, so values, scores, cost and evaluations are those
+    of the same call without ``batch``, bit for bit.  A candidate measured once is not measured again.
+    """
     from scipy.optimize import differential_evolution
+    if updating not in UPDATING:
+        raise ParameterError(f"--updating = {updating!r}: must be one of {', '.join(UPDATING)}")
     raw = load_yaml(base, ParameterError)
     bounds = [bounds_of(raw, n) for n in names]
     x0 = [float(file_entry(raw, n)["value"]) for n in names]
@@ -351,23 +479,53 @@ def calibrate(base: pathlib.Path, names: Sequence[str], max_evals: int = 40, wor
                 for xi, (lo, hi), lg in zip(x, bounds, logs)]
     best = {"cost": math.inf, "x": x0, "scores": None}
     n_eval = [0]
+    measured: dict[tuple[str, ...], tuple[float, list[Score]]] = {}   # by the candidate's values (float.hex)
     tmp = tempfile.TemporaryDirectory(prefix="pamtwin-calibrate-")
+    heard: set[str] = set()
+
+    def hear(text):
+        if note and text not in heard:
+            heard.add(text)
+            note(text)
+
+    def measure_all(zs):
+        """Measure the candidates among ``zs`` not measured yet, together (each its own parameter file)."""
+        todo: dict[tuple[str, ...], list[float]] = {}
+        for z in zs:
+            x = to_x(z)
+            key = tuple(v.hex() for v in x)
+            if key not in measured:
+                todo.setdefault(key, x)
+        paths = []
+        for i, x in enumerate(todo.values()):
+            paths.append(pathlib.Path(tmp.name) / f"p{len(measured) + i}.yaml")
+            write_params(with_values(raw, dict(zip(names, x))), paths[-1], "")
+        for key, metrics in zip(todo, measure_many(paths, sets, workers, scenarios, batch, hear)):
+            sc = score(metrics)
+            measured[key] = (cost(sc), sc)
 
     def objective(z):
         x = to_x(z)
-        path = pathlib.Path(tmp.name) / "p.yaml"
-        write_params(with_values(raw, dict(zip(names, x))), path, "")
-        sc = score(measure(path, sets, workers=workers))
-        c = cost(sc)
+        key = tuple(v.hex() for v in x)
+        if key not in measured:
+            measure_all([z])
+        c, sc = measured[key]
         n_eval[0] += 1
         if c < best["cost"]:
             best.update(cost=c, x=x, scores=sc)
         if progress:
             progress(n_eval[0], best["cost"])
         return c
+
+    def generation(func, zs):
+        """The map differential evolution evaluates a generation with: measured together, then taken in order."""
+        zs = list(zs)
+        if batch is not None:
+            measure_all(zs)
+        return [func(z) for z in zs]
     try:
-        objective(to_z(x0))
-        if names and max_evals > 1:
+        evolve = names and max_evals > 1
+        if evolve:
             # a population of 3 per parameter (at least 6), as many generations as the budget allows; the
             # file's values are one member of the first generation, so the fit never ends worse than them
             pop = max(6, 3 * len(names))
@@ -375,19 +533,36 @@ def calibrate(base: pathlib.Path, names: Sequence[str], max_evals: int = 40, wor
             rng = np.random.default_rng(0)
             init = rng.uniform(0.0, 1.0, (pop, len(names)))
             init[0] = np.clip(to_z(x0), 0.0, 1.0)
-            differential_evolution(objective, [(0.0, 1.0)] * len(names), maxiter=gens, popsize=pop,
-                                   init=init, seed=0, polish=False, tol=0.0, updating="immediate")
+        if batch is not None:
+            measure_all([to_z(x0)] + (initial_points(init) if evolve else []))
+        objective(to_z(x0))
+        if evolve:
+            differential_evolution(objective, [(0.0, 1.0)] * len(names), maxiter=gens, popsize=pop, init=init,
+                                   seed=0, polish=False, tol=0.0, updating=updating,
+                                   workers=generation if updating == "deferred" else 1)
     finally:
         tmp.cleanup()
     return dict(zip(names, best["x"])), best["scores"], best["cost"], n_eval[0]
 
 
 def ablation(base: pathlib.Path, workers: int = 1, sets: Sequence[str] = (),
-             progress: Callable[[int], None] | None = None) -> dict[str, list[Score]]:
-    """The scoreboard with each non-ideality switched off in turn (and all on)."""
+             progress: Callable[[int], None] | None = None, batch: int | None = None,
+             note: Callable[[str], None] | None = None) -> dict[str, list[Score]]:
+    """The scoreboard with each non-ideality switched off in turn (and all on); with ``batch``, all the
+    parameter sets measured together as batches of twins (:func:`measure_many`), with the same scores."""
     raw = load_yaml(base, ParameterError)
-    out = {"all on": score(measure(base, sets, workers=workers))}
     with tempfile.TemporaryDirectory(prefix="pamtwin-ablation-") as tmp:
+        if batch is not None:
+            paths = []
+            for i, off in enumerate(ABLATION.values()):
+                paths.append(pathlib.Path(tmp) / f"p{i}.yaml")
+                write_params(with_values(raw, off), paths[-1], "")
+            got = measure_many([base] + paths, sets, workers, batch=batch, note=note)
+            out = {label: score(m) for label, m in zip(["all on", *ABLATION], got)}
+            if progress:
+                progress(len(out))
+            return out
+        out = {"all on": score(measure(base, sets, workers=workers))}
         for label, off in ABLATION.items():
             path = pathlib.Path(tmp) / "p.yaml"
             write_params(with_values(raw, off), path, "")

@@ -65,6 +65,15 @@ def run_one(name: str, sets=(), duration_s: float | None = None) -> tuple[dict, 
         run_scenario(sc, None, progress=False, on_sample=rows.append)
     except SimulationDiverged as exc:
         status = f"diverged ({exc})"
+    m, sig = scenario_metrics(name, sc, rows)
+    return m, sig, status
+
+
+def scenario_metrics(name: str, sc, rows: list[dict]) -> tuple[dict, dict]:
+    """The metrics of a run of ``sc`` (the scenario ``name``) from its samples; returns (metrics, signal arrays).
+
+    :func:`run_one`'s, for samples gathered elsewhere (a member of a batch of twins).
+    """
     sig = _arrays(rows)
     # sine references start with the arm at rest while the reference already moves:
     # the paper's errors are those of tracking, so the first second is left out
@@ -77,7 +86,7 @@ def run_one(name: str, sets=(), duration_s: float | None = None) -> tuple[dict, 
         m["max_error_before_load_deg"] = float(e[(t >= 2) & (t < 10)].max())
         m["max_error_after_load_deg"] = float(e[t >= 10].max())
         m["max_error_last_4s_deg"] = float(e[t >= t[-1] - 4].max())
-    return m, sig, status
+    return m, sig
 
 
 def _verdict(value, paper, kind):

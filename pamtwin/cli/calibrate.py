@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import pathlib
 import re
+import sys
 
 from pamtwin.cli.params_option import add_params_options, params_file
 from pamtwin.cli.signals import UNKNOWN, file_outcome, interruptible, snapshot
@@ -77,6 +78,8 @@ def _cmd_calibrate(args) -> int:
         raise ParameterError(f"--max-evals = {args.max_evals}: must be in 1..1000")
     if not 1 <= args.workers <= 16:
         raise ParameterError(f"--workers = {args.workers}: must be in 1..16")
+    if args.batch is not None and not 1 <= args.batch <= claims.MAX_BATCH:
+        raise ParameterError(f"--batch = {args.batch}: must be in 1..{claims.MAX_BATCH} (members of one batch of twins)")
     out = check_output(args.output, [base]) if args.output else None
     doc = check_output(args.doc, [base], flag="--doc") if args.doc else None
     if doc is not None:
@@ -92,10 +95,13 @@ def _cmd_calibrate(args) -> int:
     quiet = args.no_progress
     if args.no_fit:
         names = []
+    def note(text):
+        print(f"pamtwin: calibrate --batch: {text}", file=sys.stderr)
     with Progress(max(1, args.max_evals if names else 1), "calibrate", enabled=None if not quiet else False) as bar:
         values, scores, cost, n = claims.calibrate(base, names, args.max_evals, args.workers,
-                                                   lambda k, c: bar.update(k, f"cost {c:.3g}"), sets)
-    result = {"base": str(base), "fitted": values, "evaluations": n, "cost": cost,
+                                                   lambda k, c: bar.update(k, f"cost {c:.3g}"), sets,
+                                                   batch=args.batch, updating=args.updating, note=note)
+    result = {"base": str(base), "updating": args.updating, "fitted": values, "evaluations": n, "cost": cost,
               "claims_held": sum(s.holds for s in scores), "claims": [s.__dict__ for s in scores], "sets": sets}
     rel = base.resolve()
     try:
@@ -117,7 +123,7 @@ def _cmd_calibrate(args) -> int:
             fitted = pathlib.Path(tmpdir.name) / "fitted.yaml"
             claims.write_params(claims.with_values(raw, values), fitted, "")
         with Progress(len(claims.ABLATION) + 1, "ablation", enabled=None if not quiet else False) as bar:
-            table = claims.ablation(fitted, args.workers, sets, bar.update)
+            table = claims.ablation(fitted, args.workers, sets, bar.update, batch=args.batch, note=note)
         if tmpdir:
             tmpdir.cleanup()
         result["ablation"] = {k: [s.__dict__ for s in v] for k, v in table.items()}
@@ -149,6 +155,12 @@ def add_parsers(sub) -> None:
     c.add_argument("--max-evals", type=int, default=150,
                    help="scoreboard evaluations at most (default 150: differential evolution over the fitted ranges)")
     c.add_argument("--workers", type=int, default=2, help="processes running the scenarios (results do not depend on it)")
+    c.add_argument("--batch", type=int, metavar="N",
+                   help=f"run the scenarios of the candidates known together N at a time as batches of twins "
+                        f"(pamtwin.batch; 1..{claims.MAX_BATCH}; the same results)")
+    c.add_argument("--updating", choices=claims.UPDATING, default="immediate",
+                   help="differential evolution's trials: one at a time, each accepted before the next "
+                        "(immediate, the default), or a generation at once (deferred: what --batch can run together)")
     c.add_argument("--set", action="append", metavar="KEY=VALUE", help="a scenario setting for every run "
                                                                        "(controller.gpc_error_units=deg)")
     c.add_argument("--ablation", action="store_true", help="also the scoreboard with each non-ideality switched off")
