@@ -85,6 +85,10 @@ def test_calibrate_refuses_bad_requests_in_one_line(cli, tmp_path):
     for args, needle in ((["--fit", "arm.pulley_radius_m"], "states no plausible range"),
                          (["--fit", "muscle.nope"], "no such entry"),
                          (["--max-evals", "0"], "--max-evals = 0"),
+                         (["--batch", "0"], "--batch = 0"),
+                         (["--batch", "129"], "--batch = 129"),
+                         (["--batch", "two"], "--batch"),
+                         (["--updating", "lazy"], "--updating"),
                          (["--profile", "ideal", "--fit", "muscle.damping_n_s_m"], "no such entry")):
         proc = cli("calibrate", *args, "-o", tmp_path / "x.yaml")
         assert proc.returncode == 2, proc.stderr
@@ -111,3 +115,83 @@ def test_the_documented_scoreboard_is_what_the_bench_measures():
             assert not math.isfinite(s.twin)
         else:
             assert float(twin) == pytest.approx(s.twin, rel=1e-3, abs=1e-6), s
+
+
+def _plain(o):
+    """Scores and cost histories comparable with ``==``: a missing number (NaN) equals a missing number."""
+    if isinstance(o, float) and math.isnan(o):
+        return "nan"
+    if isinstance(o, dict):
+        return {k: _plain(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_plain(v) for v in o]
+    return o
+
+
+@pytest.mark.parametrize("updating", claims.UPDATING)
+def test_batched_calibration_equals_unbatched(monkeypatch, updating):
+    """``calibrate(batch=N)``: the same fitted values, scores, cost, evaluations and cost history as one run
+    at a time, bit for bit; every run went through a batch of one model structure (the tube its own), none
+    one by one; the first generation (and with ``deferred`` every generation) was measured together."""
+    from pamtwin.batch import structure_key
+    from pamtwin.run.loop import scenario_params
+    from pamtwin.run.scenario import load_scenario
+    calls = []
+    real_run, real_batch = claims._run, claims._run_batch
+
+    def batch_call(jobs):       # the structures of its members, read while their parameter files exist
+        keys = {structure_key(scenario_params(load_scenario(name, list(sets)))) for name, sets in jobs}
+        calls.append(("batch", jobs, len(keys)))
+        return real_batch(jobs)
+    monkeypatch.setattr(claims, "_run", lambda job: calls.append(("single", [job], 1)) or real_run(job))
+    monkeypatch.setattr(claims, "_run_batch", batch_call)
+    names = ["muscle.damping_n_s_m", "tendon.stiffness_n_m"]
+    scenarios = ("square-no-load", "wide-25deg-arm", "tube-10m")
+    out, runs, notes = {}, {}, []
+    for batch in (None, 4):
+        calls.clear()
+        history = []
+        values, scores, cost, n = claims.calibrate(PROFILES["bench"], names, 13, 1, lambda k, c: history.append((k, c)),
+                                                   ["duration_s=1.5"], batch=batch, updating=updating,
+                                                   scenarios=scenarios, note=notes.append)
+        out[batch] = _plain((values, [s.__dict__ for s in scores], cost, n, history))
+        runs[batch] = list(calls)
+    assert out[4] == out[None]
+    history = out[None][4]
+    assert len(history) == 13 and len({c for _, c in history}) > 1, "the fit must move for the test to mean much"
+    assert notes == []
+    assert {kind for kind, _, _ in runs[None]} == {"single"}
+    assert {kind for kind, _, _ in runs[4]} == {"batch"}
+    # as many runs either way (a candidate is measured once), at most 4 members a batch, one structure each
+    assert sum(len(j) for _, j, _ in runs[4]) == sum(len(j) for _, j, _ in runs[None])
+    assert all(1 <= len(j) <= 4 and keys == 1 for _, j, keys in runs[4])
+    # the first generation's 6 candidates (the file's values among them) in the first 5 batches: 12 + 6 tube runs
+    first = runs[4][:5]
+    assert sum(len(j) for _, j, _ in first) == 18 and len({sets for _, j, _ in first for _, sets in j}) == 6
+    if updating == "deferred":      # the second generation, together too
+        assert len(runs[4]) == 10 and len({sets for _, j, _ in runs[4][5:] for _, sets in j}) == 6
+    else:                           # each trial after it alone: its 2 + 1 runs
+        assert [len(j) for _, j, _ in runs[4][5:]] == [2, 1] * 6
+
+
+def test_unbatchable_runs_fall_back_one_by_one_and_say_so():
+    """Runs that cannot share a batch (the Python kernel) run one by one with the same metrics, and the
+    note says which and why."""
+    sets = ["params.sim.kernel=python", "duration_s=0.3"]
+    one = claims.measure_many([None], sets, scenarios=("square-no-load",))
+    notes = []
+    many = claims.measure_many([None], sets, scenarios=("square-no-load",), batch=2, note=notes.append)
+    assert _plain(many) == _plain(one) and one[0]["square-no-load"]["status"] == "complete"
+    assert len(notes) == 1 and notes[0].startswith("square-no-load: run one by one") and "native kernel" in notes[0]
+
+
+def test_calibrate_batch_on_the_command_line_prints_what_it_prints_without(cli):
+    """``pamtwin calibrate --batch 7``: the same JSON (values, cost, scoreboard) as without, exit 0, nothing
+    on stderr."""
+    import json
+    got = {}
+    for extra in ([], ["--batch", "7"]):
+        proc = cli("calibrate", "--max-evals", "1", "--json", "-q", *extra)
+        assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+        got[bool(extra)] = json.loads(proc.stdout)
+    assert got[True] == got[False] and got[True]["evaluations"] == 1

@@ -24,7 +24,11 @@ error must stay under 1 deg (a miss there counts as a miss of the claim).  The c
 stated plausible ranges with :func:`scipy.optimize.differential_evolution`
 (global, derivative-free: the metrics are piecewise in the parameters and the
 cost has several basins; seeded, so a calibration is repeatable), each
-evaluation's scenarios spread over the worker processes.  Only physical,
+evaluation's scenarios spread over the worker processes.  With ``batch`` the
+runs of the candidates known together (the first generation, each trial, and
+with ``updating="deferred"`` every generation) are members of batches of twins
+(:mod:`pamtwin.batch`, grouped by the model's structure): the members equal
+single runs bit for bit, so the fit is the same as without.  Only physical,
 uncertain parameters with a stated range can be fitted; the controller's
 settings come from the paper or from the documented design analysis
 (docs/experiments.md), never from the fit.
