@@ -61,6 +61,7 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
+from pamtwin.batch.cascade import MemberCascades, runs_in_c
 from pamtwin.errors import ParameterError, ScenarioError, SimulationDiverged
 from pamtwin.params import TestbedParams
 from pamtwin.physics import elements
@@ -366,78 +367,144 @@ class Batch:
 
     # ---- stepping --------------------------------------------------------------------
     def run(self) -> list[RunResult]:
-        """Run every member to the end of its scenario; one :class:`RunResult` per member (no paths)."""
+        """Run every member to the end of its scenario; one :class:`RunResult` per member (no paths).
+
+        With the default controllers, the members :func:`~pamtwin.batch.cascade.runs_in_c` accepts run their
+        readout, controller and command in one C call for all of them a period
+        (:class:`~pamtwin.batch.cascade.MemberCascades`); the others, and every member under other
+        ``controllers``, run them in Python."""
         members = self.members
         active = list(members)
         wall0 = time.perf_counter()
         k = 0
+        fast = stage = None
         try:
             self.controllers.reset(members)
+            if type(self.controllers) is MemberDrivers:
+                in_c = [m for m in members if runs_in_c(m)]
+                if in_c:
+                    fast = MemberCascades(self.batch, in_c)
+                    fast.reset()
+            c_index = {m.index: j for j, m in enumerate(fast.members)} if fast is not None else {}
+            slow = [m for m in members if m.index not in c_index]
+            c_events = [m for m in members if m.index in c_index and m._events]
+            ends: dict[int, list[int]] = {}
+            for m in members:
+                ends.setdefault(m.n_steps, []).append(m.index)
             samples = {n: sample_builder(n) for n in {m.n_muscles for m in members}}
             dt = self.control_dt_s
+            ids = None
+            # the position stage after the step makes the muscle lengths current for a reader between periods
+            # (Twin._sync); without one (the C members' sensors read states only) it runs where a member ends
+            stage = _STAGE_POS if slow or (fast is not None and fast.needs_lengths) else 0
             while active:
                 t = k * dt
-                readouts = [m.readout() for m in active]
-                t0 = time.perf_counter()
-                cmds = self.controllers.commands(k, t, active)
-                self.controller_s += time.perf_counter() - t0
                 changed = False
-                for m, (p, s, f), cmd in zip(active, readouts, cmds):
-                    if m.peak_only:       # ErrorPeak.write without building the sample it would be given
-                        angle = m.angle_rad
-                        ref = cmd.angle_ref_rad
-                        e = abs((angle if ref is None else ref) - angle)
-                        if e > m.peak.max_abs_rad:
-                            m.peak.max_abs_rad = e
-                    elif m.sinks:
-                        smp = samples[m.n_muscles](t, m.angle_rad, m.velocity_rad_s, p, s, f, m.payload_kg, cmd)
-                        for sink in m.sinks:
-                            sink.write(smp)
-                    ev = m._events
-                    if ev and ev[0][0] <= m.time_s + 1e-12:
-                        while ev and ev[0][0] <= m.time_s + 1e-12:
-                            m.set_payload(ev.pop(0)[1])
-                        changed = True
-                    m.command(cmd)
+                if slow:
+                    readouts = [m.readout() for m in slow]
+                    t0 = time.perf_counter()
+                    cmds = self.controllers.commands(k, t, slow)
+                    self.controller_s += time.perf_counter() - t0
+                    for m, (p, s, f), cmd in zip(slow, readouts, cmds):
+                        if m.peak_only:       # ErrorPeak.write without building the sample it would be given
+                            angle = m.angle_rad
+                            ref = cmd.angle_ref_rad
+                            e = abs((angle if ref is None else ref) - angle)
+                            if e > m.peak.max_abs_rad:
+                                m.peak.max_abs_rad = e
+                        elif m.sinks:
+                            smp = samples[m.n_muscles](t, m.angle_rad, m.velocity_rad_s, p, s, f, m.payload_kg, cmd)
+                            for sink in m.sinks:
+                                sink.write(smp)
+                        changed = self._payload_events(m) or changed
+                        m.command(cmd)
+                if fast is not None and fast.handle.nactive:
+                    t0 = time.perf_counter()
+                    fast.period(k, t)        # the readouts, controllers and commands of the members in C
+                    spent = time.perf_counter() - t0
+                    self.controller_s += spent
+                    fast.time_s += spent
+                    for m in c_events:
+                        if m.status == "running":
+                            m.step_count = k
+                            changed = self._payload_events(m) or changed
                 if changed:
                     self.batch.set_models([m.model for m in members])
-                ids = None if len(active) == self.nsim else np.array([m.index for m in active], np.int32)
                 t0 = time.perf_counter()
                 with callbacks.LOCK:    # no compile may unhook the callbacks mid-step (see callbacks.LOCK)
                     try:
-                        self.batch.step(ids, nstep=self.substeps, stage=_STAGE_POS)
+                        self.batch.step(ids, nstep=self.substeps, stage=stage)
                         failed = ()
                     except mujoco.batch.SimulationError as exc:
                         failed = set(int(i) for i in exc.ids)
                 self.batch_step_s += time.perf_counter() - t0
                 k += 1
-                still = []
-                suspect = self._suspects(k, ids)
-                for m in active:
+                for m in slow:
                     m.step_count = k
                     m._cache = None
-                    if m.index in failed:
-                        self._end(m, "failed", f"MuJoCo: {self.batch.error(m.index)}")
+                look = set(failed) | self._suspects(k, ids)
+                suspect = look - set(failed)
+                look.update(ends.get(k, ()))
+                if not look:
+                    continue
+                if not stage:
+                    self._position_stage(sorted(look - set(failed)))
+                gone = set()
+                for i in sorted(look):
+                    m = members[i]
+                    if m.status != "running":
+                        continue
+                    m.step_count = k
+                    m._cache = None
+                    if i in failed:
+                        self._end(m, "failed", f"MuJoCo: {self.batch.error(i)}")
+                        gone.add(i)
                         continue
                     try:
-                        if m.index in suspect:
+                        if i in suspect:
                             m._check(m.data)
                     except SimulationDiverged as exc:
                         self._end(m, *exit_status(exc))
+                        gone.add(i)
                         continue
                     if k >= m.n_steps:
                         self._end(m, "complete", "")
-                        continue
-                    still.append(m)
-                active = still
+                        gone.add(i)
+                if gone:
+                    active = [m for m in active if m.index not in gone]
+                    slow = [m for m in slow if m.index not in gone]
+                    if fast is not None:
+                        fast.set_active(c_index[m.index] for m in active if m.index in c_index)
+                    ids = None if len(active) == self.nsim else np.array([m.index for m in active], np.int32)
         except BaseException as exc:
             status, reason = exit_status(exc)
+            if stage is not None and not stage:
+                self._position_stage([m.index for m in active])
             for m in active:
+                m.step_count = k
+                m._cache = None
                 self._end(m, status, reason)
             raise
         finally:
+            if fast is not None:
+                fast.finish()
             self.wall_s = time.perf_counter() - wall0
         return [self.result(m) for m in members]
+
+    def _position_stage(self, ids: Sequence[int]) -> None:
+        """MuJoCo's position stage at the current state of members ``ids`` (the muscle lengths current)."""
+        if ids:
+            with callbacks.LOCK:
+                self.batch.forward(np.array(ids, np.int32), stage=_STAGE_POS)
+
+    def _payload_events(self, m: Member) -> bool:
+        """Apply member ``m``'s payload changes due by now to its model (True if any was)."""
+        ev = m._events
+        if not (ev and ev[0][0] <= m.time_s + 1e-12):
+            return False
+        while ev and ev[0][0] <= m.time_s + 1e-12:
+            m.set_payload(ev.pop(0)[1])
+        return True
 
     def _suspects(self, k: int, ids: np.ndarray | None) -> set[int]:
         """The members that fail a check of ``pam_period`` after period ``k`` (time advanced, joint finite,

@@ -312,6 +312,12 @@ class NativeCascade:
             self._failed(rc, angle)
         return io[IO_OUT:IO_OUT + 5]
 
+    def check(self, rc: int) -> None:
+        """Raise as :meth:`period` would for the return code ``rc`` of a period run on :attr:`io` from C
+        (``pam_batch_period``: the inputs are in ``io``)."""
+        if rc:
+            self._failed(rc, self.io[2])
+
     def _failed(self, rc: int, angle: float) -> None:
         o = self.io[IO_OUT:IO_OUT + 11]
         if rc < 0:

@@ -140,8 +140,12 @@ def _load(path: pathlib.Path) -> ctypes.CDLL:
     lib.pam_set_step.restype = None
     lib.pam_period.argtypes = None      # called with a prepared byref() only (see Period): no conversion
     lib.pam_period.restype = ctypes.c_int
+    lib.pam_batch_period.argtypes = None    # called with a prepared byref() only (see BatchHandle)
+    lib.pam_batch_period.restype = ctypes.c_int
     if lib.pam_params_size() != ctypes.sizeof(PamParams) or lib.pam_max_muscles() != MAXM:
         raise RuntimeError("the library's pam_params does not match pamtwin.twin.native.PamParams")
+    if lib.pam_member_size() != ctypes.sizeof(MemberRecord) or lib.pam_batch_size() != ctypes.sizeof(BatchHandle):
+        raise RuntimeError("the library's pam_member_t or pam_batch_t does not match pamtwin.twin.native")
     return lib
 
 
@@ -246,6 +250,25 @@ class PeriodHandle(ctypes.Structure):
     """The C ``pam_period_t``: what one control period of a twin needs (see :class:`Period`)."""
     _fields_ = [("m", ctypes.c_void_p), ("d", ctypes.c_void_p), ("nsub", _I), ("limit", _D), ("u", _D * MAXM),
                 ("count", ctypes.c_longlong), ("control_dt", _D)]
+
+
+class MemberRecord(ctypes.Structure):
+    """The C ``pam_member_t``: one closed-loop member of a batch in ``pam_batch_period`` (see
+    :mod:`pamtwin.batch.cascade`)."""
+    _fields_ = [("m", ctypes.c_void_p), ("row", ctypes.c_longlong), ("cascade", ctypes.c_void_p),
+                ("call", ctypes.c_void_p), ("io", ctypes.c_void_p), ("ref", ctypes.c_void_p),
+                ("n_ref", ctypes.c_longlong), ("noise", ctypes.c_void_p), ("nnoise", _I), ("at_valve", _I),
+                ("any_offset", _I), ("status", _I), ("offset", _D * MAXM)] + \
+        [(n, _D) for n in ("angle_std", "p_std", "quantum", "umax", "play_width")] + \
+        [("last_u", _D * MAXM), ("play", _D * MAXM), ("peak", _D), ("angle", _D), ("velocity", _D),
+         ("sensed", _D * MAXM)]
+
+
+class BatchHandle(ctypes.Structure):
+    """The C ``pam_batch_t``: the members of a batch's control period and the batch's arrays."""
+    _fields_ = [("members", ctypes.c_void_p), ("active", ctypes.c_void_p), ("nactive", _I), ("control", _I)] + \
+        [(n, ctypes.c_void_p) for n in ("qpos", "qvel", "act", "ctrl", "alen")] + \
+        [(n, ctypes.c_longlong) for n in ("sq", "sv", "sa", "sc", "sl", "k", "k0")] + [("t", _D)]
 
 
 _STEP_SET = False

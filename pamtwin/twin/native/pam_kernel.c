@@ -512,3 +512,140 @@ int pam_period(pam_period_t* h) {
   }
   return 0;
 }
+
+/* ---- one control period of a batch's closed-loop members ----------------------
+   What the batch's Python loop does per member between two batch steps
+   (pamtwin.batch.cascade), for every member in one call: the readout its
+   controller sees (ClosedLoopDriver.measure: the joint angle and the pressure
+   sensors, Twin.sensor_pressures_pa's sensor model, from the member's rows of
+   the batch's arrays), the sensor noise (the member's own standard normals,
+   drawn beforehand from its own generator in its order: angle, then both
+   pressures), its compiled cascade (the exported step's pam_cascade_period,
+   pamtwin.run.native_cascade, through a function pointer: each member may run
+   another design's library), the error peak (ErrorPeak, on the true angle),
+   and the command into ctrl, saturated and through the valve's play as
+   Member.command does.  The same operations in the same order as the Python,
+   so the same bits. */
+typedef int (*pam_cascade_fn)(void*);
+
+typedef struct {
+  const mjModel* m;          /* the member's model: its parameters in the registry */
+  long long row;             /* its row in the batch's arrays */
+  pam_cascade_fn cascade;    /* its design's pam_cascade_period */
+  void* call;                /* its pam_cascade_call */
+  double* io;                /* that call's inputs and outputs */
+  const double* ref;         /* its reference, rad, one value per control period */
+  long long n_ref;
+  const double* noise;       /* its standard normals from period k0 on, nnoise per period */
+  int nnoise;
+  int at_valve;              /* the controller reads the pressures at the valve end of the tube */
+  int any_offset;
+  int status;                /* out: the cascade's return code of the last period */
+  double offset[PAM_MAXM];   /* the sensors' offsets, Pa */
+  double angle_std, p_std, quantum;
+  double umax, play_width;
+  double last_u[PAM_MAXM];   /* in and out: the held, saturated commands (Member._last_u) */
+  double play[PAM_MAXM];     /* in and out: the play's outputs (Member._play) */
+  double peak;               /* in and out: ErrorPeak.max_abs_rad */
+  double angle, velocity;    /* out: the true joint state the period read */
+  double sensed[PAM_MAXM];   /* out: the sensors' pressures, before the noise */
+} pam_member_t;
+
+typedef struct {
+  pam_member_t* members;
+  const int* active;         /* the members of this period (indices into members) */
+  int nactive;
+  int control;               /* 0: only read (angle, velocity, sensed), no cascade, no command */
+  double *qpos, *qvel, *act, *ctrl;
+  const double* alen;        /* actuator_length */
+  long long sq, sv, sa, sc, sl;   /* the arrays' row strides, in doubles */
+  long long k, k0;           /* the period, and the first period of the noise blocks */
+  double t;                  /* k * control_dt, as the Python loop computes it */
+} pam_batch_t;
+
+int pam_member_size(void) { return (int)sizeof(pam_member_t); }
+int pam_batch_size(void) { return (int)sizeof(pam_batch_t); }
+
+/* the pressure of muscle k from a member's rows (kernels.PamPhysics.pressure_k, Twin._read) */
+static inline double row_pressure(const pam_params* P, const double* act, const double* alen, int k) {
+  double s = P->elastic ? act[P->actadr[k] + P->length[k]] : alen[P->ids[k]] - P->offset[k];
+  return act[P->actadr[k]] * pow(P->vref[k] / (volume(P, s) + P->vtube[k]), P->gamma);
+}
+
+/* what the pressure sensor of muscle k reads (Twin._sensor_pressures) */
+static inline double row_sensor(const pam_params* P, const pam_member_t* M, const double* act,
+                                const double* alen, int k) {
+  double p;
+  if (P->sensor[k] >= 0) {
+    p = act[P->actadr[k] + P->sensor[k]];
+  } else if (M->at_valve && P->two_node[k]) {
+    p = act[P->actadr[k] + 1];
+  } else {
+    p = row_pressure(P, act, alen, k);
+  }
+  return M->any_offset ? p + M->offset[k] : p;
+}
+
+static inline double saturate(double x, double umax) {
+  return x > umax ? umax : (!(x > 0.0) ? 0.0 : x);
+}
+
+/* Returns the number of members whose cascade returned non-zero (their status says what), or -1 where a
+   member's model is not registered (nothing more done). */
+int pam_batch_period(pam_batch_t* B) {
+  int bad = 0;
+  long long k = B->k;
+  for (int j = 0; j < B->nactive; j++) {
+    pam_member_t* M = B->members + B->active[j];
+    const pam_params* P = lookup(M->m);
+    if (!P) return -1;
+    long long r = M->row;
+    const double* act = B->act + r * B->sa;
+    const double* alen = B->alen + r * B->sl;
+    int n = P->nm;
+    double angle = B->qpos[r * B->sq];
+    M->angle = angle;
+    M->velocity = B->qvel[r * B->sv];
+    for (int i = 0; i < n; i++) M->sensed[i] = row_sensor(P, M, act, alen, i);
+    if (!B->control) continue;
+    /* ClosedLoopDriver.measure */
+    const double* z = M->noise + (k - B->k0) * M->nnoise;
+    double y = angle, p1 = M->sensed[0], p2 = M->sensed[1];
+    if (M->angle_std != 0.0) y += M->angle_std * *z++;
+    if (M->quantum != 0.0) y = M->quantum * floor(y / M->quantum + 0.5);
+    if (M->p_std != 0.0) {
+      p1 += M->p_std * *z++;
+      p2 += M->p_std * *z++;
+    }
+    /* NativeCascade.period */
+    double* io = M->io;
+    io[0] = (double)k;
+    io[1] = B->t;
+    io[2] = y;
+    io[3] = p1;
+    io[4] = p2;
+    int rc = M->cascade(M->call);
+    M->status = rc;
+    if (rc) bad++;
+    /* ErrorPeak, on the true angle and the reference of the period */
+    if (k < M->n_ref) {
+      double e = fabs(M->ref[k] - angle);
+      if (e > M->peak) M->peak = e;
+    }
+    /* Member.command */
+    double umax = M->umax, w = M->play_width;
+    double* ctrl = B->ctrl + r * B->sc;
+    for (int i = 0; i < n && i < 2; i++) {
+      double u = saturate(io[8 + i], umax);
+      M->last_u[i] = u;
+      if (w != 0.0) {            /* elements.play */
+        double yp = M->play[i], h = 0.5 * w;
+        yp = u > yp + h ? u - h : (u < yp - h ? u + h : yp);
+        M->play[i] = yp;
+        u = saturate(yp, umax);
+      }
+      ctrl[P->ids[i]] = u;
+    }
+  }
+  return bad;
+}
