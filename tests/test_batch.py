@@ -170,3 +170,69 @@ def test_sweep_points_in_batches_equal_points_one_by_one(tmp_path):
         same = {k: ca[k] == cb[k] or (isinstance(ca[k], float) and isinstance(cb[k], float)
                                       and np.isnan(ca[k]) and np.isnan(cb[k])) for k in ca}
         assert ca.keys() == cb.keys() and all(same.values()), (a.run_id, [k for k, v in same.items() if not v])
+
+
+def _no_sinks(scs, nthread):
+    from pamtwin.batch import Batch
+    with Batch(scs, nthread=nthread) as b:
+        res = b.run()
+        return res, b.batch.state.copy(), list(b.in_c)
+
+
+def test_members_in_c_equal_the_python_loop_and_single_runs():
+    """Without sinks the closed-loop members with the compiled cascade run their readout, noise, cascade and
+    command in C (pamtwin.batch.cascade): the batch's whole final state is the Python loop's (the members with
+    sinks), bit for bit, and the summaries the single runs'; alone (no position stage after the step) and
+    mixed with members in Python (the PID cascade, an open loop)."""
+    from pamtwin.batch import Batch
+    scs = _scenarios()
+    singles = [_single(sc)[0] for sc in scs]
+    with Batch(scs, nthread=2, sinks=lambda m: [ArrayCollector(KEYS)]) as b:
+        b.run()
+        python_state = b.batch.state.copy()
+        assert b.in_c == []
+    closed = [i for i, sc in enumerate(scs) if sc.name in ("square-4bar",)]
+    for n in (1, 2):
+        res, state, in_c = _no_sinks(scs, n)
+        assert in_c == closed, in_c
+        assert np.array_equal(state, python_state), n
+        for r, s in zip(res, singles):
+            assert r.status == "complete" and r.samples == s.samples
+            for key in ("final_angle_deg", "final_pressures_bar_gauge", "max_abs_error_deg"):
+                assert r.summary.get(key) == s.summary.get(key), key
+    only = [scs[i] for i in closed]
+    res, state, in_c = _no_sinks(only, 2)
+    assert in_c == list(range(len(only)))
+    assert np.array_equal(state, python_state[closed])
+    for r, i in zip(res, closed):
+        for key in ("final_angle_deg", "final_pressures_bar_gauge", "max_abs_error_deg"):
+            assert r.summary.get(key) == singles[i].summary.get(key), key
+        assert r.summary["controller_us_per_step"] > 0
+
+
+@pytest.mark.parametrize("sets, muscle", [
+    ([], False),                                                    # bench: sensor lag, elastic attachment
+    (["params_file=ideal"], True),                                  # the muscle's pressure from its length
+    (["params.sensors.pressure_time_constant_s=0", "params.tendon.stiffness_n_m=0",
+      "params.muscles.muscle_1.pressure_offset_pa=1200", "params.muscles.muscle_2.pressure_offset_pa=-800"], False),
+    (["params.line.tube_length_m=6", "params.line.pressure_sensor=valve", "params.sensors.pressure_time_constant_s=0"],
+     False),
+    (["params.line.tube_length_m=6", "params_file=ideal"], True),
+])
+def test_readout_in_c_is_the_twins(sets, muscle):
+    """The C readout of every member (joint angle and velocity, the pressure sensors with their lag, offset and
+    place) is the twin's Python readout on the member's rows, bit for bit, after some closed-loop periods."""
+    from pamtwin.batch import Batch
+    from pamtwin.batch.cascade import MemberCascades
+    from pamtwin.params import PROFILES
+    sets = [f"params_file={PROFILES['ideal']}" if s == "params_file=ideal" else s for s in sets]
+    scs = [load_scenario("square-4bar", sets + [f"payload.mass_kg={x}", f"initial.angle_deg={a}"], duration_s=d)
+           for x, a, d in ((0.5, -4, 0.05), (3.0, 5, 0.08))]
+    with Batch(scs, nthread=1) as b:
+        b.run()
+        reader = MemberCascades(b.batch, b.members, control=False)
+        angle, velocity, sensed = reader.read()
+        for i, m in enumerate(b.members):
+            assert angle[i] == m.angle_rad and velocity[i] == m.velocity_rad_s
+            assert sensed[i].tolist() == m.sensor_pressures_pa(m.driver.sensor_at_valve)
+            assert (sensed[i].tolist() == m.pressures_pa()) == muscle     # the sensors read the muscles or not

@@ -339,7 +339,8 @@ class Batch:
         self._limits = np.array([m._limit for m in self.members])
         self.wall_s = 0.0
         self.batch_step_s = 0.0        # wall time in the batch's physics step
-        self.controller_s = 0.0        # wall time in the controllers (all members)
+        self.controller_s = 0.0        # wall time in the controllers (all members; the C period's included)
+        self.in_c: list[int] = []      # the members whose last run stepped in C (pamtwin.batch.cascade)
 
     def _attach(self, model: mujoco.MjModel, tw: Twin) -> None:
         from pamtwin.twin import native
@@ -386,6 +387,7 @@ class Batch:
                     fast = MemberCascades(self.batch, in_c)
                     fast.reset()
             c_index = {m.index: j for j, m in enumerate(fast.members)} if fast is not None else {}
+            self.in_c = sorted(c_index)
             slow = [m for m in members if m.index not in c_index]
             c_events = [m for m in members if m.index in c_index and m._events]
             ends: dict[int, list[int]] = {}
