@@ -236,3 +236,25 @@ def test_readout_in_c_is_the_twins(sets, muscle):
             assert angle[i] == m.angle_rad and velocity[i] == m.velocity_rad_s
             assert sensed[i].tolist() == m.sensor_pressures_pa(m.driver.sensor_at_valve)
             assert (sensed[i].tolist() == m.pressures_pa()) == muscle     # the sensors read the muscles or not
+
+
+@pytest.mark.parametrize("lag", ["0", "0.0014"])
+def test_a_member_in_c_diverges_as_its_single_run(lag):
+    """A diverging closed-loop member in C stops in its single run's period with its check, the others go on;
+    with the position stage after every step (the sensors at the muscles) and without it (a sensor lag)."""
+    from pamtwin.batch import Batch
+    from pamtwin.errors import SimulationDiverged
+    from pamtwin.params import PROFILES
+    sets = [f"params_file={PROFILES['ideal']}", f"params.sensors.pressure_time_constant_s={lag}"]
+    bad = load_scenario("square-4bar", sets + ["params.valve.sonic_conductance_m3_s_pa=1e-4"], duration_s=0.1)
+    good = load_scenario("square-4bar", sets, duration_s=0.05)
+    with pytest.raises(SimulationDiverged) as single:
+        run_scenario(bad, None, progress=False)
+    with Batch([good, bad, good]) as b:
+        res = b.run()
+        assert b.in_c == [0, 1, 2]
+    assert [r.status for r in res] == ["complete", "diverged", "complete"]
+    assert res[1].samples == round(single.value.t_s / 1e-3) and res[0].samples == 50
+    # the same check and period; the pressure quoted is at the muscle's current length in the batch
+    assert res[1].reason.split(" = ")[:2] == str(single.value).split(" = ")[:2]
+    assert res[2].summary == res[0].summary

@@ -3,20 +3,24 @@
 ``efficiency`` = aggregate simulated seconds per wall second of the batch, divided by
 (cores x simulated seconds per wall second of bare ``mj_step`` of the same model on one core, no
 physics hooks): 1 would be every core doing nothing but bare MuJoCo steps.  Where the batch's wall
-time goes is split into the members' controllers (one Python cascade per member), the batch's
-physics step (MuJoCo's pool), and the rest of the loop in Python (readouts, commands, samples,
-checks); ``physics_efficiency`` is the batch's physics step alone against the same ideal.
+time goes is split into the members' controllers (here the C period of :mod:`pamtwin.batch.cascade`
+for all members: their readouts, sensor noise, compiled cascades and commands), the batch's physics
+step (MuJoCo's pool), and the rest of the loop in Python (the checks, the payload changes);
+``physics_efficiency`` is the batch's physics step alone against the same ideal.
 
 Measured on a 2-core machine shared with other work (two busy processes got 1.1 and 1.3 CPU seconds
-in 2 s there, so a second thread buys nothing): 256 twins of ``square-4bar``, 0.3 s each, ran at
-26-29x real time together against 139-192x for bare ``mj_step`` on one core, an efficiency of 0.08-0.09
-(target 0.6).  Per member and control period: the Python cascade 16-18 us (46 %), the batch's step
-(2 substeps, native PAM kernel, the position stage) 8-9 us (23 %), the rest of the loop in Python
-(readouts, commands, checks) 11-12 us (30 %).  The physics step alone reached 0.34-0.39 of the
-ideal: the native kernel's callbacks and the readouts' position stage cost about 1.5x bare stepping.
-With a compiled cascade in place of the Python one, the per-member Python would be the readout and
-the command (about 11 us against 8 us of physics): the loop's next step is to do those for all
-members at once.
+in 2 s there, so a second thread buys little, and figures of one run vary by 2x): 256 twins of
+``square-4bar``, 0.3 s each.  With one Python driver per member (readout, driver and command in
+Python, the cascade's C step called per member through ctypes) they ran at 17-25x real time
+together against 141-188x for bare ``mj_step`` on one core, an efficiency of 0.05-0.09; per member
+and control period the controllers took 10-15 us (24-27 %), the batch's step 7-14 us (19-27 %), the
+rest of the loop in Python 20-30 us (49-54 %).  With the members in C (one call a period) they ran
+at 70-104x real time against 138-184x, an efficiency of 0.20-0.38 (target 0.6): per member and
+period the C period 0.6-0.9 us (6-7 %), the batch's step 8.5-12.6 us (86-89 %), the rest of the
+loop in Python 0.5-0.9 us (5-7 %).  The physics step alone reached 0.22-0.42 of the ideal, so it
+bounds the efficiency now: the native kernel's callbacks (the muscle laws at every evaluation)
+cost about 1.3x bare stepping, and the position stage after the step, which the members' sensors
+no longer need (sensor lag, elastic attachment), is left out (about a fifth of the step).
 """
 from __future__ import annotations
 

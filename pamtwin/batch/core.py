@@ -2,11 +2,20 @@
 
 A :class:`Batch` holds N *members*, each a scenario with its own parameters,
 stepped closed (or open) loop.  Per control period it reads every member's
-sensors, steps every member's controller (:class:`MemberDrivers`: one
-Python driver per member, the drivers of :mod:`pamtwin.run.drivers`; any
-object with the same two methods, a compiled cascade for all members at
-once for one, may replace it), hands all commands to the batch and runs one
-batch step of ``substeps`` physics steps on MuJoCo's thread pool.
+sensors, steps every member's controller, writes every member's command
+and runs one batch step of ``substeps`` physics steps on MuJoCo's thread
+pool.  Two paths share the period:
+
+- in C (:mod:`pamtwin.batch.cascade`): the closed-loop members whose
+  driver runs the compiled cascade (``controller.runtime: native``, or its
+  default where exact, as in their single run) and that have no sink but
+  their error peak (sweeps' summaries, benchmarks) are read, controlled
+  and commanded in one C call for all of them (``pam_batch_period``), each
+  with its own cascade state, design, reference and noise stream;
+- in Python: every other member (open loop, the PID or Python cascade, a
+  log or a collector) is read by the twin's readout and driven by its
+  Python driver (:class:`MemberDrivers`; any object with its two methods
+  may replace it, and then drives every member).
 
 Why the results equal single runs bit for bit
 ---------------------------------------------
@@ -18,12 +27,21 @@ member's ``userdata`` (part of each simulation's state row).  Each member
 starts from the state a :class:`~pamtwin.twin.core.Twin` of its parameters
 reaches after :func:`pamtwin.run.loop.prepare` (captured with
 ``mj_getState``), runs on a copy of that twin's compiled model (payload
-set as the twin sets it), and is read between periods by the twin's own
-readout code (:class:`Member` borrows :class:`~pamtwin.twin.core.Twin`'s
-methods), from the batch's rows: the batch step ends with MuJoCo's
-position stage, which makes the muscle lengths current as ``Twin._sync``
-does and leaves the velocities of the last substep, as ``mj_step`` leaves
-them.  The commands are saturated (and passed through the valve's play) as
+set as the twin sets it), and is read between periods from the batch's
+rows: in Python by the twin's own readout code (:class:`Member` borrows
+:class:`~pamtwin.twin.core.Twin`'s methods), in C by the same operations
+in the same order on the same values (the driver's sensors, noise,
+cascade library and saturation: see :mod:`pamtwin.batch.cascade`, whose
+readout ``tests/test_batch.py`` pins to the twin's).  Where a Python
+reader is in the batch, or a C member's sensors read a muscle's pressure
+from its length, the batch step ends with MuJoCo's position stage, which
+makes the muscle lengths current as ``Twin._sync`` does and leaves the
+velocities of the last substep, as ``mj_step`` leaves them; otherwise the
+lengths are not read between periods (a sensor lag, an elastic attachment
+or the valve-end node give the sensors from states alone) and the stage
+runs only for the members that end or fail a check, before they are read.
+The stage computes outputs only: the next step starts from the state.
+The commands are saturated (and passed through the valve's play) as
 ``Twin.step`` does it.  One difference in words only: a diverging member stops in the same period
 with the same check as its twin, but the pressure the message quotes is at the muscle's current
 length, where the twin quotes it at the length of the last substep's start.
@@ -193,8 +211,10 @@ class Member:
 class MemberDrivers:
     """The controllers of a batch: one Python driver per member (its own state and noise stream).
 
-    The batch asks :meth:`reset` once before the first period and :meth:`commands` once per period;
-    a replacement (a compiled cascade stepping every member in one call) gives the same two methods.
+    The batch asks :meth:`reset` once before the first period (every member) and :meth:`commands` once
+    per period (the members in Python: with these controllers, the batch runs the members that
+    :func:`~pamtwin.batch.cascade.runs_in_c` accepts in C, with their drivers' cascades and noise);
+    a replacement gives the same two methods, and is then asked for every member.
     """
 
     def reset(self, members: Sequence[Member]) -> None:
