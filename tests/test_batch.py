@@ -1,5 +1,4 @@
 """pamtwin.batch: a batch member gives the single run of its scenario and parameters, bit for bit."""
-import mujoco
 import numpy as np
 import pytest
 
