@@ -257,3 +257,27 @@ def test_a_member_in_c_diverges_as_its_single_run(lag):
     # the same check and period; the pressure quoted is at the muscle's current length in the batch
     assert res[1].reason.split(" = ")[:2] == str(single.value).split(" = ")[:2]
     assert res[2].summary == res[0].summary
+
+
+@pytest.mark.parametrize("profile", ["bench", "ideal"])
+def test_angle_trace_in_c_is_the_samples(profile):
+    """A sweep point's AngleTrace filled by a member in C (times, references, angles, the last sample's angle
+    and pressures) is the one its samples give in Python (a second sink keeps the member there)."""
+    from pamtwin.batch import Batch
+    from pamtwin.batch.cascade import AngleTrace
+    from pamtwin.params import PROFILES
+    from pamtwin.run.loop import CallbackSink
+    scs = [load_scenario("square-4bar", [f"params_file={PROFILES[profile]}", f"payload.mass_kg={x}",
+                                         "controller.noise.pressure_std_bar=0.01"], duration_s=d)
+           for x, d in ((0.5, 0.12), (3.0, 0.08))]
+    got = {}
+    for where in ("c", "python"):
+        traces = [AngleTrace() for _ in scs]
+        extra = [] if where == "c" else [CallbackSink(lambda s: None)]
+        with Batch(scs, sinks=lambda m: [traces[m.index]] + extra) as b:
+            b.run()
+            assert b.in_c == ([0, 1] if where == "c" else [])
+        got[where] = [(tr.t, tr.ref, tr.angle, {k: tr.last[k] for k in ("angle_rad", "p1_pa", "p2_pa")})
+                      for tr in traces]
+    assert got["c"] == got["python"]
+    assert [len(g[0]) for g in got["c"]] == [120, 80]

@@ -43,17 +43,46 @@ import numpy as np
 from pamtwin.run.drivers import ClosedLoopDriver
 from pamtwin.twin import native
 
-__all__ = ["BLOCK", "MemberCascades", "runs_in_c"]
+__all__ = ["BLOCK", "AngleTrace", "MemberCascades", "runs_in_c"]
 
 #: Control periods of sensor noise drawn at once per member.
 BLOCK = 1024
 
 
+class AngleTrace:
+    """A sink that keeps a run's times (s), angle references and angles (rad) per control period, and its
+    last sample's angle and muscle pressures (``last``: ``angle_rad``, ``p1_pa``, ``p2_pa``), as lists.
+
+    What a sweep's point needs (:mod:`pamtwin.campaigns.worker`).  In Python it takes the samples; a
+    member in C (:class:`MemberCascades`) fills it at the end of its run from the C period's record,
+    with no sample built: the same values (``t = k dt``, the driver's reference, the true angle, the
+    readout's pressures).
+    """
+
+    def __init__(self):
+        self.t: list[float] = []
+        self.ref: list[float] = []
+        self.angle: list[float] = []
+        self.last: dict = {}
+
+    def write(self, smp: dict) -> None:
+        self.t.append(smp["t_s"])
+        self.ref.append(smp["angle_ref_rad"])
+        self.angle.append(smp["angle_rad"])
+        self.last = smp
+
+    def close(self, status: str, reason: str, t_end_s: float) -> None:
+        pass
+
+
 def runs_in_c(m) -> bool:
-    """Whether member ``m`` of a batch may run its period in C (see the module)."""
+    """Whether member ``m`` of a batch may run its period in C (see the module): its sinks are its error
+    peak and at most an :class:`AngleTrace`."""
     d = m.driver
-    return (type(d) is ClosedLoopDriver and d.native is not None and m.n_muscles == 2 and m.peak_only
-            and d.native.ctrl.torque_loop.loop_break is None)
+    return (type(d) is ClosedLoopDriver and d.native is not None and m.n_muscles == 2
+            and d.native.ctrl.torque_loop.loop_break is None
+            and all(s is m.peak or type(s) is AngleTrace for s in m.sinks)
+            and sum(type(s) is AngleTrace for s in m.sinks) <= 1)
 
 
 class MemberCascades:
@@ -84,6 +113,7 @@ class MemberCascades:
         #: whether a member's sensors read a muscle's pressure from its length (``actuator_length``, current
         #: after MuJoCo's position stage); not with a sensor lag, an elastic attachment or the valve-end node
         self.needs_lengths = False
+        self._traces: list = []      # per member: (its AngleTrace, the angles' buffer the C writes) or None
         for j, m in enumerate(self.members):
             r = self.records[j]
             r.m, r.row = m.model._address, m.index
@@ -96,6 +126,12 @@ class MemberCascades:
             at_valve = (m.driver.sensor_at_valve if control else ph.sensor_at_valve)
             if not (ph.sensor_lag or ph.elastic or (at_valve and all(ph.two_node))):
                 self.needs_lengths = True
+            tr = [s for s in m.sinks if type(s) is AngleTrace] if control else []
+            self._traces.append((tr[0], np.zeros(m.n_steps)) if tr else None)
+            if tr:
+                r.trace = self._traces[-1][1].ctypes.data
+                if not ph.elastic:
+                    self.needs_lengths = True     # the pressures of its last sample
             d = m.driver if control else None
             if d is not None:
                 r.at_valve = int(d.sensor_at_valve)
@@ -169,7 +205,7 @@ class MemberCascades:
         """Give each member back its held commands, valve play and error peak, and its driver the
         controller's step count and time (the C periods' time, shared evenly)."""
         per = self.time_s / self.member_periods if self.member_periods else 0.0
-        for r, m in zip(self.records, self.members):
+        for j, (r, m) in enumerate(zip(self.records, self.members)):
             n = m.n_muscles
             m._last_u, m._play = list(r.last_u[:n]), list(r.play[:n])
             if m.peak is not None:
@@ -178,3 +214,11 @@ class MemberCascades:
             if isinstance(d, ClosedLoopDriver):
                 d.ctrl_steps = m.step_count
                 d.ctrl_time_s = per * m.step_count
+            traced = self._traces[j] if j < len(self._traces) else None
+            if traced is not None and m.step_count:
+                tr, angles = traced
+                n, dt = m.step_count, m.control_dt_s
+                tr.t = [k * dt for k in range(n)]
+                tr.ref = d.ref_list[:n]
+                tr.angle = angles[:n].tolist()
+                tr.last = {"angle_rad": tr.angle[-1], "p1_pa": r.pressure[0], "p2_pa": r.pressure[1]}

@@ -89,6 +89,17 @@ class _Trace:
             self.peak = a
         self.last = s
 
+    @classmethod
+    def of(cls, at) -> "_Trace":
+        """The trace of a batch member's :class:`~pamtwin.batch.cascade.AngleTrace` (the same as from its samples)."""
+        tr = cls()
+        tr.t, tr.r, tr.y, tr.last = at.t, at.ref, at.angle, at.last
+        for y in at.angle:
+            a = abs(y)
+            if a > tr.peak:
+                tr.peak = a
+        return tr
+
 
 def _result(task: PointTask, tr: _Trace, status: str, error: str, sim_wall: float, wall: float) -> PointResult:
     """The point's row from its samples and its run's outcome."""
@@ -151,6 +162,7 @@ def run_points(tasks: list[PointTask], nthread: int = 1) -> list[PointResult]:
     that does not validate, the Python kernel, the lumped line's delay) run one by one.
     """
     from pamtwin.batch import Batch, structure_key
+    from pamtwin.batch.cascade import AngleTrace
     from pamtwin.batch.core import log_sinks
     from pamtwin.run.loop import scenario_params
 
@@ -171,16 +183,15 @@ def run_points(tasks: list[PointTask], nthread: int = 1) -> list[PointResult]:
     chunks = [g[i:i + MAX_BATCH] for g in groups.values() for i in range(0, len(g), MAX_BATCH)]
     for members in chunks:
         t0 = time.perf_counter()
-        traces = [_Trace() for _ in members]
+        angles = [AngleTrace() for _ in members]     # a member without a log runs in C where it can (pamtwin.batch)
         logs = [tasks[i].log for i, _, _ in members]
         for path in logs:
             if path:
                 os.makedirs(os.path.dirname(path), exist_ok=True)
         make_logs = log_sinks(logs) if any(logs) else None
 
-        def sinks(m, traces=traces, make_logs=make_logs):
-            from pamtwin.run.loop import CallbackSink
-            return (make_logs(m) if make_logs else []) + [CallbackSink(traces[m.index])]
+        def sinks(m, angles=angles, make_logs=make_logs):
+            return (make_logs(m) if make_logs else []) + [angles[m.index]]
         try:
             b = Batch([sc for _, sc, _ in members], nthread=nthread, sinks=sinks,
                       resolved=[p for _, _, p in members])
@@ -196,6 +207,7 @@ def run_points(tasks: list[PointTask], nthread: int = 1) -> list[PointResult]:
         finally:
             b.close()
         wall = (time.perf_counter() - t0) / len(members)
+        traces = [_Trace.of(a) for a in angles]
         for j, (i, _, _) in enumerate(members):
             if results is None:
                 out[i] = _result(tasks[i], traces[j], "failed", why, math.nan, wall)

@@ -261,7 +261,7 @@ class MemberRecord(ctypes.Structure):
                 ("any_offset", _I), ("status", _I), ("offset", _D * MAXM)] + \
         [(n, _D) for n in ("angle_std", "p_std", "quantum", "umax", "play_width")] + \
         [("last_u", _D * MAXM), ("play", _D * MAXM), ("peak", _D), ("angle", _D), ("velocity", _D),
-         ("sensed", _D * MAXM)]
+         ("sensed", _D * MAXM), ("trace", ctypes.c_void_p), ("pressure", _D * MAXM)]
 
 
 class BatchHandle(ctypes.Structure):

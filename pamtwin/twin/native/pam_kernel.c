@@ -549,6 +549,8 @@ typedef struct {
   double peak;               /* in and out: ErrorPeak.max_abs_rad */
   double angle, velocity;    /* out: the true joint state the period read */
   double sensed[PAM_MAXM];   /* out: the sensors' pressures, before the noise */
+  double* trace;             /* where given: the true angle of each period k at trace[k] */
+  double pressure[PAM_MAXM]; /* out, where traced: the muscles' pressures of the period (Twin.pressures_pa) */
 } pam_member_t;
 
 typedef struct {
@@ -607,6 +609,10 @@ int pam_batch_period(pam_batch_t* B) {
     M->angle = angle;
     M->velocity = B->qvel[r * B->sv];
     for (int i = 0; i < n; i++) M->sensed[i] = row_sensor(P, M, act, alen, i);
+    if (M->trace) {
+      M->trace[k] = angle;
+      for (int i = 0; i < n; i++) M->pressure[i] = row_pressure(P, act, alen, i);
+    }
     if (!B->control) continue;
     /* ClosedLoopDriver.measure */
     const double* z = M->noise + (k - B->k0) * M->nnoise;
