@@ -12,8 +12,10 @@ member and period.
 
 Which members: a closed-loop member whose driver runs the compiled cascade
 (``ClosedLoopDriver.native``: ``controller.runtime: native``, or its
-default where the C step is exact, as in a single run) and whose only sink
-is its error peak (no log, no collector: sweeps and benchmarks).  Every
+default where the C step is exact, as in a single run) whose sinks are its
+error peak and at most an :class:`AngleTrace` (no log, no collector: a
+sweep's points, benchmarks); the C writes a traced member's angle of every
+period and its pressures of the last.  Every
 other member (open loop, the PID cascade, the Python cascade, a member
 with sinks) keeps the Python path; both kinds share one batch.
 

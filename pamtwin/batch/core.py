@@ -9,7 +9,8 @@ pool.  Two paths share the period:
 - in C (:mod:`pamtwin.batch.cascade`): the closed-loop members whose
   driver runs the compiled cascade (``controller.runtime: native``, or its
   default where exact, as in their single run) and that have no sink but
-  their error peak (sweeps' summaries, benchmarks) are read, controlled
+  their error peak and an angle trace (:class:`~pamtwin.batch.cascade.AngleTrace`:
+  a sweep's points; benchmarks) are read, controlled
   and commanded in one C call for all of them (``pam_batch_period``), each
   with its own cascade state, design, reference and noise stream;
 - in Python: every other member (open loop, the PID or Python cascade, a
