@@ -9,18 +9,21 @@ step (MuJoCo's pool), and the rest of the loop in Python (the checks, the payloa
 ``physics_efficiency`` is the batch's physics step alone against the same ideal.
 
 Measured on a 2-core machine shared with other work (two busy processes got 1.1 and 1.3 CPU seconds
-in 2 s there, so a second thread buys little, and figures of one run vary by 2x): 256 twins of
-``square-4bar``, 0.3 s each.  With one Python driver per member (readout, driver and command in
-Python, the cascade's C step called per member through ctypes) they ran at 17-25x real time
-together against 141-188x for bare ``mj_step`` on one core, an efficiency of 0.05-0.09; per member
-and control period the controllers took 10-15 us (24-27 %), the batch's step 7-14 us (19-27 %), the
-rest of the loop in Python 20-30 us (49-54 %).  With the members in C (one call a period) they ran
-at 70-104x real time against 138-184x, an efficiency of 0.20-0.38 (target 0.6): per member and
-period the C period 0.6-0.9 us (6-7 %), the batch's step 8.5-12.6 us (86-89 %), the rest of the
-loop in Python 0.5-0.9 us (5-7 %).  The physics step alone reached 0.22-0.42 of the ideal, so it
-bounds the efficiency now: the native kernel's callbacks (the muscle laws at every evaluation)
-cost about 1.3x bare stepping, and the position stage after the step, which the members' sensors
-no longer need (sensor lag, elastic attachment), is left out (about a fifth of the step).
+in 2 s there, and one thread of the batch ran as fast as two; figures vary by up to 2x with the
+load): 256 twins of ``square-4bar``, 0.3 s each.  With one Python driver per member (readout, driver
+and command in Python, the cascade's C step called per member through ctypes) they ran at 17-33x
+real time together against 141-188x for bare ``mj_step`` on one core, an efficiency of 0.05-0.10;
+per member and control period the controllers took 7-15 us (24-27 %), the batch's step 7-14 us
+(19-29 %), the rest of the loop in Python 14-30 us (46-54 %).  With the members in C (one call a
+period) they ran at 70-135x real time against 138-184x, an efficiency of 0.20-0.41 (target 0.6;
+0.41 in the quietest pair, against 0.10 before): per member and period the C period 0.3-0.9 us
+(3-7 %), the batch's step 6.8-12.6 us (86-93 %), the rest of the loop in Python 0.3-0.9 us
+(4-7 %).  The physics step alone reached 0.22-0.45 of the ideal, so it bounds the efficiency now;
+on one thread the batch ran at 0.83 of bare ``mj_step`` on one core (137x against 164x), so the
+shortfall is mostly the second core this machine does not give: the native kernel's callbacks
+(the muscle laws at every evaluation) cost about 1.2x bare stepping, and the position stage after
+the step, which the members' sensors no longer need (sensor lag, elastic attachment), is left out
+(about a fifth of the step).
 """
 from __future__ import annotations
 
