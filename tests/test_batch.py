@@ -1,5 +1,4 @@
 """pamtwin.batch: a batch member gives the single run of its scenario and parameters, bit for bit."""
-import mujoco
 import numpy as np
 import pytest
 
@@ -170,3 +169,115 @@ def test_sweep_points_in_batches_equal_points_one_by_one(tmp_path):
         same = {k: ca[k] == cb[k] or (isinstance(ca[k], float) and isinstance(cb[k], float)
                                       and np.isnan(ca[k]) and np.isnan(cb[k])) for k in ca}
         assert ca.keys() == cb.keys() and all(same.values()), (a.run_id, [k for k, v in same.items() if not v])
+
+
+def _no_sinks(scs, nthread):
+    from pamtwin.batch import Batch
+    with Batch(scs, nthread=nthread) as b:
+        res = b.run()
+        return res, b.batch.state.copy(), list(b.in_c)
+
+
+def test_members_in_c_equal_the_python_loop_and_single_runs():
+    """Without sinks the closed-loop members with the compiled cascade run their readout, noise, cascade and
+    command in C (pamtwin.batch.cascade): the batch's whole final state is the Python loop's (the members with
+    sinks), bit for bit, and the summaries the single runs'; alone (no position stage after the step) and
+    mixed with members in Python (the PID cascade, an open loop)."""
+    from pamtwin.batch import Batch
+    scs = _scenarios()
+    singles = [_single(sc)[0] for sc in scs]
+    with Batch(scs, nthread=2, sinks=lambda m: [ArrayCollector(KEYS)]) as b:
+        b.run()
+        python_state = b.batch.state.copy()
+        assert b.in_c == []
+    closed = [i for i, sc in enumerate(scs) if sc.name in ("square-4bar",)]
+    for n in (1, 2):
+        res, state, in_c = _no_sinks(scs, n)
+        assert in_c == closed, in_c
+        assert np.array_equal(state, python_state), n
+        for r, s in zip(res, singles):
+            assert r.status == "complete" and r.samples == s.samples
+            for key in ("final_angle_deg", "final_pressures_bar_gauge", "max_abs_error_deg"):
+                assert r.summary.get(key) == s.summary.get(key), key
+    only = [scs[i] for i in closed]
+    res, state, in_c = _no_sinks(only, 2)
+    assert in_c == list(range(len(only)))
+    assert np.array_equal(state, python_state[closed])
+    for r, i in zip(res, closed):
+        for key in ("final_angle_deg", "final_pressures_bar_gauge", "max_abs_error_deg"):
+            assert r.summary.get(key) == singles[i].summary.get(key), key
+        assert r.summary["controller_us_per_step"] > 0
+
+
+@pytest.mark.parametrize("sets, muscle", [
+    ([], False),                                                    # bench: sensor lag, elastic attachment
+    (["params_file=ideal"], True),                                  # the muscle's pressure from its length
+    (["params.sensors.pressure_time_constant_s=0", "params.tendon.stiffness_n_m=0",
+      "params.muscles.muscle_1.pressure_offset_pa=1200", "params.muscles.muscle_2.pressure_offset_pa=-800"], False),
+    (["params.line.tube_length_m=6", "params.line.pressure_sensor=valve", "params.sensors.pressure_time_constant_s=0"],
+     False),
+    (["params.line.tube_length_m=6", "params_file=ideal"], True),
+])
+def test_readout_in_c_is_the_twins(sets, muscle):
+    """The C readout of every member (joint angle and velocity, the pressure sensors with their lag, offset and
+    place) is the twin's Python readout on the member's rows, bit for bit, after some closed-loop periods."""
+    from pamtwin.batch import Batch
+    from pamtwin.batch.cascade import MemberCascades
+    from pamtwin.params import PROFILES
+    sets = [f"params_file={PROFILES['ideal']}" if s == "params_file=ideal" else s for s in sets]
+    scs = [load_scenario("square-4bar", sets + [f"payload.mass_kg={x}", f"initial.angle_deg={a}"], duration_s=d)
+           for x, a, d in ((0.5, -4, 0.05), (3.0, 5, 0.08))]
+    with Batch(scs, nthread=1) as b:
+        b.run()
+        reader = MemberCascades(b.batch, b.members, control=False)
+        angle, velocity, sensed = reader.read()
+        for i, m in enumerate(b.members):
+            assert angle[i] == m.angle_rad and velocity[i] == m.velocity_rad_s
+            assert sensed[i].tolist() == m.sensor_pressures_pa(m.driver.sensor_at_valve)
+            assert (sensed[i].tolist() == m.pressures_pa()) == muscle     # the sensors read the muscles or not
+
+
+@pytest.mark.parametrize("lag", ["0", "0.0014"])
+def test_a_member_in_c_diverges_as_its_single_run(lag):
+    """A diverging closed-loop member in C stops in its single run's period with its check, the others go on;
+    with the position stage after every step (the sensors at the muscles) and without it (a sensor lag)."""
+    from pamtwin.batch import Batch
+    from pamtwin.errors import SimulationDiverged
+    from pamtwin.params import PROFILES
+    sets = [f"params_file={PROFILES['ideal']}", f"params.sensors.pressure_time_constant_s={lag}"]
+    bad = load_scenario("square-4bar", sets + ["params.valve.sonic_conductance_m3_s_pa=1e-4"], duration_s=0.1)
+    good = load_scenario("square-4bar", sets, duration_s=0.05)
+    with pytest.raises(SimulationDiverged) as single:
+        run_scenario(bad, None, progress=False)
+    with Batch([good, bad, good]) as b:
+        res = b.run()
+        assert b.in_c == [0, 1, 2]
+    assert [r.status for r in res] == ["complete", "diverged", "complete"]
+    assert res[1].samples == round(single.value.t_s / 1e-3) and res[0].samples == 50
+    # the same check and period; the pressure quoted is at the muscle's current length in the batch
+    assert res[1].reason.split(" = ")[:2] == str(single.value).split(" = ")[:2]
+    assert res[2].summary == res[0].summary
+
+
+@pytest.mark.parametrize("profile", ["bench", "ideal"])
+def test_angle_trace_in_c_is_the_samples(profile):
+    """A sweep point's AngleTrace filled by a member in C (times, references, angles, the last sample's angle
+    and pressures) is the one its samples give in Python (a second sink keeps the member there)."""
+    from pamtwin.batch import Batch
+    from pamtwin.batch.cascade import AngleTrace
+    from pamtwin.params import PROFILES
+    from pamtwin.run.loop import CallbackSink
+    scs = [load_scenario("square-4bar", [f"params_file={PROFILES[profile]}", f"payload.mass_kg={x}",
+                                         "controller.noise.pressure_std_bar=0.01"], duration_s=d)
+           for x, d in ((0.5, 0.12), (3.0, 0.08))]
+    got = {}
+    for where in ("c", "python"):
+        traces = [AngleTrace() for _ in scs]
+        extra = [] if where == "c" else [CallbackSink(lambda s: None)]
+        with Batch(scs, sinks=lambda m: [traces[m.index]] + extra) as b:
+            b.run()
+            assert b.in_c == ([0, 1] if where == "c" else [])
+        got[where] = [(tr.t, tr.ref, tr.angle, {k: tr.last[k] for k in ("angle_rad", "p1_pa", "p2_pa")})
+                      for tr in traces]
+    assert got["c"] == got["python"]
+    assert [len(g[0]) for g in got["c"]] == [120, 80]

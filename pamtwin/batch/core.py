@@ -2,11 +2,21 @@
 
 A :class:`Batch` holds N *members*, each a scenario with its own parameters,
 stepped closed (or open) loop.  Per control period it reads every member's
-sensors, steps every member's controller (:class:`MemberDrivers`: one
-Python driver per member, the drivers of :mod:`pamtwin.run.drivers`; any
-object with the same two methods, a compiled cascade for all members at
-once for one, may replace it), hands all commands to the batch and runs one
-batch step of ``substeps`` physics steps on MuJoCo's thread pool.
+sensors, steps every member's controller, writes every member's command
+and runs one batch step of ``substeps`` physics steps on MuJoCo's thread
+pool.  Two paths share the period:
+
+- in C (:mod:`pamtwin.batch.cascade`): the closed-loop members whose
+  driver runs the compiled cascade (``controller.runtime: native``, or its
+  default where exact, as in their single run) and that have no sink but
+  their error peak and an angle trace (:class:`~pamtwin.batch.cascade.AngleTrace`:
+  a sweep's points; benchmarks) are read, controlled
+  and commanded in one C call for all of them (``pam_batch_period``), each
+  with its own cascade state, design, reference and noise stream;
+- in Python: every other member (open loop, the PID or Python cascade, a
+  log or a collector) is read by the twin's readout and driven by its
+  Python driver (:class:`MemberDrivers`; any object with its two methods
+  may replace it, and then drives every member).
 
 Why the results equal single runs bit for bit
 ---------------------------------------------
@@ -18,12 +28,21 @@ member's ``userdata`` (part of each simulation's state row).  Each member
 starts from the state a :class:`~pamtwin.twin.core.Twin` of its parameters
 reaches after :func:`pamtwin.run.loop.prepare` (captured with
 ``mj_getState``), runs on a copy of that twin's compiled model (payload
-set as the twin sets it), and is read between periods by the twin's own
-readout code (:class:`Member` borrows :class:`~pamtwin.twin.core.Twin`'s
-methods), from the batch's rows: the batch step ends with MuJoCo's
-position stage, which makes the muscle lengths current as ``Twin._sync``
-does and leaves the velocities of the last substep, as ``mj_step`` leaves
-them.  The commands are saturated (and passed through the valve's play) as
+set as the twin sets it), and is read between periods from the batch's
+rows: in Python by the twin's own readout code (:class:`Member` borrows
+:class:`~pamtwin.twin.core.Twin`'s methods), in C by the same operations
+in the same order on the same values (the driver's sensors, noise,
+cascade library and saturation: see :mod:`pamtwin.batch.cascade`, whose
+readout ``tests/test_batch.py`` pins to the twin's).  Where a Python
+reader is in the batch, or a C member's sensors read a muscle's pressure
+from its length, the batch step ends with MuJoCo's position stage, which
+makes the muscle lengths current as ``Twin._sync`` does and leaves the
+velocities of the last substep, as ``mj_step`` leaves them; otherwise the
+lengths are not read between periods (a sensor lag, an elastic attachment
+or the valve-end node give the sensors from states alone) and the stage
+runs only for the members that end or fail a check, before they are read.
+The stage computes outputs only: the next step starts from the state.
+The commands are saturated (and passed through the valve's play) as
 ``Twin.step`` does it.  One difference in words only: a diverging member stops in the same period
 with the same check as its twin, but the pressure the message quotes is at the muscle's current
 length, where the twin quotes it at the length of the last substep's start.
@@ -61,6 +80,7 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
+from pamtwin.batch.cascade import MemberCascades, runs_in_c
 from pamtwin.errors import ParameterError, ScenarioError, SimulationDiverged
 from pamtwin.params import TestbedParams
 from pamtwin.physics import elements
@@ -197,8 +217,10 @@ class Member:
 class MemberDrivers:
     """The controllers of a batch: one Python driver per member (its own state and noise stream).
 
-    The batch asks :meth:`reset` once before the first period and :meth:`commands` once per period;
-    a replacement (a compiled cascade stepping every member in one call) gives the same two methods.
+    The batch asks :meth:`reset` once before the first period (every member) and :meth:`commands` once
+    per period (the members in Python: with these controllers, the batch runs the members that
+    :func:`~pamtwin.batch.cascade.runs_in_c` accepts in C, with their drivers' cascades and noise);
+    a replacement gives the same two methods, and is then asked for every member.
     """
 
     def reset(self, members: Sequence[Member]) -> None:
@@ -344,7 +366,8 @@ class Batch:
         self._limits = np.array([m._limit for m in self.members])
         self.wall_s = 0.0
         self.batch_step_s = 0.0        # wall time in the batch's physics step
-        self.controller_s = 0.0        # wall time in the controllers (all members)
+        self.controller_s = 0.0        # wall time in the controllers (all members; the C period's included)
+        self.in_c: list[int] = []      # the members whose last run stepped in C (pamtwin.batch.cascade)
 
     def _attach(self, model: mujoco.MjModel, tw: Twin) -> None:
         from pamtwin.twin import native
@@ -372,78 +395,145 @@ class Batch:
 
     # ---- stepping --------------------------------------------------------------------
     def run(self) -> list[RunResult]:
-        """Run every member to the end of its scenario; one :class:`RunResult` per member (no paths)."""
+        """Run every member to the end of its scenario; one :class:`RunResult` per member (no paths).
+
+        With the default controllers, the members :func:`~pamtwin.batch.cascade.runs_in_c` accepts run their
+        readout, controller and command in one C call for all of them a period
+        (:class:`~pamtwin.batch.cascade.MemberCascades`); the others, and every member under other
+        ``controllers``, run them in Python."""
         members = self.members
         active = list(members)
         wall0 = time.perf_counter()
         k = 0
+        fast = stage = None
         try:
             self.controllers.reset(members)
+            if type(self.controllers) is MemberDrivers:
+                in_c = [m for m in members if runs_in_c(m)]
+                if in_c:
+                    fast = MemberCascades(self.batch, in_c)
+                    fast.reset()
+            c_index = {m.index: j for j, m in enumerate(fast.members)} if fast is not None else {}
+            self.in_c = sorted(c_index)
+            slow = [m for m in members if m.index not in c_index]
+            c_events = [m for m in members if m.index in c_index and m._events]
+            ends: dict[int, list[int]] = {}
+            for m in members:
+                ends.setdefault(m.n_steps, []).append(m.index)
             samples = {n: sample_builder(n) for n in {m.n_muscles for m in members}}
             dt = self.control_dt_s
+            ids = None
+            # the position stage after the step makes the muscle lengths current for a reader between periods
+            # (Twin._sync); without one (the C members' sensors read states only) it runs where a member ends
+            stage = _STAGE_POS if slow or (fast is not None and fast.needs_lengths) else 0
             while active:
                 t = k * dt
-                readouts = [m.readout() for m in active]
-                t0 = time.perf_counter()
-                cmds = self.controllers.commands(k, t, active)
-                self.controller_s += time.perf_counter() - t0
                 changed = False
-                for m, (p, s, f), cmd in zip(active, readouts, cmds):
-                    if m.peak_only:       # ErrorPeak.write without building the sample it would be given
-                        angle = m.angle_rad
-                        ref = cmd.angle_ref_rad
-                        e = abs((angle if ref is None else ref) - angle)
-                        if e > m.peak.max_abs_rad:
-                            m.peak.max_abs_rad = e
-                    elif m.sinks:
-                        smp = samples[m.n_muscles](t, m.angle_rad, m.velocity_rad_s, p, s, f, m.payload_kg, cmd)
-                        for sink in m.sinks:
-                            sink.write(smp)
-                    ev = m._events
-                    if ev and ev[0][0] <= m.time_s + 1e-12:
-                        while ev and ev[0][0] <= m.time_s + 1e-12:
-                            m.set_payload(ev.pop(0)[1])
-                        changed = True
-                    m.command(cmd)
+                if slow:
+                    readouts = [m.readout() for m in slow]
+                    t0 = time.perf_counter()
+                    cmds = self.controllers.commands(k, t, slow)
+                    self.controller_s += time.perf_counter() - t0
+                    for m, (p, s, f), cmd in zip(slow, readouts, cmds):
+                        if m.peak_only:       # ErrorPeak.write without building the sample it would be given
+                            angle = m.angle_rad
+                            ref = cmd.angle_ref_rad
+                            e = abs((angle if ref is None else ref) - angle)
+                            if e > m.peak.max_abs_rad:
+                                m.peak.max_abs_rad = e
+                        elif m.sinks:
+                            smp = samples[m.n_muscles](t, m.angle_rad, m.velocity_rad_s, p, s, f, m.payload_kg, cmd)
+                            for sink in m.sinks:
+                                sink.write(smp)
+                        changed = self._payload_events(m) or changed
+                        m.command(cmd)
+                if fast is not None and fast.handle.nactive:
+                    t0 = time.perf_counter()
+                    fast.period(k, t)        # the readouts, controllers and commands of the members in C
+                    spent = time.perf_counter() - t0
+                    self.controller_s += spent
+                    fast.time_s += spent
+                    for m in c_events:
+                        if m.status == "running":
+                            m.step_count = k
+                            changed = self._payload_events(m) or changed
                 if changed:
                     self.batch.set_models([m.model for m in members])
-                ids = None if len(active) == self.nsim else np.array([m.index for m in active], np.int32)
                 t0 = time.perf_counter()
                 with callbacks.LOCK:    # no compile may unhook the callbacks mid-step (see callbacks.LOCK)
                     try:
-                        self.batch.step(ids, nstep=self.substeps, stage=_STAGE_POS)
+                        self.batch.step(ids, nstep=self.substeps, stage=stage)
                         failed = ()
                     except mujoco.batch.SimulationError as exc:
                         failed = set(int(i) for i in exc.ids)
                 self.batch_step_s += time.perf_counter() - t0
                 k += 1
-                still = []
-                suspect = self._suspects(k, ids)
-                for m in active:
+                for m in slow:
                     m.step_count = k
                     m._cache = None
-                    if m.index in failed:
-                        self._end(m, "failed", f"MuJoCo: {self.batch.error(m.index)}")
+                look = set(failed) | self._suspects(k, ids)
+                suspect = look - set(failed)
+                look.update(ends.get(k, ()))
+                if not look:
+                    continue
+                if not stage:
+                    self._position_stage(sorted(look - set(failed)))
+                gone = set()
+                for i in sorted(look):
+                    m = members[i]
+                    if m.status != "running":
+                        continue
+                    m.step_count = k
+                    m._cache = None
+                    if i in failed:
+                        self._end(m, "failed", f"MuJoCo: {self.batch.error(i)}")
+                        gone.add(i)
                         continue
                     try:
-                        if m.index in suspect:
+                        if i in suspect:
                             m._check(m.data)
                     except SimulationDiverged as exc:
                         self._end(m, *exit_status(exc))
+                        gone.add(i)
                         continue
                     if k >= m.n_steps:
                         self._end(m, "complete", "")
-                        continue
-                    still.append(m)
-                active = still
+                        gone.add(i)
+                if gone:
+                    active = [m for m in active if m.index not in gone]
+                    slow = [m for m in slow if m.index not in gone]
+                    if fast is not None:
+                        fast.set_active(c_index[m.index] for m in active if m.index in c_index)
+                    ids = None if len(active) == self.nsim else np.array([m.index for m in active], np.int32)
         except BaseException as exc:
             status, reason = exit_status(exc)
+            if stage is not None and not stage:
+                self._position_stage([m.index for m in active])
             for m in active:
+                m.step_count = k
+                m._cache = None
                 self._end(m, status, reason)
             raise
         finally:
+            if fast is not None:
+                fast.finish()
             self.wall_s = time.perf_counter() - wall0
         return [self.result(m) for m in members]
+
+    def _position_stage(self, ids: Sequence[int]) -> None:
+        """MuJoCo's position stage at the current state of members ``ids`` (the muscle lengths current)."""
+        if ids:
+            with callbacks.LOCK:
+                self.batch.forward(np.array(ids, np.int32), stage=_STAGE_POS)
+
+    def _payload_events(self, m: Member) -> bool:
+        """Apply member ``m``'s payload changes due by now to its model (True if any was)."""
+        ev = m._events
+        if not (ev and ev[0][0] <= m.time_s + 1e-12):
+            return False
+        while ev and ev[0][0] <= m.time_s + 1e-12:
+            m.set_payload(ev.pop(0)[1])
+        return True
 
     # ---- one period at a time (a vector environment's steps) ----------------------------
     def replace(self, index: int, scenario: Scenario, params: TestbedParams) -> Member:
@@ -490,10 +580,7 @@ class Batch:
         :meth:`Twin.step` applies them at the start of a period; the batch is told of the changed models."""
         changed = False
         for m in members:
-            ev = m._events
-            while ev and ev[0][0] <= m.time_s + 1e-12:
-                m.set_payload(ev.pop(0)[1])
-                changed = True
+            changed = self._payload_events(m) or changed
         if changed:
             self.batch.set_models([x.model for x in self.members])
 
