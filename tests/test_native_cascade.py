@@ -122,7 +122,9 @@ def test_without_numpy_s_dot_the_default_is_python_and_native_agrees_to_rounding
     py, nat, exact = pair(sets, duration_s=3.0)
     assert not exact
     assert_same_run(py, nat, False)
-    assert any(np.any(nat[k] != py[k]) for k in COMMANDS)       # the preview sum's order shows
+    # whether the C's own order of the preview sum shows in the commands depends on the BLAS numpy loaded
+    # (with some builds the two orders give the same bits over this whole run): only agreement to
+    # rounding is promised here, and that is what assert_same_run checks
 
 
 class Recording:

@@ -2,6 +2,7 @@
 import importlib.util
 import pathlib
 
+import numpy as np
 import pytest
 
 from pamtwin.params import PROFILES, load_params
@@ -41,5 +42,13 @@ def test_sonic_conductance_and_polynomial_valve_are_the_datasheet_fit():
 @pytest.mark.skipif(not derive.DATA.exists(), reason=f"force map folder {derive.DATA} is absent (public "
                                                      f"recordings are not shipped with the project)")
 def test_force_law_is_the_constrained_fit_of_the_dmsp20_map():
+    """The shipped g(s) is a fresh constrained fit's, judged by the forces it gives: SLSQP's optimum moves with
+    the scipy release (a raw-power coefficient by 2e-6 relative, the forces by 1e-5 N of up to 1650 N), so the
+    shipped law must give a fresh fit's forces to 1e-3 N, a hundredth of the map's 0.1 N resolution, at the map's
+    points and over the fitted lengths at its highest pressure."""
     coeffs, _rms, _n = derive.force_law(derive.volume_law()[0])   # as main() does
-    assert P.muscle.force_coeffs == pytest.approx(coeffs, rel=1e-6)
+    s, pg, _f = derive.load_forcemap()
+    fresh, shipped = np.polynomial.Polynomial(coeffs), np.polynomial.Polynomial(P.muscle.force_coeffs)
+    assert np.abs(pg * (shipped(s) - fresh(s))).max() < 1e-3
+    grid = np.linspace(*derive.S_RANGE, 200)
+    assert pg.max() * np.abs(shipped(grid) - fresh(grid)).max() < 1e-3

@@ -100,6 +100,7 @@ class Synthesis(NamedTuple):
 def design(args) -> Synthesis:
     """Run both syntheses for the command line's settings."""
     from controllers import HinfPlant, LMIRegion, SynthesisInfeasible, design_gpc, synthesize_hinf
+    from controllers.pressure_loop import shipped_design
     from pamtwin.units import BAR_PA
     cs, params = _settings(args)
     supply_bar = (params.valve.supply_pa - params.gas.atmospheric_pa) / BAR_PA
@@ -112,7 +113,10 @@ def design(args) -> Synthesis:
     plant = HinfPlant.paper_pressure_plant()
     t0 = time.perf_counter()
     try:
-        hinf = synthesize_hinf(plant=plant, region=region, sample_time_s=ts)
+        # the design the twin's cascade runs on: the shipped one where it answers (the paper's disk at 1 ms; a
+        # test pins it to a fresh synthesis), so that what is printed and exported is what was validated on the
+        # twin, whatever the SDP solver's release makes of a fresh solve (1e-8 apart from one to another)
+        hinf = shipped_design(region, ts) or synthesize_hinf(plant=plant, region=region, sample_time_s=ts)
     except SynthesisInfeasible as exc:
         raise ScenarioError(f"--region {' & '.join(args.region or [])}: synthesis infeasible: {exc}") from None
     t_hinf = time.perf_counter() - t0
