@@ -88,17 +88,9 @@ def scenario_robot(name_or_path):
 
 
 def is_joint_scenario(name_or_path) -> bool:
-    text = str(name_or_path)
-    if text in bundled():
-        return True
-    p = pathlib.Path(text)
-    if p.suffix.lower() in (".yaml", ".yml") and p.is_file():
-        try:
-            raw = load_yaml(p, ScenarioError)
-        except ScenarioError:
-            return False
-        return isinstance(raw, dict) and raw.get("robot") in joint_robots()
-    return False
+    """A scenario of a joint-space robot (one without a stack of its own: not the testbed's or the Delta's)."""
+    spec = scenario_robot(name_or_path)
+    return spec is not None and spec.name in joint_robots()
 
 
 def load_joint_scenario(name_or_path, sets: Sequence[str] = (), duration_s: float | None = None) -> JointScenario:
