@@ -102,3 +102,19 @@ def test_the_twins_lifecycle_is_written_once():
                 found[rel] += 1
     assert set(found) <= allowed, {k: v for k, v in found.items() if k not in allowed}
     assert found.get("run/session.py") == 4        # the testbed's, the Delta's, a joint robot's, open_twin's
+
+
+def test_the_robot_bench_times_every_robot_by_its_own_stage():
+    """``pamtwin bench``'s robot rows (pamtwin.robot.bench): keys named by the robot, each figure a measurement
+    (positive and finite), the ratios consistent with the times they divide; the report names the robot."""
+    import math
+    from pamtwin.robot.bench import measure_robot, report_robot
+    for scenario, robot in (("arm2-square", "arm2"), ("delta-pick-place", "delta")):
+        r = measure_robot(scenario, 0.02)
+        assert r["robot"] == robot and r["scenario"] == scenario
+        g = {k[len(robot) + 1:]: v for k, v in r.items() if k.startswith(robot + "_")}
+        assert all(math.isfinite(v) and v > 0 for v in g.values()), g
+        assert g["ratio_twin_mj_step_to_bare"] == pytest.approx(g["twin_mj_step_us"] / g["bare_mj_step_us"])
+        assert g["ratio_closed_loop_logged_to_bare"] == pytest.approx(
+            g["closed_loop_logged_us_per_physics_step"] / g["bare_mj_step_us"])
+        assert f"{robot} twin" in report_robot(r)
