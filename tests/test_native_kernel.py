@@ -186,6 +186,7 @@ MAX_SEEN: dict = {}
 def test_native_kernel_is_the_python_kernel_at_random_states(name, prescribed):
     """One forward pass at the same random state: every state rate, actuator force and sensor reading."""
     py, nat = _pair(name)
+    assert (nat._period is not None) == ("lumped" not in name)      # the readout in C where there is a C period
     rng = np.random.default_rng(7 + 2 * list(CONFIGS).index(name) + prescribed)
     worst, seen = 0.0, set()
     for _ in range(N):
@@ -196,7 +197,11 @@ def test_native_kernel_is_the_python_kernel_at_random_states(name, prescribed):
         seen |= _branches(py)
         for field in ("act_dot", "actuator_force", "sensordata", "qacc"):
             worst = max(worst, _close(getattr(py.data, field), getattr(nat.data, field)))
-        # what the twin reads between control periods comes from the same Python code on both
+        # what the twin reads between control periods: its readout (in C on the native twin with a C period,
+        # pam_readout) and its sensors, the same bits
+        for tw in (py, nat):
+            tw._cache = None     # the state was written behind the twins' backs: read it afresh
+        assert nat.readout() == py.readout()
         assert py.sensor_pressures_pa() == nat.sensor_pressures_pa()
     if not prescribed and name in EXPECTED_BRANCHES:
         assert EXPECTED_BRANCHES[name] <= seen, f"branches not taken: {EXPECTED_BRANCHES[name] - seen}"

@@ -138,6 +138,7 @@ class Member:
         self._events = list(twin._events)
         self.payload_kg = twin.payload_kg
         self._scratch = None
+        self._period = None          # the twin's readout in C reads an MjData: a member's rows take Python's
         self.data: _Rows | None = None
         self.step_count = 0
         self._cache, self._cache_key, self._dirty = None, -1, False

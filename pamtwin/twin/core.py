@@ -558,6 +558,13 @@ class Twin:
         if self._cache is not None and self._cache_key == self.step_count:
             return self._cache
         self._sync()
+        period = self._period
+        if period is not None:
+            # the native kernel's readout in one C call (pam_readout: the laws below, the same bits)
+            period.read(period.ref)
+            out = period.out[:3 * self.n_muscles]
+            self._cache, self._cache_key = (out[0::3], out[1::3], out[2::3]), self.step_count
+            return self._cache
         ph, d = self.physics, self.data
         act = d.act.tolist()
         lengths = d.actuator_length.tolist()

@@ -140,10 +140,14 @@ def _load(path: pathlib.Path) -> ctypes.CDLL:
     lib.pam_set_step.restype = None
     lib.pam_period.argtypes = None      # called with a prepared byref() only (see Period): no conversion
     lib.pam_period.restype = ctypes.c_int
+    lib.pam_readout.argtypes = None     # called with a prepared byref() only (see Period)
+    lib.pam_readout.restype = ctypes.c_int
     lib.pam_batch_period.argtypes = None    # called with a prepared byref() only (see BatchHandle)
     lib.pam_batch_period.restype = ctypes.c_int
     if lib.pam_params_size() != ctypes.sizeof(PamParams) or lib.pam_max_muscles() != MAXM:
         raise RuntimeError("the library's pam_params does not match pamtwin.twin.native.PamParams")
+    if lib.pam_period_size() != ctypes.sizeof(PeriodHandle):
+        raise RuntimeError("the library's pam_period_t does not match pamtwin.twin.native.PeriodHandle")
     if lib.pam_member_size() != ctypes.sizeof(MemberRecord) or lib.pam_batch_size() != ctypes.sizeof(BatchHandle):
         raise RuntimeError("the library's pam_member_t or pam_batch_t does not match pamtwin.twin.native")
     return lib
@@ -249,7 +253,7 @@ def detach(model_address: int) -> None:
 class PeriodHandle(ctypes.Structure):
     """The C ``pam_period_t``: what one control period of a twin needs (see :class:`Period`)."""
     _fields_ = [("m", ctypes.c_void_p), ("d", ctypes.c_void_p), ("nsub", _I), ("limit", _D), ("u", _D * MAXM),
-                ("count", ctypes.c_longlong), ("control_dt", _D)]
+                ("count", ctypes.c_longlong), ("control_dt", _D), ("out", _D * (3 * MAXM))]
 
 
 class MemberRecord(ctypes.Structure):
@@ -302,7 +306,9 @@ class Period:
         self.handle = PeriodHandle(model._address, data._address, substeps, limit)
         self.handle.control_dt = control_dt_s
         self.u = self.handle.u
+        self.out = self.handle.out
         self.run = lib.pam_period
+        self.read = lib.pam_readout       # the readout at the current state (Twin._read), into ``out``
         self.ref = ctypes.byref(self.handle)
         self.model, self.data = model, data     # the handle holds their addresses: keep them alive
 

@@ -482,7 +482,10 @@ typedef struct {
   double u[PAM_MAXM];
   long long count;           /* the twin's step_count before the period (Twin keeps it in step) */
   double control_dt;
+  double out[3 * PAM_MAXM];  /* pam_readout's: each muscle's pressure, length and tension */
 } pam_period_t;
+
+int pam_period_size(void) { return (int)sizeof(pam_period_t); }
 
 int pam_period(pam_period_t* h) {
   const mjModel* m = h->m;
@@ -509,6 +512,50 @@ int pam_period(pam_period_t* h) {
       double pa = d->act[P->actadr[k] + 1];
       if (!(0.0 < pa && pa < limit)) return 1;
     }
+  }
+  return 0;
+}
+
+/* The twin's readout (Twin._read) at the state of h->d, its muscle lengths current: each muscle's
+   pressure (Pa), length (m) and tension (N) into h->out[3k], [3k + 1], [3k + 2], by the laws of
+   Twin._read (ideal) and kernels.PamPhysics.muscle_state (bench), the same operations in the same
+   order, so the same bits; tests/test_native_kernel.py pins it to the Python readout. */
+int pam_readout(pam_period_t* h) {
+  const pam_params* P = lookup(h->m);
+  if (!P) return -1;
+  const mjData* d = h->d;
+  const double *act = d->act, *lengths = d->actuator_length, *vel = d->actuator_velocity;
+  double p0 = P->p0, cv = P->cv, kt = P->kt, ct = P->ct;
+  for (int k = 0; k < P->nm; k++) {
+    int i = P->ids[k], a = P->actadr[k];
+    double length = lengths[i] - P->offset[k];
+    double* o = h->out + 3 * k;
+    if (!P->bench) {
+      double p = act[a] * pow(P->vref[k] / (volume(P, length) + P->vtube[k]), P->gamma);
+      double f = (p - p0) * force_gain(P, length);
+      o[0] = p;
+      o[1] = length;
+      o[2] = f > 0.0 ? f : 0.0;
+      continue;
+    }
+    double s = P->length[k] >= 0 ? act[a + P->length[k]] : length;
+    double p = act[a] * pow(P->vref[k] / (volume(P, s) + P->vtube[k]), P->gamma);
+    const double *fc = P->fck[k], *hc = P->hck[k];
+    double f6 = ((p - p0) * (((((fc[5] * s + fc[4]) * s + fc[3]) * s + fc[2]) * s + fc[1]) * s + fc[0])
+                 + ((hc[2] * s + hc[1]) * s + hc[0]));
+    double fm = (f6 > 0.0 ? f6 : 0.0) + (P->braid[k] >= 0 ? act[a + P->braid[k]] : 0.0);
+    double t;
+    if (P->length[k] >= 0) {
+      double e = length - s;
+      double sdot = (kt * e + ct * vel[i] - fm) / (cv + ct);
+      if (!(kt * e + ct * (vel[i] - sdot) > 0.0)) sdot = -fm / cv;     /* slack */
+      t = kt * e + ct * (vel[i] - sdot);
+    } else {
+      t = fm + cv * vel[i];
+    }
+    o[0] = p;
+    o[1] = s;
+    o[2] = t > 0.0 ? t : 0.0;
   }
   return 0;
 }
