@@ -369,6 +369,7 @@ def test_cli_runs_a_delta_scenario_and_reads_its_metrics(cli, tmp_path):
     r = cli("run", "delta-pick-place", "-o", out, "--duration", "0.3", "-q")
     assert r.returncode == 0, r.stderr
     assert "placement error" in r.stdout and out.is_file()
+    assert "none: no placement ends within the run" in r.stdout and "nan" not in r.stdout   # 0.3 s: none yet
     m = cli("metrics", out, "--json")
     assert m.returncode == 0, m.stderr
     import json

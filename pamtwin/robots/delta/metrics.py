@@ -147,9 +147,11 @@ def format_delta_metrics(m: DeltaMetrics) -> str:
     return "\n".join([
         f"cycle time            {m.cycle_time_s:.3f} s",
         f"path error            rms {m.path_error_rms_mm:.2f} mm, max {m.path_error_max_mm:.2f} mm",
-        f"placement error       {f(m.placement_error_mm)} mm (max {m.placement_error_max_mm:.3f} mm)",
-        f"arrival error         {f(m.arrival_error_mm)} mm",
-        f"settling (1 mm)       {f(m.settling_s, 3)} s",
+        (f"placement error       {f(m.placement_error_mm)} mm (max {m.placement_error_max_mm:.3f} mm)"
+         if m.placement_error_mm else "placement error       none: no placement ends within the run"),
+        f"arrival error         {f(m.arrival_error_mm)} mm" if m.arrival_error_mm else
+        "arrival error         none: no move arrives within the run",
+        f"settling (1 mm)       {f(m.settling_s, 3)} s" if m.settling_s else "settling (1 mm)       none",
         f"peak pressures        {f(m.peak_pressure_bar_gauge)} bar gauge",
         f"valve saturation      {f([100 * x for x in m.valve_saturation], 1)} % of samples",
         f"joint error max       {m.joint_error_max_deg:.3f} deg",
