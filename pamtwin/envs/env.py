@@ -113,9 +113,8 @@ class EpisodeLog:
 
 
 @dataclasses.dataclass(frozen=True)
-class EnvSettings:
-    """The environment's keyword arguments (besides the scenario, its sets and randomization)."""
-    action: str = field(choices=ACTIONS, default="voltage", doc="what the agent's action is")
+class TaskSettings:
+    """What every environment's episode and reward take (the testbed's and the other robots')."""
     duration_s: float | None = field("s", lo=0, lo_open=True, hi=36000, default=None,
                                      doc="episode length; default: the scenario's duration")
     tracking_weight: float = field("1/rad^2", lo=0, default=100.0, doc="reward: weight of the squared angle error")
@@ -124,8 +123,14 @@ class EnvSettings:
                                               doc="paid once on an early end; default: see pamtwin.envs.reward")
     preview_steps: int = field("-", lo=0, hi=2000, default=10, doc="future reference values in the observation")
     preview_stride: int = field("-", lo=1, hi=10000, default=10, doc="control periods between two of them")
-    residual_limit_nm: float = field("N m", lo=0, lo_open=True, default=10.0, doc="residual mode: the action's bound")
     stop_margin_rad: float = field("rad", lo=0, default=0.01, doc="terminate this close to a mechanical stop")
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvSettings(TaskSettings):
+    """The environment's keyword arguments (besides the scenario, its sets and randomization)."""
+    action: str = field(choices=ACTIONS, default="voltage", doc="what the agent's action is")
+    residual_limit_nm: float = field("N m", lo=0, lo_open=True, default=10.0, doc="residual mode: the action's bound")
     log: str | None = field(default=None, doc="MCAP log per episode: a path, {episode} = its number")
     render_width: int = field("px", lo=16, hi=4096, default=640)
     render_height: int = field("px", lo=16, hi=4096, default=360)

@@ -34,7 +34,7 @@ import numpy as np
 
 from pamtwin.config import build, field
 from pamtwin.envs.reward import Reward
-from pamtwin.envs.env import action_error
+from pamtwin.envs.env import TaskSettings, action_error
 from pamtwin.errors import ScenarioError, SimulationDiverged
 from pamtwin.extras import require
 from pamtwin.run.drivers import Command
@@ -47,18 +47,9 @@ __all__ = ["PamRobotEnv", "RobotEnvSettings"]
 
 
 @dataclasses.dataclass(frozen=True)
-class RobotEnvSettings:
-    """The robot environment's keyword arguments (besides the scenario)."""
+class RobotEnvSettings(TaskSettings):
+    """The robot environment's keyword arguments (besides the scenario): the episode's and reward's, and the action."""
     action: str = field(choices=("voltage",), default="voltage", doc="what the agent's action is")
-    duration_s: float | None = field("s", lo=0, lo_open=True, hi=36000, default=None,
-                                     doc="episode length; default: the scenario's duration")
-    tracking_weight: float = field("1/rad^2", lo=0, default=100.0, doc="reward: weight of the squared joint error")
-    effort_weight: float = field("-", lo=0, default=0.1, doc="reward: weight of the valve effort (0..1)")
-    termination_penalty: float | None = field("-", lo=0, default=None,
-                                              doc="paid once on an early end; default: see pamtwin.envs.reward")
-    preview_steps: int = field("-", lo=0, hi=2000, default=10, doc="future reference values per joint")
-    preview_stride: int = field("-", lo=1, hi=10000, default=10, doc="control periods between two of them")
-    stop_margin_rad: float = field("rad", lo=0, default=0.01, doc="terminate this close to a joint's stop")
 
 
 class _Valves:
