@@ -433,3 +433,25 @@ def test_a_carried_part_is_picked_and_let_go_at_the_ends_of_the_dwells():
     # half a cycle (0.5 s) ends with the 35 ms dwell at the place: let go at t = 0.5 s, picked again at 1.0 s
     assert on[:500].all() and not on[500:1000].any() and on[1000:].all()
     assert s["placement_error_max_mm"] < 1.0
+
+
+def test_the_closure_is_the_largest_gap_of_the_six_connect_equalities(delta):
+    """constraint_violation_m at disturbed poses: the largest distance between the two anchors of each connect
+    equality, each anchor its body's position plus its rotation times the anchor in the body (computed here one
+    equality at a time); 0 at an assembled pose."""
+    rng = np.random.default_rng(11)
+    m, d = delta.model, delta.data
+    for _ in range(5):
+        delta.reset(plate_m=workspace_points(1, seed=int(rng.integers(100)))[0])
+        assert delta.constraint_violation_m() < 1e-9
+        d.qpos[:] += rng.normal(scale=0.01, size=m.nq)
+        delta.core.step_count += 1          # a new state for the twin's cache
+        mujoco.mj_kinematics(m, d)
+        gaps = []
+        for i in range(m.neq):
+            b1, b2 = m.eq_obj1id[i], m.eq_obj2id[i]
+            a1 = d.xpos[b1] + d.xmat[b1].reshape(3, 3) @ m.eq_data[i, 0:3]
+            a2 = d.xpos[b2] + d.xmat[b2].reshape(3, 3) @ m.eq_data[i, 3:6]
+            gaps.append(float(np.linalg.norm(a1 - a2)))
+        assert m.neq == 6 and delta.constraint_violation_m() == pytest.approx(max(gaps), rel=1e-12)
+        assert max(gaps) > 1e-4

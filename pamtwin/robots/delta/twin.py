@@ -121,11 +121,9 @@ class DeltaTwin(RobotTwin):
         m, d = self.model, self.data
         with callbacks.LOCK:
             mujoco.mj_kinematics(m, d)
-        worst = 0.0
-        for i in range(m.neq):
-            b1, b2 = m.eq_obj1id[i], m.eq_obj2id[i]
-            a1 = d.xpos[b1] + d.xmat[b1].reshape(3, 3) @ m.eq_data[i, 0:3]
-            a2 = d.xpos[b2] + d.xmat[b2].reshape(3, 3) @ m.eq_data[i, 3:6]
-            worst = max(worst, float(np.linalg.norm(a1 - a2)))
-        return worst
+        # every connect equality at once: anchor = body position + body rotation @ anchor in the body
+        b1, b2 = m.eq_obj1id, m.eq_obj2id
+        a1 = d.xpos[b1] + (d.xmat[b1].reshape(-1, 3, 3) @ m.eq_data[:, 0:3, None])[:, :, 0]
+        a2 = d.xpos[b2] + (d.xmat[b2].reshape(-1, 3, 3) @ m.eq_data[:, 3:6, None])[:, :, 0]
+        return max(0.0, float(np.linalg.norm(a1 - a2, axis=1).max())) if m.neq else 0.0
 
