@@ -278,8 +278,8 @@ def test_without_a_compiler_the_python_cascade_runs_and_says_so_once(monkeypatch
 def test_the_bench_row_gives_the_native_closed_loop_ratio():
     from pamtwin.cli.bench import measure_native_closed_loop, report_native_closed_loop
     from pamtwin.twin import native
-    if not native.available():
-        pytest.skip(f"the native kernel is unavailable here ({native.why()})")
+    # the module runs only where a C compiler is (pytestmark): there the native kernel must build
+    assert native.available(), f"the native kernel did not build with the compiler present: {native.why()}"
     c = measure_native_closed_loop(0.2)
     assert c["native_cascade"] is True
     for name in ("native", "python_cascade", "python"):

@@ -102,7 +102,7 @@ def test_a_worker_log_is_bit_identical_to_a_direct_run(scheduler, tmp_path):
     run_scenario(load_scenario("square-4bar", ["controller.type=cascade"], duration_s=0.6), tmp_path / "d.mcap",
                  progress=False)
     worker, direct = read_log(row["log"]).signals, read_log(tmp_path / "d.mcap").signals
-    assert worker.keys() == direct.keys()
+    assert worker.keys() == direct.keys() and {"t_s", "angle_rad", "p1_pa", "u1_v"} <= direct.keys()
     for k in direct:
         assert np.array_equal(worker[k], direct[k], equal_nan=True), k
 
@@ -314,12 +314,12 @@ def test_batch_option_gives_the_same_table(scheduler, tmp_path):
     a = run_sweep(FRICTION, tmp_path / "a", scheduler=scheduler, progress=False, plots=False)
     b = run_sweep(FRICTION, tmp_path / "b", scheduler=scheduler, progress=False, plots=False, batch=4)
     assert a.counts == b.counts == {"complete": 6, "diverged": 0, "failed": 0}
-    skip = {"sim_wall_s", "wall_s", "real_time_factor", "worker_pid", "finished_utc"}
+    timings = {"sim_wall_s", "wall_s", "real_time_factor", "worker_pid", "finished_utc"}
     ra = {r["point"]: r for r in load_results(a.table)}
     rb = {r["point"]: r for r in load_results(b.table)}
     assert len(ra) == 6 and ra.keys() == rb.keys()
     assert len({r["sim_wall_s"] for r in rb.values()}) == 2      # two batches (4 + 2), their times shared evenly
-    differ = [(p, k) for p in ra for k, v in ra[p].items() if k not in skip
+    differ = [(p, k) for p in ra for k, v in ra[p].items() if k not in timings
               and not (_same(v, rb[p][k]) if isinstance(v, float) else v == rb[p][k])]
     assert differ == []
     assert "final_angle_deg" in ra[next(iter(ra))]                # the values compared include the run's results
