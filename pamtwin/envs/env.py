@@ -159,6 +159,31 @@ def action_error(action, why: str, low: Sequence[float], high: Sequence[float], 
                        f"outside are clipped)")
 
 
+def checked_action(action, low: Sequence[float], high: Sequence[float], mode: str) -> list:
+    """``action`` as a list of floats within ``[low, high]`` (a finite value outside is clipped), or the one-line
+    :class:`ActionError` of :func:`action_error`: a string, mapping, ragged or non-numeric value, another shape
+    (a plain number stands for a space of one), NaN or an infinity."""
+    n = len(low)
+    bad = lambda value, why: action_error(value, why, low, high, mode)  # noqa: E731
+    if isinstance(action, (str, bytes, Mapping)):
+        raise bad(action, f"a {type(action).__name__}")
+    try:
+        arr = action if isinstance(action, np.ndarray) else np.asarray(action)
+    except (TypeError, ValueError):   # a ragged sequence
+        raise bad(action, "not an array of numbers") from None
+    if arr.dtype.kind not in "fiu":
+        raise bad(action, f"of dtype {arr.dtype}")
+    if arr.shape != (n,) and not (arr.shape == () and n == 1):
+        raise bad(action, f"of shape {arr.shape}")
+    a = arr.astype(np.float64).reshape(n).tolist()
+    for i, (x, lo, hi) in enumerate(zip(a, low, high)):   # clipped to the space, in floats
+        if not lo <= x <= hi:
+            if x != x or x in (math.inf, -math.inf):
+                raise bad(a, "not finite")
+            a[i] = lo if x < lo else hi
+    return a
+
+
 class PamArmEnv(gymnasium.Env):
     """The PAM testbed twin as a Gymnasium environment (see the module docstring).
 
@@ -216,7 +241,6 @@ class PamArmEnv(gymnasium.Env):
         else:
             self.action_space = spaces.Box(-st.residual_limit_nm, st.residual_limit_nm, (1,), np.float64)
         self._low, self._high = self.action_space.low.tolist(), self.action_space.high.tolist()
-        self._n_act = len(self._low)
         self._dt = p.sim.control_dt_s
         self._stop_at = p.arm.angle_limit_rad - st.stop_margin_rad
         n_obs = 4 + 1 + st.preview_steps
@@ -315,27 +339,7 @@ class PamArmEnv(gymnasium.Env):
 
     def _action(self, action) -> list:
         """``action`` as a list of floats within the space (see the module docstring), or :class:`ActionError`."""
-        n = self._n_act
-        if isinstance(action, (str, bytes, Mapping)):
-            raise self._bad_action(action, f"a {type(action).__name__}")
-        try:
-            arr = action if isinstance(action, np.ndarray) else np.asarray(action)
-        except (TypeError, ValueError):   # a ragged sequence
-            raise self._bad_action(action, "not an array of numbers") from None
-        if arr.dtype.kind not in "fiu":
-            raise self._bad_action(action, f"of dtype {arr.dtype}")
-        if arr.shape != (n,) and not (arr.shape == () and n == 1):
-            raise self._bad_action(action, f"of shape {arr.shape}")
-        a = arr.astype(np.float64).reshape(n).tolist()
-        for i, (x, lo, hi) in enumerate(zip(a, self._low, self._high)):   # clipped to the space, in floats
-            if not lo <= x <= hi:
-                if x != x or x in (math.inf, -math.inf):
-                    raise self._bad_action(a, "not finite")
-                a[i] = lo if x < lo else hi
-        return a
-
-    def _bad_action(self, action, why: str) -> ActionError:
-        return action_error(action, why, self._low, self._high, self.settings.action)
+        return checked_action(action, self._low, self._high, self.settings.action)
 
     def step(self, action):
         self._closed("step")

@@ -34,7 +34,7 @@ import numpy as np
 
 from pamtwin.config import build, field
 from pamtwin.envs.reward import Reward
-from pamtwin.envs.env import TaskSettings, action_error
+from pamtwin.envs.env import TaskSettings, checked_action
 from pamtwin.errors import ScenarioError, SimulationDiverged
 from pamtwin.extras import require
 from pamtwin.run.drivers import Command
@@ -161,29 +161,11 @@ class PamRobotEnv(gymnasium.Env):
         self._obs = np.concatenate([q, rate, tw.sensor_pressures_pa(), self._refs[idx].ravel()])
         return self._obs.copy()
 
-    def _action(self, action) -> list[float]:
-        n = self._nm
-        bad = lambda why: action_error(action, why, self._low, self._high, self.settings.action)  # noqa: E731
-        if isinstance(action, (str, bytes, dict)):
-            raise bad(f"a {type(action).__name__}")
-        try:
-            arr = action if isinstance(action, np.ndarray) else np.asarray(action)
-        except (TypeError, ValueError):
-            raise bad("not an array of numbers") from None
-        if arr.dtype.kind not in "fiu":
-            raise bad(f"of dtype {arr.dtype}")
-        if arr.shape != (n,):
-            raise bad(f"of shape {arr.shape}")
-        a = arr.astype(np.float64)
-        if not np.all(np.isfinite(a)):
-            raise bad("not finite")
-        return np.clip(a, self._low, self._high).tolist()
-
     def step(self, action):
         self._closed("step")
         if self._steps is None:
             raise gymnasium.error.ResetNeeded("step(): the episode has ended (or none began); call reset() first")
-        self._driver.action = a = self._action(action)
+        self._driver.action = a = checked_action(action, self._low, self._high, self.settings.action)
         k, rw = self._k, self.reward_spec
         truncated = False
         try:
