@@ -11,7 +11,7 @@ from pamtwin.errors import ScenarioError
 from pamtwin.robot import load_robot
 from pamtwin.robot.scenario import JointScenario
 from pamtwin.robot.setup import load_setup
-from pamtwin.run.drivers import Command
+from pamtwin.run.drivers import Command, check_pm_bar
 from pamtwin.run.prepare import steps_of
 from pamtwin.run.signals import build_signal
 from pamtwin.units import bar_gauge_to_pa_abs, deg_to_rad
@@ -47,10 +47,7 @@ class JointCascadeDriver:
         self.dt = dt = twin.control_dt_s
         p = setup.params
         atm = p.gas.atmospheric_pa
-        supply_bar = (p.valve.supply_pa - atm) / 1e5
-        if not 0.2 <= cs.pm_bar <= supply_bar - 0.2:
-            raise ScenarioError(f"controller.pm_bar = {cs.pm_bar}: must lie between 0.2 bar and the supply less "
-                                f"0.2 bar ({supply_bar - 0.2:.2f} bar gauge)")
+        check_pm_bar(cs.pm_bar, p)
         code = robot_code(spec)
         payload = sc.payload_kg if cs.nominal_payload_kg is None else cs.nominal_payload_kg
         model = code.nominal_model(setup.mechanics, p.arm.gravity_m_s2, payload)

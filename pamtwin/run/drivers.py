@@ -89,6 +89,15 @@ class OpenLoopDriver:
 MAX_CLOSED_LOOP_PERIODS = 3_600_000
 
 
+def check_pm_bar(pm_bar: float, params) -> None:
+    """The cascade's average pressure (bar gauge) leaves both muscles room to move around it on ``params``'s
+    supply: between 0.2 bar and the supply less 0.2 bar (a one-line ``ScenarioError`` otherwise)."""
+    supply_bar = pa_abs_to_bar_gauge(params.valve.supply_pa, params.gas.atmospheric_pa)
+    if not 0.2 <= pm_bar <= supply_bar - 0.2:
+        raise ScenarioError(f"controller.pm_bar = {pm_bar}: must lie between 0.2 bar and the supply less "
+                            f"0.2 bar ({supply_bar - 0.2:.2f} bar gauge), so both muscles can move around it")
+
+
 class ClosedLoopDriver:
     """Runs a controller from the twin's sensors (see :mod:`pamtwin.run.closed_loop`).
 
@@ -117,10 +126,7 @@ class ClosedLoopDriver:
             nom_p = with_overrides(params, overrides) if overrides else params
         self.nominal = nominal_plant(nom_p, self.cs.nominal_payload_kg, self.cs.nominal_tube)
         self.dt = params.sim.control_dt_s
-        supply_bar = pa_abs_to_bar_gauge(params.valve.supply_pa, params.gas.atmospheric_pa)
-        if not 0.2 <= self.cs.pm_bar <= supply_bar - 0.2:
-            raise ScenarioError(f"controller.pm_bar = {self.cs.pm_bar}: must lie between 0.2 bar and the supply less "
-                                f"0.2 bar ({supply_bar - 0.2:.2f} bar gauge), so both muscles can move around it")
+        check_pm_bar(self.cs.pm_bar, params)
         from controllers import ControllerConfigError, SynthesisInfeasible  # cvxpy and scipy: not for open-loop runs
         try:
             self.ctrl = make_controller(self.cs, self.nominal, self.dt, params.gas.atmospheric_pa, str(base))

@@ -23,7 +23,7 @@ from pamtwin.robots.delta.scenario import DeltaScenario
 from pamtwin.robots.delta.trajectory import PlatePath, adept_cycle, circle, hold
 from pamtwin.errors import ScenarioError
 from pamtwin.run.closed_loop import pressure_loop_synthesis
-from pamtwin.run.drivers import Command, OpenLoopDriver
+from pamtwin.run.drivers import Command, OpenLoopDriver, check_pm_bar
 from pamtwin.run.prepare import steps_of
 from pamtwin.units import bar_gauge_to_pa_abs
 
@@ -83,10 +83,7 @@ class DeltaClosedLoopDriver:
         self.dt = twin.control_dt_s
         self.path = path
         atm = s.params.gas.atmospheric_pa
-        supply_bar = (s.params.valve.supply_pa - atm) / 1e5
-        if not 0.2 <= cs.pm_bar <= supply_bar - 0.2:
-            raise ScenarioError(f"controller.pm_bar = {cs.pm_bar}: must lie between 0.2 bar and the supply less "
-                                f"0.2 bar ({supply_bar - 0.2:.2f} bar gauge)")
+        check_pm_bar(cs.pm_bar, s.params)
         pm = bar_gauge_to_pa_abs(cs.pm_bar, atm)
         hinf = pressure_loop_synthesis(cs.disk_center, cs.disk_radius, self.dt)
         plants = axis_plants(s)
