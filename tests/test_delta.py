@@ -197,10 +197,12 @@ def test_one_dof_and_delta_twins_in_one_process_do_not_interfere():
     np.testing.assert_array_equal(alone, mixed)
 
 
-def test_delta_run_log_keeps_pam_sample_and_adds_the_axis_and_plate_topics(tmp_path):
-    """Through the one loop: /pam/sample readable by the 1-DOF reader (axis 1 as the arm, six muscles),
-    /pam/axis/<name> and /pam/plate at every control period, and the metrics of the log equal the run's."""
-    from pamtwin.robots.delta.log import AXIS_SCHEMA_NAME, PLATE_TOPIC, read_delta
+def test_delta_run_log_keeps_pam_sample_and_adds_the_joint_muscle_and_plate_topics(tmp_path):
+    """Through the one loop: /pam/sample readable by the 1-DOF reader (axis 1 as the arm, six muscles), the
+    per-joint and per-muscle topics and /pam/plate at every control period, and the metrics of the log equal
+    the run's; a log of before version 2 (the axes as /pam/axis/<name>) gives the same metrics."""
+    import dataclasses
+    from pamtwin.robots.delta.log import PLATE_TOPIC, V1_AXIS_TOPIC, read_delta
     from pamtwin.robots.delta.metrics import delta_log_metrics
     from pamtwin.robots.delta.run import run_delta_scenario
     from pamtwin.robots.delta.scenario import delta_scenario_from_dict
@@ -210,15 +212,27 @@ def test_delta_run_log_keeps_pam_sample_and_adds_the_axis_and_plate_topics(tmp_p
     log = read_log(tmp_path / "d.mcap")
     assert log.status == "complete" and len(log) == res.samples == 201
     d = read_delta(log)
-    assert set(log.extra) >= {"/pam/axis/axis_1", "/pam/axis/axis_2", "/pam/axis/axis_3", PLATE_TOPIC}
-    np.testing.assert_array_equal(d.axes["axis_1"]["angle_rad"], log.signals["angle_rad"])
-    np.testing.assert_array_equal(d.axes["axis_2"]["pa_pa"], log.signals["p3_pa"])
-    np.testing.assert_array_equal(d.axes["axis_3"]["ub_v"], log.signals["u6_v"])
+    assert not any(t.startswith("/pam/axis/") for t in log.extra)
+    np.testing.assert_array_equal(d.robot.joints["axis_1"]["q_rad"], log.signals["angle_rad"])
+    np.testing.assert_array_equal(d.robot.muscles["axis_2_a"]["p_pa"], log.signals["p3_pa"])
+    np.testing.assert_array_equal(d.robot.muscles["axis_3_b"]["u_v"], log.signals["u6_v"])
     np.testing.assert_array_equal(d.plate["t_s"], log.signals["t_s"])
-    assert AXIS_SCHEMA_NAME.endswith(".v1")
     m = delta_log_metrics(log)
-    for k in ("path_error_rms_mm", "placement_error_mm", "peak_pressure_bar_gauge", "closure_max_mm"):
+    for k in ("path_error_rms_mm", "placement_error_mm", "peak_pressure_bar_gauge", "closure_max_mm",
+              "joint_error_max_deg", "valve_saturation"):
         assert m.as_dict()[k] == pytest.approx(res.summary[k], rel=1e-12), k
+    # the same run as a log of before version 2 writes it: the axes' topics in place of the joints' and muscles'
+    v1 = {PLATE_TOPIC: log.extra[PLATE_TOPIC]}
+    for k, ax in enumerate(("axis_1", "axis_2", "axis_3")):
+        j, a, b = d.robot.joints[ax], d.robot.muscles[f"{ax}_a"], d.robot.muscles[f"{ax}_b"]
+        v1[V1_AXIS_TOPIC.format(ax)] = [
+            {"t_s": float(t), "angle_rad": float(j["q_rad"][i]), "velocity_rad_s": float(j["qd_rad_s"][i]),
+             "angle_ref_rad": float(j["q_ref_rad"][i]), "pa_pa": float(a["p_pa"][i]), "pb_pa": float(b["p_pa"][i]),
+             "ua_v": float(a["u_v"][i]), "ub_v": float(b["u_v"][i]), "fa_n": float(a["f_n"][i]),
+             "fb_n": float(b["f_n"][i])} for i, t in enumerate(j["t_s"])][::-1]        # unsorted, as read
+    old = delta_log_metrics(dataclasses.replace(log, extra=v1))
+    assert old.as_dict() == m.as_dict()
+    assert read_delta(dataclasses.replace(log, extra={})) is None
 
 
 # ---- (3) the nominal dynamics against MuJoCo's inverse dynamics --------------------------------

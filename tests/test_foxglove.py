@@ -505,10 +505,12 @@ def test_a_delta_log_has_the_view_and_every_joint_and_muscle_and_validates(delta
         base_z = 0.8                                   # the base body's height in the model
         got = frames["plate"]["translation"]
         assert abs(got["x"] - row["x_m"]) < 1e-9 and abs(got["z"] - base_z - row["z_m"]) < 1e-9
-    # the joints' topics carry the axis values of the Delta's own topics
-    for k, j in enumerate(spec.joints):
-        for (_, jm), (_, am) in zip(msgs[f"/pam/joint/{j}"], msgs[f"/pam/axis/{j}"]):
-            assert (jm["q_rad"], jm["q_ref_rad"]) == (am["angle_rad"], am["angle_ref_rad"])
+    # the joints' and muscles' topics carry /pam/sample's values (axis 1 as the arm, the muscles in model order)
+    for (_, jm), (_, sm) in zip(msgs["/pam/joint/axis_1"], msgs["/pam/sample"]):
+        assert (jm["q_rad"], jm["q_ref_rad"]) == (sm["angle_rad"], sm["angle_ref_rad"])
+    for k, mu in enumerate(spec.muscles, start=1):
+        for (_, mm), (_, sm) in zip(msgs[f"/pam/muscle/{mu}"], msgs["/pam/sample"]):
+            assert (mm["p_pa"], mm["f_n"]) == (sm[f"p{k}_pa"], sm[f"f{k}_n"])
     scene = msgs["/scene"][0][1]
     frames = {e["frame_id"] for e in scene["entities"]}
     assert "plate" in frames and "upper_arm_1" in frames and "world" in frames

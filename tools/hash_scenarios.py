@@ -23,10 +23,10 @@ hashes are those of that twin, bit for bit; without it they change exactly
 where those defaults act.
 
 Another robot's hash covers its per-joint and per-muscle topics the same way.
-A Delta scenario's hash covers the values of its many-axes topics too
-(``/pam/axis/*`` and ``/pam/plate``, each message's fields in the order
-written, topics in name order after ``/pam/sample``); it runs on its own
-parameter file whatever ``--profile`` says (the Delta's default profile).
+A Delta scenario's hash covers its plate topic ``/pam/plate`` too (each
+message's fields in the order written, topics in name order after
+``/pam/sample``); it runs on its own parameter file whatever ``--profile``
+says (the Delta's default profile).
 
 The decoder here uses the ``mcap`` package directly, not pamtwin's reader,
 so that it does not move when pamtwin does.
@@ -48,10 +48,11 @@ FIELDS = ("t_s", "angle_rad", "velocity_rad_s", "angle_ref_rad", "p1_pa", "p2_pa
           "u1_v", "u2_v", "f1_n", "f2_n", "payload_kg", "s1_m", "s2_m", "tau_ref_nm", "tau_ext_nm", "gap")
 
 
-#: The Delta's topics beside ``/pam/sample`` whose values the hash covers.
-DELTA_TOPICS = ("/pam/axis/", "/pam/plate")
-#: Another robot's: its joints and muscles (the log contract's version 2).
+#: A robot's topics beside ``/pam/sample`` whose values the hash covers: its joints and muscles (the log
+#: contract's version 2).
 JOINT_TOPICS = ("/pam/joint/", "/pam/muscle/")
+#: The Delta's: those and its plate.
+DELTA_TOPICS = (*JOINT_TOPICS, "/pam/plate")
 
 
 def sample_hash(path: str, extension: bool | tuple = False) -> tuple[str, int]:

@@ -13,6 +13,7 @@ from typing import Mapping
 
 import numpy as np
 
+from pamtwin.robots.delta.params import AXES, muscle_names
 from pamtwin.robots.delta.trajectory import PlatePath
 
 #: the band within which a place counts as settled, m
@@ -129,15 +130,13 @@ def delta_log_metrics(log) -> DeltaMetrics:
     params = log.json_meta("params") or {}
     dt = float(params["sim"]["control_dt_s"])
     atm = float(params["gas"]["atmospheric_pa"])
-    pl = d.plate
-    xyz = np.stack([pl["x_m"], pl["y_m"], pl["z_m"]], 1)
-    ref = np.stack([pl["x_ref_m"], pl["y_ref_m"], pl["z_ref_m"]], 1)
-    axes = list(d.axes.values())
-    arrays = {"t_s": pl["t_s"], "plate_m": xyz, "ref_m": ref,
-              "theta_rad": np.stack([ax["angle_rad"] for ax in axes], 1),
-              "theta_ref_rad": np.stack([ax["angle_ref_rad"] for ax in axes], 1),
-              "p_pa": np.stack([ax[f] for ax in axes for f in ("pa_pa", "pb_pa")], 1),
-              "u_v": np.stack([ax[f] for ax in axes for f in ("ua_v", "ub_v")], 1),
+    pl, j, mu = d.plate, d.robot.joints, d.robot.muscles
+    arrays = {"t_s": pl["t_s"], "plate_m": np.stack([pl["x_m"], pl["y_m"], pl["z_m"]], 1),
+              "ref_m": np.stack([pl["x_ref_m"], pl["y_ref_m"], pl["z_ref_m"]], 1),
+              "theta_rad": np.stack([j[a]["q_rad"] for a in AXES], 1),
+              "theta_ref_rad": np.stack([j[a]["q_ref_rad"] for a in AXES], 1),
+              "p_pa": np.stack([mu[m]["p_pa"] for m in muscle_names()], 1),
+              "u_v": np.stack([mu[m]["u_v"] for m in muscle_names()], 1),
               "closure_m": pl["closure_m"], "tilt_rad": pl["tilt_rad"]}
     return delta_metrics(arrays, plate_path(sc, dt), atm)
 

@@ -2,8 +2,8 @@
 
 The loop is :func:`pamtwin.run.loop.run_loop`, unchanged: the Delta twin has
 the attributes it reads, the driver is a :mod:`pamtwin.robots.delta.drivers` one,
-the sinks are the MCAP log (``/pam/sample``), the extension's topics
-(:class:`pamtwin.robots.delta.log.DeltaTopics`) and a recorder for the metrics.
+the sinks are the MCAP log (``/pam/sample``), the per-joint and per-muscle
+topics, the plate's (:class:`pamtwin.robots.delta.log.DeltaTopics`) and a recorder for the metrics.
 """
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ def run_delta_scenario(sc: DeltaScenario, out: str | pathlib.Path | None, params
     """Run a Delta scenario, logging to ``out`` (MCAP) if given; the summary holds the Delta metrics.
 
     The log holds the run-log contract's topics for any robot (``/pam/sample``, the per-joint and
-    per-muscle topics, ``/tf``, ``/scene``) and the Delta's own (``/pam/axis/*``, ``/pam/plate``);
+    per-muscle topics, ``/tf``, ``/scene``) and the Delta's own (``/pam/plate``);
     ``live`` also serves them over the Foxglove WebSocket protocol as they are written."""
     if out is not None:
         check_log_output(out, flag="output")
@@ -54,8 +54,8 @@ def run_delta_scenario(sc: DeltaScenario, out: str | pathlib.Path | None, params
 
 
 def delta_log_sinks(out, sc: DeltaScenario, setup, twin: DeltaTwin, driver, live=None) -> list:
-    """The sinks of a Delta run's log: the MCAP log with its 3D view, the Delta's topics, the per-joint
-    and per-muscle topics."""
+    """The sinks of a Delta run's log: the MCAP log with its 3D view, the plate topic, the per-joint and
+    per-muscle topics."""
     spec = twin.robot or load_robot("delta")     # a Delta model of the user's: named as the package's
     atm = setup.params.gas.atmospheric_pa
     scene = scene_for(twin, atm, setup.params.valve.supply_pa - atm)
