@@ -116,10 +116,17 @@ def test_kinematics_against_mujoco_over_the_workspace(delta):
 
 
 def test_bad_parameters_are_one_line_errors(tmp_path):
-    with pytest.raises(ParameterError, match=r"delta.geometry.forearm_m = -1.0: must be > 0"):
-        load_delta(overrides={"delta.geometry.forearm_m": -1.0})
-    with pytest.raises(ParameterError, match=r"angle_limit_rad = 1.2: muscle lengths"):
-        load_delta(overrides={"delta.axes.axis_2.angle_limit_rad": 1.2, "arm.angle_limit_rad": 0.84})
+    with pytest.raises(ParameterError, match=r"mechanics.geometry.forearm_m = -1.0: must be > 0"):
+        load_delta(overrides={"mechanics.geometry.forearm_m": -1.0})
+    with pytest.raises(ParameterError, match=r"mechanics.axes.axis_2.angle_limit_rad = 1.2: muscle lengths"):
+        load_delta(overrides={"mechanics.axes.axis_2.angle_limit_rad": 1.2, "arm.angle_limit_rad": 0.84})
+    with pytest.raises(ParameterError, match=r"mechanics.gears: unknown key; mechanics has geometry, masses"):
+        load_delta(overrides={"mechanics.gears": 2})
+    with pytest.raises(ParameterError, match=r"mechanics.masses.plate_g: unknown key"):
+        load_delta(overrides={"mechanics.masses.plate_g": 2})
+    # an override of a Delta value reaches the Delta's parameters, the file's other values stay
+    s = load_delta(overrides={"mechanics.masses.plate_kg": 0.25})
+    assert s.delta.masses.plate_kg == 0.25 and s.delta.masses.pulley_kg == SETUP.delta.masses.pulley_kg
 
 
 # ---- (2) the Delta twin, the one loop and the log topics -------------------------------------

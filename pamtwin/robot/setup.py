@@ -10,11 +10,12 @@ profile that changes only the physics).
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 import pathlib
 from typing import Any, Mapping
 
-from pamtwin.config import load_yaml
+from pamtwin.config import load_yaml, set_dotted
 from pamtwin.errors import ParameterError
 from pamtwin.params import TestbedParams, params_from_dict
 
@@ -54,14 +55,14 @@ def load_setup(spec, path: str | pathlib.Path | None = None,
         raw = {**base, **{k: v for k, v in raw.items() if k != "base_file"}}
     if "physics_file" not in raw:
         raise ParameterError(f"{path.name}: physics_file: required key is missing")
-    mech = dict(raw.get("mechanics") or {})
+    mech = copy.deepcopy(raw.get("mechanics") or {})
     t_over = {}
     for k, v in (overrides or {}).items():
         if k.startswith("mechanics."):
             name = k[len("mechanics."):]
-            if name not in mech:
+            if name.split(".")[0] not in mech:
                 raise ParameterError(f"{k}: unknown key; mechanics has {', '.join(mech) or 'none'}")
-            mech[name] = v
+            set_dotted(mech, name, v, ParameterError)     # deeper names: the robot's code checks them
         else:
             t_over[k] = v
     physics = load_yaml(path.parent / str(raw["physics_file"]), ParameterError)

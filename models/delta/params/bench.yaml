@@ -4,5 +4,5 @@
 # play and opening curve, sensor lag and offsets, the DMSP-20 force map),
 # because they are the same MAS-20 muscles and MPYE valves.  Joint friction
 # stays per joint in the MJCF (each axis's bearing, reference note B1).
-delta_file: ideal.yaml
+base_file: ideal.yaml
 physics_file: ../../testbed/params/bench.yaml

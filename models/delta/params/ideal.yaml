@@ -14,7 +14,7 @@ physics_file: ../../testbed/params/ideal.yaml   # the ideal profile: the bench's
 arm:
   pulley_radius_m: {value: 0.05, unit: m, source: "chosen: +/-0.84 rad (+/-48 deg) of joint travel within the testbed's muscle range 0.363-0.447 m (<= 19.3 % contraction)"}
   length_at_zero_m: {value: 0.405, unit: m, source: "as the testbed: 10 % pre-contraction at the axis's mid angle"}
-  angle_limit_rad: {value: 0.84, unit: rad, source: "= delta.axes.*.angle_limit_rad"}
+  angle_limit_rad: {value: 0.84, unit: rad, source: "= mechanics.axes.*.angle_limit_rad"}
 
 muscles:
   axis_1_a: {}
@@ -24,7 +24,7 @@ muscles:
   axis_3_a: {}
   axis_3_b: {}
 
-delta:
+mechanics:
   geometry:
     base_radius_m: {value: 0.160, unit: m, source: "D3: (R - r)/L_A = 0.63 (Clavel proportions), with r below"}
     plate_radius_m: {value: 0.034, unit: m, source: "chosen: R - r = 0.126 m = 0.63 L_A (D3)"}

@@ -1,11 +1,12 @@
 """The Delta's parameter file ``models/delta/params/ideal.yaml``: geometry, masses, axes, and the PAM physics.
 
-The file names the parameter file whose pneumatic sections (gas, muscle,
-valve, line, sim) it shares (``physics_file``, default the testbed's), so the
-muscles and valves are the very same physics as the 1-DOF testbed; it adds
-``arm`` values for one axis's pulley (the checks of
-:func:`pamtwin.params.params_from_dict` use them), one entry per muscle
-under ``muscles`` and the ``delta`` section read into :class:`DeltaParams`.
+It is a robot's parameter file (:mod:`pamtwin.robot.setup`): it names the
+parameter file whose pneumatic sections (gas, muscle, valve, line, sim) it
+shares (``physics_file``: the testbed's), so the muscles and valves are the
+very same physics as the 1-DOF testbed; it adds ``arm`` values for one axis's
+pulley (the checks of :func:`pamtwin.params.params_from_dict` use them), one
+entry per muscle under ``muscles`` and the ``mechanics`` section read into
+:class:`DeltaParams`.
 """
 from __future__ import annotations
 
@@ -14,9 +15,9 @@ import math
 import pathlib
 from typing import Any, Mapping
 
-from pamtwin.config import build, field, load_yaml, set_dotted
+from pamtwin.config import build, field
 from pamtwin.errors import ParameterError
-from pamtwin.params import MODELS_DIR, TestbedParams, params_from_dict
+from pamtwin.params import MODELS_DIR, TestbedParams
 from pamtwin.robots.delta.kinematics import DeltaGeometry
 
 DELTA_DIR = MODELS_DIR / "delta"     # the Delta's robot folder (its robot.yaml: pamtwin.robot)
@@ -106,40 +107,17 @@ class DeltaSetup:
 
 
 def load_delta(path: str | pathlib.Path | None = None, overrides: Mapping[str, Any] | None = None) -> DeltaSetup:
-    """Read the Delta's parameter file (default the shipped one) with dotted ``overrides`` (``delta.masses.plate_kg``
-    for the Delta, any other key for the twin's parameters)."""
-    path = pathlib.Path(path or DELTA_PARAMS)
-    raw = load_yaml(path, ParameterError)
-    if not isinstance(raw, dict):
-        raise ParameterError(f"{path}: must be a mapping")
-    for k in raw:
-        if k not in ("delta_file", "physics_file", "arm", "muscles", "delta"):
-            raise ParameterError(f"{k}: unknown key of a Delta parameter file; allowed: delta_file, physics_file, "
-                                 f"arm, muscles, delta")
-    if "delta_file" in raw:       # another Delta file's sections, this file's keys on top (one level deep)
-        base_path = path.parent / str(raw["delta_file"])
-        base_raw = load_yaml(base_path, ParameterError)
-        if not isinstance(base_raw, dict) or "delta_file" in base_raw:
-            raise ParameterError(f"delta_file = {raw['delta_file']!r}: must be a Delta parameter file without a "
-                                 f"delta_file of its own")
-        raw = {**base_raw, **{k: v for k, v in raw.items() if k != "delta_file"}}
-    d_over = {k[len("delta."):]: v for k, v in (overrides or {}).items() if k.startswith("delta.")}
-    t_over = {k: v for k, v in (overrides or {}).items() if not k.startswith("delta.")}
-    draw = raw.get("delta") or {}
-    for k, v in d_over.items():
-        set_dotted(draw, k, v, ParameterError)   # names checked by build below, with a file's messages
-    delta = build(DeltaParams, draw, "delta", ParameterError)
+    """Read the Delta's parameter file (default the shipped one) with dotted ``overrides``
+    (``mechanics.masses.plate_kg`` for the Delta, any other key for the twin's parameters): a robot's
+    parameter file (:func:`pamtwin.robot.setup.load_setup`) whose ``mechanics`` are :class:`DeltaParams`."""
+    from pamtwin.robot import load_robot
+    from pamtwin.robot.setup import load_setup
+    setup = load_setup(load_robot("delta"), path or DELTA_PARAMS, overrides)
+    delta = build(DeltaParams, dict(setup.mechanics), "mechanics", ParameterError)
     if set(delta.axes) != set(AXES):
-        raise ParameterError(f"delta.axes: must name {', '.join(AXES)}; got {', '.join(delta.axes) or 'none'}")
-    physics = path.parent / raw.get("physics_file", "../../testbed/params/bench.yaml")
-    base = load_yaml(physics, ParameterError)
-    base = dict(base, arm=dict(base.get("arm", {}), **(raw.get("arm") or {})), muscles=raw.get("muscles"))
-    params = params_from_dict(base, t_over)
-    names = set(muscle_names())
-    if set(params.muscles) != names:
-        raise ParameterError(f"muscles: must name {', '.join(muscle_names())}")
-    _check_axes(params, delta)
-    return DeltaSetup(params, delta, path)
+        raise ParameterError(f"mechanics.axes: must name {', '.join(AXES)}; got {', '.join(delta.axes) or 'none'}")
+    _check_axes(setup.params, delta)
+    return DeltaSetup(setup.params, delta, setup.path)
 
 
 def _check_axes(p: TestbedParams, d: DeltaParams) -> None:
@@ -151,5 +129,5 @@ def _check_axes(p: TestbedParams, d: DeltaParams) -> None:
         hi = p.arm.length_at_zero_m + ax.pulley_radius_m * ax.angle_limit_rad
         if lo < m.min_length_m or hi > m.rest_length_m * 1.02:
             raise ParameterError(
-                f"delta.axes.{name}.angle_limit_rad = {ax.angle_limit_rad}: muscle lengths {lo:.4f}-{hi:.4f} m leave "
+                f"mechanics.axes.{name}.angle_limit_rad = {ax.angle_limit_rad}: muscle lengths {lo:.4f}-{hi:.4f} m leave "
                 f"the muscle's range [{m.min_length_m}, {m.rest_length_m}] m")

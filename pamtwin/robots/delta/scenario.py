@@ -81,7 +81,7 @@ class DeltaScenario:
     controller: DeltaController = field(default=DeltaController())
     valves: tuple[Any, ...] = field(default=(), doc="open loop: one signal (V) per muscle")
     initial: DeltaInitial = field(default=DeltaInitial())
-    params: dict[str, Any] = field(default={}, doc="dotted overrides of the Delta's parameter file (delta.* or the twin's keys)")
+    params: dict[str, Any] = field(default={}, doc="dotted overrides of the Delta's parameter file (mechanics.* or the twin's keys)")
     params_file: str | None = field(default=None, doc="default: models/delta/params/ideal.yaml")
     raw: dict = dataclasses.field(default_factory=dict, compare=False, repr=False, metadata={"internal": True})
     base_dir: str = field(default=".", internal=True)
