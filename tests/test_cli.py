@@ -38,6 +38,7 @@ def test_run_default_writes_a_complete_log(cli, tmp_path):
 
 @pytest.mark.parametrize("args,needle", [
     (["run", "nope", "-o", "x.mcap"], "not a bundled name"),
+    (["run", "delta-pick-plac", "-o", "x.mcap"], "did you mean 'delta-pick-place'"),
     (["run", "open-loop-steps", "-o", "x.mcap", "--set", "params.arm.pulley_radius_m=0"], "arm.pulley_radius_m = 0"),
     (["run", "open-loop-steps", "-o", "x.mcap", "--set", "params.arm.payload_kg=-2"], "arm.payload_kg = -2"),
     (["run", "open-loop-steps", "-o", "x.mcap", "--set", "params.gas.gamma=nan"], "gas.gamma = nan"),

@@ -115,6 +115,18 @@ def test_kinematics_against_mujoco_over_the_workspace(delta):
                 assert np.linalg.norm(a - b) == pytest.approx(G.forearm_m, abs=1e-12)
 
 
+def test_scenario_loader_errors_name_the_key_and_what_is_allowed():
+    from pamtwin.errors import ScenarioError
+    from pamtwin.robots.delta.scenario import load_delta_scenario
+    with pytest.raises(ScenarioError, match=r"--set trajectory.cycle_tim: unknown key .*did you mean 'cycle_time_s'"):
+        load_delta_scenario("delta-pick-place", ["trajectory.cycle_tim=1"])
+    with pytest.raises(ScenarioError, match=r"scenario 'delta-pick-plac': .*did you mean 'delta-pick-place'"):
+        load_delta_scenario("delta-pick-plac")
+    sc = load_delta_scenario("delta-pick-place", ["trajectory.cycle_time_s=1.5", "params.mechanics.masses.plate_kg=0.2"],
+                             duration_s=0.5)
+    assert sc.trajectory.cycle_time_s == 1.5 and sc.duration_s == 0.5 and sc.params == {"mechanics.masses.plate_kg": 0.2}
+
+
 def test_bad_parameters_are_one_line_errors(tmp_path):
     with pytest.raises(ParameterError, match=r"mechanics.geometry.forearm_m = -1.0: must be > 0"):
         load_delta(overrides={"mechanics.geometry.forearm_m": -1.0})

@@ -17,7 +17,7 @@ def is_delta(source) -> bool:
 
     A log is read to tell (a render reads it anyway; the read is a small share of a render's time).
     """
-    from pamtwin.robots.delta.scenario import is_delta_scenario
+    from pamtwin.robot.scenario import scenario_robot
     if source is None:
         return False
     if str(source).lower().endswith(".mcap"):
@@ -31,7 +31,8 @@ def is_delta(source) -> bool:
             return PLATE_TOPIC in read_log(source).extra
         except LogError:
             return False      # the testbed's renderer says what is wrong with it
-    return is_delta_scenario(source)
+    spec = scenario_robot(source)
+    return spec is not None and spec.name == "delta"
 
 
 def cmd_run_delta(args, live=None) -> int:

@@ -15,7 +15,7 @@ from pamtwin.config import build, field, load_yaml, nearest, parse_key_value, pa
 from pamtwin.errors import ScenarioError
 from pamtwin.robot import load_robot, robots
 
-__all__ = ["JointScenario", "load_joint_scenario", "joint_robots", "is_joint_scenario", "bundled", "scenario_robot"]
+__all__ = ["JointScenario", "load_joint_scenario", "read_scenario_file", "joint_robots", "is_joint_scenario", "bundled", "scenario_robot"]
 
 #: robots with a stack of their own (not this generic one)
 OWN_STACK = ("testbed", "delta")
@@ -93,24 +93,32 @@ def is_joint_scenario(name_or_path) -> bool:
     return spec is not None and spec.name in joint_robots()
 
 
-def load_joint_scenario(name_or_path, sets: Sequence[str] = (), duration_s: float | None = None) -> JointScenario:
+def read_scenario_file(name_or_path, table: dict, cls, sets: Sequence[str] = (),
+                       duration_s: float | None = None) -> tuple[dict, pathlib.Path]:
+    """A robot scenario's mapping, from a bundled name of ``table`` or a file, with ``--set key=value``
+    overrides (``params.KEY`` a parameter override; any other key a field of ``cls``, checked by name) and
+    ``duration_s``; and its file."""
     text = str(name_or_path)
-    table = bundled()
     path = table.get(text) or pathlib.Path(text)
     if not path.is_file():
         raise ScenarioError(f"scenario {text!r}: not a bundled scenario or a file{nearest(text, table)}")
     raw = load_yaml(path, ScenarioError)
     if not isinstance(raw, dict):
-        raise ScenarioError(f"{path}: must be a mapping")
+        raise ScenarioError(f"{path}: must be a mapping of scenario keys")
     raw = copy.deepcopy(raw)
     for item in sets:
-        key, value = parse_key_value(item, "--set", ScenarioError)
+        key, value = parse_key_value(item, "--set", ScenarioError, "key=value")
         if key.startswith("params."):
             raw.setdefault("params", {})[key[len("params."):]] = parse_scalar(value)
         else:
-            set_dotted(raw, key, parse_scalar(value), ScenarioError, JointScenario)
+            set_dotted(raw, key, parse_scalar(value), ScenarioError, cls)
     if duration_s is not None:
         raw["duration_s"] = duration_s
+    return raw, path
+
+
+def load_joint_scenario(name_or_path, sets: Sequence[str] = (), duration_s: float | None = None) -> JointScenario:
+    raw, path = read_scenario_file(name_or_path, bundled(), JointScenario, sets, duration_s)
     sc = build(JointScenario, raw, "", ScenarioError)
     spec = load_robot(sc.robot)
     for j in sc.references:

@@ -137,7 +137,9 @@ def load_scenario(name_or_path: str | pathlib.Path, sets: Sequence[str] = (),
     else:
         path = pathlib.Path(text)
         if not path.suffix and not path.exists():
-            raise ScenarioError(f"scenario {text!r}: not a bundled name or a file{nearest(text, table)}")
+            from pamtwin.robot import robots      # the names a user may have meant: every robot's
+            names = [n for spec in robots().values() for n in spec.bundled()]
+            raise ScenarioError(f"scenario {text!r}: not a bundled name or a file{nearest(text, names)}")
     raw = load_yaml(path, ScenarioError)
     if not isinstance(raw, dict):
         raise ScenarioError(f"{path}: must hold a mapping of scenario keys")

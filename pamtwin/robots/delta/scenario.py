@@ -12,8 +12,7 @@ import dataclasses
 import pathlib
 from typing import Any, Sequence
 
-from pamtwin.config import (build, field, file_fields, load_yaml, nearest, parse_key_value, parse_scalar,
-                            set_dotted, to_plain)
+from pamtwin.config import build, field, file_fields, to_plain
 from pamtwin.errors import ScenarioError
 from pamtwin.resources import data_path
 
@@ -92,45 +91,11 @@ def bundled() -> dict[str, pathlib.Path]:
     return {p.stem: p for p in sorted(BUNDLED_DIR.glob("*.yaml"))}
 
 
-def is_delta_scenario(name_or_path: str | pathlib.Path) -> bool:
-    """Whether ``name_or_path`` is a bundled Delta scenario or a YAML file that says ``robot: delta``."""
-    text = str(name_or_path)
-    if text in bundled():
-        return True
-    p = pathlib.Path(text)
-    if p.suffix in (".yaml", ".yml") and p.is_file():
-        try:
-            raw = load_yaml(p, ScenarioError)
-        except ScenarioError:
-            return False
-        return isinstance(raw, dict) and raw.get("robot") == "delta"
-    return False
-
-
 def load_delta_scenario(name_or_path: str | pathlib.Path, sets: Sequence[str] = (),
                         duration_s: float | None = None) -> DeltaScenario:
     """A bundled name or a file, with ``--set key=value`` overrides (as :func:`pamtwin.run.scenario.load_scenario`)."""
-    text = str(name_or_path)
-    table = bundled()
-    path = table[text] if text in table else pathlib.Path(text)
-    if text not in table and not path.exists():
-        raise ScenarioError(f"scenario {text!r}: not a bundled Delta scenario or a file{nearest(text, table)}")
-    raw = load_yaml(path, ScenarioError)
-    if not isinstance(raw, dict):
-        raise ScenarioError(f"{path}: must hold a mapping of scenario keys")
-    for item in sets:
-        key, value = parse_key_value(item, "--set", ScenarioError, "key=value")
-        val = parse_scalar(value)
-        if key.startswith("params."):
-            raw.setdefault("params", {})
-            raw["params"][key[len("params."):]] = val
-        else:
-            top = key.split(".")[0]
-            if top not in file_fields(DeltaScenario):
-                raise ScenarioError(f"--set {key}: unknown key '{top}'{nearest(top, file_fields(DeltaScenario))}")
-            set_dotted(raw, key, val, ScenarioError)
-    if duration_s is not None:
-        raw["duration_s"] = duration_s
+    from pamtwin.robot.scenario import read_scenario_file
+    raw, path = read_scenario_file(name_or_path, bundled(), DeltaScenario, sets, duration_s)
     return delta_scenario_from_dict(raw, path.resolve().parent)
 
 
