@@ -3,6 +3,7 @@ import pathlib
 import shutil
 
 import mujoco
+import numpy as np
 import pytest
 
 from pamtwin.robots.delta.params import DELTA_MODEL, DELTA_PARAMS
@@ -118,3 +119,22 @@ def test_the_robot_bench_times_every_robot_by_its_own_stage():
         assert g["ratio_closed_loop_logged_to_bare"] == pytest.approx(
             g["closed_loop_logged_us_per_physics_step"] / g["bare_mj_step_us"])
         assert f"{robot} twin" in report_robot(r)
+
+
+def test_payload_inertia_is_the_description_s_solid():
+    """A payload's inertia is that of the solid its robot.yaml names: the Delta's 4 cm cube (m a^2 / 6), the
+    2-DOF arm's default sphere of 3 cm (2 m r^2 / 5)."""
+    from pamtwin.robot.setup import load_setup
+    from pamtwin.robot.twin import RobotTwin
+    from pamtwin.robots.delta.twin import DeltaTwin
+    delta, arm = load_robot("delta"), load_robot("arm2")
+    assert (delta.payload_shape, delta.payload_size_m) == ("cube", 0.02) and arm.payload_shape == "sphere"
+    with DeltaTwin() as tw:
+        tw.set_payload(0.5)
+        body = tw.model.body("payload").id
+        np.testing.assert_allclose(tw.model.body_inertia[body], [0.5 * 0.04 ** 2 / 6] * 3, rtol=1e-12)
+    with RobotTwin(load_setup(arm)) as tw:
+        tw.set_payload(2.0)
+        body = tw.model.body(arm.payload_body).id
+        np.testing.assert_allclose(tw.model.body_inertia[body], [0.4 * 2.0 * 0.03 ** 2] * 3, rtol=1e-12)
+        assert tw.model.body_mass[body] == 2.0

@@ -22,5 +22,7 @@ pairs:
   axis_2: {a: axis_2_a, b: axis_2_b, pulley_radius: arm.pulley_radius_m, length_at_zero: arm.length_at_zero_m}
   axis_3: {a: axis_3_a, b: axis_3_b, pulley_radius: arm.pulley_radius_m, length_at_zero: arm.length_at_zero_m}
 payload_body: payload
+payload_shape: cube         # the 4 cm box of delta.xml
+payload_size_m: 0.02
 frames: [upper_arm_1, upper_arm_2, upper_arm_3, rod_1_a, rod_1_b, rod_2_a, rod_2_b, rod_3_a, rod_3_b, plate]
 code: pamtwin.robots.delta

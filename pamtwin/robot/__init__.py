@@ -76,6 +76,9 @@ class RobotSpec:
     pairs: dict[str, PairSpec] = field(doc="joint -> its antagonistic pair")
     description: str = field(default="")
     payload_body: str | None = field(default=None, doc="the body whose mass is the payload")
+    payload_shape: str = field(choices=("sphere", "cube"), default="sphere", doc="the payload's inertia: a solid one")
+    payload_size_m: float = field("m", lo=0, lo_open=True, hi=1, default=0.03,
+                                  doc="the payload sphere's radius, or the cube's half side (as MJCF sizes)")
     frames: tuple[str, ...] = field(default=(), doc="bodies drawn in /tf beside the joints' bodies")
     view: str = field(choices=("bodies", "hinge"), default="bodies",
                       doc="the 3D view of its logs: a frame per moving body, or one hinge with its reference ghost")

@@ -69,7 +69,8 @@ class RobotTwin:
 
     def set_payload(self, mass_kg: float) -> None:
         if self._payload_body >= 0:
-            set_payload_mass(self.model, self._scratch, self._payload_body, self._payload_geoms, mass_kg)
+            set_payload_mass(self.model, self._scratch, self._payload_body, self._payload_geoms, mass_kg,
+                             self.spec.payload_shape, self.spec.payload_size_m)
         elif not (mass_kg >= 0 and math.isfinite(mass_kg)):
             raise ParameterError(f"payload_kg = {mass_kg!r}: must be >= 0")
         self.payload_kg = float(mass_kg)

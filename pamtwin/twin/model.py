@@ -114,16 +114,17 @@ def payload_geoms(model: mujoco.MjModel, body: int) -> list[tuple[int, object]]:
     return [(g, model.geom_rgba[g].copy()) for g in range(model.ngeom) if model.geom_bodyid[g] == body]
 
 
-def set_payload_mass(model: mujoco.MjModel, scratch: mujoco.MjData, body: int, geoms, mass_kg: float) -> None:
-    """The payload body's mass now (0 = none, a negligible mass), its inertia a solid sphere's, its geoms hidden
-    while it is 0; MuJoCo's derived constants recomputed with ``mj_setConst`` on ``scratch`` (on a live
-    ``MjData`` it would reset its ``qpos``)."""
+def set_payload_mass(model: mujoco.MjModel, scratch: mujoco.MjData, body: int, geoms, mass_kg: float,
+                     shape: str = "sphere", size_m: float = PAYLOAD_RADIUS_M) -> None:
+    """The payload body's mass now (0 = none, a negligible mass), its inertia a solid sphere's of radius
+    ``size_m`` (or a solid cube's of half side ``size_m``), its geoms hidden while it is 0; MuJoCo's derived
+    constants recomputed with ``mj_setConst`` on ``scratch`` (on a live ``MjData`` it would reset its ``qpos``)."""
     if not (mass_kg >= 0 and math.isfinite(mass_kg)):
         raise ParameterError(f"payload_kg = {mass_kg!r}: must be >= 0")
     mass = max(mass_kg, 1e-6)
-    r = PAYLOAD_RADIUS_M
+    r = size_m
     model.body_mass[body] = mass
-    model.body_inertia[body] = [0.4 * mass * r * r] * 3
+    model.body_inertia[body] = [mass * (2 * r) ** 2 / 6 if shape == "cube" else 0.4 * mass * r * r] * 3
     for g, rgba0 in geoms:
         rgba = rgba0.copy()
         rgba[3] = rgba[3] if mass_kg > 0 else 0.0

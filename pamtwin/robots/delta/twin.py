@@ -4,9 +4,8 @@ The PAM physics is the Twin's own (one per actuator of class ``pam``, six
 here, with their valves) and the joints are read as any robot's; this adds
 what only a Delta has: a reset to any assembled pose (the rods and the plate
 solved from the joint angles, :class:`pamtwin.robots.delta.pose.ClosedChains`)
-or to a plate position, the plate's readings and the chains' closure, and
-the payload at the plate weighed as a 4 cm cube (the inertia its logged
-values were pinned with).
+or to a plate position, the plate's readings and the chains' closure (its
+payload, a 4 cm cube, is the description's: ``models/delta/robot.yaml``).
 """
 from __future__ import annotations
 
@@ -59,8 +58,6 @@ class DeltaTwin(RobotTwin):
         if self.chains.qadr[0] != 0:
             raise ParameterError("model: axis_1 must be the first joint (the Twin reads joint 0)")
         self._plate_body, self._plate_qadr = self.chains.plate_body, self.chains.plate_qadr
-        self._payload_geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "payload")
-        self._payload_rgba = model.geom_rgba[self._payload_geom].copy()
         self.base_pos = self.chains.base_pos
 
     # ---- setup ----------------------------------------------------------------------
@@ -77,21 +74,6 @@ class DeltaTwin(RobotTwin):
             theta = inverse(self.geometry, np.asarray(plate_m, float))
         th = self.mid_angles if theta is None else np.asarray(theta, float)
         super().reset(th, pressures_pa, self.setup.params.arm.payload_kg if payload_kg is None else payload_kg)
-
-    def set_payload(self, mass_kg: float) -> None:
-        """The payload mass at the plate now (0 = none); ``mj_setConst`` on a scratch MjData."""
-        if not (mass_kg >= 0 and math.isfinite(mass_kg)):
-            raise ParameterError(f"payload_kg = {mass_kg!r}: must be >= 0")
-        m = self.model
-        mass = max(mass_kg, 1e-6)
-        m.body_mass[self._payload_body] = mass
-        m.body_inertia[self._payload_body] = [mass * (0.04 ** 2) / 6] * 3
-        rgba = self._payload_rgba.copy()
-        rgba[3] = rgba[3] if mass_kg > 0 else 0.0
-        m.geom_rgba[self._payload_geom] = rgba
-        self._scratch.qpos[:] = m.qpos0
-        mujoco.mj_setConst(m, self._scratch)
-        self.payload_kg = float(mass_kg)
 
     # ---- reading -------------------------------------------------------------------
     def plate_m(self) -> np.ndarray:
