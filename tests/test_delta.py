@@ -223,11 +223,11 @@ def test_delta_run_log_keeps_pam_sample_and_adds_the_joint_muscle_and_plate_topi
     import dataclasses
     from pamtwin.robots.delta.log import PLATE_TOPIC, V1_AXIS_TOPIC, read_delta
     from pamtwin.robots.delta.metrics import delta_log_metrics
-    from pamtwin.robots.delta.run import run_delta_scenario
+    from pamtwin.robot.run import run_robot_scenario
     from pamtwin.robots.delta.scenario import delta_scenario_from_dict
     from pamtwin.log.reader import read_log
     sc = delta_scenario_from_dict({"name": "t", "robot": "delta", "trajectory": {"type": "hold", "hold_s": 0.2}})
-    res = run_delta_scenario(sc, tmp_path / "d.mcap", progress=False)
+    res = run_robot_scenario(sc, tmp_path / "d.mcap", progress=False)
     log = read_log(tmp_path / "d.mcap")
     assert log.status == "complete" and len(log) == res.samples == 201
     d = read_delta(log)
@@ -364,12 +364,12 @@ def test_nominal_dynamics_against_mj_inverse_on_the_adept_cycle(delta):
 
 # ---- (4) control: pick and place -----------------------------------------------------------------
 def _adept(controller, cycle_time_s, payload_kg=0.0):
-    from pamtwin.robots.delta.run import run_delta_scenario
+    from pamtwin.robot.run import run_robot_scenario
     from pamtwin.robots.delta.scenario import delta_scenario_from_dict
     sc = delta_scenario_from_dict({"name": "t", "robot": "delta", "payload_kg": payload_kg,
                                    "trajectory": {"type": "adept", "cycle_time_s": cycle_time_s, "cycles": 2},
                                    "controller": {"type": controller}})
-    return run_delta_scenario(sc, None, progress=False).summary
+    return run_robot_scenario(sc, None, progress=False).summary
 
 
 def test_the_cascade_places_within_1_mm_at_its_fastest_cycle_where_the_pid_baseline_does_not():
@@ -385,13 +385,13 @@ def test_the_cascade_places_within_1_mm_at_its_fastest_cycle_where_the_pid_basel
 
 
 def test_a_scenario_out_of_reach_or_past_the_stops_is_a_one_line_error():
-    from pamtwin.robots.delta.run import run_delta_scenario
+    from pamtwin.robot.run import run_robot_scenario
     from pamtwin.robots.delta.scenario import delta_scenario_from_dict
     from pamtwin.errors import ScenarioError
     far = delta_scenario_from_dict({"name": "t", "robot": "delta",
                                     "trajectory": {"type": "adept", "across_m": 0.6}})
     with pytest.raises(ScenarioError, match=r"trajectory: (axis_\d would need|plate position)"):
-        run_delta_scenario(far, None, progress=False)
+        run_robot_scenario(far, None, progress=False)
     with pytest.raises(ScenarioError, match=r"trajectory.type = 'square': must be one of adept, circle, hold"):
         delta_scenario_from_dict({"name": "t", "robot": "delta", "trajectory": {"type": "square"}})
 
@@ -456,12 +456,12 @@ def test_the_float_kinematics_and_the_float_dynamics_are_the_numpy_ones():
 def test_a_carried_part_is_picked_and_let_go_at_the_ends_of_the_dwells():
     """carry: the payload (the part) is on from the start (at rest at the pick) to the end of the dwell after
     the place, off until the end of the dwell after the pick; the log's payload_kg says so."""
-    from pamtwin.robots.delta.run import run_delta_scenario
+    from pamtwin.robot.run import run_robot_scenario
     from pamtwin.robots.delta.scenario import delta_scenario_from_dict
     sc = delta_scenario_from_dict({"name": "t", "robot": "delta", "payload_kg": 0.5, "carry": True,
                                    "trajectory": {"type": "adept", "cycle_time_s": 1.0, "settle_s": 0.05}})
     seen = []
-    s = run_delta_scenario(sc, None, progress=False, on_sample=lambda smp: seen.append(smp["payload_kg"])).summary
+    s = run_robot_scenario(sc, None, progress=False, on_sample=lambda smp: seen.append(smp["payload_kg"])).summary
     on = np.array(seen) > 0
     # half a cycle (0.5 s) ends with the 35 ms dwell at the place: let go at t = 0.5 s, picked again at 1.0 s
     assert on[:500].all() and not on[500:1000].any() and on[1000:].all()

@@ -475,13 +475,13 @@ def test_the_testbeds_joint_and_muscle_topics_are_its_samples_values(square_log)
 
 @pytest.fixture(scope="module")
 def delta_logs(tmp_path_factory):
-    from pamtwin.robots.delta.run import run_delta_scenario
+    from pamtwin.robot.run import run_robot_scenario
     from pamtwin.robots.delta.scenario import load_delta_scenario
     d = tmp_path_factory.mktemp("delta")
     out = []
     for name, sets in (("a", ()), ("b", ("payload_kg=0.3",))):
         sc = load_delta_scenario("delta-pick-place", sets, duration_s=0.4)
-        run_delta_scenario(sc, d / f"{name}.mcap", progress=False)
+        run_robot_scenario(sc, d / f"{name}.mcap", progress=False)
         out.append(d / f"{name}.mcap")
     return out
 

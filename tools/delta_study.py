@@ -13,7 +13,7 @@ import json
 import math
 import sys
 
-from pamtwin.robots.delta.run import run_delta_scenario
+from pamtwin.robot.run import run_robot_scenario
 from pamtwin.robots.delta.scenario import delta_scenario_from_dict
 
 TIMES = (1.0, 0.8, 0.7, 0.6, 0.55, 0.5, 0.45, 0.4, 0.35, 0.3)
@@ -27,7 +27,7 @@ def run_cycle(controller: str, payload_kg: float, cycle_time_s: float, cycles: i
                                    "trajectory": {"type": "adept", "cycle_time_s": cycle_time_s, "cycles": cycles},
                                    "controller": {"type": controller, **ctrl}})
     try:
-        s = run_delta_scenario(sc, None, progress=False).summary
+        s = run_robot_scenario(sc, None, progress=False).summary
     except Exception as exc:    # a diverged run counts as a failed cycle time
         return {"controller": controller, "payload_kg": payload_kg, "cycle_time_s": cycle_time_s,
                 "placement_error_max_mm": math.inf, "error": str(exc)}

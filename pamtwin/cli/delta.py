@@ -1,9 +1,9 @@
-"""The Delta robot behind `pamtwin run` and `pamtwin metrics` (see :mod:`pamtwin.robots.delta`).
+"""The Delta robot behind `pamtwin metrics` and `render` (see :mod:`pamtwin.robots.delta`).
 
-`run` hands a Delta scenario (a bundled ``delta-*`` name, or a YAML file
-with ``robot: delta``) here; `metrics` a log with the ``/pam/plate`` topic;
-`render` tells a Delta by :func:`is_delta` and draws it with
-:mod:`pamtwin.robot.render`, as every robot but the testbed.
+`metrics` hands a log with the ``/pam/plate`` topic here; `render` tells a
+Delta by :func:`is_delta` and draws it with :mod:`pamtwin.robot.render`, as
+every robot but the testbed.  `run` runs a Delta scenario as any robot's
+(:func:`pamtwin.robot.run.run_robot_scenario`).
 """
 from __future__ import annotations
 
@@ -33,32 +33,6 @@ def is_delta(source) -> bool:
             return False      # the testbed's renderer says what is wrong with it
     spec = scenario_robot(source)
     return spec is not None and spec.name == "delta"
-
-
-def cmd_run_delta(args, live=None) -> int:
-    from pamtwin.robots.delta.metrics import DeltaMetrics, format_delta_metrics
-    from pamtwin.robots.delta.run import run_delta_scenario
-    from pamtwin.robots.delta.scenario import load_delta_scenario
-    from pamtwin.cli.params_option import params_file
-    from pamtwin.cli.signals import snapshot
-    sc = load_delta_scenario(args.scenario, args.set or (), duration_s=args.duration)
-    if args.output is None:
-        args.output = f"{sc.name}.mcap"
-        args.log_before = snapshot(args.output)
-    res = run_delta_scenario(sc, args.output, params=params_file(args, robot="delta"),
-                             progress=None if not args.no_progress else False, live=live)
-    s = res.summary
-    if args.json:
-        print(json.dumps(jsonable(s), indent=2))
-        return 0
-    m = DeltaMetrics(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in s.items()
-                        if k in DeltaMetrics.__dataclass_fields__})
-    print(f"{sc.name}: {res.samples} samples, {s['duration_s']:.3f} s simulated in {s['wall_s']:.2f} s "
-          f"({s['real_time_factor']:.2f}x real time)"
-          + (f"; controller {s['controller_us_per_step']:.0f} us per step" if "controller_us_per_step" in s else ""))
-    print(format_delta_metrics(m))
-    print(f"log: {args.output}")
-    return 0
 
 
 def cmd_metrics_delta(log, args, per_joint=None) -> int:

@@ -42,12 +42,10 @@ def _cmd_run(args) -> int:
     if args.output is not None:
         args.log_before = snapshot(args.output)   # to say, if interrupted, what this run left there
     live = _live_options(args)
-    from pamtwin.cli.delta import cmd_run_delta, is_delta
-    if is_delta(args.scenario):
-        return cmd_run_delta(args, live)
-    from pamtwin.robot.scenario import is_joint_scenario
-    if is_joint_scenario(args.scenario):
-        return _cmd_run_joints(args, live)
+    from pamtwin.robot.scenario import scenario_robot
+    robot = scenario_robot(args.scenario)
+    if robot is not None and robot.name != "testbed":
+        return _cmd_run_robot(args, live)
     from pamtwin.run.loop import run_scenario
     from pamtwin.run.scenario import load_scenario
     sc = load_scenario(args.scenario, args.set or (), duration_s=args.duration)
@@ -71,28 +69,20 @@ def _cmd_run(args) -> int:
     return 0
 
 
-def _cmd_run_joints(args, live) -> int:
-    """``run`` of a joint-space robot's scenario (:mod:`pamtwin.robot.run`)."""
+def _cmd_run_robot(args, live) -> int:
+    """``run`` of a scenario of any robot but the testbed (:mod:`pamtwin.robot.run`)."""
     from pamtwin.outputs import jsonable
-    from pamtwin.robot.run import run_joint_scenario
-    from pamtwin.robot.scenario import load_joint_scenario
-    sc = load_joint_scenario(args.scenario, args.set or (), duration_s=args.duration)
+    from pamtwin.robot.run import format_robot_summary, load_robot_scenario, run_robot_scenario
+    sc = load_robot_scenario(args.scenario, args.set or (), duration_s=args.duration)
     if args.output is None:
         args.output = f"{sc.name}.mcap"
         args.log_before = snapshot(args.output)
-    from pamtwin.robot import load_robot
-    res = run_joint_scenario(sc, args.output, params=params_file(args, robot=load_robot(sc.robot).name),
+    res = run_robot_scenario(sc, args.output, params=params_file(args, robot=sc.robot),
                              progress=None if not args.no_progress else False, live=live)
-    s = res.summary
     if args.json:
-        print(json.dumps(jsonable(s), indent=2))
+        print(json.dumps(jsonable(res.summary), indent=2))
         return 0
-    print(f"{sc.name} ({s['robot']}): {res.samples} samples, {s['duration_s']:.3f} s simulated in {s['wall_s']:.2f} s "
-          f"({s['real_time_factor']:.1f}x real time)"
-          + (f"; controller {s['controller_us_per_step']:.1f} us per step" if "controller_us_per_step" in s else ""))
-    for j, e in s["joints"].items():
-        print(f"  {j:12s} max |error| {e['max_abs_error_deg']:.3f} deg, rms {e['rms_error_deg']:.3f} deg, "
-              f"final {s['final_angles_deg'][j]:.3f} deg")
+    print(format_robot_summary(res))
     print(f"log: {args.output}")
     return 0
 

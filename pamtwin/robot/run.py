@@ -1,9 +1,10 @@
-"""Running a joint-space robot's scenario (:mod:`pamtwin.robot.scenario`) through the one loop.
+"""Running a robot's scenario (any robot but the testbed) through the one loop.
 
-The twin is :class:`pamtwin.robot.twin.RobotTwin` on the robot's scene; the driver the testbed's cascade on
-each joint (:class:`controllers.joints.JointCascade`) with the robot's computed torque (its code's
-``nominal_model``), acting through the encoders and the pressure sensors; the log holds ``/pam/sample``
-(the first joint as "the arm"), the per-joint and per-muscle topics, ``/tf`` and ``/scene``.
+The twin and the driver come from :func:`pamtwin.run.session.session` (the joint-space robots': the
+testbed's cascade on each joint, :class:`controllers.joints.JointCascade`, with the robot's computed
+torque, acting through the encoders and the pressure sensors); the log holds ``/pam/sample`` (the first
+joint as "the arm"), the per-joint and per-muscle topics, ``/tf`` and ``/scene``; the summary each joint's
+errors.  A robot's code may add its task (its ``run_task(session)``: the Delta's plate topic and metrics).
 """
 from __future__ import annotations
 
@@ -16,14 +17,14 @@ from pamtwin.log.robot import RobotTopics
 from pamtwin.log.scene import scene_for
 from pamtwin.outputs import check_log_output
 from pamtwin.robot.driver import own_stage
-from pamtwin.robot.scenario import JointScenario, resolved
 from pamtwin.run.loop import CallbackSink, LogSink, RunResult, controller_time, timed_run
 
-__all__ = ["load_robot_scenario", "run_joint_scenario", "run_robot_scenario"]
+__all__ = ["load_robot_scenario", "run_robot_scenario", "format_robot_summary"]
 
 
 class JointErrors:
-    """Per joint: the largest and the rms |reference - angle| (a sink; memory stays flat)."""
+    """Per joint: the largest and the rms |reference - angle| (a sink; memory stays flat); none without
+    references (an open-loop run)."""
 
     def __init__(self, twin, driver, names):
         self.twin, self.driver, self.names = twin, driver, list(names)
@@ -32,9 +33,10 @@ class JointErrors:
         self.n = 0
 
     def write(self, smp) -> None:
-        if self.driver.last is None:
+        last = getattr(self.driver, "last", None)
+        if last is None:
             return
-        e = np.abs(np.asarray(self.driver.last[0]) - self.twin.angles_rad())
+        e = np.abs(np.asarray(last[0]) - self.twin.angles_rad())
         np.maximum(self.max, e, out=self.max)
         self.sq += e * e
         self.n += 1
@@ -43,38 +45,66 @@ class JointErrors:
         pass
 
     def summary(self) -> dict:
-        rms = np.sqrt(self.sq / max(self.n, 1))
+        if not self.n:
+            return {}
+        rms = np.sqrt(self.sq / self.n)
         return {"joints": {n: {"max_abs_error_deg": float(np.degrees(m)), "rms_error_deg": float(np.degrees(r))}
                            for n, m, r in zip(self.names, self.max, rms)}}
 
 
-def run_joint_scenario(sc: JointScenario, out, params=None, progress: bool | None = None, on_sample=None,
-                       live=None) -> RunResult:
-    """Run a joint-space robot's scenario, logging to ``out`` (MCAP) if given; ``live`` streams it too."""
+def _references(driver):
+    """The joint references and torques of the driver's last command (``driver.last``), for the log."""
+    return lambda smp: getattr(driver, "last", None) or (None, None)
+
+
+def run_robot_scenario(sc, out, params=None, progress: bool | None = None, live=None, on_sample=None) -> RunResult:
+    """Run a scenario of :func:`load_robot_scenario`, logging to ``out`` (MCAP) if given; ``live`` streams it
+    too.  The summary holds each joint's errors and the final angles, and the robot's task metrics."""
     if out is not None:
         check_log_output(out, flag="output")
     elif live is not None:
         raise ScenarioError("--live: needs an output log (the live view streams what is written)")
+    from pamtwin.config import to_plain
     from pamtwin.run.session import session
     with session(sc, params) as s:
         twin, driver, n, p = s.twin, s.driver, s.n_steps, s.params
         spec = twin.spec
-        atm = p.gas.atmospheric_pa
+        task = own_stage(spec, "run_task")
+        task = task(s) if task is not None else None
         errors = JointErrors(twin, driver, spec.joints)
         sinks: list = []
         if out is not None:
+            atm = p.gas.atmospheric_pa
             scene = scene_for(twin, atm, p.valve.supply_pa - atm)
-            log = LogSink(out, resolved(sc), p.to_dict(), scene=scene, live=live, robot=spec)
-            refs = lambda smp: (None, None) if driver.last is None else driver.last   # noqa: E731
-            sinks += [log, RobotTopics(log.writer.stream, spec, twin.core, refs)]
+            meta = {**p.to_dict(), "mechanics": to_plain(s.extra["setup"].mechanics)}
+            log = LogSink(out, sc.resolved(), meta, scene=scene, live=live, robot=spec)
+            sinks += [log, RobotTopics(log.writer.stream, spec, twin.core, _references(driver))]
+        if task is not None:
+            sinks += task.sinks(log.writer if out is not None else None)
         sinks.append(errors)
         if on_sample is not None:
             sinks.append(CallbackSink(on_sample))
         summary = {"scenario": sc.name, "robot": spec.name, **timed_run(twin, driver, n, sinks, sc.name, progress),
                    "final_angles_deg": {j: float(np.degrees(x)) for j, x in zip(spec.joints, twin.angles_rad())},
-                   **errors.summary(), **controller_time(driver)}
+                   **errors.summary(), **controller_time(driver), **(task.summary() if task is not None else {})}
         return RunResult(pathlib.Path(out) if out else None, "complete", n, summary["duration_s"], summary["wall_s"], "",
                          summary)
+
+
+def format_robot_summary(res: RunResult) -> str:
+    """What ``pamtwin run`` prints of a robot's run: speed, each joint's errors, the robot's task metrics."""
+    s = res.summary
+    lines = [f"{s['scenario']} ({s['robot']}): {res.samples} samples, {s['duration_s']:.3f} s simulated in "
+             f"{s['wall_s']:.2f} s ({s['real_time_factor']:.1f}x real time)"
+             + (f"; controller {s['controller_us_per_step']:.1f} us per step" if "controller_us_per_step" in s else "")]
+    for j, e in s.get("joints", {}).items():
+        lines.append(f"  {j:12s} max |error| {e['max_abs_error_deg']:.3f} deg, rms {e['rms_error_deg']:.3f} deg, "
+                     f"final {s['final_angles_deg'][j]:.3f} deg")
+    from pamtwin.robot import load_robot
+    fmt = own_stage(load_robot(s["robot"]), "format_summary")
+    if fmt is not None:
+        lines.append(fmt(s))
+    return "\n".join(lines)
 
 
 def load_robot_scenario(source, sets=(), duration_s: float | None = None):
@@ -84,11 +114,3 @@ def load_robot_scenario(source, sets=(), duration_s: float | None = None):
     spec = scenario_robot(source)
     own = own_stage(spec, "load_scenario") if spec is not None else None
     return own(source, sets, duration_s) if own is not None else load_joint_scenario(source, sets, duration_s)
-
-
-def run_robot_scenario(sc, out, params=None, progress: bool | None = None, live=None) -> RunResult:
-    """Run a scenario of :func:`load_robot_scenario` by its robot's own runner (its code's ``run_scenario``) or
-    :func:`run_joint_scenario`."""
-    from pamtwin.robot import load_robot
-    own = own_stage(load_robot(sc.robot), "run_scenario")
-    return (own or run_joint_scenario)(sc, out, params=params, progress=progress, live=live)

@@ -56,6 +56,10 @@ class JointScenario:
     params_file: str | None = field(default=None, doc="default: the robot's default profile")
     base_dir: str = field(default=".", internal=True)
 
+    def resolved(self) -> dict:
+        """The scenario as logged: every field with its value."""
+        return {k: v for k, v in to_plain(dataclasses.asdict(self)).items() if k != "base_dir"}
+
 
 def joint_robots() -> dict:
     return {n: s for n, s in robots().items() if n not in OWN_STACK}
@@ -134,7 +138,3 @@ def load_joint_scenario(name_or_path, sets: Sequence[str] = (), duration_s: floa
         raise ScenarioError(f"initial.pressures_bar_gauge = {list(sc.initial.pressures_bar_gauge)}: needs "
                             f"{len(spec.muscles)} values, one per muscle")
     return dataclasses.replace(sc, base_dir=str(path.parent))
-
-
-def resolved(sc: JointScenario) -> dict:
-    return {k: v for k, v in to_plain(dataclasses.asdict(sc)).items() if k != "base_dir"}

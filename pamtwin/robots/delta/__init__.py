@@ -5,8 +5,8 @@ joint angles; ``twin`` (MuJoCo) wraps :class:`pamtwin.twin.core.Twin`, whose PAM
 muscles of ``models/delta/delta.xml``; ``drivers`` holds the Delta's drivers of the one loop
 (:func:`pamtwin.run.loop.run_loop`); ``log`` the Delta's plate topic (and its v1 per-axis topics);
 ``metrics`` what a Delta user reads; ``render`` its part of a render.  The functions here are what the
-generic stages ask a robot's code for (each optional): ``load_scenario`` and ``run_scenario``
-(:mod:`pamtwin.robot.run`), ``log_view`` (:mod:`pamtwin.robot.render`).
+generic stages ask a robot's code for (each optional): ``load_scenario``, ``run_task`` and
+``format_summary`` (:mod:`pamtwin.robot.run`), ``log_view`` (:mod:`pamtwin.robot.render`).
 """
 
 
@@ -22,7 +22,13 @@ def load_scenario(source, sets=(), duration_s=None):
     return load_delta_scenario(source, sets, duration_s=duration_s)
 
 
-def run_scenario(sc, out, params=None, progress=None, live=None):
-    """Run a Delta scenario (:func:`pamtwin.robot.run.run_robot_scenario` asks its robot's code)."""
-    from pamtwin.robots.delta.run import run_delta_scenario
-    return run_delta_scenario(sc, out, params=params, progress=progress, live=live)
+def run_task(session):
+    """The Delta's part of a run (:func:`pamtwin.robot.run.run_robot_scenario` asks its robot's code)."""
+    from pamtwin.robots.delta.run import DeltaTask
+    return DeltaTask(session)
+
+
+def format_summary(summary: dict) -> str:
+    """The Delta's metrics as ``pamtwin run`` prints them (:func:`pamtwin.robot.run.format_robot_summary`)."""
+    from pamtwin.robots.delta.run import format_summary
+    return format_summary(summary)

@@ -16,7 +16,6 @@ import time
 
 import numpy as np
 
-from pamtwin.robots.delta.log import References
 from pamtwin.robots.delta.params import DELTA_PARAMS, load_delta
 from pamtwin.robots.delta.nominal import axis_plants, delta_model
 from pamtwin.robots.delta.scenario import DeltaScenario
@@ -103,7 +102,8 @@ class DeltaClosedLoopDriver:
         self.refs = np.vstack([th, np.repeat(th[-1:], self.horizon + 2, axis=0)])
         self.plate = np.vstack([path.x_m, np.repeat(path.x_m[-1:], 2, axis=0)])
         self.n = len(th)
-        self.last: References | None = None
+        self.last: tuple | None = None        # the period's joint references and torques, for the log
+        self.last_plate = None                # and its plate reference
         self.ctrl_time_s = 0.0
         self.ctrl_steps = 0
         # a carried part: the twin's payload changes at these steps, and the cascade's nominal one with it
@@ -114,7 +114,7 @@ class DeltaClosedLoopDriver:
 
     def reset(self, twin) -> None:
         self.ctrl.reset(twin.angles_rad(), twin.sensor_pressures_pa())
-        self.last = None
+        self.last = self.last_plate = None
         self._next = 0
 
     def __call__(self, t: float, twin) -> Command:
@@ -131,7 +131,9 @@ class DeltaClosedLoopDriver:
         out = self.ctrl.step(t, ref, twin.angles_rad(), twin.sensor_pressures_pa(), future)
         self.ctrl_time_s += time.perf_counter() - t0
         self.ctrl_steps += 1
-        self.last = References(tuple(ref.tolist()), tuple(self.plate[k].tolist()), out.tau_ref_nm)
+        tau = out.tau_ref_nm
+        self.last = ([float(x) for x in ref], None if tau is None else [float(x) for x in tau])
+        self.last_plate = self.plate[k]
         return Command(list(out.u_v), None, float(ref[0]), list(out.p_ref_pa), float(out.tau_ref_nm[0]))
 
 

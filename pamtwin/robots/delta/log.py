@@ -47,7 +47,7 @@ class DeltaTopics:
     """A sink of the one loop that writes ``/pam/plate`` of each sample through the run log's writer.
 
     It reads the Delta twin at the sample's time (the loop hands the sample to the sinks before it steps)
-    and the plate reference of the driver's last command (``driver.last``: a :class:`References` or None).
+    and the plate reference of the driver's period (``driver.last_plate``, None where it has none).
     """
 
     def __init__(self, writer, twin, driver):
@@ -57,9 +57,9 @@ class DeltaTopics:
     def write(self, smp: dict) -> None:
         t = smp["t_s"]
         tw = self.twin
-        ref = getattr(self.driver, "last", None)
         x = tw.plate_m()
-        xr = x if ref is None else ref.plate_m
+        xr = getattr(self.driver, "last_plate", None)
+        xr = x if xr is None else xr
         self._plate(orjson.dumps({"t_s": t, "x_m": float(x[0]), "y_m": float(x[1]), "z_m": float(x[2]),
                                   "x_ref_m": float(xr[0]), "y_ref_m": float(xr[1]), "z_ref_m": float(xr[2]),
                                   "tilt_rad": tw.plate_tilt_rad(), "closure_m": tw.constraint_violation_m(),
@@ -67,14 +67,6 @@ class DeltaTopics:
 
     def close(self, status: str, reason: str, t_end_s: float) -> None:
         pass
-
-
-@dataclasses.dataclass(frozen=True)
-class References:
-    """What a Delta driver aimed at over one control period (for the log)."""
-    theta_rad: tuple
-    plate_m: tuple
-    tau_nm: tuple | None = None
 
 
 @dataclasses.dataclass

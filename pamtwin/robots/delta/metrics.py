@@ -31,14 +31,14 @@ class DeltaRecorder:
 
     def write(self, smp: dict) -> None:
         tw, r = self.twin, self.rows
-        ref = getattr(self.driver, "last", None)
+        ref, plate = getattr(self.driver, "last", None), getattr(self.driver, "last_plate", None)
         x = tw.plate_m().copy()
         th = tw.angles_rad()
         r["t_s"].append(smp["t_s"])
         r["plate_m"].append(x)
-        r["ref_m"].append(x if ref is None else ref.plate_m)
+        r["ref_m"].append(x if plate is None else plate)
         r["theta_rad"].append(th)
-        r["theta_ref_rad"].append(th if ref is None else ref.theta_rad)
+        r["theta_ref_rad"].append(th if ref is None else ref[0])
         r["p_pa"].append([smp[f"p{i}_pa"] for i in range(1, 7)])
         r["u_v"].append([smp[f"u{i}_v"] for i in range(1, 7)])
         r["closure_m"].append(tw.constraint_violation_m())

@@ -100,6 +100,11 @@ class DeltaSetup:
     path: pathlib.Path
 
     @property
+    def mechanics(self) -> DeltaParams:
+        """The robot's own section, as a robot's setup names it."""
+        return self.delta
+
+    @property
     def spec(self):
         """The Delta's description (``models/delta/robot.yaml``), as a robot's setup names it."""
         from pamtwin.robot import load_robot

@@ -23,7 +23,8 @@ class DeltaLogView:
     def __init__(self, model, log, times: np.ndarray):
         from pamtwin.config import to_plain
         setup = load_delta()
-        logged = (log.json_meta("params") or {}).get("delta")
+        logged = log.json_meta("params") or {}
+        logged = logged.get("mechanics", logged.get("delta"))      # "delta" in logs before robots were data
         if logged is not None and logged != to_plain(setup.delta):
             raise RenderError(f"{log.path}: its Delta parameters differ from models/delta/params/ideal.yaml's; "
                               f"drawing a Delta of other dimensions from its log is not built")

@@ -85,6 +85,10 @@ class DeltaScenario:
     raw: dict = dataclasses.field(default_factory=dict, compare=False, repr=False, metadata={"internal": True})
     base_dir: str = field(default=".", internal=True)
 
+    def resolved(self) -> dict:
+        """The scenario as logged: every field with its value."""
+        return {name: to_plain(getattr(self, name)) for name in file_fields(DeltaScenario)}
+
 
 def bundled() -> dict[str, pathlib.Path]:
     """The bundled Delta scenarios: name -> file."""
@@ -109,8 +113,3 @@ def delta_scenario_from_dict(raw: dict, base_dir: str | pathlib.Path = ".") -> D
     if sc.initial.pressures_bar_gauge and len(sc.initial.pressures_bar_gauge) != 6:
         raise ScenarioError(f"initial.pressures_bar_gauge = {list(sc.initial.pressures_bar_gauge)}: needs 6 values")
     return dataclasses.replace(sc, raw=raw, base_dir=str(base_dir))
-
-
-def resolved(sc: DeltaScenario) -> dict:
-    """The scenario as logged: every field with its value."""
-    return {name: to_plain(getattr(sc, name)) for name in file_fields(DeltaScenario)}
