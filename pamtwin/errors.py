@@ -20,6 +20,10 @@ class LogError(PamtwinError, ValueError):
     """A log file cannot be read as a pamtwin run log."""
 
 
+class ReplayError(PamtwinError, ValueError):
+    """A recording cannot be replayed in the requested mode (``pamtwin replay``, the testbed's or a robot's)."""
+
+
 class ActionError(ScenarioError):
     """An action that a Gymnasium environment's ``step`` refuses (shape, dtype, not finite)."""
 

@@ -294,7 +294,21 @@ def load_params(path: str | pathlib.Path | None = None, overrides: Mapping[str, 
         One line naming the field, the value and what is allowed.
     """
     raw = load_yaml(path or DEFAULT_PARAMS, ParameterError)
+    if is_robot_file(raw):
+        raise ParameterError(f"{path}: a robot's parameter file ({', '.join(k for k in ROBOT_FILE_KEYS if k in raw)} "
+                             f"names the testbed profile it builds on); this takes the testbed's "
+                             f"(models/testbed/params/*.yaml)")
     return params_from_dict(raw, overrides)
+
+
+#: the keys that mark a robot's parameter file (``models/<robot>/params/*.yaml``: :mod:`pamtwin.robot.setup`,
+#: the Delta's), never the testbed's
+ROBOT_FILE_KEYS = ("physics_file", "delta_file", "base_file")
+
+
+def is_robot_file(raw: Any) -> bool:
+    """Whether a parameter file's contents (as read from YAML) are a robot's layout, not the testbed's."""
+    return isinstance(raw, dict) and any(k in raw for k in ROBOT_FILE_KEYS)
 
 
 def params_from_dict(raw: Any, overrides: Mapping[str, Any] | None = None) -> TestbedParams:

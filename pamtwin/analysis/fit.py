@@ -441,6 +441,10 @@ def fit_log(log, groups, params=None, mode: str | None = None, max_nfev: int = 6
     check_fit_options(max_nfev=max_nfev, start_s=start_s, duration_s=duration_s)
     if not isinstance(log, RunLog):
         log = read_log(log)
+    from pamtwin.robot.replay import is_robot_log, log_robot
+    if is_robot_log(log):
+        raise FitError(f"fit: {pathlib.Path(str(log.path)).name} is a log of robot {log_robot(log)}; fit reads the testbed's "
+                       f"recordings (one joint, two muscles)")
     if ranges is None:
         ranges = {} if isinstance(params, TestbedParams) else stated_ranges(params)
     base = replay_params(log, params)  # + the recording's scenario overrides (its physical setup)

@@ -40,7 +40,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from pamtwin.analysis.modes import COMPLETE_FIELDS, MODES, NEEDS, WORDS
-from pamtwin.errors import LogError, PamtwinError, SimulationDiverged
+from pamtwin.errors import LogError, PamtwinError, ReplayError, SimulationDiverged
 from pamtwin.log import RunLog, finite_signal, read_log, resample_signals, write_log
 from pamtwin.run.drivers import ClosedLoopDriver, Driver, ExternalTorque, RecordedInputs
 from pamtwin.run.loop import ArrayCollector, run_loop
@@ -70,10 +70,6 @@ LONG_REPLAY_S = 3.0
 #: a hardware recording's initial state is the intercept of a quadratic through its first 20 ms (noise)
 INITIAL_WINDOW_S = 0.02
 _HOLD = ("u1_v", "u2_v", "angle_ref_rad", "p1_ref_pa", "p2_ref_pa", "tau_ref_nm", "payload_kg", "tau_ext_nm")
-
-
-class ReplayError(PamtwinError, ValueError):
-    """A recording cannot be replayed in the requested mode."""
 
 
 @dataclasses.dataclass
@@ -271,6 +267,9 @@ def replay(log: RunLog | str | pathlib.Path, mode: str, out=None, params=None,
            overrides: Mapping[str, Any] | None = None, progress: bool | None = None) -> dict:
     """Replay ``log`` on the twin in ``mode``; writes a twin run log to ``out`` (if given).
 
+    A robot's log (its metadata names a robot other than the testbed) is replayed on that robot's twin
+    by :func:`pamtwin.robot.replay.replay_robot` (``params``: that robot's parameter file).
+
     Returns ``{"signals": arrays on the recording's times (absolute, as the recording's t_s),
     "wall_s", "samples", "mode"}``.  ``progress``: a bar on stderr (None: on a terminal, for
     replays longer than a few seconds of simulated time).
@@ -281,6 +280,9 @@ def replay(log: RunLog | str | pathlib.Path, mode: str, out=None, params=None,
 
     if not hasattr(log, "signals"):
         log = read_log(log)
+    from pamtwin.robot.replay import is_robot_log, replay_robot
+    if is_robot_log(log):      # the Delta's, a joint-space robot's: on that robot's twin, written as a robot log
+        return replay_robot(log, mode, out, params, overrides, progress)
     p = replay_params(log, params, overrides)
     inp = prepare(log, mode, p.sim.control_dt_s)
     w0 = time.perf_counter()

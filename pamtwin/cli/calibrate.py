@@ -67,11 +67,22 @@ def _left(args) -> str:
     return "; ".join(parts) if parts else "no file was to be written"
 
 
+def _check_testbed_file(base: pathlib.Path) -> None:
+    """Refuse a robot's parameter file in one line: calibration fits the testbed to the paper's claims."""
+    from pamtwin.config import load_yaml
+    from pamtwin.params import is_robot_file
+    if base.is_file() and is_robot_file(load_yaml(base, ParameterError)):
+        raise ParameterError(f"--params {base}: a robot's parameter file (physics_file, models/<robot>/params); "
+                             f"calibrate fits the testbed to the paper's claims and takes the testbed's "
+                             f"(models/testbed/params/*.yaml)")
+
+
 @interruptible("calibrate", _left)
 def _cmd_calibrate(args) -> int:
     from pamtwin.params import DEFAULT_PARAMS, load_params
     args.before = {flag: snapshot(path) for flag, path in (("-o", args.output), ("--doc", args.doc)) if path}
     base = pathlib.Path(params_file(args) or DEFAULT_PARAMS)
+    _check_testbed_file(base)
     load_params(base)       # one-line errors for a bad base file before any run
     names = _names(args.fit)
     if args.max_evals < 1 or args.max_evals > 1000:

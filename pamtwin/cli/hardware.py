@@ -130,8 +130,16 @@ def _cmd_replay(args) -> int:
         from pamtwin.analysis.fit import parse_window
         window = parse_window(args.window)
     log = read_log_noted(args.recording)
+    from pamtwin.robot.replay import is_robot_log, log_robot
+    params = params_file(args)
+    if is_robot_log(log):       # replayed on its robot's twin: --profile names that robot's profile
+        if window is not None:
+            from pamtwin.errors import ReplayError
+            raise ReplayError(f"--window: scores the testbed's one joint; {args.recording} is a log of robot {log_robot(log)}"
+                              f": compare its replay with pamtwin compare {args.recording} {args.output}")
+        params = params_file(args, robot=log_robot(log))
     keep = _window_mask(log, window, args.recording) if window is not None else None   # checked before the work
-    res = replay(log, args.mode, out=args.output, params=params_file(args), overrides=_overrides(args.set),
+    res = replay(log, args.mode, out=args.output, params=params, overrides=_overrides(args.set),
                  progress=False if args.no_progress else None)
     rate = res["simulated_s"] / res["wall_s"] if res["wall_s"] > 0 else math.inf
     line = (f"{args.recording}: {args.mode} replay, {res['samples']} samples, {res['simulated_s']:.3f} s simulated "

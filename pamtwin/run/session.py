@@ -5,7 +5,8 @@ driver, and close it when the stage is done; between the two the stage runs the 
 :func:`session` opens a :class:`Session` for any scenario of the package (the testbed's, the Delta's, a
 joint-space robot's); :func:`twin_session` opens one on a twin a caller sets up itself (a replay from a
 recording), :func:`open_twin` gives the twin alone to a stage that resets it itself (the Gymnasium
-episodes, the loop analysis, a batch's members).  Every stage that steps a twin goes through it: ``run``, ``render`` of a
+episodes, the loop analysis, a batch's members), :func:`open_robot_twin` a robot's twin from its parameters
+(a replay of a robot's log).  Every stage that steps a twin goes through it: ``run``, ``render`` of a
 scenario, ``replay``, the Gymnasium environment (and, through ``run``, campaigns and calibration).  A
 session is a context manager: the twin is closed when it ends, whatever ends it.
 
@@ -117,6 +118,27 @@ def open_twin(params, model=None):
     :func:`session`."""
     from pamtwin.twin.core import Twin
     return Twin(params, model=model)
+
+
+def open_robot_twin(setup):
+    """The twin of a robot's parameters (a :class:`pamtwin.robot.setup.RobotSetup`, or the Delta's
+    ``DeltaSetup``: its :class:`~pamtwin.robots.delta.twin.DeltaTwin`) for a stage that resets it itself (a
+    replay of a robot's log); the caller closes it."""
+    from pamtwin.robots.delta.params import DeltaSetup
+    if isinstance(setup, DeltaSetup):
+        from pamtwin.robots.delta.twin import DeltaTwin
+        return DeltaTwin(setup)
+    from pamtwin.robot.twin import RobotTwin
+    return RobotTwin(setup)
+
+
+def robot_session(setup, prepare: Callable[[Any], tuple[Any, int]]) -> Session:
+    """A session of the twin of a robot's parameters ``setup`` (:func:`open_robot_twin`), set up by
+    ``prepare(twin) -> (driver, control periods)``; ``extra["setup"]`` is ``setup``."""
+    def build(twin):
+        driver, n = prepare(twin)
+        return Session(twin, driver, n, setup.params, None, {"setup": setup})
+    return _built(open_robot_twin(setup), build)
 
 
 def twin_session(params, prepare: Callable[[Any], tuple[Any, int]], model=None) -> Session:

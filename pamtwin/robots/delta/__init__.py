@@ -6,7 +6,8 @@ muscles of ``models/delta/delta.xml``; ``drivers`` holds the Delta's drivers of 
 (:func:`pamtwin.run.loop.run_loop`); ``log`` the Delta's plate topic (and its v1 per-axis topics);
 ``metrics`` what a Delta user reads; ``render`` its part of a render.  The functions here are what the
 generic stages ask a robot's code for (each optional): ``load_scenario`` and ``run_scenario``
-(:mod:`pamtwin.robot.run`), ``log_view`` (:mod:`pamtwin.robot.render`).
+(:mod:`pamtwin.robot.run`), ``log_view`` (:mod:`pamtwin.robot.render`), ``load_setup``
+(:mod:`pamtwin.robot.replay`).
 """
 
 
@@ -26,3 +27,9 @@ def run_scenario(sc, out, params=None, progress=None, live=None):
     """Run a Delta scenario (:func:`pamtwin.robot.run.run_robot_scenario` asks its robot's code)."""
     from pamtwin.robots.delta.run import run_delta_scenario
     return run_delta_scenario(sc, out, params=params, progress=progress, live=live)
+
+
+def load_setup(path=None, overrides=None):
+    """The Delta's parameters from its file (:func:`pamtwin.robot.replay.robot_setup` asks its robot's code)."""
+    from pamtwin.robots.delta.params import load_delta
+    return load_delta(path, overrides)
