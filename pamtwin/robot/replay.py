@@ -162,9 +162,6 @@ def robot_inputs(log, spec, mode: str, dt: float, muscle_order) -> dict:
 
     ``muscle_order``: the twin's muscles (its actuators' names) in the order its ``step`` takes them."""
     name = log_name(log)
-    if mode not in ROBOT_MODES:
-        raise ReplayError(f"{name}: --mode {mode}: a log of robot {spec.name} is replayed in the modes "
-                          f"{', '.join(ROBOT_MODES)} (--mode closed is the testbed's only)")
     names = list(spec.joints)
     rl = read_robot(log)
     joints = rl.joints if rl is not None else {}
