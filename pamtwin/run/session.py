@@ -75,24 +75,22 @@ def _built(twin, build: Callable[[Any], Session]) -> Session:
 
 def _delta(sc, params) -> Session:
     from pamtwin.robots.delta.drivers import delta_setup, prepare_delta
-    from pamtwin.robots.delta.twin import DeltaTwin
     setup = delta_setup(sc, params)
 
     def build(twin):
         path, driver, n = prepare_delta(sc, twin)
         return Session(twin, driver, n, setup.params, sc, {"setup": setup, "path": path})
-    return _built(DeltaTwin(setup), build)
+    return _built(open_robot_twin(setup), build)
 
 
 def _joints(sc, params) -> Session:
     from pamtwin.robot.driver import prepare_joints, scenario_setup
-    from pamtwin.robot.twin import RobotTwin
     setup = scenario_setup(sc, params)
 
     def build(twin):
         driver, n = prepare_joints(sc, twin)
         return Session(twin, driver, n, setup.params, sc, {"setup": setup})
-    return _built(RobotTwin(setup), build)
+    return _built(open_robot_twin(setup), build)
 
 
 def _opener(sc) -> Callable[[Any, Any], Session]:
