@@ -101,7 +101,8 @@ def test_the_twins_lifecycle_is_written_once():
                 found.setdefault(rel, 0)
                 found[rel] += 1
     assert set(found) <= allowed, {k: v for k, v in found.items() if k not in allowed}
-    assert found.get("run/session.py") == 4        # the testbed's, open_twin's, open_robot_twin's two (the Delta's, a joint robot's)
+    # the testbed's, open_twin's, open_robot_twin's two (the Delta's, a joint robot's)
+    assert found.get("run/session.py") == 4
 
 
 def test_the_robot_bench_times_every_robot_by_its_own_stage():

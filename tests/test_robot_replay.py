@@ -97,7 +97,8 @@ def test_compare_reports_every_joint_and_muscle(logs, tmp_path):
     res = compare_logs(read_log(logs["delta"]), read_log(out))
     spec = load_robot("delta")
     names = set(res.to_json()["signals"])
-    assert {f"{j}.q" for j in spec.joints} | {f"{m}.p" for m in spec.muscles} | {f"{m}.u" for m in spec.muscles} <= names
+    wanted = {f"{j}.q" for j in spec.joints} | {f"{m}.{f}" for m in spec.muscles for f in ("p", "u")}
+    assert wanted <= names
     assert res.passed
 
 

@@ -135,8 +135,9 @@ def _cmd_replay(args) -> int:
     if is_robot_log(log):       # replayed on its robot's twin: --profile names that robot's profile
         if window is not None:
             from pamtwin.errors import ReplayError
-            raise ReplayError(f"--window: scores the testbed's one joint; {args.recording} is a log of robot {log_robot(log)}"
-                              f": compare its replay with pamtwin compare {args.recording} {args.output}")
+            raise ReplayError(f"--window: scores the testbed's one joint; {args.recording} is a log of robot "
+                              f"{log_robot(log)}: compare its replay with pamtwin compare {args.recording} "
+                              f"{args.output}")
         params = params_file(args, robot=log_robot(log))
     keep = _window_mask(log, window, args.recording) if window is not None else None   # checked before the work
     res = replay(log, args.mode, out=args.output, params=params, overrides=_overrides(args.set),

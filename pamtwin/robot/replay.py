@@ -119,8 +119,8 @@ def replay_setup(log, spec, params=None, overrides: Mapping[str, Any] | None = N
     if params is not None:
         path = pathlib.Path(params)
         if path.is_file() and not is_robot_file(load_yaml(path, ParameterError)):
-            raise ReplayError(f"--params {path}: not a robot's parameter file (no physics_file); a log of robot {spec.name} "
-                              f"is replayed on {spec.name}'s parameters ({spec.folder.name}/params/*.yaml, "
+            raise ReplayError(f"--params {path}: not a robot's parameter file (no physics_file); a log of robot "
+                              f"{spec.name} is replayed on {spec.name}'s parameters ({spec.folder.name}/params/*.yaml, "
                               f"--profile {'|'.join(spec.profiles)})")
     else:
         path = _base_file(log, spec, sc, rec)
