@@ -186,3 +186,16 @@ def test_calibrate_refuses_a_robot_parameter_file(robot, capsys):
 def test_a_robot_parameter_file_is_refused_where_the_testbeds_is_read(tmp_path, capsys):
     _refused(capsys, ["run", "open-loop-steps", "-o", tmp_path / "x.mcap", "--duration", "0.01", "-q", "--params",
                       ROOT / "models/delta/params/ideal.yaml"], "a robot's parameter file")
+
+
+def test_a_carried_part_is_picked_and_placed_as_recorded(tmp_path):
+    """The fast pick-and-place carries its part: the payload changes within 1.2 s, and the replay changes it at
+    the same control periods (the angles then match as tightly as without a part)."""
+    log, out = tmp_path / "f.mcap", tmp_path / "r.mcap"
+    run_robot_scenario(load_robot_scenario("delta-pick-place-fast", duration_s=1.2), log, progress=False)
+    rec = read_log(log)
+    assert len(np.unique(rec.signals["payload_kg"])) == 2       # picked and placed within the run
+    replay(rec, "open", out=out, progress=False)
+    np.testing.assert_array_equal(read_log(out).signals["payload_kg"], rec.signals["payload_kg"])
+    q, p = _max_errors(rec, out)
+    assert q < Q_TOL_RAD and p < P_TOL_PA, (q, p)
