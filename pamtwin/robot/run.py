@@ -19,7 +19,7 @@ from pamtwin.outputs import check_log_output
 from pamtwin.robot.driver import own_stage
 from pamtwin.run.loop import CallbackSink, LogSink, RunResult, controller_time, timed_run
 
-__all__ = ["load_robot_scenario", "run_robot_scenario", "format_robot_summary"]
+__all__ = ["load_robot_scenario", "run_robot_scenario", "format_robot_summary", "robot_log_sinks"]
 
 
 class JointErrors:
@@ -57,6 +57,19 @@ def _references(driver):
     return lambda smp: getattr(driver, "last", None) or (None, None)
 
 
+def robot_log_sinks(out, scenario: dict, setup, twin, references, live=None) -> list:
+    """The sinks of a robot's run log: the MCAP log (the scenario and the parameters, its mechanics too, in
+    its metadata; the 3D view) and the per-joint and per-muscle topics; ``references(sample)`` gives the
+    period's joint references and torques."""
+    from pamtwin.config import to_plain
+    p = setup.params
+    atm = p.gas.atmospheric_pa
+    meta = {**p.to_dict(), "mechanics": to_plain(setup.mechanics)}
+    log = LogSink(out, scenario, meta, scene=scene_for(twin, atm, p.valve.supply_pa - atm), live=live,
+                  robot=twin.spec)
+    return [log, RobotTopics(log.writer.stream, twin.spec, twin.core, references)]
+
+
 def run_robot_scenario(sc, out, params=None, progress: bool | None = None, live=None, on_sample=None) -> RunResult:
     """Run a scenario of :func:`load_robot_scenario`, logging to ``out`` (MCAP) if given; ``live`` streams it
     too.  The summary holds each joint's errors and the final angles, and the robot's task metrics."""
@@ -64,23 +77,18 @@ def run_robot_scenario(sc, out, params=None, progress: bool | None = None, live=
         check_log_output(out, flag="output")
     elif live is not None:
         raise ScenarioError("--live: needs an output log (the live view streams what is written)")
-    from pamtwin.config import to_plain
     from pamtwin.run.session import session
     with session(sc, params) as s:
-        twin, driver, n, p = s.twin, s.driver, s.n_steps, s.params
+        twin, driver, n = s.twin, s.driver, s.n_steps
         spec = twin.spec
         task = own_stage(spec, "run_task")
         task = task(s) if task is not None else None
         errors = JointErrors(twin, driver, spec.joints)
         sinks: list = []
         if out is not None:
-            atm = p.gas.atmospheric_pa
-            scene = scene_for(twin, atm, p.valve.supply_pa - atm)
-            meta = {**p.to_dict(), "mechanics": to_plain(s.extra["setup"].mechanics)}
-            log = LogSink(out, sc.resolved(), meta, scene=scene, live=live, robot=spec)
-            sinks += [log, RobotTopics(log.writer.stream, spec, twin.core, _references(driver))]
+            sinks += robot_log_sinks(out, sc.resolved(), s.extra["setup"], twin, _references(driver), live)
         if task is not None:
-            sinks += task.sinks(log.writer if out is not None else None)
+            sinks += task.sinks(sinks[0].writer if out is not None else None)
         sinks.append(errors)
         if on_sample is not None:
             sinks.append(CallbackSink(on_sample))

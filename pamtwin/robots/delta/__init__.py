@@ -3,10 +3,11 @@
 ``kinematics``, ``params`` and ``trajectory`` are numpy only; ``pose`` assembles the closed chains at any
 joint angles; ``twin`` (MuJoCo) wraps :class:`pamtwin.twin.core.Twin`, whose PAM physics binds to the six
 muscles of ``models/delta/delta.xml``; ``drivers`` holds the Delta's drivers of the one loop
-(:func:`pamtwin.run.loop.run_loop`); ``log`` the Delta's plate topic (and its v1 per-axis topics);
+(:func:`pamtwin.run.loop.run_loop`); ``log`` the Delta's plate topic;
 ``metrics`` what a Delta user reads; ``render`` its part of a render.  The functions here are what the
 generic stages ask a robot's code for (each optional): ``load_scenario``, ``run_task`` and
-``format_summary`` (:mod:`pamtwin.robot.run`), ``log_view`` (:mod:`pamtwin.robot.render`).
+``format_summary`` (:mod:`pamtwin.robot.run`), ``log_view`` (:mod:`pamtwin.robot.render`), ``load_setup``
+(:mod:`pamtwin.robot.replay`).
 """
 
 
@@ -32,3 +33,9 @@ def format_summary(summary: dict) -> str:
     """The Delta's metrics as ``pamtwin run`` prints them (:func:`pamtwin.robot.run.format_robot_summary`)."""
     from pamtwin.robots.delta.run import format_summary
     return format_summary(summary)
+
+
+def load_setup(path=None, overrides=None):
+    """The Delta's parameters from its file (:func:`pamtwin.robot.replay.robot_setup` asks its robot's code)."""
+    from pamtwin.robots.delta.params import load_delta
+    return load_delta(path, overrides)
