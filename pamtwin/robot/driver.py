@@ -16,7 +16,7 @@ from pamtwin.run.prepare import steps_of
 from pamtwin.run.signals import build_signal
 from pamtwin.units import bar_gauge_to_pa_abs, deg_to_rad
 
-__all__ = ["JointCascadeDriver", "own_stage", "prepare_joints", "robot_code", "scenario_setup"]
+__all__ = ["JointCascadeDriver", "JointReferenceDriver", "own_stage", "prepare_joints", "robot_code", "scenario_setup"]
 
 
 def scenario_setup(sc: JointScenario, params=None):
@@ -37,40 +37,14 @@ def own_stage(spec, hook: str):
     return getattr(code, hook, None) if code is not None else None
 
 
-class JointCascadeDriver:
-    """The cascade per joint on the twin's encoders and pressure sensors; ``last`` holds the period's references."""
+class JointReferenceDriver:
+    """A cascade on the joints (``ctrl``: :class:`controllers.joints.JointCascade` or a robot's own) tracking a
+    reference per control period (``refs`` rows, at least ``n`` plus the preview), through the twin's encoders
+    and pressure sensors; ``last`` holds the period's joint references and torques (for the log)."""
 
-    def __init__(self, sc: JointScenario, twin, n_steps: int):
-        from controllers.joints import JointCascade, JointCascadeConfig
-        from pamtwin.run.closed_loop import nominal_plant, pressure_loop_synthesis
-        setup, spec, cs = twin.setup, twin.spec, sc.controller
-        self.dt = dt = twin.control_dt_s
-        p = setup.params
-        atm = p.gas.atmospheric_pa
-        check_pm_bar(cs.pm_bar, p)
-        code = robot_code(spec)
-        payload = sc.payload_kg if cs.nominal_payload_kg is None else cs.nominal_payload_kg
-        model = code.nominal_model(setup.mechanics, p.arm.gravity_m_s2, payload)
-        hinf = pressure_loop_synthesis(-100.0, 15.0, dt)     # the paper's disk
-        plants = [nominal_plant(p) for _ in spec.joints]
-        self.ctrl = JointCascade(model, plants, [0.0] * len(spec.joints), hinf, JointCascadeConfig(
-            sample_time_s=dt, pm_pa=bar_gauge_to_pa_abs(cs.pm_bar, atm), gpc_horizon=cs.gpc_horizon,
-            gpc_lambda=cs.gpc_lambda, gpc_preview=cs.preview, computed_torque=cs.computed_torque,
-            pressure_feedforward=False))
-        self.horizon = self.ctrl.horizon if cs.preview else 0
-        t = np.arange(n_steps + self.horizon + 2) * dt
-        cols = []
-        for j in spec.joints:
-            f = build_signal(sc.references[j], f"references.{j}", pathlib.Path(sc.base_dir))
-            if isinstance(f, tuple):
-                raise ScenarioError(f"references.{j}: a mirror signal has nothing to mirror here")
-            cols.append([deg_to_rad(f(x)) for x in t])
-        self.refs = np.array(cols).T
-        limit = p.arm.angle_limit_rad
-        if np.any(np.abs(self.refs) > limit):
-            raise ScenarioError(f"references: reach {np.degrees(np.abs(self.refs).max()):.1f} deg; the joints' "
-                                f"stops are at +/-{np.degrees(limit):.1f} deg")
-        self.n = n_steps
+    def __init__(self, ctrl, refs: np.ndarray, dt: float, n: int, preview: bool):
+        self.ctrl, self.refs, self.dt, self.n = ctrl, refs, dt, n
+        self.horizon = ctrl.horizon if preview else 0
         self.last = None
         self.ctrl_time_s, self.ctrl_steps = 0.0, 0
 
@@ -81,16 +55,57 @@ class JointCascadeDriver:
         self.ctrl.reset(twin.angles_rad(), twin.sensor_pressures_pa())
         self.last = None
 
+    def period(self, k: int, twin) -> None:
+        """What a robot's driver does at control period ``k`` before its controller steps (nothing here)."""
+
     def __call__(self, t: float, twin) -> Command:
         k = min(int(round(t / self.dt)), self.n - 1)
+        self.period(k, twin)
         ref = self.refs[k]
         future = self.refs[k + 1:k + 1 + self.horizon] if self.horizon else None
         t0 = time.perf_counter()
         out = self.ctrl.step(t, ref, twin.angles_rad(), twin.sensor_pressures_pa(), future)
         self.ctrl_time_s += time.perf_counter() - t0
         self.ctrl_steps += 1
-        self.last = ([float(x) for x in ref], [float(x) for x in out.tau_ref_nm])
-        return Command(list(out.u_v), None, float(ref[0]), list(out.p_ref_pa), float(out.tau_ref_nm[0]))
+        tau = out.tau_ref_nm
+        self.last = ([float(x) for x in ref], None if tau is None else [float(x) for x in tau])
+        return Command(list(out.u_v), None, float(ref[0]), list(out.p_ref_pa), float(tau[0]))
+
+
+class JointCascadeDriver(JointReferenceDriver):
+    """The testbed's cascade per joint with the robot's computed torque, on the scenario's joint references."""
+
+    def __init__(self, sc: JointScenario, twin, n_steps: int):
+        from controllers.joints import JointCascade, JointCascadeConfig
+        from pamtwin.run.closed_loop import nominal_plant, pressure_loop_synthesis
+        setup, spec, cs = twin.setup, twin.spec, sc.controller
+        dt = twin.control_dt_s
+        p = setup.params
+        atm = p.gas.atmospheric_pa
+        check_pm_bar(cs.pm_bar, p)
+        code = robot_code(spec)
+        payload = sc.payload_kg if cs.nominal_payload_kg is None else cs.nominal_payload_kg
+        model = code.nominal_model(setup.mechanics, p.arm.gravity_m_s2, payload)
+        hinf = pressure_loop_synthesis(-100.0, 15.0, dt)     # the paper's disk
+        plants = [nominal_plant(p) for _ in spec.joints]
+        ctrl = JointCascade(model, plants, [0.0] * len(spec.joints), hinf, JointCascadeConfig(
+            sample_time_s=dt, pm_pa=bar_gauge_to_pa_abs(cs.pm_bar, atm), gpc_horizon=cs.gpc_horizon,
+            gpc_lambda=cs.gpc_lambda, gpc_preview=cs.preview, computed_torque=cs.computed_torque,
+            pressure_feedforward=False))
+        horizon = ctrl.horizon if cs.preview else 0
+        t = np.arange(n_steps + horizon + 2) * dt
+        cols = []
+        for j in spec.joints:
+            f = build_signal(sc.references[j], f"references.{j}", pathlib.Path(sc.base_dir))
+            if isinstance(f, tuple):
+                raise ScenarioError(f"references.{j}: a mirror signal has nothing to mirror here")
+            cols.append([deg_to_rad(f(x)) for x in t])
+        refs = np.array(cols).T
+        limit = p.arm.angle_limit_rad
+        if np.any(np.abs(refs) > limit):
+            raise ScenarioError(f"references: reach {np.degrees(np.abs(refs).max()):.1f} deg; the joints' "
+                                f"stops are at +/-{np.degrees(limit):.1f} deg")
+        super().__init__(ctrl, refs, dt, n_steps, cs.preview)
 
 
 def prepare_joints(sc: JointScenario, twin):

@@ -12,7 +12,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import pathlib
-import time
 
 import numpy as np
 
@@ -22,7 +21,8 @@ from pamtwin.robots.delta.scenario import DeltaScenario
 from pamtwin.robots.delta.trajectory import PlatePath, adept_cycle, circle, hold
 from pamtwin.errors import ScenarioError
 from pamtwin.run.closed_loop import pressure_loop_synthesis
-from pamtwin.run.drivers import Command, OpenLoopDriver, check_pm_bar
+from pamtwin.robot.driver import JointReferenceDriver
+from pamtwin.run.drivers import OpenLoopDriver, check_pm_bar
 from pamtwin.run.prepare import steps_of
 from pamtwin.units import bar_gauge_to_pa_abs
 
@@ -72,69 +72,55 @@ def payload_schedule(sc: DeltaScenario, path: PlatePath, dt: float) -> list[tupl
     return [(int(round(t / dt)), 0.0 if kind == "place" else sc.payload_kg) for t, kind in zip(ends, kinds)]
 
 
-class DeltaClosedLoopDriver:
-    """The Delta's cascade (or PID baseline) on the twin's encoders and pressure sensors."""
+class DeltaClosedLoopDriver(JointReferenceDriver):
+    """The Delta's cascade (or PID baseline) on the twin's encoders and pressure sensors, on the joint
+    references of the plate's path; a carried part is picked and placed at its steps."""
 
     def __init__(self, sc: DeltaScenario, twin, path: PlatePath):
         from controllers.delta import DeltaCascade, DeltaCascadeConfig, DeltaPIDCascade, DeltaPIDConfig
         cs = sc.controller
         s = twin.setup
-        self.dt = twin.control_dt_s
-        self.path = path
+        dt = twin.control_dt_s
         atm = s.params.gas.atmospheric_pa
         check_pm_bar(cs.pm_bar, s.params)
         pm = bar_gauge_to_pa_abs(cs.pm_bar, atm)
-        hinf = pressure_loop_synthesis(cs.disk_center, cs.disk_radius, self.dt)
+        hinf = pressure_loop_synthesis(cs.disk_center, cs.disk_radius, dt)
         plants = axis_plants(s)
         if cs.type == "cascade":
             payload = sc.payload_kg if cs.nominal_payload_kg is None else cs.nominal_payload_kg
-            self.ctrl = DeltaCascade(delta_model(s, payload, cs.elbow_share), plants, twin.mid_angles, hinf,
-                                     DeltaCascadeConfig(sample_time_s=self.dt, pm_pa=pm, gpc_horizon=cs.gpc_horizon,
-                                                        gpc_lambda=cs.gpc_lambda, gpc_preview=cs.preview,
-                                                        v_limit_rad_s2=cs.v_limit_rad_s2,
-                                                        computed_torque=cs.computed_torque))
+            ctrl = DeltaCascade(delta_model(s, payload, cs.elbow_share), plants, twin.mid_angles, hinf,
+                                DeltaCascadeConfig(sample_time_s=dt, pm_pa=pm, gpc_horizon=cs.gpc_horizon,
+                                                   gpc_lambda=cs.gpc_lambda, gpc_preview=cs.preview,
+                                                   v_limit_rad_s2=cs.v_limit_rad_s2, computed_torque=cs.computed_torque))
         else:
-            self.ctrl = DeltaPIDCascade(plants, twin.mid_angles, hinf, DeltaPIDConfig(
-                sample_time_s=self.dt, pm_pa=pm, kp_nm_rad=cs.kp, ki_nm_rad_s=cs.ki, kd_nm_s_rad=cs.kd))
-        self.horizon = self.ctrl.horizon if cs.preview else 0
+            ctrl = DeltaPIDCascade(plants, twin.mid_angles, hinf, DeltaPIDConfig(
+                sample_time_s=dt, pm_pa=pm, kp_nm_rad=cs.kp, ki_nm_rad_s=cs.ki, kd_nm_s_rad=cs.kd))
         th = path.theta_rad
+        horizon = ctrl.horizon if cs.preview else 0
         # references padded with the last one to the end of the preview
-        self.refs = np.vstack([th, np.repeat(th[-1:], self.horizon + 2, axis=0)])
+        super().__init__(ctrl, np.vstack([th, np.repeat(th[-1:], horizon + 2, axis=0)]), dt, len(th), cs.preview)
+        self.path = path
         self.plate = np.vstack([path.x_m, np.repeat(path.x_m[-1:], 2, axis=0)])
-        self.n = len(th)
-        self.last: tuple | None = None        # the period's joint references and torques, for the log
-        self.last_plate = None                # and its plate reference
-        self.ctrl_time_s = 0.0
-        self.ctrl_steps = 0
+        self.last_plate = None                # the period's plate reference, for the log
         # a carried part: the twin's payload changes at these steps, and the cascade's nominal one with it
         # (the controller knows when it picks and places) unless a nominal payload is given
-        self.events = payload_schedule(sc, path, self.dt)
+        self.events = payload_schedule(sc, path, dt)
         self.follow = cs.type == "cascade" and cs.nominal_payload_kg is None
         self._next = 0
 
     def reset(self, twin) -> None:
-        self.ctrl.reset(twin.angles_rad(), twin.sensor_pressures_pa())
-        self.last = self.last_plate = None
+        super().reset(twin)
+        self.last_plate = None
         self._next = 0
 
-    def __call__(self, t: float, twin) -> Command:
-        k = min(int(round(t / self.dt)), self.n - 1)
+    def period(self, k: int, twin) -> None:
         while self._next < len(self.events) and self.events[self._next][0] <= k:
             mass = self.events[self._next][1]
             twin.set_payload(mass)
             if self.follow:
                 self.ctrl.model = self.ctrl.model.with_payload(mass)
             self._next += 1
-        ref = self.refs[k]
-        future = self.refs[k + 1:k + 1 + self.horizon] if self.horizon else None
-        t0 = time.perf_counter()
-        out = self.ctrl.step(t, ref, twin.angles_rad(), twin.sensor_pressures_pa(), future)
-        self.ctrl_time_s += time.perf_counter() - t0
-        self.ctrl_steps += 1
-        tau = out.tau_ref_nm
-        self.last = ([float(x) for x in ref], None if tau is None else [float(x) for x in tau])
         self.last_plate = self.plate[k]
-        return Command(list(out.u_v), None, float(ref[0]), list(out.p_ref_pa), float(out.tau_ref_nm[0]))
 
 
 @dataclasses.dataclass(frozen=True)
