@@ -296,10 +296,17 @@ class TorqueLoop:
     def step(self, tau_nm: float, angle_rad: float, angle_rate_rad_s: float, p1_pa: float, p2_pa: float):
         """Return ``(allocation, v1, v2, u1, u2)`` for torque ``tau_nm`` (N m)."""
         s1, s2 = self.nominal.muscle_lengths_m(angle_rad)
-        s1dot, s2dot = self.nominal.muscle_rates_m_s(angle_rate_rad_s)
         alloc = self.allocator.step(tau_nm, s1, s2)
-        v1 = self.loop1.step(alloc.p1_ref_pa, p1_pa)
-        v2 = self.loop2.step(alloc.p2_ref_pa, p2_pa)
+        return (alloc, *self.pressure_step(alloc.p1_ref_pa, alloc.p2_ref_pa, angle_rate_rad_s, p1_pa, p2_pa, s1, s2))
+
+    def pressure_step(self, p1_ref_pa: float, p2_ref_pa: float, angle_rate_rad_s: float, p1_pa: float, p2_pa: float,
+                      s1_m: float, s2_m: float):
+        """The pressure loops and the feedback linearization alone, on the pressure references given (Pa),
+        at the nominal muscle lengths ``s1_m``, ``s2_m``: ``(v1, v2, u1, u2)``."""
+        s1, s2 = s1_m, s2_m
+        s1dot, s2dot = self.nominal.muscle_rates_m_s(angle_rate_rad_s)
+        v1 = self.loop1.step(p1_ref_pa, p1_pa)
+        v2 = self.loop2.step(p2_ref_pa, p2_pa)
         lb = self.loop_break
         if lb is not None:
             if lb.point == "pressure_1":
@@ -308,7 +315,7 @@ class TorqueLoop:
                 v2 = lb.apply(v2)
         u1 = self.fl.step(v1, p1_pa, s1, s1dot)
         u2 = self.fl.step(v2, p2_pa, s2, s2dot)
-        return alloc, v1, v2, u1, u2
+        return v1, v2, u1, u2
 
 
 def _hinf_for(cfg_region, cfg_result, sample_time_s) -> HinfResult:

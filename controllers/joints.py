@@ -81,6 +81,16 @@ class JointTorqueLoops:
     def rate(self, theta) -> list[float]:
         return [self.rates[k].step(float(theta[k])) for k in range(self.n)]
 
+    def pressure_valves(self, p_ref, theta, omega, p):
+        """The valve voltages of the pressure loops alone, on pressure references ``p_ref`` (two per joint)."""
+        u = []
+        for k in range(self.n):
+            loop = self.loops[k]
+            s1, s2 = loop.nominal.muscle_lengths_m(float(theta[k]) - self.mid[k])
+            u += loop.pressure_step(float(p_ref[2 * k]), float(p_ref[2 * k + 1]), omega[k], p[2 * k], p[2 * k + 1],
+                                    s1, s2)[2:]
+        return tuple(u)
+
     def valves(self, tau, theta, omega, p):
         u, pref = [], []
         for k in range(self.n):
@@ -119,8 +129,9 @@ class JointCascade:
         """The pressures (Pa) that hold the robot still at ``theta`` on the nominal model (a start without a kick)."""
         return self.axes.rest_pressures(self.model.inverse_dynamics(theta, np.zeros(self.axes.n), np.zeros(self.axes.n)), theta)
 
-    def step(self, t_s: float, theta_ref, theta, pressures_pa, future_ref=None) -> JointOutput:
-        """``theta_ref`` (n,), ``theta`` (n,), ``pressures_pa`` (2n,), ``future_ref`` (h, n) or None."""
+    def step(self, t_s: float, theta_ref, theta, pressures_pa, future_ref=None, tau_extra_nm=None) -> JointOutput:
+        """``theta_ref`` (n,), ``theta`` (n,), ``pressures_pa`` (2n,), ``future_ref`` (h, n) or None;
+        ``tau_extra_nm`` (n,) a torque added to the computed torque before the allocation (None: none)."""
         omega = self.axes.rate(theta)
         v = [self.gpc[k].step(float(theta_ref[k]), float(theta[k]),
                               None if future_ref is None else future_ref[:, k]) for k in range(self.axes.n)]
@@ -128,5 +139,7 @@ class JointCascade:
             tau = self.model.inverse_dynamics(theta, omega, v)
         else:
             tau = self.model.arm_inertia_kg_m2 * np.asarray(v) + self.model.gravity_torque_nm(theta)
+        if tau_extra_nm is not None:
+            tau = [float(x) + float(e) for x, e in zip(tau, tau_extra_nm)]
         u, pref = self.axes.valves(tau, theta, omega, pressures_pa)
         return JointOutput(u, pref, tuple(float(x) for x in tau), tuple(v), tuple(omega))

@@ -132,4 +132,57 @@ def test_bad_input_is_refused_in_one_line():
     with pytest.raises(ScenarioError, match="PamArm-v0"):
         gymnasium.make(DELTA_ENV_ID, scenario="square-4bar")
     with pytest.raises(ScenarioError, match="action"):
-        gymnasium.make(DELTA_ENV_ID, action="pressure")
+        gymnasium.make(DELTA_ENV_ID, action="torque")
+    with pytest.raises(ScenarioError, match=r"action = 'residual': needs the cascade's computed torque"):
+        gymnasium.make(DELTA_ENV_ID, scenario="delta-pick-place-pid", action="residual")
+
+
+def _run_of(scenario: str, duration_s: float):
+    """The true joint angles of the scenario's own closed-loop run, per period (the one loop, paused)."""
+    sc = load_robot_scenario(scenario, duration_s=duration_s)
+    angles = []
+    with session(sc) as s:
+        for _ in loop_steps(s.twin, s.driver, s.n_steps, (), pause=True):
+            angles.append(s.twin.angles_rad())
+    return np.array(angles)
+
+
+@pytest.mark.parametrize("scenario", ["delta-pick-place", "arm2-square"])
+def test_pressure_and_residual_modes_reproduce_the_cascade(scenario):
+    """Residual 0 is the scenario's cascade, and the cascade's own pressure references given as the pressure
+    mode's actions give its valve voltages: both episodes follow the scenario's run bit for bit; another
+    action changes them (the modes act)."""
+    n = 60
+    angles = _run_of(scenario, n * 1e-3)
+    from pamtwin.robot.run import run_robot_scenario
+    sc = load_robot_scenario(scenario, duration_s=n * 1e-3)
+    prefs = []
+    run_robot_scenario(sc, None, progress=False,
+                       on_sample=lambda smp: prefs.append([smp[f"p{i}_ref_pa"] for i in range(1, 99)
+                                                           if f"p{i}_ref_pa" in smp]))
+    for mode, actions in (("residual", np.zeros((n, angles.shape[1]))), ("pressure", np.array(prefs))):
+        env = gymnasium.make(DELTA_ENV_ID, scenario=scenario, duration_s=n * 1e-3, action=mode)
+        assert env.action_space.shape == actions.shape[1:]
+        env.reset()
+        got = []
+        for a in actions[:n - 1]:
+            obs, r, term, trunc, info = env.step(a)
+            got.append(env.unwrapped.twin.angles_rad())
+        np.testing.assert_array_equal(np.array(got), angles[1:n], err_msg=mode)
+        # a different action: the trajectory departs from the cascade's
+        env.reset()
+        other = actions[0] + (1.0 if mode == "residual" else 2e4)
+        for _ in range(20):
+            env.step(other)
+        assert np.abs(env.unwrapped.twin.angles_rad() - angles[20]).max() > 1e-6, mode
+        env.close()
+
+
+def test_the_pressure_and_residual_environments_pass_gymnasiums_checker():
+    for mode, shape in (("pressure", (6,)), ("residual", (3,))):
+        env = gymnasium.make(DELTA_ENV_ID, duration_s=0.05, action=mode)
+        try:
+            check_env(env.unwrapped, skip_render_check=True)
+            assert env.action_space.shape == shape
+        finally:
+            env.close()

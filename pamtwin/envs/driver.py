@@ -96,12 +96,8 @@ class ActionDriver:
         elif self.mode == "pressure":
             angle, omega, p1, p2 = self.meas
             tl = self.ctrl.torque_loop
-            nom = tl.nominal
-            s1, s2 = nom.muscle_lengths_m(angle)
-            s1dot, s2dot = nom.muscle_rates_m_s(omega)
-            v1 = tl.loop1.step(a[0], p1)
-            v2 = tl.loop2.step(a[1], p2)
-            cmd = Command([tl.fl.step(v1, p1, s1, s1dot), tl.fl.step(v2, p2, s2, s2dot)], None, ref, a)
+            _, _, u1, u2 = tl.pressure_step(a[0], a[1], omega, p1, p2, *tl.nominal.muscle_lengths_m(angle))
+            cmd = Command([u1, u2], None, ref, a)
         else:
             cmd = self._residual(k, ref, a[0])
         self.last = cmd

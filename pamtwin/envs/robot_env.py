@@ -12,7 +12,13 @@ Observation (``float64``, SI, :attr:`PamRobotEnv.observation_names`)
     ``preview_stride`` periods ahead (``preview_steps`` values each).
 
 Action (``float64``; a finite value outside the space is clipped to it)
-    ``voltage``: ``Box(0, u_max, (n_muscles,))``, the valve voltages (V), in the robot's muscle order.
+    ``voltage``: ``Box(0, u_max, (n_muscles,))``, the valve voltages (V), in the robot's muscle order;
+    ``pressure``: ``Box(p_min, p_max, (n_muscles,))``, the absolute pressure references (Pa) of each
+    joint's H-infinity pressure loops, whose feedback linearization gives the voltages (the GPC, the
+    computed torque and the allocation are out);
+    ``residual``: ``Box(-residual_limit_nm, residual_limit_nm, (n_joints,))``, N m added to each joint's
+    computed torque before the allocation (action 0 is the scenario's cascade itself; needs
+    ``controller.type: cascade``).
     Anything but an array of exactly that shape of finite real numbers is refused with
     :class:`pamtwin.errors.ActionError`, the episode left as it was.
 
@@ -34,6 +40,7 @@ import numpy as np
 
 from pamtwin.config import build, field
 from pamtwin.envs.reward import Reward
+from pamtwin.envs.driver import ACTIONS, check_mode
 from pamtwin.envs.env import TaskSettings, checked_action
 from pamtwin.errors import ScenarioError, SimulationDiverged
 from pamtwin.extras import require
@@ -49,26 +56,40 @@ __all__ = ["PamRobotEnv", "RobotEnvSettings"]
 @dataclasses.dataclass(frozen=True)
 class RobotEnvSettings(TaskSettings):
     """The robot environment's keyword arguments (besides the scenario): the episode's and reward's, and the action."""
-    action: str = field(choices=("voltage",), default="voltage", doc="what the agent's action is")
+    action: str = field(choices=ACTIONS, default="voltage", doc="what the agent's action is")
+    residual_limit_nm: float = field("N m", lo=0, lo_open=True, default=10.0,
+                                     doc="residual mode: the action's bound, per joint")
 
 
-class _Valves:
-    """The loop's driver of an episode: the action as the valve voltages; the scenario's payload changes."""
+class _Action:
+    """The loop's driver of an episode: the action as the valve voltages, the pressure loops' references or
+    torques added to the cascade's; the scenario's driver (``inner``) does the rest of its period (a carried
+    part's pick-ups and releases, the controller where the mode keeps it)."""
 
-    def __init__(self, inner, n_muscles: int):
-        self.inner, self.action = inner, [5.0] * n_muscles
+    def __init__(self, inner, mode: str, action):
+        self.inner, self.mode, self.action = inner, mode, action
         self.events = list(getattr(inner, "events", ()))     # (control step, payload kg): a carried part
-        self.dt, self.next, self.last = inner.dt, 0, None
+        self.dt, self.last = inner.dt, None
 
     def reset(self, twin) -> None:
-        self.next, self.last = 0, None
+        self.inner.reset(twin)
+        self.last = None
 
     def __call__(self, t: float, twin) -> Command:
-        k = int(round(t / self.dt))
-        while self.next < len(self.events) and self.events[self.next][0] <= k:
-            twin.set_payload(self.events[self.next][1])
-            self.next += 1
-        self.last = Command(list(self.action))
+        inner = self.inner
+        if self.mode == "residual":
+            inner.tau_extra_nm = self.action
+            self.last = inner(t, twin)
+            return self.last
+        k = min(int(round(t / self.dt)), inner.n - 1)
+        inner.period(k, twin)
+        if self.mode == "voltage":
+            self.last = Command(list(self.action))
+        else:
+            axes = inner.ctrl.axes
+            theta = twin.angles_rad()
+            u = axes.pressure_valves(self.action, theta, axes.rate(theta), twin.sensor_pressures_pa())
+            self.last = Command(list(u), None, float(inner.refs[k][0]), list(self.action))
         return self.last
 
 
@@ -80,7 +101,7 @@ class PamRobotEnv(gymnasium.Env):
     scenario : str or Path
         The task: a bundled scenario of a robot other than the testbed (``delta-pick-place``,
         ``arm2-square``) or such a scenario file, closed loop.
-    action : {'voltage'}
+    action : {'voltage', 'pressure', 'residual'}
     **settings
         :class:`RobotEnvSettings` fields (weights, preview, margin, duration).
     """
@@ -112,7 +133,17 @@ class PamRobotEnv(gymnasium.Env):
         v = p.valve
         self.reward_spec = Reward(st.tracking_weight, st.effort_weight, v.closed_voltage_v, v.max_voltage_v,
                                   half * math.sqrt(self._nj), st.termination_penalty)
-        self.action_space = spaces.Box(0.0, v.max_voltage_v, (self._nm,), np.float64)
+        check_mode(st.action, str(getattr(self._sc.controller, "type", "cascade")))
+        if st.action == "voltage":
+            self.action_space = spaces.Box(0.0, v.max_voltage_v, (self._nm,), np.float64)
+            self._rest = [v.closed_voltage_v] * self._nm
+        elif st.action == "pressure":
+            alloc = s.driver.ctrl.axes.loops[0].allocator
+            self.action_space = spaces.Box(alloc.p_min_pa, alloc.p_max_pa, (self._nm,), np.float64)
+            self._rest = list(tw.sensor_pressures_pa())
+        else:
+            self.action_space = spaces.Box(-st.residual_limit_nm, st.residual_limit_nm, (self._nj,), np.float64)
+            self._rest = [0.0] * self._nj
         self._low, self._high = self.action_space.low.tolist(), self.action_space.high.tolist()
         joints, muscles = list(spec.joints), list(spec.muscles)
         self.observation_names = ([f"{j}_angle_rad" for j in joints] + [f"{j}_rate_rad_s" for j in joints]
@@ -121,7 +152,7 @@ class PamRobotEnv(gymnasium.Env):
                                                                       for j in joints])
         self.observation_space = spaces.Box(-np.inf, np.inf, (len(self.observation_names),), np.float64)
         self._steps, self._k, self._n, self.episode = None, 0, 0, -1
-        self._driver = _Valves(s.driver, self._nm)
+        self._driver = _Action(s.driver, st.action, list(self._rest))
         self._prev = np.zeros(self._nj)
         self._obs = np.zeros(len(self.observation_names))
 
@@ -144,7 +175,7 @@ class PamRobotEnv(gymnasium.Env):
         self._end()
         s = self._open() if self.episode >= 0 else self._session
         self.episode += 1
-        self._driver = _Valves(s.driver, self._nm)
+        self._driver = _Action(s.driver, self.settings.action, list(self._rest))
         self._refs = np.asarray(s.driver.refs, float)
         self._dt, self._n = s.twin.control_dt_s, s.n_steps
         self._steps = loop_steps(s.twin, self._driver, self._n, (), pause=True)

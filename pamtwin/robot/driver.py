@@ -46,6 +46,7 @@ class JointReferenceDriver:
         self.ctrl, self.refs, self.dt, self.n = ctrl, refs, dt, n
         self.horizon = ctrl.horizon if preview else 0
         self.last = None
+        self.tau_extra_nm = None      # a torque per joint added to the computed torque (an agent's residual)
         self.ctrl_time_s, self.ctrl_steps = 0.0, 0
 
     def rest_pressures(self, theta) -> list[float]:
@@ -64,7 +65,10 @@ class JointReferenceDriver:
         ref = self.refs[k]
         future = self.refs[k + 1:k + 1 + self.horizon] if self.horizon else None
         t0 = time.perf_counter()
-        out = self.ctrl.step(t, ref, twin.angles_rad(), twin.sensor_pressures_pa(), future)
+        if self.tau_extra_nm is None:
+            out = self.ctrl.step(t, ref, twin.angles_rad(), twin.sensor_pressures_pa(), future)
+        else:
+            out = self.ctrl.step(t, ref, twin.angles_rad(), twin.sensor_pressures_pa(), future, self.tau_extra_nm)
         self.ctrl_time_s += time.perf_counter() - t0
         self.ctrl_steps += 1
         tau = out.tau_ref_nm
