@@ -1,7 +1,7 @@
 """A sweep's plan: its points in a stable order, each resolved into a validated scenario with a run id.
 
 The run id is a hash of the resolved scenario and of the twin's resolved
-parameters, so points that resolve to the same run share one id, and a
+parameters (a robot's: its twin's and its own section, ``pamtwin.robot.run.resolved_robot_run``), so points that resolve to the same run share one id, and a
 restart into the same directory runs only the ids that have no row yet.
 """
 from __future__ import annotations
@@ -11,6 +11,7 @@ import dataclasses
 import hashlib
 import itertools
 import json
+import math
 import pathlib
 import random
 from typing import Any
@@ -36,6 +37,10 @@ class PointTask:
     kind: str
     duration_s: float
     log: str | None = None          # the MCAP log to write (--keep-logs)
+    robot: str | None = None        # a robot base's robot (delta, arm2, ...): the point is base + sets, below
+    base: str = ""                  # robot base: the scenario (bundled name or file) ...
+    sets: tuple[str, ...] = ()      # ... its --set strings ...
+    given_duration_s: float | None = None   # ... and the sweep's duration_s (pamtwin.robot.run.load_robot_scenario)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -158,6 +163,21 @@ def resolve_point(base: str, point: dict, duration_s: float | None = None):
     return sc, p
 
 
+def resolve_robot_point(base: str, point: dict, duration_s: float | None = None):
+    """A robot base's point: every key is a ``--set key=value`` of its scenario (``params.*`` a parameter
+    override); returns (scenario, its ``--set`` strings, resolved scenario, resolved parameters)."""
+    # the robot stage imports MuJoCo: only when points are resolved
+    from pamtwin.robot.run import load_robot_scenario, resolved_robot_run
+    sets = tuple(f"{k}={set_text(v)}" for k, v in point.items())
+    sc = load_robot_scenario(base, sets, duration_s)
+    scenario, params = resolved_robot_run(sc)
+    return sc, sets, scenario, params
+
+
+def robot_controller_type(sc) -> str:
+    return "open-loop" if sc.kind != "closed-loop" else str(sc.controller.type)
+
+
 def needs_closed_loop(sc, nominal: dict, mismatch: dict) -> None:
     """``controller.nominal.*`` and ``mismatch.*`` keys change a controller: the base must have one."""
     if (nominal or mismatch) and sc.kind != "closed-loop":
@@ -171,18 +191,34 @@ def controller_type(sc) -> str:
     return str((sc.controller or {}).get("type", "cascade"))
 
 
+def log_path(outdir: pathlib.Path | None, rid: str, keep_logs: bool) -> str | None:
+    """``DIR/logs/RUNID.mcap`` with ``--keep-logs``, else None."""
+    return str((outdir / "logs" / f"{rid}.mcap").resolve()) if keep_logs and outdir else None
+
+
 def make_plan(spec: SweepSpec, outdir: pathlib.Path | None = None, keep_logs: bool = False) -> list[PlanEntry]:
     """Resolve every point; bad values raise one-line ``SweepError`` naming the point."""
     plan = []
     where = f"{spec.path}: " if spec.path else ""
     for i, (study, pt) in enumerate(points(spec)):
         try:
-            sc, p = resolve_point(spec.base, {**spec.sets, **pt}, spec.duration_s)
+            if spec.robot is not None:
+                sc, sets, scenario, params = resolve_robot_point(spec.base, {**spec.sets, **pt}, spec.duration_s)
+            else:
+                sc, p = resolve_point(spec.base, {**spec.sets, **pt}, spec.duration_s)
         except (ScenarioError, ParameterError, SweepError) as exc:
             shown = ", ".join(f"{k}={set_text(v)}" for k, v in pt.items())
             raise SweepError(f"{where}point {i} ({shown}): {exc}") from None
+        if spec.robot is not None:
+            rid = run_id_of(scenario, params)
+            task = PointTask(run_id=rid, raw={}, base_dir=sc.base_dir, metrics={}, atmospheric_pa=math.nan,
+                             angle_limit_rad=math.nan, controller_type=robot_controller_type(sc), scenario=sc.name,
+                             kind=sc.kind, duration_s=sc.duration_s, log=log_path(outdir, rid, keep_logs),
+                             robot=spec.robot, base=spec.base, sets=sets, given_duration_s=spec.duration_s)
+            plan.append(PlanEntry(i, study, pt, rid, task))
+            continue
         rid = run_id_of(resolved(sc), p.to_dict())
-        log = str((outdir / "logs" / f"{rid}.mcap").resolve()) if keep_logs and outdir else None
+        log = log_path(outdir, rid, keep_logs)
         task = PointTask(run_id=rid, raw=sc.raw, base_dir=sc.base_dir, metrics=spec.metrics.given(),
                          atmospheric_pa=p.gas.atmospheric_pa, angle_limit_rad=p.arm.angle_limit_rad,
                          controller_type=controller_type(sc), scenario=sc.name, kind=sc.kind,

@@ -1,4 +1,9 @@
-"""Summary PNGs of a sweep: each metric against each swept numeric key, coloured by controller type."""
+"""Summary PNGs of a sweep: each metric against each swept numeric key, coloured by controller type.
+
+A testbed sweep plots the max and RMS error; a robot's sweep (the Delta, a joint-space robot) each joint's
+max and RMS error (a line per joint) and each of its task metrics that is a number (the Delta's path,
+placement and settling, ...), one panel each.
+"""
 from __future__ import annotations
 
 import math
@@ -22,8 +27,27 @@ def plot_name(key: str) -> str:
 
 
 
-def summary_plots(rows: list[dict], spec: SweepSpec, outdir: pathlib.Path) -> list[pathlib.Path]:
-    """Write ``DIR/plots/max_error-vs-<key>.png`` for every swept key with numbers; returns the paths."""
+def robot_panels(rows: list[dict], columns: list[str]) -> list[tuple[str, list[tuple[str, str]]]]:
+    """A robot sweep's panels: (y label, [(column, series label), ...]): the joints' max errors, their RMS
+    errors, then one per other metric column that holds a number in some row."""
+    out = []
+    for suffix, label in ((".max_abs_error_deg", "max |joint error| (deg)"), (".rms_error_deg", "RMS joint error (deg)")):
+        series = [(c, c[:-len(suffix)]) for c in columns if c.endswith(suffix)]
+        if series:
+            out.append((label, series))
+    for c in columns:
+        if not c.endswith((".max_abs_error_deg", ".rms_error_deg")) and any(_num(r.get(c)) for r in rows):
+            out.append((c, [(c, "")]))
+    return out
+
+
+def summary_plots(rows: list[dict], spec: SweepSpec, outdir: pathlib.Path,
+                  columns: list[str] | None = None) -> list[pathlib.Path]:
+    """Write ``DIR/plots/max_error-vs-<key>.png`` for every swept key with numbers; returns the paths.
+
+    ``columns`` are a robot sweep's metric columns (``pamtwin.campaigns.table.robot_metric_columns``)."""
+    if spec.robot is not None:
+        return _robot_plots(rows, spec, outdir, columns or [])
     plt = pyplot("sweep", "sweep")
     out = []
     pdir = pathlib.Path(outdir) / "plots"
@@ -60,6 +84,55 @@ def summary_plots(rows: list[dict], spec: SweepSpec, outdir: pathlib.Path) -> li
             ax.legend(frameon=False, fontsize=8)
         fig.suptitle(f"{spec.name}: {spec.base if '/' not in spec.base else pathlib.Path(spec.base).name} "
                      f"against {key} (x: diverged, +: failed)", fontsize=10)
+        path = pdir / plot_name(key)
+        save_figure(fig, path, dpi=100)
+        plt.close(fig)
+        out.append(path)
+    return out
+
+
+def _robot_plots(rows: list[dict], spec: SweepSpec, outdir: pathlib.Path, columns: list[str]) -> list[pathlib.Path]:
+    """A robot sweep's figures: its metric panels against each swept numeric key, a colour per controller type
+    and joint, diverged and failed runs marked at the top."""
+    plt = pyplot("sweep", "sweep")
+    out = []
+    pdir = pathlib.Path(outdir) / "plots"
+    panels = robot_panels(rows, columns)
+    for key in spec.swept_keys():
+        sel = [r for r in rows if _num(r.get(key))]
+        if len({r[key] for r in sel}) < 2 or not panels:
+            continue
+        pdir.mkdir(parents=True, exist_ok=True)
+        types = sorted({r.get("controller_type") or "?" for r in sel})
+        ncol = min(4, len(panels))
+        nrow = math.ceil(len(panels) / ncol)
+        fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.4 * nrow), constrained_layout=True,
+                                 squeeze=False)
+        for ax in axes.flat[len(panels):]:
+            ax.set_visible(False)
+        for ax, (label, series) in zip(axes.flat, panels):
+            colour = 0
+            for ct in types:
+                mine = [r for r in sel if (r.get("controller_type") or "?") == ct]
+                for col, name in series:
+                    pts = sorted((r[key], r[col]) for r in mine if r["status"] == "complete" and _num(r.get(col)))
+                    if pts:
+                        xs, ys = zip(*pts)
+                        one_each = len(set(xs)) == len(xs)
+                        ax.plot(xs, ys, marker="o", ms=4, lw=1.2 if one_each else 0, color=f"C{colour % 10}",
+                                label=" ".join(x for x in (ct if len(types) > 1 else "", name) if x) or ct)
+                    colour += 1
+                for st, mk in (("diverged", "x"), ("failed", "+")):
+                    xs = [r[key] for r in mine if r["status"] == st]
+                    if xs:
+                        ax.scatter(xs, [0.96] * len(xs), marker=mk, s=60, color="0.3",
+                                   transform=ax.get_xaxis_transform(), label=f"{ct} {st}", zorder=5)
+            ax.set_xlabel(key)
+            ax.set_ylabel(label)
+            ax.grid(True, color="0.9")
+            ax.legend(frameon=False, fontsize=7)
+        fig.suptitle(f"{spec.name} ({spec.robot}): {pathlib.Path(spec.base).name} against {key} "
+                     f"(x: diverged, +: failed)", fontsize=10)
         path = pdir / plot_name(key)
         save_figure(fig, path, dpi=100)
         plt.close(fig)

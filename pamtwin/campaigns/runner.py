@@ -22,7 +22,8 @@ from pamtwin.campaigns.plan import PlanEntry, make_plan, point_key
 from pamtwin.campaigns.plots import summary_plots
 from pamtwin.campaigns.report import write_report
 from pamtwin.campaigns.spec import SweepError, SweepSpec, check_count, load_sweep
-from pamtwin.campaigns.table import HEAD_COLUMNS, STATUSES, TABLE, ResultsTable, columns_for, load_results, parse_cell
+from pamtwin.campaigns.table import (HEAD_COLUMNS, STATUSES, TABLE, ResultsTable, columns_for, load_results, parse_cell,
+                                    robot_metric_columns)
 from pamtwin.campaigns.worker import PointResult, run_point, run_points, warm
 from pamtwin.extras import check
 from pamtwin.outputs import FileLock, check_output, write_text
@@ -220,7 +221,7 @@ def _sweep_locked(spec, outdir, keep_logs, force, retry_failed, max_runs, plots,
     rows = [r for r in load_results(table.path) if r.get("run_id") in by_id]
     out.rows = rows
     if plots and rows:
-        out.plots = summary_plots(rows, spec, outdir)
+        out.plots = summary_plots(rows, spec, outdir, robot_metric_columns(spec.robot) if spec.robot else None)
     if spec.report and rows:
         out.report = write_report(spec, rows, outdir)
     out.total_s = time.perf_counter() - t_all
@@ -234,10 +235,11 @@ def _run(todo: list[str], by_id: dict[str, list[PlanEntry]], keys: list[str], ta
 
     With ``batch`` > 1 a task is ``batch`` points run as one batch of twins (on one thread: the
     workers already take the cores), the points ordered by their parameter overrides first so that
-    points of one model structure (a tube or none) tend to share a batch.
+    points of one model structure (a tube or none) tend to share a batch.  A robot base's points
+    (the Delta's, a joint-space robot's) run one by one: the batch twin is the testbed's.
     """
     chunks = [[rid] for rid in todo]
-    if batch and batch > 1:
+    if batch and batch > 1 and all(by_id[r][0].task.robot is None for r in todo):
         order = sorted(todo, key=lambda r: json.dumps(by_id[r][0].task.raw.get("params") or {}, sort_keys=True,
                                                       default=str))
         chunks = [order[i:i + batch] for i in range(0, len(order), batch)]

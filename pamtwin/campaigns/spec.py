@@ -102,7 +102,7 @@ class Linspace:
 @dataclasses.dataclass(frozen=True)
 class SweepFile:
     """The sweep file's keys; ``grid`` is checked by ``grid_studies`` (its keys are free)."""
-    base: str = field(doc="a bundled scenario name, or a scenario file relative to the sweep file")
+    base: str = field(doc="a bundled scenario name (of any robot), or a scenario file relative to the sweep file")
     name: str | None = field(default=None, doc="names the report; default: the file name")
     description: str = field(default="")
     duration_s: float | None = field("s", lo=0, lo_open=True, hi=36000, default=None,
@@ -129,6 +129,7 @@ class SweepSpec:
     name: str
     base: str                              # a bundled scenario name, or an absolute file path
     path: pathlib.Path | None
+    robot: str | None = None               # the base's robot where it is not the testbed (delta, arm2, ...)
     duration_s: float | None = None
     description: str = ""
     sets: dict[str, Any] = dataclasses.field(default_factory=dict)
@@ -181,14 +182,21 @@ def _spec(raw: Any, path: pathlib.Path | None, density: int) -> SweepSpec:
     sets = sets_mapping(f.sets)
     grid = grid_studies(f.grid, density) if f.grid is not None else ()
     rnd = random_block(f.random, density) if f.random is not None else None
+    base = base_scenario(f.base, path)
+    robot = base_robot(base)
     spec = SweepSpec(name=f.name if f.name is not None else (path.stem if path else "sweep"),
-                     base=base_scenario(f.base, path), path=path, duration_s=f.duration_s,
+                     base=base, path=path, robot=robot, duration_s=f.duration_s,
                      description=f.description, sets=sets, grid=grid, random=rnd, metrics=f.metrics,
                      report=f.report, raw=raw)
     check_plan_size(spec)
+    if robot is not None:
+        testbed_sections_refused(spec)
     # every key must be a known one; values are checked when the points are resolved
     for key in [*spec.sets, *spec.swept_keys()]:
-        check_key(key)
+        if robot is not None:
+            robot_key(key, spec)
+        else:
+            check_key(key)
     return spec
 
 
@@ -231,15 +239,59 @@ def sweep_path(text: str) -> pathlib.Path:
     raise SweepError(f"sweep {text!r}: not a file or a bundled campaign{nearest(text, table)}")
 
 
+def robot_bundled() -> dict[str, pathlib.Path]:
+    """Every bundled scenario of the robots but the testbed (the Delta's, the joint-space robots'): name -> file."""
+    from pamtwin.robot import robots
+    out: dict[str, pathlib.Path] = {}
+    for name, spec in robots().items():
+        if name != "testbed":
+            out.update(spec.bundled())
+    return out
+
+
 def base_scenario(base: str, path: pathlib.Path | None) -> str:
-    """``base`` is a bundled scenario name, or a scenario file (relative to the sweep file): its absolute path."""
-    table = bundled()
+    """``base`` is a bundled scenario name (of any robot), or a scenario file (relative to the sweep file): its
+    absolute path."""
+    table = {**bundled(), **robot_bundled()}
     if base in table:
         return base
     cand = (path.parent / base) if path else pathlib.Path(base)
     if not base or not cand.is_file():
         raise SweepError(f"base = {base!r}: not a bundled scenario or a file{nearest(base, table)}")
     return str(cand.resolve())
+
+
+def base_robot(base: str) -> str | None:
+    """The robot of the base scenario (``base_scenario``'s answer) where it is not the testbed, else None."""
+    from pamtwin.robot.scenario import scenario_robot
+    spec = scenario_robot(base)
+    return spec.name if spec is not None and spec.name != "testbed" else None
+
+
+#: Sweep keys that only the testbed's scenarios have: key prefix -> what it means.
+TESTBED_KEYS = {"mismatch.": "the mismatch of the testbed controller's nominal model",
+                "noise.": "the testbed controller's sensor noise (controller.noise.*)",
+                "controller.nominal.": "the testbed controller's nominal-model overrides"}
+
+
+def robot_key(key: str, spec: SweepSpec) -> None:
+    """A key of a robot base is one of its scenario's ``--set`` keys (checked when the points are resolved);
+    the testbed's own keys are refused."""
+    for prefix, what in TESTBED_KEYS.items():
+        if key.startswith(prefix):
+            raise SweepError(f"{key}: a testbed key ({what}); base {pathlib.Path(spec.base).name!r} is a "
+                             f"{spec.robot} scenario, whose keys are its --set keys (scenario fields, params.*)")
+
+
+def testbed_sections_refused(spec: SweepSpec) -> None:
+    """``report`` (the robustness report) and ``metrics`` (the testbed's step metrics) need a testbed base."""
+    where = f"base {pathlib.Path(spec.base).name!r} is a {spec.robot} scenario"
+    if spec.report is not None:
+        raise SweepError(f"report: the robustness report judges the testbed's max error; {where} (remove the "
+                         f"report block; the table and plots hold the {spec.robot}'s metrics)")
+    if spec.metrics.given():
+        raise SweepError(f"metrics: settings of the testbed's step metrics; {where}, whose metrics are its "
+                         f"run summary's (remove the metrics block)")
 
 
 def settle_band_below_one(m: Metrics) -> None:

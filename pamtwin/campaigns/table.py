@@ -1,7 +1,7 @@
 """``DIR/results.csv``: the resumable results table of a sweep, one row per point, appended as runs finish.
 
 Cells are plain text: numbers as ``repr`` (they read back exactly), ``nan``
-for an undefined metric, an empty cell for not applicable.
+for an undefined metric, lists as JSON, an empty cell for not applicable.
 """
 from __future__ import annotations
 
@@ -24,12 +24,25 @@ TAIL_COLUMNS = [*METRIC_KEYS, "n_steps", "samples", "t_end_s", "duration_s", "fi
 NUMERIC = set(METRIC_KEYS) | {"n_steps", "samples", "t_end_s", "duration_s", "final_angle_deg", "final_p1_bar_gauge",
                               "final_p2_bar_gauge", "max_abs_angle_deg", "wall_s", "sim_wall_s", "real_time_factor",
                               "point", "worker_pid"}
+#: The columns of a robot sweep's table after its robot's metrics (``pamtwin.robot.run.metric_keys``).
+ROBOT_TAIL_COLUMNS = ["samples", "t_end_s", "duration_s", "wall_s", "sim_wall_s", "real_time_factor", "scenario",
+                      "worker_pid", "finished_utc", "log"]
 TEXT = {"run_id", "status", "error", "study", "controller_type", "scenario", "log", "finished_utc"}
 
 
 def columns_for(spec: SweepSpec) -> list[str]:
-    """The table's columns: the fixed head, one per swept key, then the results."""
-    return HEAD_COLUMNS + spec.swept_keys() + TAIL_COLUMNS
+    """The table's columns: the fixed head, one per swept key, then the results (a robot's: its metrics)."""
+    if spec.robot is None:
+        return HEAD_COLUMNS + spec.swept_keys() + TAIL_COLUMNS
+    return HEAD_COLUMNS + spec.swept_keys() + robot_metric_columns(spec.robot) + ROBOT_TAIL_COLUMNS
+
+
+def robot_metric_columns(robot: str) -> list[str]:
+    """A robot's metric columns, known before any run: per joint ``<joint>.max_abs_error_deg`` and
+    ``<joint>.rms_error_deg``, then its task metrics (the Delta's)."""
+    from pamtwin.robot import load_robot
+    from pamtwin.robot.run import metric_keys   # the robot stage (MuJoCo): only for a robot's sweep
+    return metric_keys(load_robot(robot))
 
 
 def format_cell(v) -> str:
@@ -57,7 +70,13 @@ def parse_cell(col: str, s: str):
             return s
     if col in TEXT:
         return s
-    return parse_scalar(s)
+    v = parse_scalar(s)
+    if isinstance(v, list):     # a list cell is JSON (format_cell): read back NaN as a number too
+        try:
+            return json.loads(s)
+        except ValueError:
+            return v
+    return v
 
 
 class ResultsTable:

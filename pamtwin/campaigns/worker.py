@@ -42,11 +42,14 @@ class PointResult:
     real_time_factor: float | None = None
     worker_pid: int | None = None
     log: str = ""
+    robot_metrics: dict = dataclasses.field(default_factory=dict)   # a robot's run: its metric columns -> value
 
     def cells(self) -> dict:
         """The table's columns of this result (the metrics flattened)."""
-        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "metrics"}
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+               if f.name not in ("metrics", "robot_metrics")}
         out.update({k: self.metrics.get(k) for k in METRIC_KEYS})
+        out.update(self.robot_metrics)
         return out
 
 
@@ -127,8 +130,38 @@ def _result(task: PointTask, tr: _Trace, status: str, error: str, sim_wall: floa
         real_time_factor=t_end / wall if wall > 0 else None, worker_pid=os.getpid(), log=task.log or "")
 
 
+def run_robot_point(task: PointTask) -> PointResult:
+    """Run a robot base's point (:func:`pamtwin.robot.run.run_robot_scenario` of its base and ``--set`` strings);
+    its metrics are its run summary's (:func:`pamtwin.robot.run.metrics_of_summary`), empty where it did not
+    complete."""
+    from pamtwin.robot import load_robot
+    from pamtwin.robot.run import load_robot_scenario, metrics_of_summary, run_robot_scenario
+
+    t0 = time.perf_counter()
+    status, error, res = "complete", "", None
+    try:
+        sc = load_robot_scenario(task.base, task.sets, task.given_duration_s)
+        if task.log:
+            os.makedirs(os.path.dirname(task.log), exist_ok=True)
+        res = run_robot_scenario(sc, task.log, progress=False)
+    except SimulationDiverged as exc:
+        status, error = "diverged", str(exc)
+    except Exception as exc:  # noqa: BLE001 - recorded in the table, the sweep goes on
+        status, error = "failed", f"{type(exc).__name__}: {exc}".splitlines()[0]
+    wall = time.perf_counter() - t0
+    if res is None:
+        return PointResult(run_id=task.run_id, status=status, error=error, wall_s=wall, worker_pid=os.getpid(),
+                           log=task.log or "")
+    return PointResult(run_id=task.run_id, status=status, error=error, samples=res.samples, t_end_s=res.t_end_s,
+                       sim_wall_s=res.wall_s, wall_s=wall, real_time_factor=res.t_end_s / wall if wall > 0 else None,
+                       worker_pid=os.getpid(), log=task.log or "",
+                       robot_metrics=metrics_of_summary(load_robot(task.robot), res.summary))
+
+
 def run_point(task: PointTask) -> PointResult:
     """Run one resolved scenario; never raises for a run's own failure (the status says it)."""
+    if task.robot is not None:
+        return run_robot_point(task)
     # the run stage imports MuJoCo: in the worker, when it runs a point (warm imports it ahead)
     from pamtwin.run.loop import run_scenario
 
@@ -170,6 +203,9 @@ def run_points(tasks: list[PointTask], nthread: int = 1) -> list[PointResult]:
     groups: dict[tuple, list[tuple[int, object, object]]] = {}
     memo: dict[str, object] = {}
     for i, task in enumerate(tasks):
+        if task.robot is not None:        # the batch twin is the testbed's: a robot's point runs alone
+            out[i] = run_point(task)
+            continue
         try:
             sc = scenario_from_dict(task.raw, task.base_dir)
             key = repr((sc.base_dir, sc.params_file, sorted(sc.params.items())))

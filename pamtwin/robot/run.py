@@ -19,7 +19,8 @@ from pamtwin.robot.driver import own_stage
 from pamtwin.robot.scenario import JointScenario, resolved
 from pamtwin.run.loop import CallbackSink, LogSink, RunResult, controller_time, timed_run
 
-__all__ = ["load_robot_scenario", "run_joint_scenario", "run_robot_scenario"]
+__all__ = ["load_robot_scenario", "run_joint_scenario", "run_robot_scenario", "resolved_robot_run", "metric_keys",
+           "metrics_of_summary"]
 
 
 class JointErrors:
@@ -92,3 +93,38 @@ def run_robot_scenario(sc, out, params=None, progress: bool | None = None, live=
     from pamtwin.robot import load_robot
     own = own_stage(load_robot(sc.robot), "run_scenario")
     return (own or run_joint_scenario)(sc, out, params=params, progress=progress, live=live)
+
+
+def resolved_robot_run(sc) -> tuple[dict, dict]:
+    """What a run of robot scenario ``sc`` depends on: (its resolved scenario, its resolved parameters), by its
+    robot's code (``resolved_run``: the Delta's) or, for a joint-space robot, the scenario and the twin's
+    parameters with the robot's ``mechanics`` section (a sweep hashes them into its run id)."""
+    from pamtwin.config import to_plain
+    from pamtwin.robot import load_robot
+    from pamtwin.robot.driver import scenario_setup
+    own = own_stage(load_robot(sc.robot), "resolved_run")
+    if own is not None:
+        return own(sc)
+    setup = scenario_setup(sc)
+    return resolved(sc), {**setup.params.to_dict(), "mechanics": to_plain(dict(setup.mechanics))}
+
+
+def metric_keys(spec) -> list[str]:
+    """The metrics of a run of robot ``spec`` (a :class:`pamtwin.robot.RobotSpec`), known before any run: per
+    joint ``<joint>.max_abs_error_deg`` and ``<joint>.rms_error_deg``, then its code's task metrics
+    (``task_metric_keys``: the Delta's), as :func:`metrics_of_summary` flattens a run's summary."""
+    own = own_stage(spec, "task_metric_keys")
+    return ([f"{j}.{m}" for j in spec.joints for m in ("max_abs_error_deg", "rms_error_deg")]
+            + list(own() if own is not None else ()))
+
+
+def metrics_of_summary(spec, summary: dict) -> dict:
+    """:func:`metric_keys` -> value of a run's summary (``summary["joints"]`` flattened; None where absent)."""
+    out = {}
+    for key in metric_keys(spec):
+        joint, _, m = key.partition(".")
+        if m and joint in spec.joints:
+            out[key] = summary.get("joints", {}).get(joint, {}).get(m)
+        else:
+            out[key] = summary.get(key)
+    return out

@@ -6,7 +6,8 @@ muscles of ``models/delta/delta.xml``; ``drivers`` holds the Delta's drivers of 
 (:func:`pamtwin.run.loop.run_loop`); ``log`` the Delta's plate topic (and its v1 per-axis topics);
 ``metrics`` what a Delta user reads; ``render`` its part of a render.  The functions here are what the
 generic stages ask a robot's code for (each optional): ``load_scenario`` and ``run_scenario``
-(:mod:`pamtwin.robot.run`), ``log_view`` (:mod:`pamtwin.robot.render`).
+(:mod:`pamtwin.robot.run`), ``log_view`` (:mod:`pamtwin.robot.render`), ``resolved_run`` and
+``task_metric_keys`` (:mod:`pamtwin.robot.run`, for a sweep's run ids and table).
 """
 
 
@@ -26,3 +27,19 @@ def run_scenario(sc, out, params=None, progress=None, live=None):
     """Run a Delta scenario (:func:`pamtwin.robot.run.run_robot_scenario` asks its robot's code)."""
     from pamtwin.robots.delta.run import run_delta_scenario
     return run_delta_scenario(sc, out, params=params, progress=progress, live=live)
+
+
+def resolved_run(sc):
+    """What a Delta run depends on: its resolved scenario and its parameters as its log holds them (the
+    twin's and the Delta's section), for a sweep's run id (:func:`pamtwin.robot.run.resolved_robot_run`)."""
+    from pamtwin.config import to_plain
+    from pamtwin.robots.delta.drivers import delta_setup
+    from pamtwin.robots.delta.scenario import resolved
+    setup = delta_setup(sc)
+    return resolved(sc), {**setup.params.to_dict(), "delta": to_plain(setup.delta)}
+
+
+def task_metric_keys():
+    """The Delta's task metrics in a run's summary (the keys of ``DeltaMetrics.as_dict``), for a sweep's table."""
+    from pamtwin.robots.delta.metrics import metric_keys
+    return metric_keys()

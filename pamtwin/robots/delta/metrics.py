@@ -75,6 +75,19 @@ class DeltaMetrics:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
 
 
+def metric_keys() -> tuple[str, ...]:
+    """The keys of :meth:`DeltaMetrics.as_dict`, in its order (a sweep's table has a column for each)."""
+    return (*(f.name for f in dataclasses.fields(DeltaMetrics)), "placement_error_max_mm", "settling_max_s")
+
+
+def joint_errors(a: Mapping[str, np.ndarray], names) -> dict:
+    """Per joint: the largest and the rms |reference - angle| of a run's arrays (:data:`KEYS`), in degrees,
+    as the joint robots' run summaries give them (``summary["joints"]``)."""
+    e = np.abs(a["theta_ref_rad"] - a["theta_rad"])
+    return {n: {"max_abs_error_deg": float(np.degrees(m)), "rms_error_deg": float(np.degrees(r))}
+            for n, m, r in zip(names, e.max(0), np.sqrt(np.mean(e * e, axis=0)))}
+
+
 def delta_metrics(a: Mapping[str, np.ndarray], path: PlatePath, atmospheric_pa: float,
                   dwell_s: float | None = None) -> DeltaMetrics:
     """Metrics of the arrays of a run (:data:`KEYS`) on its path (its moves: where the plate must stop)."""

@@ -12,7 +12,7 @@ from typing import Callable
 
 from pamtwin.robots.delta.drivers import DeltaClosedLoopDriver
 from pamtwin.robots.delta.log import DeltaTopics
-from pamtwin.robots.delta.metrics import DeltaRecorder, delta_metrics
+from pamtwin.robots.delta.metrics import DeltaRecorder, delta_metrics, joint_errors
 from pamtwin.robots.delta.scenario import DeltaScenario, resolved
 from pamtwin.robots.delta.twin import DeltaTwin
 from pamtwin.errors import ScenarioError
@@ -25,7 +25,8 @@ from pamtwin.run.loop import CallbackSink, LogSink, RunResult, controller_time, 
 
 def run_delta_scenario(sc: DeltaScenario, out: str | pathlib.Path | None, params=None, progress: bool | None = None,
                        on_sample: Callable[[dict], None] | None = None, sinks_extra=(), live=None) -> RunResult:
-    """Run a Delta scenario, logging to ``out`` (MCAP) if given; the summary holds the Delta metrics.
+    """Run a Delta scenario, logging to ``out`` (MCAP) if given; the summary holds the Delta metrics and, as a
+    joint robot's does, each joint's errors (``summary["joints"]``).
 
     The log holds the run-log contract's topics for any robot (``/pam/sample``, the per-joint and
     per-muscle topics, ``/tf``, ``/scene``) and the Delta's own (``/pam/axis/*``, ``/pam/plate``);
@@ -48,7 +49,9 @@ def run_delta_scenario(sc: DeltaScenario, out: str | pathlib.Path | None, params
         summary = {"scenario": sc.name, **timed_run(twin, driver, n, sinks, sc.name, progress)}
         if isinstance(driver, DeltaClosedLoopDriver):
             summary.update(controller_time(driver))
-        summary.update(delta_metrics(rec.arrays(), path, setup.params.gas.atmospheric_pa).as_dict())
+        arrays = rec.arrays()
+        summary.update(delta_metrics(arrays, path, setup.params.gas.atmospheric_pa).as_dict())
+        summary["joints"] = joint_errors(arrays, twin.spec.joints)
         return RunResult(pathlib.Path(out) if out else None, "complete", n, summary["duration_s"], summary["wall_s"], "",
                          summary)
 
