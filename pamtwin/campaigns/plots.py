@@ -29,14 +29,14 @@ def plot_name(key: str) -> str:
 
 def robot_panels(rows: list[dict], columns: list[str]) -> list[tuple[str, list[tuple[str, str]]]]:
     """A robot sweep's panels: (y label, [(column, series label), ...]): the joints' max errors, their RMS
-    errors, then one per other metric column that holds a number in some row."""
+    errors, then one per other metric column whose numbers differ among the rows (a constant says nothing)."""
     out = []
     for suffix, label in ((".max_abs_error_deg", "max |joint error| (deg)"), (".rms_error_deg", "RMS joint error (deg)")):
         series = [(c, c[:-len(suffix)]) for c in columns if c.endswith(suffix)]
         if series:
             out.append((label, series))
     for c in columns:
-        if not c.endswith((".max_abs_error_deg", ".rms_error_deg")) and any(_num(r.get(c)) for r in rows):
+        if not c.endswith((".max_abs_error_deg", ".rms_error_deg")) and len({r[c] for r in rows if _num(r.get(c))}) > 1:
             out.append((c, [(c, "")]))
     return out
 

@@ -279,13 +279,13 @@ def robot_key(key: str, spec: SweepSpec) -> None:
     the testbed's own keys are refused."""
     for prefix, what in TESTBED_KEYS.items():
         if key.startswith(prefix):
-            raise SweepError(f"{key}: a testbed key ({what}); base {pathlib.Path(spec.base).name!r} is a "
-                             f"{spec.robot} scenario, whose keys are its --set keys (scenario fields, params.*)")
+            raise SweepError(f"{key}: a testbed key ({what}); base {pathlib.Path(spec.base).name!r} is a scenario "
+                             f"of robot {spec.robot}, whose keys are its --set keys (scenario fields, params.*)")
 
 
 def testbed_sections_refused(spec: SweepSpec) -> None:
     """``report`` (the robustness report) and ``metrics`` (the testbed's step metrics) need a testbed base."""
-    where = f"base {pathlib.Path(spec.base).name!r} is a {spec.robot} scenario"
+    where = f"base {pathlib.Path(spec.base).name!r} is a scenario of robot {spec.robot}"
     if spec.report is not None:
         raise SweepError(f"report: the robustness report judges the testbed's max error; {where} (remove the "
                          f"report block; the table and plots hold the {spec.robot}'s metrics)")

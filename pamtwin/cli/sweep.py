@@ -44,6 +44,8 @@ def _cmd_sweep(args) -> int:
           f"{out.executed} run now ({c['complete']} complete, {c['diverged']} diverged, {c['failed']} failed)"
           + (f" on {out.workers} worker(s) in {out.run_phase_s:.1f} s" if out.executed else "")
           + (f"; {out.remaining} still missing" if out.remaining else ""))
+    if args.batch and args.batch > 1 and spec.robot is not None and out.executed:
+        print(f"--batch {args.batch}: the {spec.robot}'s points ran one by one (the batch twin is the testbed's)")
     print(f"table: {out.table}")
     if out.plots:
         print(f"plots: {out.plots[0].parent} ({len(out.plots)})")
@@ -58,7 +60,7 @@ def add_parsers(sub) -> None:
                        description="Run every point of SWEEP (a sweep YAML file or a bundled campaign such as "
                                    "`robustness`) into DIR/results.csv; a restart into the same DIR runs only "
                                    "what is missing.  See docs/campaigns.md.")
-    s.add_argument("sweep", help="sweep YAML file, or a bundled campaign name (robustness)")
+    s.add_argument("sweep", help="sweep YAML file, or a bundled campaign name (robustness, delta-payload, ...)")
     s.add_argument("-o", "--output", required=True, help="output directory (results.csv, plots/, logs/)")
     s.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler (default: a local cluster on loopback)")
     s.add_argument("--workers", type=int, help="local cluster: worker processes (default: all cores)")
@@ -69,7 +71,8 @@ def add_parsers(sub) -> None:
                    help="refine every linspace grid axis K times (and K times the random samples); default 1")
     s.add_argument("--max-runs", type=int, help="stop after this many new runs (the rest stays for a restart)")
     s.add_argument("--batch", type=int, metavar="N",
-                   help="run a worker's points N at a time as one batch of twins (pamtwin.batch; the same results)")
+                   help="run a worker's points N at a time as one batch of twins (pamtwin.batch; the same results; "
+                        "a testbed base only: a robot's points run one by one)")
     s.add_argument("--retry-failed", action="store_true", help="run again the points recorded as failed")
     s.add_argument("--force", action="store_true",
                    help="DIR holds another sweep's results.csv: keep it as results.csv.bak and start a new table "
