@@ -201,3 +201,12 @@ def test_refused_keys_give_one_line_errors(tmp_path, capsys, doc, msg):
     assert err.startswith("pamtwin: error: ") and err.count("\n") == 1, err
     assert msg in err, err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_list_cell_reads_back_exactly_nan_included():
+    """The Delta's per-stop metrics are lists (JSON cells): they read back bit for bit, NaN (never settled) too."""
+    from pamtwin.campaigns.table import format_cell, parse_cell
+    v = [0.1 + 0.2, float("nan"), 1e-300, 2.0]
+    back = parse_cell("settling_s", format_cell(v))
+    assert _same(back, v) and math.isnan(back[1])
+    assert parse_cell("initial.pressures_bar_gauge", format_cell([3.0, 3])) == [3.0, 3]
