@@ -1,8 +1,10 @@
 """A sweep's plan: its points in a stable order, each resolved into a validated scenario with a run id.
 
 The run id is a hash of the resolved scenario and of the twin's resolved
-parameters (a robot's: its twin's and its own section, ``pamtwin.robot.run.resolved_robot_run``), so points that resolve to the same run share one id, and a
-restart into the same directory runs only the ids that have no row yet.
+parameters (a robot's: its twin's and its own section,
+``pamtwin.robot.run.resolved_robot_run``), so points that resolve to the same
+run share one id, and a restart into the same directory runs only the ids
+that have no row yet.
 """
 from __future__ import annotations
 

@@ -7,6 +7,7 @@ MuJoCo's callbacks are process-global (``pamtwin.twin.callbacks``).
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import math
 import os
 import time
@@ -56,8 +57,8 @@ class PointResult:
 def warm() -> str:
     """Import what a run needs and solve the default pressure-loop synthesis once (cached per process)."""
     try:
-        # importing the run stage (MuJoCo) ahead of the first run is what warming is for
-        import pamtwin.run.loop  # noqa: F401
+        # importing the run stage (MuJoCo) ahead of the first run is what warming is for (run_point imports it)
+        importlib.import_module("pamtwin.run.loop")
         from pamtwin.run.closed_loop import ControllerSettings, pressure_loop_synthesis
         cs = ControllerSettings()
         pressure_loop_synthesis(cs.disk_center, cs.disk_radius, load_params().sim.control_dt_s)
