@@ -19,10 +19,14 @@ from pamtwin.units import bar_gauge_to_pa_abs, deg_to_rad
 __all__ = ["JointCascadeDriver", "JointReferenceDriver", "own_stage", "prepare_joints", "robot_code", "scenario_setup"]
 
 
-def scenario_setup(sc: JointScenario, params=None):
+def scenario_setup(sc, params=None):
+    """The parameters of a robot scenario's run: ``params`` (a file), else the scenario's ``params_file``, else
+    the robot's default profile, with the scenario's overrides; read by the robot's code where its file has
+    a layout of its own (its ``load_setup``: the Delta's), else by :func:`pamtwin.robot.setup.load_setup`."""
     spec = load_robot(sc.robot)
     path = params or (pathlib.Path(sc.base_dir) / sc.params_file if sc.params_file else None)
-    return load_setup(spec, path, sc.params)
+    own = own_stage(spec, "load_setup")
+    return own(path, sc.params) if own is not None else load_setup(spec, path, sc.params)
 
 
 def robot_code(spec):

@@ -19,7 +19,8 @@ from pamtwin.outputs import check_log_output
 from pamtwin.robot.driver import own_stage
 from pamtwin.run.loop import CallbackSink, LogSink, RunResult, controller_time, timed_run
 
-__all__ = ["load_robot_scenario", "run_robot_scenario", "format_robot_summary", "robot_log_sinks"]
+__all__ = ["load_robot_scenario", "run_robot_scenario", "format_robot_summary", "robot_log_sinks",
+           "resolved_robot_run", "metric_keys", "metrics_of_summary"]
 
 
 class JointErrors:
@@ -122,3 +123,33 @@ def load_robot_scenario(source, sets=(), duration_s: float | None = None):
     spec = scenario_robot(source)
     own = own_stage(spec, "load_scenario") if spec is not None else None
     return own(source, sets, duration_s) if own is not None else load_joint_scenario(source, sets, duration_s)
+
+
+def resolved_robot_run(sc) -> tuple[dict, dict]:
+    """What a run of robot scenario ``sc`` depends on: (its resolved scenario, its resolved parameters: the
+    twin's and the robot's ``mechanics``, as its log holds them); a sweep hashes them into its run id."""
+    from pamtwin.config import to_plain
+    from pamtwin.robot.driver import scenario_setup
+    setup = scenario_setup(sc)
+    return sc.resolved(), {**setup.params.to_dict(), "mechanics": to_plain(setup.mechanics)}
+
+
+def metric_keys(spec) -> list[str]:
+    """The metrics of a run of robot ``spec`` (a :class:`pamtwin.robot.RobotSpec`), known before any run: per
+    joint ``<joint>.max_abs_error_deg`` and ``<joint>.rms_error_deg``, then its code's task metrics
+    (``task_metric_keys``: the Delta's), as :func:`metrics_of_summary` flattens a run's summary."""
+    own = own_stage(spec, "task_metric_keys")
+    return ([f"{j}.{m}" for j in spec.joints for m in ("max_abs_error_deg", "rms_error_deg")]
+            + list(own() if own is not None else ()))
+
+
+def metrics_of_summary(spec, summary: dict) -> dict:
+    """:func:`metric_keys` -> value of a run's summary (``summary["joints"]`` flattened; None where absent)."""
+    out = {}
+    for key in metric_keys(spec):
+        joint, _, m = key.partition(".")
+        if m and joint in spec.joints:
+            out[key] = summary.get("joints", {}).get(joint, {}).get(m)
+        else:
+            out[key] = summary.get(key)
+    return out

@@ -73,34 +73,21 @@ def _built(twin, build: Callable[[Any], Session]) -> Session:
         raise
 
 
-def _delta(sc, params) -> Session:
-    from pamtwin.robots.delta.drivers import delta_setup, prepare_delta
-    setup = delta_setup(sc, params)
-
-    def build(twin):
-        path, driver, n = prepare_delta(sc, twin)
-        return Session(twin, driver, n, setup.params, sc, {"setup": setup, "path": path})
-    return _built(open_robot_twin(setup), build)
-
-
-def _joints(sc, params) -> Session:
-    from pamtwin.robot.driver import prepare_joints, scenario_setup
+def _robot(sc, params) -> Session:
+    """A robot's scenario (any robot but the testbed): its parameters, its twin, and its start by its code's
+    ``prepare`` (the Delta's: its plate path in ``extra``) or as a joint-space robot's."""
+    from pamtwin.robot.driver import own_stage, prepare_joints, scenario_setup
     setup = scenario_setup(sc, params)
+    own = own_stage(setup.spec, "prepare")
 
     def build(twin):
-        driver, n = prepare_joints(sc, twin)
-        return Session(twin, driver, n, setup.params, sc, {"setup": setup})
+        driver, n, extra = own(sc, twin) if own is not None else (*prepare_joints(sc, twin), {})
+        return Session(twin, driver, n, setup.params, sc, {"setup": setup, **extra})
     return _built(open_robot_twin(setup), build)
 
 
 def _opener(sc) -> Callable[[Any, Any], Session]:
-    from pamtwin.robots.delta.scenario import DeltaScenario
-    from pamtwin.robot.scenario import JointScenario
-    if isinstance(sc, DeltaScenario):
-        return _delta
-    if isinstance(sc, JointScenario):
-        return _joints
-    return _testbed
+    return _robot if getattr(sc, "robot", "testbed") != "testbed" else _testbed
 
 
 def session(sc, params: Any | str | pathlib.Path | None = None) -> Session:
@@ -119,15 +106,14 @@ def open_twin(params, model=None):
 
 
 def open_robot_twin(setup):
-    """The twin of a robot's parameters (a :class:`pamtwin.robot.setup.RobotSetup`, or the Delta's
-    ``DeltaSetup``: its :class:`~pamtwin.robots.delta.twin.DeltaTwin`) for a stage that resets it itself (a
-    replay of a robot's log); the caller closes it."""
-    from pamtwin.robots.delta.params import DeltaSetup
-    if isinstance(setup, DeltaSetup):
-        from pamtwin.robots.delta.twin import DeltaTwin
-        return DeltaTwin(setup)
+    """The twin of a robot's parameters (a :class:`pamtwin.robot.setup.RobotSetup`, or a robot's own setup):
+    its code's twin class where it has one (``twin_class``: the Delta's
+    :class:`~pamtwin.robots.delta.twin.DeltaTwin`), else a :class:`pamtwin.robot.twin.RobotTwin`; for a
+    stage that resets it itself (a replay of a robot's log) or a session; the caller closes it."""
+    from pamtwin.robot.driver import own_stage
     from pamtwin.robot.twin import RobotTwin
-    return RobotTwin(setup)
+    own = own_stage(setup.spec, "twin_class")
+    return own()(setup) if own is not None else RobotTwin(setup)
 
 
 def robot_session(setup, prepare: Callable[[Any], tuple[Any, int]]) -> Session:

@@ -15,7 +15,6 @@ import pathlib
 
 import numpy as np
 
-from pamtwin.robots.delta.params import DELTA_PARAMS, load_delta
 from pamtwin.robots.delta.nominal import axis_plants, delta_model
 from pamtwin.robots.delta.scenario import DeltaScenario
 from pamtwin.robots.delta.trajectory import PlatePath, adept_cycle, circle, hold
@@ -134,11 +133,6 @@ def make_delta_driver(sc: DeltaScenario, twin, path: PlatePath):
     if sc.kind == "open-loop":
         return OpenLoopDriver(_OpenLoopSignals(sc.valves, str(pathlib.Path(sc.base_dir))), twin)
     return DeltaClosedLoopDriver(sc, twin, path)
-
-
-def delta_setup(sc: DeltaScenario, params: str | pathlib.Path | None = None):
-    path = params or (pathlib.Path(sc.base_dir) / sc.params_file if sc.params_file else DELTA_PARAMS)
-    return load_delta(path, sc.params)
 
 
 def prepare_delta(sc: DeltaScenario, twin):

@@ -76,6 +76,11 @@ class DeltaMetrics:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
 
 
+def metric_keys() -> tuple[str, ...]:
+    """The keys of :meth:`DeltaMetrics.as_dict`, in its order (a sweep's table has a column for each)."""
+    return (*(f.name for f in dataclasses.fields(DeltaMetrics)), "placement_error_max_mm", "settling_max_s")
+
+
 def delta_metrics(a: Mapping[str, np.ndarray], path: PlatePath, atmospheric_pa: float,
                   dwell_s: float | None = None) -> DeltaMetrics:
     """Metrics of the arrays of a run (:data:`KEYS`) on its path (its moves: where the plate must stop)."""
