@@ -486,6 +486,33 @@ def delta_logs(tmp_path_factory):
     return out
 
 
+def test_play_streams_a_robot_log_with_its_recorded_view(delta_logs):
+    """``play`` of a Delta log: its joints, muscles, plate and its own /tf and /scene, as recorded (the
+    testbed's model, which play draws a testbed log's view from, is not the Delta's)."""
+    pytest.importorskip("websockets")
+    from pamtwin.cli.play import play
+    from pamtwin.robot import load_robot
+    spec = load_robot("delta")
+    msgs, _, _ = read_all(delta_logs[0])
+    recorded = {t: m for t, m in msgs["/tf"]}
+    ready, result = threading.Event(), {}
+    port = free_port()
+
+    def serve():
+        result.update(play(delta_logs[0], LiveOptions(port=port, pace=1.0), on_ready=lambda p: ready.set(),
+                           wait_for_client_s=60))
+    th = threading.Thread(target=serve, daemon=True)
+    th.start()
+    assert ready.wait(60)
+    _, _, channels, got = asyncio.run(watch(port, 5, topic="/tf"))
+    th.join(60)
+    assert {"/tf", "/scene", "/pam/sample", "/pam/plate"} | {f"/pam/joint/{j}" for j in spec.joints} \
+        | {f"/pam/muscle/{m}" for m in spec.muscles} <= set(channels)
+    assert result["status"] in ("complete", "interrupted") and len(got) == 5
+    for t, m in got:
+        assert m == recorded[t], t          # the log's own transforms, at their times
+
+
 def test_a_delta_log_has_the_view_and_every_joint_and_muscle_and_validates(delta_logs):
     from pamtwin.robot import load_robot
     spec = load_robot("delta")

@@ -1,9 +1,11 @@
 """``pamtwin play LOG --live``: stream a recorded run log (twin or hardware) to Foxglove.
 
 The log's samples go out on ``/pam/sample`` as recorded (NaN = absent, as
-``null``), with ``/tf``, ``/scene`` and ``/events`` drawn from the testbed
-model of the log's parameters, over the Foxglove WebSocket protocol, paced
-by the samples' times (``--pace`` 1.0 = real time).  The address actually
+``null``), with its per-joint and per-muscle topics, over the Foxglove WebSocket protocol, paced
+by the samples' times; ``/tf``, ``/scene`` and ``/events`` are drawn from
+the testbed model of the log's parameters, or, for a robot's log, its own
+recorded ``/tf`` and ``/scene`` (and a robot's own topics) are streamed as
+recorded (``--pace`` 1.0 = real time).  The address actually
 bound (``ws://127.0.0.1:PORT``; ``--port 0`` takes a free one) is printed as
 soon as the server listens; ``--wait`` holds the first sample until a viewer
 has subscribed (``--wait-timeout S``: exit 2 after S seconds without one).
@@ -39,15 +41,19 @@ def play(path, options: LiveOptions, on_ready=None, wait_for_client_s: float = 0
     from pamtwin.run.loop import catch_signals
     from pamtwin.twin.posed import PosedModel
 
+    from pamtwin.robot.replay import is_robot_log
     log = read_log(path)
-    raw = log.json_meta("params")
-    p = params_from_dict(raw) if raw else load_params()
-    twin = PosedModel(p)      # pose only: the 3D view needs the model, not its physics
-    try:
-        atm = p.gas.atmospheric_pa
-        scene = scene_for(twin, atm, p.valve.supply_pa - atm)
-    finally:
-        twin.close()
+    robot_log = is_robot_log(log)
+    scene = None
+    if not robot_log:         # a robot's log streams its own recorded /tf and /scene (_recorded)
+        raw = log.json_meta("params")
+        p = params_from_dict(raw) if raw else load_params()
+        twin = PosedModel(p)      # pose only: the 3D view needs the model, not its physics
+        try:
+            atm = p.gas.atmospheric_pa
+            scene = scene_for(twin, atm, p.valve.supply_pa - atm)
+        finally:
+            twin.close()
     scenario = log.json_meta("scenario") or {}
     signals = dict(log.signals)
     fill_required(signals, len(log))      # a field the log has as null throughout is read as absent
@@ -55,7 +61,7 @@ def play(path, options: LiveOptions, on_ready=None, wait_for_client_s: float = 0
     cols = [signals[k].tolist() for k in keys]
     stream = RunStream(scene, label=f"play {getattr(log.path, 'name', path)}"
                        + (f" ({scenario['name']})" if isinstance(scenario, dict) and scenario.get("name") else ""))
-    recorded = _recorded_v2(log, stream)
+    recorded = _recorded(log, stream, robot_log)
     n, status, reason, t_end = 0, "complete", "", 0.0
     try:
         server = LiveServer(stream.context, options)   # announces its address, waits for a viewer if asked
@@ -90,26 +96,41 @@ def play(path, options: LiveOptions, on_ready=None, wait_for_client_s: float = 0
             "t_end_s": t_end if math.isfinite(t_end) else None}
 
 
-def _recorded_v2(log, stream):
-    """``upto(t)``: stream the log's recorded per-joint and per-muscle messages (contract v2) up to time ``t``."""
+def _message_time(msg) -> float | None:
+    """A recorded message's time, s: its ``t_s``, or a Foxglove message's first ``timestamp`` (``/tf``, ``/scene``)."""
+    if isinstance(msg.get("t_s"), (int, float)):
+        return float(msg["t_s"])
+    for key in ("transforms", "entities"):
+        items = msg.get(key)
+        if isinstance(items, list) and items and isinstance(items[0], dict):
+            ts = items[0].get("timestamp")
+            if isinstance(ts, dict):
+                return float(ts.get("sec", 0)) + 1e-9 * float(ts.get("nsec", 0))
+    return None
+
+
+def _recorded(log, stream, robot_log: bool):
+    """``upto(t)``: stream the log's recorded messages up to time ``t``: the per-joint and per-muscle ones
+    (contract v2) and, of a robot's log, every other topic it recorded (its ``/tf``, ``/scene``, a robot's own
+    such as the Delta's ``/pam/plate``), as recorded."""
     import orjson
     from pamtwin.log.robot import JOINT_SCHEMA, JOINT_SCHEMA_NAME, JOINT_TOPIC, MUSCLE_SCHEMA, MUSCLE_SCHEMA_NAME
+    from pamtwin.log.scene import EVENTS_TOPIC
     queues = []
     for topic, rows in log.extra.items():
-        joint = topic.startswith(JOINT_TOPIC[:-2])
-        if not (joint or topic.startswith("/pam/muscle/")):
+        joint, muscle = topic.startswith(JOINT_TOPIC[:-2]), topic.startswith("/pam/muscle/")
+        if not (joint or muscle or (robot_log and topic != EVENTS_TOPIC)):
             continue
-        rows = sorted((r for r in rows if isinstance(r, dict) and isinstance(r.get("t_s"), (int, float))),
-                      key=lambda r: r["t_s"])
-        log_fn = stream.channel(topic, *((JOINT_SCHEMA_NAME, JOINT_SCHEMA) if joint else
-                                         (MUSCLE_SCHEMA_NAME, MUSCLE_SCHEMA)))
-        queues.append([rows, 0, log_fn])
+        timed = sorted(((t, r) for r in rows if isinstance(r, dict) for t in [_message_time(r)] if t is not None),
+                       key=lambda x: x[0])
+        schema = (JOINT_SCHEMA_NAME, JOINT_SCHEMA) if joint else (MUSCLE_SCHEMA_NAME, MUSCLE_SCHEMA) if muscle else ()
+        queues.append([timed, 0, stream.channel(topic, *schema)])
 
     def upto(t: float) -> None:
         for q in queues:
             rows, i, log_fn = q
-            while i < len(rows) and rows[i]["t_s"] <= t:
-                log_fn(orjson.dumps(rows[i]), int(round(rows[i]["t_s"] * 1e9)))
+            while i < len(rows) and rows[i][0] <= t:
+                log_fn(orjson.dumps(rows[i][1]), int(round(rows[i][0] * 1e9)))
                 i += 1
             q[1] = i
     return upto
