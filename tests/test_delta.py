@@ -9,7 +9,7 @@ import pytest
 
 from pamtwin.robots.delta import kinematics as kin
 from pamtwin.robots.delta.params import DELTA_MODEL, DELTA_ROBOT, muscle_names, load_delta
-from pamtwin.errors import ParameterError
+from pamtwin.errors import LogError, ParameterError
 import pamtwin.twin.callbacks as callbacks
 
 _spec = importlib.util.spec_from_file_location(
@@ -224,7 +224,7 @@ def test_delta_run_log_keeps_pam_sample_and_adds_the_joint_muscle_and_plate_topi
     from pamtwin.robots.delta.log import PLATE_TOPIC, V1_AXIS_TOPIC, read_delta
     from pamtwin.robots.delta.metrics import delta_log_metrics
     from pamtwin.robot.run import run_robot_scenario
-    from pamtwin.robots.delta.scenario import delta_scenario_from_dict
+    from pamtwin.robots.delta.scenario import delta_scenario_from_dict, load_delta_scenario
     from pamtwin.log.reader import read_log
     sc = delta_scenario_from_dict({"name": "t", "robot": "delta", "trajectory": {"type": "hold", "hold_s": 0.2}})
     res = run_robot_scenario(sc, tmp_path / "d.mcap", progress=False)
@@ -249,6 +249,19 @@ def test_delta_run_log_keeps_pam_sample_and_adds_the_joint_muscle_and_plate_topi
              "angle_ref_rad": float(j["q_ref_rad"][i]), "pa_pa": float(a["p_pa"][i]), "pb_pa": float(b["p_pa"][i]),
              "ua_v": float(a["u_v"][i]), "ub_v": float(b["u_v"][i]), "fa_n": float(a["f_n"][i]),
              "fb_n": float(b["f_n"][i])} for i, t in enumerate(j["t_s"])][::-1]        # unsorted, as read
+    # from a start time on: the path error over that window only, the stops before it left out
+    late = delta_log_metrics(log, 0.1)
+    k = d.plate["t_s"] >= 0.1
+    e = np.linalg.norm(np.stack([d.plate[f"{c}_m"] - d.plate[f"{c}_ref_m"] for c in "xyz"], 1)[k], axis=1)
+    assert late.path_error_max_mm == pytest.approx(1e3 * e.max(), rel=1e-12)
+    with pytest.raises(LogError, match="--start = 5: after the log's last sample"):
+        delta_log_metrics(log, 5.0)
+    # a pick and place cycle from after its first stop: that stop's placement is left out, the others kept
+    sc = load_delta_scenario("delta-pick-place", duration_s=1.0)
+    run_robot_scenario(sc, tmp_path / "pp.mcap", progress=False)
+    pp = read_log(tmp_path / "pp.mcap")
+    whole, after = delta_log_metrics(pp), delta_log_metrics(pp, 0.6)     # the first stop ends at 0.465 s
+    assert len(whole.placement_error_mm) >= 2 and after.placement_error_mm == whole.placement_error_mm[1:]
     old = delta_log_metrics(dataclasses.replace(log, extra=v1))
     assert old.as_dict() == m.as_dict()
     assert read_delta(dataclasses.replace(log, extra={})) is None

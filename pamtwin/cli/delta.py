@@ -40,7 +40,7 @@ def cmd_metrics_delta(log, args, per_joint=None) -> int:
     log has the contract's version 2."""
     from pamtwin.analysis.metrics import format_joint_metrics
     from pamtwin.robots.delta.metrics import delta_log_metrics, format_delta_metrics
-    m = delta_log_metrics(log)
+    m = delta_log_metrics(log, args.start)
     if args.json:
         print(json.dumps(jsonable({**m.as_dict(), **(per_joint or {})}), indent=2))
     else:

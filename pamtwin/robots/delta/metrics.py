@@ -94,7 +94,7 @@ def delta_metrics(a: Mapping[str, np.ndarray], path: PlatePath, atmospheric_pa: 
         release = min(nxt) if nxt else t[-1]
         i_arr = int(np.searchsorted(t, m.t_end_s - 1e-9))
         i_rel = min(int(np.searchsorted(t, release - 1e-9)), len(t) - 1)
-        if i_arr >= len(t):
+        if i_arr >= len(t) or m.t_end_s < t[0] - 1e-9:     # past the run's end, or before its window
             continue
         target = np.asarray(m.target_m)
         e = np.linalg.norm(a["plate_m"][i_arr:i_rel + 1] - target, axis=1)
@@ -121,8 +121,9 @@ def delta_metrics(a: Mapping[str, np.ndarray], path: PlatePath, atmospheric_pa: 
         closure_max_mm=float(1e3 * a["closure_m"].max()), tilt_max_deg=float(np.degrees(a["tilt_rad"].max())))
 
 
-def delta_log_metrics(log) -> DeltaMetrics:
-    """The metrics of a Delta run log (its scenario, from the log's metadata, gives the moves)."""
+def delta_log_metrics(log, t_start_s: float = 0.0) -> DeltaMetrics:
+    """The metrics of a Delta run log (its scenario, from the log's metadata, gives the moves) from
+    ``t_start_s`` on: the stops that end before it are left out."""
     from pamtwin.robots.delta.drivers import plate_path
     from pamtwin.robots.delta.log import read_delta
     from pamtwin.robots.delta.scenario import delta_scenario_from_dict
@@ -143,6 +144,10 @@ def delta_log_metrics(log) -> DeltaMetrics:
               "p_pa": np.stack([mu[m]["p_pa"] for m in muscle_names()], 1),
               "u_v": np.stack([mu[m]["u_v"] for m in muscle_names()], 1),
               "closure_m": pl["closure_m"], "tilt_rad": pl["tilt_rad"]}
+    keep = pl["t_s"] >= t_start_s - 1e-12
+    if not keep.any():
+        raise LogError(f"--start = {t_start_s:g}: after the log's last sample ({pl['t_s'][-1]:g} s)")
+    arrays = {k: v[keep] for k, v in arrays.items()}
     return delta_metrics(arrays, plate_path(sc, dt), atm)
 
 
