@@ -186,3 +186,40 @@ def test_the_pressure_and_residual_environments_pass_gymnasiums_checker():
             assert env.action_space.shape == shape
         finally:
             env.close()
+
+
+def test_an_episode_log_is_a_robot_log_of_the_episode(tmp_path):
+    """``log=``: one robot log per episode, its joint topics the episode's true angles and its references the
+    task's; check_env's resets before a first step leave no file; a reset mid-episode finalizes it."""
+    from pamtwin.log.reader import read_log
+    from pamtwin.log.robot import read_robot
+    pattern = str(tmp_path / "ep-{episode}.mcap")
+    env = gymnasium.make(DELTA_ENV_ID, scenario="arm2-square", duration_s=0.03, log=pattern, action="residual")
+    obs, info = env.reset()
+    assert info["log"] == pattern.format(episode=0)
+    angles, done = [], False
+    while not done:
+        obs, r, term, trunc, _ = env.step(np.zeros(2))
+        angles.append(env.unwrapped.twin.angles_rad())
+        done = term or trunc
+    env.reset()
+    env.step(np.zeros(2))
+    env.close()
+    log = read_log(pattern.format(episode=0))
+    rl = read_robot(log)
+    assert log.status == "complete" and len(log) == 30
+    np.testing.assert_array_equal(rl.joints["shoulder"]["q_rad"][1:], np.array(angles)[:-1, 0])
+    ref = env.unwrapped._refs[:30, 1]
+    np.testing.assert_array_equal(rl.joints["elbow"]["q_ref_rad"], ref)
+    assert np.all(np.isfinite(rl.joints["elbow"]["tau_ref_nm"]))
+    second = read_log(pattern.format(episode=1))
+    assert second.status == "interrupted" and len(second) == 1
+    env = gymnasium.make(DELTA_ENV_ID, duration_s=0.05, log=str(tmp_path / "chk-{episode}.mcap"))
+    for _ in range(3):          # resets before a first step, as check_env makes them
+        env.reset()
+    env.step(np.full(6, 5.0))
+    env.close()
+    assert [p.name for p in tmp_path.glob("chk-*.mcap")] == ["chk-2.mcap"]
+    assert read_log(tmp_path / "chk-2.mcap").extra["/pam/plate"]       # the Delta's own topic too
+    with pytest.raises(ScenarioError, match="log = "):
+        gymnasium.make(DELTA_ENV_ID, log=str(tmp_path / "x-{nope}.mcap"))

@@ -28,6 +28,10 @@ Termination: a joint within ``stop_margin_rad`` of one of its stops, or the simu
 (``info["diverged"]`` says why).  Truncation: the scenario's duration (``duration_s`` overrides it).
 A carried part's pick-ups and releases (the Delta's ``carry``) happen at the scenario's steps.
 Episodes are deterministic: the robots' scenarios draw no random numbers.
+Log: with ``log="dir/ep-{episode:04d}.mcap"`` each episode is a robot's run log (the run's topics, the
+robot's own: ``pamtwin metrics``, ``compare``, ``render`` and ``play`` read it), opened at the episode's
+first step and finalized when it ends (``complete``), or ``interrupted`` when the environment is reset or
+closed before; ``reset``'s info names the file.
 """
 from __future__ import annotations
 
@@ -59,6 +63,31 @@ class RobotEnvSettings(TaskSettings):
     action: str = field(choices=ACTIONS, default="voltage", doc="what the agent's action is")
     residual_limit_nm: float = field("N m", lo=0, lo_open=True, default=10.0,
                                      doc="residual mode: the action's bound, per joint")
+    log: str | None = field(default=None, doc="MCAP log per episode: a path, {episode} = its number")
+
+
+class _EpisodeLog:
+    """A sink of the loop: the episode's robot log (the run's topics, the robot's own task topics), opened at
+    its first sample: an episode reset before its first step (``check_env`` makes many) leaves no file."""
+
+    def __init__(self, path: str, s, references):
+        self.args, self.sinks = (path, s, references), None
+
+    def write(self, smp: dict) -> None:
+        if self.sinks is None:
+            from pamtwin.robot.driver import own_stage
+            from pamtwin.robot.run import robot_log_sinks
+            path, s, refs = self.args
+            self.sinks = robot_log_sinks(path, s.scenario.resolved(), s.extra["setup"], s.twin, refs)
+            task = own_stage(s.twin.spec, "run_task")
+            if task is not None:
+                self.sinks += task(s).sinks(self.sinks[0].writer)
+        for sink in self.sinks:
+            sink.write(smp)
+
+    def close(self, status: str, reason: str, t_end_s: float) -> None:
+        for sink in self.sinks or ():
+            sink.close(status, reason, t_end_s)
 
 
 class _Action:
@@ -122,6 +151,9 @@ class PamRobotEnv(gymnasium.Env):
             raise ScenarioError(f"scenario {self._sc.name!r}: is {self._sc.kind}; the environment needs a "
                                 f"closed-loop scenario (its references are the task)")
         self.spec_robot = spec
+        if st.log is not None:
+            from pamtwin.outputs import check_log_output
+            check_log_output(self._log_path(0), flag="log")
         self._session = None
         s = self._open()
         tw, p = s.twin, s.params
@@ -178,10 +210,24 @@ class PamRobotEnv(gymnasium.Env):
         self._driver = _Action(s.driver, self.settings.action, list(self._rest))
         self._refs = np.asarray(s.driver.refs, float)
         self._dt, self._n = s.twin.control_dt_s, s.n_steps
-        self._steps = loop_steps(s.twin, self._driver, self._n, (), pause=True)
+        log = None if self.settings.log is None else self._log_path(self.episode)
+        sinks = [] if log is None else [_EpisodeLog(log, s, self._references)]
+        self._steps = loop_steps(s.twin, self._driver, self._n, sinks, pause=True)
         self._k = next(self._steps)
         self._prev = s.twin.angles_rad()
-        return self._observe(), {"episode": self.episode, "t_s": 0.0}
+        return self._observe(), {"episode": self.episode, "t_s": 0.0, "log": log}
+
+    def _log_path(self, episode: int) -> str:
+        try:
+            return self.settings.log.format(episode=episode)
+        except (KeyError, IndexError, ValueError) as exc:
+            raise ScenarioError(f"log = {self.settings.log!r}: a path with at most {{episode}} in it ({exc})") from None
+
+    def _references(self, smp: dict):
+        """The log's joint references of a sample: the task's, and the cascade's torques in residual mode."""
+        k = min(int(round(smp["t_s"] / self._dt)), len(self._refs) - 1)
+        last = self._session.driver.last if self.settings.action == "residual" else None
+        return self._refs[k].tolist(), None if last is None else last[1]
 
     def _observe(self) -> np.ndarray:
         tw, st = self._session.twin, self.settings
@@ -219,14 +265,16 @@ class PamRobotEnv(gymnasium.Env):
         terminated = bool(np.any(q <= self._limits[:, 0] + m) or np.any(q >= self._limits[:, 1] - m))
         if terminated:
             reward -= rw.early_end(self._n - self._k)
-            self._end()
+            self._end("complete", "a joint reached its stop: the episode ended")
         return obs, reward, terminated, truncated, {"t_s": self._k * self._dt, "error_rad": err, "effort": effort}
 
-    def _end(self) -> None:
+    def _end(self, status: str = "interrupted", reason: str = "") -> None:
+        """End the running episode's loop (its log finalized with ``status``)."""
         steps, self._steps = self._steps, None
         if steps is not None:
             try:
-                steps.throw(StopLoop("complete", "the episode ended"))
+                steps.throw(StopLoop(status, reason or f"the environment was reset or closed at t = "
+                                                       f"{self._k * self._dt:g} s, before the episode's end"))
             except (StopLoop, StopIteration):
                 pass
 
