@@ -41,6 +41,29 @@ def robot_panels(rows: list[dict], columns: list[str]) -> list[tuple[str, list[t
     return out
 
 
+def _series(ax, pts, colour: str, label: str) -> None:
+    """One series of points (x, y), joined where each x has one point."""
+    if pts:
+        xs, ys = zip(*sorted(pts))
+        ax.plot(xs, ys, marker="o", ms=4, lw=1.2 if len(set(xs)) == len(xs) else 0, color=colour, label=label)
+
+
+def _mark_bad(ax, rows: list[dict], key: str, ct: str, colour: str) -> None:
+    """The diverged (x) and failed (+) runs of ``rows`` at the panel's top, at their ``key``."""
+    for st, mk in (("diverged", "x"), ("failed", "+")):
+        xs = [r[key] for r in rows if r["status"] == st]
+        if xs:
+            ax.scatter(xs, [0.96] * len(xs), marker=mk, s=60, color=colour,
+                       transform=ax.get_xaxis_transform(), label=f"{ct} {st}", zorder=5)
+
+
+def _save(plt, fig, title: str, path: pathlib.Path, out: list) -> None:
+    fig.suptitle(f"{title} (x: diverged, +: failed)", fontsize=10)
+    save_figure(fig, path, dpi=100)
+    plt.close(fig)
+    out.append(path)
+
+
 def summary_plots(rows: list[dict], spec: SweepSpec, outdir: pathlib.Path,
                   columns: list[str] | None = None) -> list[pathlib.Path]:
     """Write ``DIR/plots/max_error-vs-<key>.png`` for every swept key with numbers; returns the paths.
@@ -62,17 +85,8 @@ def summary_plots(rows: list[dict], spec: SweepSpec, outdir: pathlib.Path,
             ok = [r for r in sel if r["status"] == "complete" and _num(r.get(metric))]
             vals = [r[metric] for r in ok]
             for i, ct in enumerate(types):
-                pts = sorted((r[key], r[metric]) for r in ok if (r.get("controller_type") or "?") == ct)
-                if pts:
-                    xs, ys = zip(*pts)
-                    one_each = len(set(xs)) == len(xs)
-                    ax.plot(xs, ys, marker="o", ms=4, lw=1.2 if one_each else 0, color=f"C{i}", label=ct)
-                bad = [r for r in sel if (r.get("controller_type") or "?") == ct and r["status"] != "complete"]
-                for st, mk in (("diverged", "x"), ("failed", "+")):
-                    xs = [r[key] for r in bad if r["status"] == st]
-                    if xs:
-                        ax.scatter(xs, [0.96] * len(xs), marker=mk, s=60, color=f"C{i}",
-                                   transform=ax.get_xaxis_transform(), label=f"{ct} {st}", zorder=5)
+                _series(ax, [(r[key], r[metric]) for r in ok if (r.get("controller_type") or "?") == ct], f"C{i}", ct)
+                _mark_bad(ax, [r for r in sel if (r.get("controller_type") or "?") == ct], key, ct, f"C{i}")
             if vals and min(vals) > 0 and max(vals) / min(vals) > 50:
                 ax.set_yscale("log")
             ax.set_xlabel(key)
@@ -82,12 +96,8 @@ def summary_plots(rows: list[dict], spec: SweepSpec, outdir: pathlib.Path,
             if thr and metric == "max_error_deg":
                 ax.axhline(thr, color="0.5", ls="--", lw=0.8, label=f"threshold {thr:g} deg")
             ax.legend(frameon=False, fontsize=8)
-        fig.suptitle(f"{spec.name}: {spec.base if '/' not in spec.base else pathlib.Path(spec.base).name} "
-                     f"against {key} (x: diverged, +: failed)", fontsize=10)
-        path = pdir / plot_name(key)
-        save_figure(fig, path, dpi=100)
-        plt.close(fig)
-        out.append(path)
+        _save(plt, fig, f"{spec.name}: {spec.base if '/' not in spec.base else pathlib.Path(spec.base).name} "
+                        f"against {key}", pdir / plot_name(key), out)
     return out
 
 
@@ -115,26 +125,14 @@ def _robot_plots(rows: list[dict], spec: SweepSpec, outdir: pathlib.Path, column
             for ct in types:
                 mine = [r for r in sel if (r.get("controller_type") or "?") == ct]
                 for col, name in series:
-                    pts = sorted((r[key], r[col]) for r in mine if r["status"] == "complete" and _num(r.get(col)))
-                    if pts:
-                        xs, ys = zip(*pts)
-                        one_each = len(set(xs)) == len(xs)
-                        ax.plot(xs, ys, marker="o", ms=4, lw=1.2 if one_each else 0, color=f"C{colour % 10}",
-                                label=" ".join(x for x in (ct if len(types) > 1 else "", name) if x) or ct)
+                    _series(ax, [(r[key], r[col]) for r in mine if r["status"] == "complete" and _num(r.get(col))],
+                            f"C{colour % 10}", " ".join(x for x in (ct if len(types) > 1 else "", name) if x) or ct)
                     colour += 1
-                for st, mk in (("diverged", "x"), ("failed", "+")):
-                    xs = [r[key] for r in mine if r["status"] == st]
-                    if xs:
-                        ax.scatter(xs, [0.96] * len(xs), marker=mk, s=60, color="0.3",
-                                   transform=ax.get_xaxis_transform(), label=f"{ct} {st}", zorder=5)
+                _mark_bad(ax, mine, key, ct, "0.3")
             ax.set_xlabel(key)
             ax.set_ylabel(label)
             ax.grid(True, color="0.9")
             ax.legend(frameon=False, fontsize=7)
-        fig.suptitle(f"{spec.name} ({spec.robot}): {pathlib.Path(spec.base).name} against {key} "
-                     f"(x: diverged, +: failed)", fontsize=10)
-        path = pdir / plot_name(key)
-        save_figure(fig, path, dpi=100)
-        plt.close(fig)
-        out.append(path)
+        _save(plt, fig, f"{spec.name} ({spec.robot}): {pathlib.Path(spec.base).name} against {key}",
+              pdir / plot_name(key), out)
     return out
