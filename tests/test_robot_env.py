@@ -223,3 +223,44 @@ def test_an_episode_log_is_a_robot_log_of_the_episode(tmp_path):
     assert read_log(tmp_path / "chk-2.mcap").extra["/pam/plate"]       # the Delta's own topic too
     with pytest.raises(ScenarioError, match="log = "):
         gymnasium.make(DELTA_ENV_ID, log=str(tmp_path / "x-{nope}.mcap"))
+
+
+RENDER = """
+import gymnasium, numpy as np
+from gymnasium.utils.env_checker import check_env
+import pamtwin.envs
+env = gymnasium.make("pamtwin/PamDelta-v0", duration_s=0.2, render_mode="rgb_array", render_width=160,
+                     render_height=120, camera="side")
+env.reset(seed=0)
+a = env.render()
+assert a.shape == (120, 160, 3) and a.dtype == np.uint8 and a.std() > 5
+for _ in range(150):
+    *_, term, trunc, _ = env.step(np.array([10.0, 0.0] * 3))   # every axis driven one way: the muscles fill
+    if term or trunc:
+        break
+b = env.render()
+assert np.abs(a.astype(int) - b).mean() > 0.5
+check_env(env.unwrapped)                          # with the render check
+env.close()
+print("ok")
+"""
+
+
+def test_render_rgb_array(gl, tmp_path):
+    import os
+    import subprocess
+    import sys
+    root = __import__("pathlib").Path(__file__).resolve().parents[1]
+    env = dict(os.environ, MUJOCO_GL=gl, PYOPENGL_PLATFORM=gl, PYTHONPATH=str(root))
+    res = subprocess.run([sys.executable, "-c", RENDER], capture_output=True, text=True, env=env, cwd=tmp_path,
+                         timeout=300)
+    assert res.returncode == 0 and res.stdout.strip().endswith("ok"), res.stderr[-3000:]
+
+
+@pytest.mark.parametrize("kw, text", [(dict(render_mode="human"), "render_mode = 'human'"),
+                                      (dict(camera="nope"), "camera = 'nope': the model has no such camera"),
+                                      (dict(render_width=9000), "render_width = 9000")])
+def test_bad_render_settings_are_refused_in_one_line(kw, text):
+    from pamtwin.envs.robot_env import PamRobotEnv     # gymnasium.make wraps a 'human' request itself
+    with pytest.raises(ScenarioError, match=text):
+        PamRobotEnv("delta-pick-place", duration_s=0.05, **kw)

@@ -137,6 +137,17 @@ class EnvSettings(TaskSettings):
     camera: str = field(default="front", doc="a camera of the MJCF model")
 
 
+def check_view(m, st) -> None:
+    """The camera and the frame size of settings ``st`` fit model ``m`` (before any frame is asked for)."""
+    cams = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(m.ncam)]
+    if st.camera not in cams:
+        raise ScenarioError(f"camera = {st.camera!r}: the model has no such camera; cameras: {', '.join(cams)}")
+    ow, oh = m.vis.global_.offwidth, m.vis.global_.offheight
+    if st.render_width > ow or st.render_height > oh:
+        raise ScenarioError(f"render_width x render_height = {st.render_width}x{st.render_height}: larger than "
+                            f"the model's off-screen buffer {ow}x{oh}; use at most {ow}x{oh}")
+
+
 def check_task(sc, p, mode: str) -> None:
     """A closed-loop scenario of at least one control period, whose controller the action ``mode`` can use."""
     if sc.kind != "closed-loop":
@@ -260,15 +271,7 @@ class PamArmEnv(gymnasium.Env):
         check_task(sc, p, self.settings.action)
 
     def _check_view(self) -> None:
-        """The camera and the frame size fit the model (before any frame is asked for)."""
-        m, st = self._twin.model, self.settings
-        cams = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(m.ncam)]
-        if st.camera not in cams:
-            raise ScenarioError(f"camera = {st.camera!r}: the model has no such camera; cameras: {', '.join(cams)}")
-        ow, oh = m.vis.global_.offwidth, m.vis.global_.offheight
-        if st.render_width > ow or st.render_height > oh:
-            raise ScenarioError(f"render_width x render_height = {st.render_width}x{st.render_height}: larger than "
-                                f"the model's off-screen buffer {ow}x{oh}; use at most {ow}x{oh}")
+        check_view(self._twin.model, self.settings)
 
     # ---- episodes ----------------------------------------------------------------------
     def _log_path(self, episode: int) -> str:

@@ -45,7 +45,7 @@ import numpy as np
 from pamtwin.config import build, field
 from pamtwin.envs.reward import Reward
 from pamtwin.envs.driver import ACTIONS, check_mode
-from pamtwin.envs.env import TaskSettings, checked_action
+from pamtwin.envs.env import RENDER_MODES, TaskSettings, check_view, checked_action
 from pamtwin.errors import ScenarioError, SimulationDiverged
 from pamtwin.extras import require
 from pamtwin.run.drivers import Command
@@ -64,6 +64,9 @@ class RobotEnvSettings(TaskSettings):
     residual_limit_nm: float = field("N m", lo=0, lo_open=True, default=10.0,
                                      doc="residual mode: the action's bound, per joint")
     log: str | None = field(default=None, doc="MCAP log per episode: a path, {episode} = its number")
+    render_width: int = field("px", lo=16, hi=4096, default=640)
+    render_height: int = field("px", lo=16, hi=4096, default=360)
+    camera: str = field(default="front", doc="a camera of the robot's scene")
 
 
 class _EpisodeLog:
@@ -135,10 +138,14 @@ class PamRobotEnv(gymnasium.Env):
         :class:`RobotEnvSettings` fields (weights, preview, margin, duration).
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 30}
 
-    def __init__(self, scenario: str | pathlib.Path = "delta-pick-place", action: str = "voltage", **settings: Any):
+    def __init__(self, scenario: str | pathlib.Path = "delta-pick-place", action: str = "voltage",
+                 render_mode: str | None = None, **settings: Any):
         super().__init__()
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ScenarioError(f"render_mode = {render_mode!r}: must be None or one of {', '.join(RENDER_MODES)}")
+        self.render_mode, self._view = render_mode, None
         from pamtwin.robot.run import load_robot_scenario
         from pamtwin.robot.scenario import scenario_robot
         self.settings = st = build(RobotEnvSettings, {"action": action, **settings}, "", ScenarioError)
@@ -157,6 +164,7 @@ class PamRobotEnv(gymnasium.Env):
         self._session = None
         s = self._open()
         tw, p = s.twin, s.params
+        check_view(tw.model, st)
         self._nj, self._nm = len(spec.joints), tw.n_muscles
         limits = getattr(tw, "limits", None)
         self._limits = (np.asarray(limits, float) if limits is not None else
@@ -191,6 +199,9 @@ class PamRobotEnv(gymnasium.Env):
     def _open(self):
         """The episode's session (the twin at the scenario's start, the scenario's driver): a fresh one."""
         from pamtwin.run.session import session
+        if self._view is not None:      # a new session's twin has a model of its own
+            self._view.close()
+            self._view = None
         if self._session is not None:
             self._session.close()
         self._session = None
@@ -298,7 +309,27 @@ class PamRobotEnv(gymnasium.Env):
         """The valve voltages of the last period (the action as clipped), V."""
         return list(self._driver.action)
 
+    def render(self):
+        """The twin now, as an RGB frame (``render_mode='rgb_array'``): the muscles coloured and widened by
+        pressure, as in a log's render."""
+        self._closed("render")
+        if self.render_mode is None:
+            gymnasium.logger.warn("render(): the environment was made without render_mode; "
+                                  "pass render_mode='rgb_array'")
+            return None
+        tw = self._session.twin
+        if self._view is None:
+            from pamtwin.robot.render import RobotView
+            p, st = tw.setup.params, self.settings
+            atm = p.gas.atmospheric_pa
+            self._view = RobotView(tw.model, st.render_width, st.render_height, st.camera, atm,
+                                   p.valve.supply_pa - atm, list(self.spec_robot.muscles), caption=False)
+        return self._view.draw(tw.data, tw.pressures_pa()).copy()
+
     def close(self) -> None:
+        if self._view is not None:
+            self._view.close()
+            self._view = None
         if self._session is None:
             return
         self._end()
