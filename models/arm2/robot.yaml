@@ -20,3 +20,5 @@ pairs:
 payload_body: payload
 frames: [upper_arm, forearm]
 code: pamtwin.robots.arm2
+hooks:
+  nominal_model: pamtwin.robots.arm2:nominal_model   # the 2-link inverse dynamics of its computed torque

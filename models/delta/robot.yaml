@@ -26,3 +26,13 @@ payload_shape: cube         # the 4 cm box of delta.xml
 payload_size_m: 0.02
 frames: [upper_arm_1, upper_arm_2, upper_arm_3, rod_1_a, rod_1_b, rod_2_a, rod_2_b, rod_3_a, rod_3_b, plate]
 code: pamtwin.robots.delta
+# the generic stages' questions the Delta's own code answers (docs/robots.md)
+hooks:
+  load_scenario: pamtwin.robots.delta.scenario:load_delta_scenario   # its scenario format
+  load_setup: pamtwin.robots.delta.params:load_delta                 # its parameter file's mechanics
+  twin_class: pamtwin.robots.delta.twin:DeltaTwin                    # its closed chains and plate
+  prepare: pamtwin.robots.delta.drivers:prepare_delta                # its start, driver and plate path
+  run_task: pamtwin.robots.delta.run:DeltaTask                       # its plate topic and metrics
+  format_summary: pamtwin.robots.delta.run:format_summary
+  task_metric_keys: pamtwin.robots.delta.metrics:metric_keys
+  log_view: pamtwin.robots.delta.render:DeltaLogView                 # its pose, marker and caption in a render

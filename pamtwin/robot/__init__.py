@@ -18,7 +18,9 @@ what the stages need to know of it by name:
 * ``view``: the log's 3D view (``bodies``: a frame per moving body;
   ``hinge``: one hinge and a ghost at its reference, the testbed's);
 * ``code``: the module that holds what cannot be
-  data (a robot's kinematics, trajectories and task metrics), or none.
+  data (a robot's kinematics, trajectories and task metrics), or none;
+* ``hooks``: which questions of the generic stages (:data:`HOOKS`) the
+  robot's own code answers, each ``module:name``.
 
 :func:`load_robot` reads and checks a description once; :func:`robots` finds
 every robot folder; :func:`robot_of_scenario` tells which robot a bundled
@@ -83,6 +85,8 @@ class RobotSpec:
     view: str = field(choices=("bodies", "hinge"), default="bodies",
                       doc="the 3D view of its logs: a frame per moving body, or one hinge with its reference ghost")
     code: str | None = field(default=None, doc="the module that holds the robot's own code (kinematics, tasks)")
+    hooks: dict[str, str] = field(default={}, doc="a generic stage's question -> the robot's own answer, "
+                                                  "module:name (docs/robots.md)")
     folder: pathlib.Path = field(default=pathlib.Path("."), internal=True)
 
     # ---- paths --------------------------------------------------------------------
@@ -142,8 +146,18 @@ class RobotIndices:
                    act, body)
 
 
+#: What a generic stage may ask a robot's own code (``hooks:`` of its ``robot.yaml``; docs/robots.md).
+HOOKS = ("nominal_model", "load_scenario", "load_setup", "prepare", "twin_class", "run_task", "format_summary",
+         "task_metric_keys", "log_view")
+
+
 def _check(spec: RobotSpec) -> RobotSpec:
     where = f"{spec.folder / ROBOT_FILE}"
+    for hook, target in spec.hooks.items():
+        if hook not in HOOKS:
+            raise ParameterError(f"{where}: hooks.{hook}: not a stage's question; allowed: {', '.join(HOOKS)}")
+        if target.count(":") != 1 or not all(target.split(":")):
+            raise ParameterError(f"{where}: hooks.{hook} = {target!r}: must be module:name")
     for m, ms in spec.muscles.items():
         if ms.joint not in spec.joints:
             raise ParameterError(f"{where}: muscles.{m}.joint = {ms.joint!r}: not a joint of the robot "

@@ -16,7 +16,7 @@ from pamtwin.run.prepare import steps_of
 from pamtwin.run.signals import build_signal
 from pamtwin.units import bar_gauge_to_pa_abs, deg_to_rad
 
-__all__ = ["JointCascadeDriver", "JointReferenceDriver", "own_stage", "prepare_joints", "robot_code", "scenario_setup"]
+__all__ = ["JointCascadeDriver", "JointReferenceDriver", "own_stage", "prepare_joints", "scenario_setup"]
 
 
 def scenario_setup(sc, params=None):
@@ -29,16 +29,22 @@ def scenario_setup(sc, params=None):
     return own(path, sc.params) if own is not None else load_setup(spec, path, sc.params)
 
 
-def robot_code(spec):
-    if not spec.code:
-        raise ScenarioError(f"robot {spec.name}: its robot.yaml names no code (the controller's model of it)")
-    return importlib.import_module(spec.code)
-
-
 def own_stage(spec, hook: str):
-    """The robot's own function ``hook`` for a generic stage (its code's module's), or None where it has none."""
-    code = robot_code(spec) if spec.code else None
-    return getattr(code, hook, None) if code is not None else None
+    """The robot's own answer to the generic stage's question ``hook`` (its ``robot.yaml``'s ``hooks``: a
+    ``module:name``, imported when asked), or None where it has none."""
+    target = spec.hooks.get(hook)
+    if target is None:
+        return None
+    module, name = target.split(":")
+    try:
+        code = importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        if exc.name is None or not module.startswith(exc.name):
+            raise                      # a module the hook's own module imports: its own error
+        raise ScenarioError(f"robot {spec.name}: hooks.{hook} = {target!r}: no module {module!r}") from None
+    if not hasattr(code, name):
+        raise ScenarioError(f"robot {spec.name}: hooks.{hook} = {target!r}: {module} has no {name!r}")
+    return getattr(code, name)
 
 
 class JointReferenceDriver:
@@ -91,9 +97,12 @@ class JointCascadeDriver(JointReferenceDriver):
         p = setup.params
         atm = p.gas.atmospheric_pa
         check_pm_bar(cs.pm_bar, p)
-        code = robot_code(spec)
+        nominal_model = own_stage(spec, "nominal_model")
+        if nominal_model is None:
+            raise ScenarioError(f"robot {spec.name}: its robot.yaml names no nominal_model (the controller's "
+                                f"model of it, for the computed torque)")
         payload = sc.payload_kg if cs.nominal_payload_kg is None else cs.nominal_payload_kg
-        model = code.nominal_model(setup.mechanics, p.arm.gravity_m_s2, payload)
+        model = nominal_model(setup.mechanics, p.arm.gravity_m_s2, payload)
         hinf = pressure_loop_synthesis(-100.0, 15.0, dt)     # the paper's disk
         plants = [nominal_plant(p) for _ in spec.joints]
         ctrl = JointCascade(model, plants, [0.0] * len(spec.joints), hinf, JointCascadeConfig(

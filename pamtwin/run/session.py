@@ -107,13 +107,13 @@ def open_twin(params, model=None):
 
 def open_robot_twin(setup):
     """The twin of a robot's parameters (a :class:`pamtwin.robot.setup.RobotSetup`, or a robot's own setup):
-    its code's twin class where it has one (``twin_class``: the Delta's
+    its own twin class where it has one (its ``twin_class`` hook: the Delta's
     :class:`~pamtwin.robots.delta.twin.DeltaTwin`), else a :class:`pamtwin.robot.twin.RobotTwin`; for a
     stage that resets it itself (a replay of a robot's log) or a session; the caller closes it."""
     from pamtwin.robot.driver import own_stage
     from pamtwin.robot.twin import RobotTwin
     own = own_stage(setup.spec, "twin_class")
-    return own()(setup) if own is not None else RobotTwin(setup)
+    return own(setup) if own is not None else RobotTwin(setup)
 
 
 def robot_session(setup, prepare: Callable[[Any], tuple[Any, int]]) -> Session:

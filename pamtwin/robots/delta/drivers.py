@@ -136,7 +136,8 @@ def make_delta_driver(sc: DeltaScenario, twin, path: PlatePath):
 
 
 def prepare_delta(sc: DeltaScenario, twin):
-    """Put the twin at the start of the scenario's path (at rest, pressures at pm); return (path, driver, steps)."""
+    """Put the twin at the start of the scenario's path (at rest, pressures at pm); return (driver, steps,
+    ``{"path": the plate path}``) (the session's ``prepare``)."""
     dt = twin.control_dt_s
     path = scenario_path(sc, twin.geometry, dt)
     check_limits(path, twin.limits)
@@ -154,4 +155,4 @@ def prepare_delta(sc: DeltaScenario, twin):
     n = steps_of(duration, dt)
     if n < 1:
         raise ScenarioError(f"duration_s = {duration:g}: shorter than one control period")
-    return path, driver, n
+    return driver, n, {"path": path}
