@@ -51,7 +51,9 @@ def test_a_wrong_description_is_one_line_naming_the_key(tmp_path):
              (text.replace("hinge: {a: muscle_1, b: muscle_2", "hinge: {a: muscle_2, b: muscle_1"), "pairs.hinge.a"),
              (text.replace("side: a,", "side: left,"), "muscles.muscle_1.side = 'left'"),
              (text.replace("default_profile: bench", "default_profile: wet"), "default_profile = 'wet'"),
-             (text.replace("scene: scene.xml", "scene: nowhere.xml"), "nowhere.xml: no such file")]
+             (text.replace("scene: scene.xml", "scene: nowhere.xml"), "nowhere.xml: no such file"),
+             (text + "\nhooks: {fly: a.b:c}\n", "hooks.fly: not a stage's question; allowed: nominal_model"),
+             (text + "\nhooks: {prepare: pamtwin.robots.delta}\n", "hooks.prepare = 'pamtwin.robots.delta': must be module:name")]
     for i, (bad, expected) in enumerate(cases):
         f = tmp_path / f"r{i}"
         shutil.copytree(folder, f)
@@ -60,6 +62,17 @@ def test_a_wrong_description_is_one_line_naming_the_key(tmp_path):
             load_robot(f)
         assert expected in str(e.value) and "\n" not in str(e.value)
     assert load_robot(folder).name == "testbed2"          # the copy itself is a robot
+    from pamtwin.errors import ScenarioError
+    from pamtwin.robot.driver import own_stage
+    import dataclasses
+    spec = load_robot(folder)
+    assert own_stage(spec, "prepare") is None             # a hook the robot does not name: the generic stage
+    for target, said in (("pamtwin.nowhere:f", "no module 'pamtwin.nowhere'"),
+                         ("pamtwin.robots.delta.drivers:nothing", "pamtwin.robots.delta.drivers has no 'nothing'")):
+        with pytest.raises(ScenarioError, match=said):
+            own_stage(dataclasses.replace(spec, hooks={"prepare": target}), "prepare")
+    from pamtwin.robots.delta.drivers import prepare_delta
+    assert own_stage(load_robot("delta"), "prepare") is prepare_delta
     with pytest.raises(ParameterError, match="--profile wet: robot testbed has the profiles bench, ideal"):
         load_robot("testbed").profile_path("wet")
     with pytest.raises(ParameterError, match="robot 'tesbed': not a robot.*did you mean 'testbed'"):
