@@ -444,7 +444,8 @@ def fit_log(log, groups, params=None, mode: str | None = None, max_nfev: int = 6
     from pamtwin.robot.replay import is_robot_log, log_robot
     if is_robot_log(log):
         raise FitError(f"fit: {pathlib.Path(str(log.path)).name} is a log of robot {log_robot(log)}; fit reads "
-                       f"the testbed's recordings (one joint, two muscles)")
+                       f"the testbed's recordings (one joint, two muscles); a robot's log is fitted by "
+                       f"pamtwin.robot.fit.fit_robot_log (pamtwin fit LOG sends it there)")
     if ranges is None:
         ranges = {} if isinstance(params, TestbedParams) else stated_ranges(params)
     base = replay_params(log, params)  # + the recording's scenario overrides (its physical setup)

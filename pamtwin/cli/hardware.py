@@ -192,11 +192,16 @@ def _cmd_fit(args) -> int:
         check_output(args.plot, inputs=[args.input, params_file(args), args.output], flag="--plot", folder=True)
     check_fit_options(max_nfev=args.max_nfev, start_s=args.start, duration_s=args.duration,
                       nominal_length_m=args.nominal_length)
+    src = pathlib.Path(args.input)
+    if src.suffix.lower() not in (".csv", ".txt"):
+        log = read_log_noted(src)
+        from pamtwin.robot.replay import is_robot_log
+        if is_robot_log(log):        # fitted on its robot's twin: --profile names that robot's profile
+            return _fit_robot(args, log)
     overrides = _overrides(args.set)
     base = load_params(params_file(args), overrides)
     from pamtwin.analysis.fit import stated_ranges
     ranges = stated_ranges(params_file(args))
-    src = pathlib.Path(args.input)
     if src.suffix.lower() in (".csv", ".txt"):
         if args.holdout:
             from pamtwin.analysis.fit import FitError
@@ -207,7 +212,6 @@ def _cmd_fit(args) -> int:
     else:
         from pamtwin.analysis.fit import expected_replays
         from pamtwin.progress import Progress
-        log = read_log_noted(src)
         with Progress(expected_replays(args.fit, base, args.max_nfev), "fit",
                       enabled=False if args.no_progress else None) as bar:
             res = fit_log(log, args.fit, base, mode=args.mode, max_nfev=args.max_nfev, start_s=args.start,
@@ -230,6 +234,38 @@ def _cmd_fit(args) -> int:
     else:
         print(format_fit(res))
         print(f"parameters: {args.output}")
+    return 0
+
+
+def _fit_robot(args, log) -> int:
+    """``pamtwin fit`` of a robot's log: its twin's physics fitted on open replays (pamtwin.robot.fit)."""
+    from pamtwin.analysis.fit import FitError
+    from pamtwin.progress import Progress
+    from pamtwin.robot.fit import (check_robot_groups, fit_robot_log, format_robot_fit, physics_path_of,
+                                   write_robot_params)
+    from pamtwin.robot.replay import log_robot
+    robot = log_robot(log)
+    for flag, given in (("--holdout", args.holdout), ("--plot", args.plot is not None),
+                        ("--start", args.start is not None), ("--duration", args.duration is not None),
+                        ("--nominal-length", args.nominal_length is not None)):
+        if given:
+            raise FitError(f"{flag}: not for a log of robot {robot}; a robot's log is fitted whole (--fit, --mode, "
+                           f"--params/--profile, --set, --max-nfev)")
+    check_robot_groups(args.fit, robot)
+    params = params_file(args, robot=robot)
+    check_output(args.output, inputs=[args.input, params])
+    check_output(physics_path_of(args.output), inputs=[args.input, params], flag="-o (its physics file)")
+    n = len([s for s in args.fit.split(",") if s.strip()])
+    with Progress(1 + max(1, args.max_nfev) * (n + 1), "fit", enabled=False if args.no_progress else None) as bar:
+        res = fit_robot_log(log, args.fit, params, overrides=_overrides(args.set), mode=args.mode or "open",
+                            max_nfev=args.max_nfev, progress=bar)
+    write_robot_params(res, args.output)
+    res.output = args.output
+    if args.json:
+        print(json.dumps(jsonable(res.to_json()), indent=2))
+    else:
+        print(format_robot_fit(res))
+        print(f"parameters: {args.output} (physics: {physics_path_of(args.output)})")
     return 0
 
 

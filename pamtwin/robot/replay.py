@@ -244,8 +244,9 @@ def replay_robot(log, mode: str, out=None, params=None, overrides: Mapping[str, 
     """Replay a robot's ``log`` (read by :func:`pamtwin.log.read_log`) on its robot's twin in ``mode``; writes a
     robot log to ``out`` (if given).
 
-    Returns ``{"signals": the first joint's and muscles' /pam/sample fields on the twin's grid, "wall_s",
-    "samples", "mode", "simulated_s", "robot"}``.
+    Returns ``{"signals": the first joint's and muscles' /pam/sample fields on the twin's grid, "joints":
+    every joint's ``q_rad`` and "muscles": every muscle's ``p_pa`` on that grid (by name), "wall_s", "samples",
+    "mode", "simulated_s", "robot"}``.
     """
     from pamtwin.run.session import robot_session
     name = log_name(log)
@@ -277,14 +278,44 @@ def replay_robot(log, mode: str, out=None, params=None, overrides: Mapping[str, 
     with robot_session(setup, prepare) as s:
         twin, p = s.twin, s.params
         rows = ArrayCollector(ALIAS_FIELDS)
-        sinks: list = [rows]
+        each = JointsAndMuscles(twin, spec)
+        sinks: list = [rows, each]
         if out is not None:
-            sinks = [*robot_log_sinks(out, sc, setup, twin, _no_references), rows]
+            sinks = [*robot_log_sinks(out, sc, setup, twin, _no_references), rows, each]
         timing = timed_run(twin, s.driver, s.n_steps, sinks, f"replay {mode}", progress)
     sig = rows.arrays()
     sig["t_s"] = np.arange(len(rows.rows)) * p.sim.control_dt_s
-    return {"signals": sig, "wall_s": timing["wall_s"], "samples": s.n_steps, "mode": mode,
-            "simulated_s": timing["duration_s"], "robot": spec.name}
+    joints, muscles = each.arrays()
+    return {"signals": sig, "joints": joints, "muscles": muscles, "wall_s": timing["wall_s"],
+            "samples": s.n_steps, "mode": mode, "simulated_s": timing["duration_s"], "robot": spec.name}
+
+
+class JointsAndMuscles:
+    """A sink: every joint's angle and every muscle's pressure of each sample, by the robot's names."""
+
+    def __init__(self, twin, spec):
+        m = twin.model
+        ix = spec.indices(m)
+        self.twin, self.spec = twin, spec
+        self._qadr = [int(a) for a in ix.qpos_adr]
+        order = _muscle_order(twin)
+        self._pkeys = [f"p{order.index(n) + 1}_pa" for n in spec.muscles]
+        self.q: list[list[float]] = []
+        self.p: list[list[float]] = []
+
+    def write(self, smp: dict) -> None:
+        qpos = self.twin.data.qpos.tolist()
+        self.q.append([qpos[a] for a in self._qadr])
+        self.p.append([smp[k] for k in self._pkeys])
+
+    def close(self, status: str, reason: str, t_end_s: float) -> None:
+        pass
+
+    def arrays(self) -> tuple[dict, dict]:
+        q = np.array(self.q, float).reshape(len(self.q), len(self._qadr))
+        p = np.array(self.p, float).reshape(len(self.p), len(self._pkeys))
+        return ({j: {"q_rad": q[:, i].copy()} for i, j in enumerate(self.spec.joints)},
+                {n: {"p_pa": p[:, i].copy()} for i, n in enumerate(self.spec.muscles)})
 
 
 def _no_references(smp):
