@@ -1,5 +1,6 @@
 """`pamtwin replay` of a robot's log (the Delta's, the 2-DOF arm's) on that robot's twin, and the stages that are the
-testbed's only (fit, calibrate, replay --mode closed) refusing a robot's log or parameter file in one line."""
+testbed's only (calibrate, replay --mode closed, fit's arm groups) refusing a robot's log or parameter file in one
+line."""
 import json
 import pathlib
 
@@ -169,11 +170,11 @@ def test_replay_cli_writes_a_log_compare_passes(logs, tmp_path, capsys):
     assert all(f"{j}.q" in text for j in load_robot("arm2").joints)
 
 
-def test_fit_on_a_robot_log_is_refused(logs, tmp_path, capsys):
+def test_fit_of_the_testbeds_arm_on_a_robot_log_is_refused(logs, tmp_path, capsys):
     out = tmp_path / "fit.yaml"
-    _refused(capsys, ["fit", logs["delta"], "--fit", "valve", "-o", out, "-q"],
-             "is a log of robot delta; fit reads the testbed's recordings")
-    assert not out.exists()
+    line = _refused(capsys, ["fit", logs["delta"], "--fit", "valve,friction", "-o", out, "-q"],
+                    "--fit friction: fits the testbed's arm, not a robot's")
+    assert "valve" in line and not out.exists()
 
 
 @pytest.mark.parametrize("robot", ["delta", "arm2"])
