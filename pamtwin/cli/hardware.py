@@ -330,13 +330,18 @@ def add_parsers(sub) -> None:
     r.set_defaults(func=_cmd_replay)
 
     f = sub.add_parser("fit", help="fit twin parameters to a recording (MCAP) or a static force map (CSV)")
-    f.add_argument("input", help="MCAP run log (dynamic fit) or force-map CSV (static fit)")
+    f.add_argument("input", help="MCAP run log (dynamic fit; a robot's log on its robot's twin) or force-map CSV "
+                                 "(static fit)")
     f.add_argument("--fit", required=True, metavar="GROUPS",
                    help="comma-separated: force, volume, valve, friction, inertia, gamma, hysteresis, damping, "
-                        "joint (needs arm.friction_model lugre), tendon, force_poly (static), or dotted parameter "
-                        "names; a parameter the base file gives a range is fitted within it")
-    f.add_argument("-o", "--output", required=True, help="output parameter file (YAML, loads as models/testbed/params/bench.yaml)")
-    add_params_options(f, "base parameter file (default models/testbed/params/bench.yaml)")
+                        "joint (needs arm.friction_model lugre), tendon, offset, force_poly (static), or dotted "
+                        "parameter names; a parameter the base file gives a range is fitted within it; a robot's "
+                        "log: valve, force, volume, hysteresis, damping, tendon, gamma, offset")
+    f.add_argument("-o", "--output", required=True,
+                   help="output parameter file (YAML, loads as models/testbed/params/bench.yaml; a robot's log: a "
+                        "robot parameter file, its physics file written beside it as <stem>.physics.yaml)")
+    add_params_options(f, "base parameter file (default models/testbed/params/bench.yaml; a robot's log: the "
+                          "robot's, default the file the log ran with)")
     f.add_argument("--set", action="append", metavar="KEY=VALUE", help="override of the base parameters")
     f.add_argument("--mode", choices=FIT_MODES, help="replay mode (default: open if valves recorded); "
                    + mode_help(FIT_MODES))
