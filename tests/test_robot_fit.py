@@ -120,3 +120,22 @@ def test_fit_options_of_a_testbed_recording_are_refused(logs, tmp_path, capsys):
                       pathlib.Path(__file__).resolve().parents[1] / "models/testbed/params/bench.yaml"],
              "not a robot's parameter file")
     assert not out.exists()
+
+
+def test_offset_fit_writes_each_muscle_entry_into_the_robot_file(logs, tmp_path, capsys):
+    """A muscle's entry is the robot file's (its ``muscles``), the valve's the physics file's; both load back."""
+    import yaml
+    spec, _ = _nominal("arm2")
+    out = tmp_path / "o.yaml"
+    res = _fit_json(capsys, ["fit", logs["arm2"], "--fit", "offset,valve.sonic_conductance_m3_s_pa", "-o", out,
+                             "--profile", "ideal", "-q", "--json", "--max-nfev", "2"])
+    names = [p["name"] for p in res["parameters"]]
+    assert names == [f"muscles.{m}.length_offset_m" for m in spec.muscles] + [KEY]
+    raw, phys = yaml.safe_load(out.read_text()), yaml.safe_load(physics_path_of(out).read_text())
+    loaded = robot_setup(spec, out).params
+    for p in res["parameters"][:-1]:
+        m = p["name"].split(".")[1]
+        assert raw["muscles"][m]["length_offset_m"]["value"] == p["value"] == loaded.muscles[m].length_offset_m
+        assert p["unit"] == "m"
+    assert phys["valve"]["sonic_conductance_m3_s_pa"]["value"] == res["parameters"][-1]["value"]
+    assert raw["physics_file"] == physics_path_of(out).name

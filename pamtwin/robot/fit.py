@@ -51,12 +51,12 @@ from pamtwin.analysis.fit import (GROUPS, MAX_SAMPLES_PER_SIGNAL, DynamicFit, Fi
 from pamtwin.config import load_yaml, set_dotted
 from pamtwin.errors import ParameterError, PamtwinError, SimulationDiverged
 from pamtwin.log.robot import read_robot
-from pamtwin.params import TestbedParams
+from pamtwin.params import MuscleEntry, TestbedParams
 from pamtwin.robot import load_robot
 from pamtwin.robot.replay import ROBOT_MODES, log_name, log_robot, replay_robot, replay_setup, robot_setup
 
-__all__ = ["ROBOT_GROUPS", "RobotFit", "check_robot_groups", "fit_robot_log", "format_robot_fit",
-           "write_robot_params", "physics_path_of"]
+__all__ = ["ROBOT_GROUPS", "RobotFit", "check_robot_groups", "expected_robot_replays", "fit_robot_log",
+           "format_robot_fit", "write_robot_params", "physics_path_of"]
 
 #: the groups of :data:`pamtwin.analysis.fit.GROUPS` a robot's log can fit (its muscles', valves', gas's)
 ROBOT_GROUPS = ("valve", "force", "volume", "hysteresis", "damping", "tendon", "gamma", "offset")
@@ -108,6 +108,11 @@ def _unit_of(physics_raw: dict, robot_raw: dict, name: str) -> str:
             continue
         if isinstance(leaf, dict) and isinstance(leaf.get("unit"), str):
             return leaf["unit"]
+    parts = name.split(".")
+    if len(parts) == 3 and parts[0] == "muscles":     # a muscle's entry: its field's unit
+        for g in dataclasses.fields(MuscleEntry):
+            if g.name == parts[2]:
+                return g.metadata.get("unit") or ""
     return ""
 
 
@@ -232,8 +237,9 @@ def fit_robot_log(log, groups, params=None, overrides: Mapping[str, Any] | None 
             row.update(scale=float(th), scale_std=float(sd))
         row.update(std=f.std(float(sd)), unit=_unit_of(load_yaml(physics_file, ParameterError), robot_raw, f.name),
                    bounds_by=f.bounded_by)
-        row["bounds"] = (list(f.value_bounds) if f.value_bounds is not None
-                         else [_scaled_bound(f.base, f.lo), _scaled_bound(f.base, f.hi)])
+        if f.value_bounds is not None:
+            row["bounds"] = list(f.value_bounds)
+        row["theta_bounds"] = [float(f.lo), float(f.hi)]      # of the scale (or the fraction of a zero's bounds)
         row["at_bound"] = bool(min(th - f.lo, f.hi - th) <= 1e-6 * max(1.0, f.hi - f.lo))
         pars.append(row)
     fitted = robot_setup(spec, path, {**start_ov, **values_at(theta)})
@@ -245,8 +251,13 @@ def fit_robot_log(log, groups, params=None, overrides: Mapping[str, Any] | None 
                     overrides={**start_ov, **values_at(theta)})
 
 
-def _scaled_bound(base, s: float):
-    return [float(x) * s for x in base] if isinstance(base, (list, tuple)) else float(base) * s
+def expected_robot_replays(groups, robot: str, max_nfev: int) -> int:
+    """The most replays a fit of ``groups`` to a log of ``robot`` runs (as
+    :func:`pamtwin.analysis.fit.expected_replays`: each evaluation, one per parameter for each Jacobian), and the
+    two that score the start and the fit."""
+    n_muscles = len(load_robot(robot).muscles)
+    n = sum(sum(n_muscles if ".*." in k else 1 for k in GROUPS.get(g, (g,))) for g in check_robot_groups(groups, robot))
+    return 3 + max(1, max_nfev) * (n + 1)
 
 
 def _fmt(v) -> str:
@@ -262,10 +273,11 @@ def format_robot_fit(res: RobotFit) -> str:
         lines.append("  started from the parameter file, not the log's recorded "
                      + ", ".join(f"{k}={v}" for k, v in res.left_out_overrides.items()))
     for p in res.parameters:
-        lo, hi = p["bounds"]
+        lo, hi = p.get("bounds", p["theta_bounds"])
         scale = f" (scale {p['scale']:.5f} +/- {p['scale_std']:.2g})" if "scale" in p else ""
         edge = " (at its bound)" if p.get("at_bound") else ""
-        lines.append(f"  {p['name']}: {_fmt(p['base'])} -> {_fmt(p['value'])} {p['unit']}{scale}, bounds "
+        what = "bounds" if "bounds" in p else "scale within"
+        lines.append(f"  {p['name']}: {_fmt(p['base'])} -> {_fmt(p['value'])} {p['unit']}{scale}, {what} "
                      f"[{_fmt(lo)}, {_fmt(hi)}] ({p['bounds_by']}){edge}")
     lines.append(f"  cost {res.cost_before:.6g} -> {res.cost_after:.6g} ({res.residuals} residuals; {res.status})")
     w = max(8, max(len(k) for k in res.after))
