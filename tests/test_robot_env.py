@@ -264,3 +264,46 @@ def test_bad_render_settings_are_refused_in_one_line(kw, text):
     from pamtwin.envs.robot_env import PamRobotEnv     # gymnasium.make wraps a 'human' request itself
     with pytest.raises(ScenarioError, match=text):
         PamRobotEnv("delta-pick-place", duration_s=0.05, **kw)
+
+
+def test_randomized_episodes_are_the_scenario_with_their_values():
+    """``randomize``: each episode's values drawn from the seed, reported in ``info``, and the episode is the
+    scenario run with them (its payload and a parameter of the twin); ``sets`` fix values for every episode;
+    bad keys and values are one-line errors when the environment is made."""
+    env = gymnasium.make(DELTA_ENV_ID, scenario="arm2-square", duration_s=0.02, sets={"payload_kg": 0.5},
+                         randomize={"params.valve.sonic_conductance_m3_s_pa": {"uniform": [2e-8, 3e-8]},
+                                    "controller.pm_bar": {"choice": [2.5, 3.5]}})
+    seen = []
+    for seed in (1, 2, 1):
+        _, info = env.reset(seed=seed)
+        point = info["randomized"]
+        assert set(point) == {"params.valve.sonic_conductance_m3_s_pa", "controller.pm_bar"}
+        tw = env.unwrapped.twin
+        assert tw.setup.params.valve.sonic_conductance_m3_s_pa == point["params.valve.sonic_conductance_m3_s_pa"]
+        assert tw.payload_kg == 0.5
+        for _ in range(5):
+            env.step(np.zeros(4) + 5.0)
+        seen.append((point, tw.angles_rad().tolist()))
+    env.close()
+    assert seen[0] == seen[2] and seen[0][0] != seen[1][0]          # the seed decides the episode
+    for kw, text in ((dict(randomize={"payload_kg": {"uniform": [0, 99]}}), r"randomize \(payload_kg=99"),
+                     (dict(randomize={"nope": {"choice": [1]}}), "nope"),
+                     (dict(randomize={"payload_kg": {"uniform": [1, 0]}}), "uniform"),
+                     (dict(sets={"params.valve.sonic_conductance_m3_s_pa": -1}), "sonic_conductance")):
+        with pytest.raises(ScenarioError, match=text):
+            gymnasium.make(DELTA_ENV_ID, scenario="arm2-square", duration_s=0.02, **kw)
+
+
+def test_make_vec_gives_n_robot_environments_each_the_single_one():
+    """``gymnasium.make_vec``: N environments stepped together, each equal to a single environment given the
+    same actions."""
+    acts = 5.0 + np.random.default_rng(0).uniform(-1, 1, size=(10, 2, 6))
+    v = gymnasium.make_vec(DELTA_ENV_ID, num_envs=2, duration_s=0.02)
+    v.reset(seed=0)
+    got = [v.step(a)[0] for a in acts]
+    v.close()
+    single = gymnasium.make(DELTA_ENV_ID, duration_s=0.02)
+    single.reset(seed=0)
+    alone = [single.step(a[1])[0] for a in acts]
+    single.close()
+    np.testing.assert_array_equal(np.array(got)[:, 1], np.array(alone))

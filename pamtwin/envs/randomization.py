@@ -17,7 +17,7 @@ from typing import Any, Iterator, Mapping
 
 import numpy as np
 
-from pamtwin.campaigns.plan import resolve_point
+from pamtwin.campaigns.plan import resolve_point, set_text
 from pamtwin.campaigns.spec import Distribution, SweepError, check_key, distribution, numbers_in
 from pamtwin.config import build
 from pamtwin.errors import ParameterError, ScenarioError
@@ -96,3 +96,39 @@ def _mapping(v: Any, name: str) -> Mapping[str, Any]:
         raise ScenarioError(f"{name} = {v!r}: must be a mapping of sweep keys to "
                             + ("values" if name == "sets" else "{uniform: [lo, hi]} or {choice: [...]}"))
     return v
+
+
+class RobotRandomization(Randomization):
+    """A robot environment's fixed ``sets`` and random ``keys`` (any robot but the testbed): each key a
+    ``--set`` key of its scenario (``params.*`` a parameter override of the robot's file), drawn as the
+    testbed's are; an episode's point is its scenario loaded with those ``--set`` values
+    (:func:`pamtwin.robot.run.load_robot_scenario`, as a robot sweep's point is).  Names and values are
+    checked when the environment is made, at every key's extremes."""
+
+    def __init__(self, scenario: str | pathlib.Path, sets: Mapping[str, Any] | None = None,
+                 keys: Mapping[str, Any] | None = None, duration_s: float | None = None):
+        self.base = str(pathlib.Path(scenario).resolve()) if pathlib.Path(str(scenario)).is_file() else str(scenario)
+        self.duration_s = duration_s
+        self.sets = dict(numbers_in(dict(_mapping(sets, "sets"))))
+        self.keys = {}
+        for k, d in _mapping(keys, "randomize").items():
+            where = f"randomize.{k}"
+            try:
+                dist = build(Distribution, numbers_in(d), where, SweepError)
+                distribution(dist, where)
+            except SweepError as exc:
+                raise ScenarioError(str(exc)) from None
+            self.keys[str(k)] = dist
+
+    def resolve(self, point: Mapping[str, Any]):
+        """The robot scenario of ``point`` (random values) over the fixed sets; its parameters are checked."""
+        from pamtwin.robot.driver import scenario_setup
+        from pamtwin.robot.run import load_robot_scenario
+        sets = [f"{k}={set_text(v)}" for k, v in {**self.sets, **point}.items()]
+        try:
+            sc = load_robot_scenario(self.base, sets, self.duration_s)
+            scenario_setup(sc)
+            return sc
+        except (ScenarioError, ParameterError) as exc:
+            where = ", ".join(f"{k}={v!r}" for k, v in point.items())
+            raise ScenarioError(f"randomize ({where}): {exc}" if point else str(exc)) from None

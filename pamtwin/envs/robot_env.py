@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from pamtwin.config import build, field
+from pamtwin.envs.randomization import RobotRandomization
 from pamtwin.envs.reward import Reward
 from pamtwin.envs.driver import ACTIONS, check_mode
 from pamtwin.envs.env import RENDER_MODES, TaskSettings, check_view, checked_action
@@ -134,26 +135,34 @@ class PamRobotEnv(gymnasium.Env):
         The task: a bundled scenario of a robot other than the testbed (``delta-pick-place``,
         ``arm2-square``) or such a scenario file, closed loop.
     action : {'voltage', 'pressure', 'residual'}
+    sets : mapping, optional
+        Fixed ``--set`` keys of the scenario (``params.*`` a parameter override), e.g. ``{"payload_kg": 0.3}``.
+    randomize : mapping, optional
+        Per episode, ``--set`` key -> ``{uniform: [lo, hi]}`` or ``{choice: [...]}``, drawn from the
+        environment's ``np_random`` (``reset(seed=...)``); ``reset``'s info gives them (``randomized``).
     **settings
-        :class:`RobotEnvSettings` fields (weights, preview, margin, duration).
+        :class:`RobotEnvSettings` fields (weights, preview, margin, duration, log, render).
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 30}
 
     def __init__(self, scenario: str | pathlib.Path = "delta-pick-place", action: str = "voltage",
-                 render_mode: str | None = None, **settings: Any):
+                 render_mode: str | None = None, sets: dict[str, Any] | None = None,
+                 randomize: dict[str, Any] | None = None, **settings: Any):
         super().__init__()
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ScenarioError(f"render_mode = {render_mode!r}: must be None or one of {', '.join(RENDER_MODES)}")
         self.render_mode, self._view = render_mode, None
-        from pamtwin.robot.run import load_robot_scenario
         from pamtwin.robot.scenario import scenario_robot
         self.settings = st = build(RobotEnvSettings, {"action": action, **settings}, "", ScenarioError)
         spec = scenario_robot(scenario)
         if spec is None or spec.name == "testbed":
             raise ScenarioError(f"scenario = {str(scenario)!r}: not a scenario of a robot other than the testbed "
                                 f"(the testbed's environment is pamtwin/PamArm-v0)")
-        self._sc = load_robot_scenario(scenario, duration_s=st.duration_s)
+        self._rand = RobotRandomization(scenario, sets, randomize, st.duration_s)
+        self._sc = self._rand.resolve({})
+        for point in self._rand.extremes():      # every random key's range, checked now
+            self._rand.resolve(point)
         if getattr(self._sc, "kind", "closed-loop") != "closed-loop":
             raise ScenarioError(f"scenario {self._sc.name!r}: is {self._sc.kind}; the environment needs a "
                                 f"closed-loop scenario (its references are the task)")
@@ -196,8 +205,8 @@ class PamRobotEnv(gymnasium.Env):
         self._prev = np.zeros(self._nj)
         self._obs = np.zeros(len(self.observation_names))
 
-    def _open(self):
-        """The episode's session (the twin at the scenario's start, the scenario's driver): a fresh one."""
+    def _open(self, sc=None):
+        """The episode's session (the twin at the start of ``sc``, default the task's, and its driver)."""
         from pamtwin.run.session import session
         if self._view is not None:      # a new session's twin has a model of its own
             self._view.close()
@@ -205,7 +214,7 @@ class PamRobotEnv(gymnasium.Env):
         if self._session is not None:
             self._session.close()
         self._session = None
-        self._session = session(self._sc)
+        self._session = session(sc or self._sc)
         return self._session
 
     def _closed(self, what: str) -> None:
@@ -216,7 +225,8 @@ class PamRobotEnv(gymnasium.Env):
         self._closed("reset")
         super().reset(seed=seed)
         self._end()
-        s = self._open() if self.episode >= 0 else self._session
+        point = self._rand.sample(self.np_random)
+        s = self._open(self._rand.resolve(point) if point else None) if self.episode >= 0 or point else self._session
         self.episode += 1
         self._driver = _Action(s.driver, self.settings.action, list(self._rest))
         self._refs = np.asarray(s.driver.refs, float)
@@ -226,7 +236,7 @@ class PamRobotEnv(gymnasium.Env):
         self._steps = loop_steps(s.twin, self._driver, self._n, sinks, pause=True)
         self._k = next(self._steps)
         self._prev = s.twin.angles_rad()
-        return self._observe(), {"episode": self.episode, "t_s": 0.0, "log": log}
+        return self._observe(), {"episode": self.episode, "t_s": 0.0, "randomized": point, "log": log}
 
     def _log_path(self, episode: int) -> str:
         try:
