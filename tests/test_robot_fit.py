@@ -105,11 +105,11 @@ def _refused(capsys, argv, needle):
     return lines[0]
 
 
-@pytest.mark.parametrize("group", ["inertia", "friction", "joint", "force_poly", "arm.arm_inertia_kg_m2"])
+@pytest.mark.parametrize("group", ["inertia", "friction", "joint", "force_poly", "arm.arm_inertia_kg_m2", "valv"])
 def test_testbed_only_groups_are_refused(logs, tmp_path, capsys, group):
     out = tmp_path / "x.yaml"
     line = _refused(capsys, ["fit", logs["arm2"], "--fit", f"valve,{group}", "-o", out, "-q"], f"--fit {group}:")
-    assert "robot arm2 fits valve, force" in line
+    assert "robot arm2 fits valve, force" in line and "inertia" not in line.split("fits", 1)[1]
     assert not out.exists() and not physics_path_of(out).exists()
 
 

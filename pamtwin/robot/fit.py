@@ -48,7 +48,7 @@ from scipy.optimize import least_squares
 from pamtwin.analysis.compare import fit_percent
 from pamtwin.analysis.fit import (GROUPS, MAX_SAMPLES_PER_SIGNAL, DynamicFit, FitError, check_fit_options,
                                   expand_groups, fit_parameter, stated_ranges)
-from pamtwin.config import load_yaml, set_dotted
+from pamtwin.config import load_yaml, nearest, set_dotted
 from pamtwin.errors import ParameterError, PamtwinError, SimulationDiverged
 from pamtwin.log.robot import read_robot
 from pamtwin.params import MuscleEntry, TestbedParams
@@ -87,9 +87,10 @@ def check_robot_groups(groups: str | Sequence[str], robot: str) -> list[str]:
         if it in GROUPS and it not in ROBOT_GROUPS or it == "force_poly":
             raise FitError(f"--fit {it}: fits the testbed's arm, not a robot's; a log of robot {robot} fits "
                            f"{', '.join(ROBOT_GROUPS)} or a dotted parameter of {', '.join(ROBOT_SECTIONS)}")
-        if it not in GROUPS and "." in it and it.split(".")[0] not in ROBOT_SECTIONS:
-            raise FitError(f"--fit {it}: not a parameter of the muscles, valves or gas; a log of robot {robot} "
-                           f"fits {', '.join(ROBOT_GROUPS)} or a dotted parameter of {', '.join(ROBOT_SECTIONS)}")
+        if it not in GROUPS and ("." not in it or it.split(".")[0] not in ROBOT_SECTIONS):
+            raise FitError(f"--fit {it}: not a group or a parameter of the muscles, valves or gas; a log of robot "
+                           f"{robot} fits {', '.join(ROBOT_GROUPS)} or a dotted parameter of "
+                           f"{', '.join(ROBOT_SECTIONS)}{nearest(it, ROBOT_GROUPS)}")
     return items
 
 
