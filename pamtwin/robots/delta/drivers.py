@@ -9,9 +9,7 @@ pressure sensors.  Open-loop Delta scenarios use
 """
 from __future__ import annotations
 
-import dataclasses
 import math
-import pathlib
 
 import numpy as np
 
@@ -122,19 +120,6 @@ class DeltaClosedLoopDriver(JointReferenceDriver):
         self.last_plate = self.plate[k]
 
 
-@dataclasses.dataclass(frozen=True)
-class _OpenLoopSignals:
-    """The two fields of a scenario :class:`pamtwin.run.drivers.OpenLoopDriver` reads."""
-    valves: tuple
-    base_dir: str
-
-
-def make_delta_driver(sc: DeltaScenario, twin, path: PlatePath):
-    if sc.kind == "open-loop":
-        return OpenLoopDriver(_OpenLoopSignals(sc.valves, str(pathlib.Path(sc.base_dir))), twin)
-    return DeltaClosedLoopDriver(sc, twin, path)
-
-
 def prepare_delta(sc: DeltaScenario, twin):
     """Put the twin at the start of the scenario's path (at rest, pressures at pm); return (driver, steps,
     ``{"path": the plate path}``) (the session's ``prepare``)."""
@@ -143,7 +128,8 @@ def prepare_delta(sc: DeltaScenario, twin):
     check_limits(path, twin.limits)
     atm = twin.setup.params.gas.atmospheric_pa
     twin.reset(theta=path.theta_rad[0], payload_kg=sc.payload_kg)
-    driver = make_delta_driver(sc, twin, path)
+    # an open-loop scenario's six valve signals are read as the testbed's (its valves and base_dir)
+    driver = OpenLoopDriver(sc, twin) if sc.kind == "open-loop" else DeltaClosedLoopDriver(sc, twin, path)
     if sc.initial.pressures_bar_gauge:
         pres = [bar_gauge_to_pa_abs(x, atm) for x in sc.initial.pressures_bar_gauge]
     elif isinstance(driver, DeltaClosedLoopDriver):

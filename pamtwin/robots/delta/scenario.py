@@ -14,9 +14,7 @@ from typing import Any, Sequence
 
 from pamtwin.config import build, field, file_fields, to_plain
 from pamtwin.errors import ScenarioError
-from pamtwin.resources import data_path
 
-BUNDLED_DIR = data_path("models", "delta", "scenarios")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -91,8 +89,9 @@ class DeltaScenario:
 
 
 def bundled() -> dict[str, pathlib.Path]:
-    """The bundled Delta scenarios: name -> file."""
-    return {p.stem: p for p in sorted(BUNDLED_DIR.glob("*.yaml"))}
+    """The bundled Delta scenarios: name -> file (its robot folder's)."""
+    from pamtwin.robot import load_robot
+    return load_robot("delta").bundled()
 
 
 def load_delta_scenario(name_or_path: str | pathlib.Path, sets: Sequence[str] = (),
