@@ -545,6 +545,16 @@ def test_a_delta_log_has_the_view_and_every_joint_and_muscle_and_validates(delta
     assert len(lines) == 6
 
 
+def test_compare_of_logs_of_two_robots_is_a_one_line_error(delta_logs, tmp_path):
+    from pamtwin.analysis.compare import CompareError, compare_logs
+    from pamtwin.robot.run import load_robot_scenario, run_robot_scenario
+    arm = tmp_path / "arm.mcap"
+    run_robot_scenario(load_robot_scenario("arm2-square", duration_s=0.05), arm, progress=False)
+    with pytest.raises(CompareError, match="no joint or muscle in common") as e:
+        compare_logs(arm, delta_logs[0])
+    assert "\n" not in str(e.value)
+
+
 def test_compare_of_two_delta_logs_reports_every_joint_and_muscle(delta_logs, tmp_path):
     from pamtwin.analysis.compare import compare_logs
     from pamtwin.robot import load_robot

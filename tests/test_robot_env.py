@@ -307,3 +307,17 @@ def test_make_vec_gives_n_robot_environments_each_the_single_one():
     alone = [single.step(a[1])[0] for a in acts]
     single.close()
     np.testing.assert_array_equal(np.array(got)[:, 1], np.array(alone))
+
+
+@pytest.mark.parametrize("mode", ["pressure", "residual"])
+def test_the_effort_is_the_valves_opening_in_every_mode(mode):
+    """The reward's effort is the valve voltages' mean squared opening (the command the period ran), not the
+    action's units (Pa, N m)."""
+    from pamtwin.envs.reward import Reward
+    env = gymnasium.make(DELTA_ENV_ID, scenario="arm2-square", duration_s=0.02, action=mode)
+    env.reset(seed=0)
+    obs, r, term, trunc, info = env.step(env.action_space.sample())
+    u = env.unwrapped._driver.last.u_v
+    assert len(u) == 4 and 0.0 <= info["effort"] <= 1.0
+    assert info["effort"] == Reward.effort(env.unwrapped.reward_spec, u)
+    env.close()

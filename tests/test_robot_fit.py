@@ -139,3 +139,28 @@ def test_offset_fit_writes_each_muscle_entry_into_the_robot_file(logs, tmp_path,
         assert p["unit"] == "m"
     assert phys["valve"]["sonic_conductance_m3_s_pa"]["value"] == res["parameters"][-1]["value"]
     assert raw["physics_file"] == physics_path_of(out).name
+
+
+def test_the_output_never_replaces_an_input_or_a_file_fit_did_not_write(logs, tmp_path, capsys):
+    """-o must be YAML; neither of its two files may be an input of the fit (the base's physics file too) or
+    an existing file of another kind; a file an earlier fit wrote is replaced."""
+    log = tmp_path / "kept.mcap"
+    log.write_bytes(pathlib.Path(logs["arm2"]).read_bytes())
+    _refused(capsys, ["fit", logs["arm2"], "--fit", "valve", "-o", log, "-q"], "is YAML")
+    assert log.read_bytes() == pathlib.Path(logs["arm2"]).read_bytes()
+    other = tmp_path / "notes.yaml"
+    other.write_text("mine: 1\n")
+    _refused(capsys, ["fit", logs["arm2"], "--fit", "valve", "-o", other, "-q"], "is not a file `pamtwin fit` wrote")
+    assert other.read_text() == "mine: 1\n"
+    first = tmp_path / "first.yaml"
+    assert main(["fit", str(logs["arm2"]), "--fit", "valve", "-o", str(first), "--max-nfev", "1", "-q"]) == 0
+    assert main(["fit", str(logs["arm2"]), "--fit", "valve", "-o", str(first), "--max-nfev", "1", "-q"]) == 0
+    # a base whose physics file is where the new fit would write its own
+    base = tmp_path / "base.yaml"
+    base.write_text(first.read_text().replace("physics_file: first.physics.yaml", "physics_file: out.physics.yaml"))
+    (tmp_path / "out.physics.yaml").write_text(physics_path_of(first).read_text())
+    before = (tmp_path / "out.physics.yaml").read_text()
+    capsys.readouterr()
+    _refused(capsys, ["fit", logs["arm2"], "--fit", "valve", "-o", tmp_path / "out.yaml", "--params", base,
+                      "--max-nfev", "1", "-q"], "an input of this fit")
+    assert (tmp_path / "out.physics.yaml").read_text() == before and not (tmp_path / "out.yaml").exists()

@@ -200,3 +200,21 @@ def test_a_carried_part_is_picked_and_placed_as_recorded(tmp_path):
     np.testing.assert_array_equal(read_log(out).signals["payload_kg"], rec.signals["payload_kg"])
     q, p = _max_errors(rec, out)
     assert q < Q_TOL_RAD and p < P_TOL_PA, (q, p)
+
+
+def test_a_recovered_log_is_replayed_and_fitted_on_the_times_every_topic_has(logs, tmp_path):
+    """A log recovered from its chunks may hold more samples of some joints' or muscles' topics than of others:
+    a replay and a fit take the times every one of them has, and the replay there equals the whole log's."""
+    import dataclasses
+    from pamtwin.robot.fit import fit_robot_log
+    log = read_log(logs["arm2"])
+    extra = dict(log.extra)
+    extra["/pam/muscle/elbow_b"] = sorted(extra["/pam/muscle/elbow_b"], key=lambda r: r["t_s"])[:-20]
+    cut = dataclasses.replace(log, extra=extra)
+    whole, part = replay(log, "open"), replay(cut, "open")
+    n = len(read_robot(log).joints["shoulder"]["t_s"]) - 20
+    assert part["samples"] == n and whole["samples"] == n + 20
+    np.testing.assert_array_equal(part["joints"]["shoulder"]["q_rad"], whole["joints"]["shoulder"]["q_rad"][:n])
+    np.testing.assert_array_equal(part["muscles"]["elbow_b"]["p_pa"], whole["muscles"]["elbow_b"]["p_pa"][:n])
+    res = fit_robot_log(cut, "valve", max_nfev=1)
+    assert res.robot == "arm2"

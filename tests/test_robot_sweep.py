@@ -191,6 +191,9 @@ BAD = [
     ({**DELTA, "grid": {"payload_kg": [0, -1]}}, "point 1 (payload_kg=-1): payload_kg = -1"),
     ({**ARM2, "grid": {"payload.mass_kg": [1]}}, "point 0 (payload.mass_kg=1): "),
     ({**ARM2, "grid": {"params.mechanics.tip": [0.3]}}, "point 0 (params.mechanics.tip=0.3): mechanics.tip: unknown key"),
+    ({**ARM2, "grid": {"params.mechanics.tip_m": [0.3, -2]}}, "point 1 (params.mechanics.tip_m=-2): mechanics.tip_m = -2"),
+    ({**DELTA, "grid": {"params.mechanics.masses.plate_kg": [-1]}},
+     "point 0 (params.mechanics.masses.plate_kg=-1): mechanics.masses.plate_kg = -1"),
 ]
 
 

@@ -416,6 +416,9 @@ def compare_logs(a: RunLog | str | pathlib.Path, b: RunLog | str | pathlib.Path,
         # a robot of many joints or muscles: every joint and muscle by name, from the v2 topics
         sig_a, sig_b = ra[0], rb[0]
         table = {k: v for k, v in ra[1].items() if k in rb[1]}
+        if not table:
+            raise CompareError(f"{getattr(a, 'path', 'A')} and {getattr(b, 'path', 'B')}: no joint or muscle in "
+                               f"common (logs of two different robots?): nothing to compare")
     cmp = compare_signals(sig_a, sig_b, lag=lag, max_lag_s=max_lag_s, table=table)
     checks = check(cmp, tolerances)
     one_joint = table is SIGNALS     # a robot's step metrics are its task's (pamtwin metrics), not one angle's

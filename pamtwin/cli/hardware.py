@@ -241,8 +241,8 @@ def _fit_robot(args, log) -> int:
     """``pamtwin fit`` of a robot's log: its twin's physics fitted on open replays (pamtwin.robot.fit)."""
     from pamtwin.analysis.fit import FitError
     from pamtwin.progress import Progress
-    from pamtwin.robot.fit import (check_robot_groups, expected_robot_replays, fit_robot_log, format_robot_fit,
-                                   physics_path_of, write_robot_params)
+    from pamtwin.robot.fit import (check_fit_output, check_robot_groups, expected_robot_replays, fit_robot_log,
+                                   format_robot_fit, physics_path_of, write_robot_params)
     from pamtwin.robot.replay import log_robot
     robot = log_robot(log)
     for flag, given in (("--holdout", args.holdout), ("--plot", args.plot is not None),
@@ -255,6 +255,7 @@ def _fit_robot(args, log) -> int:
     params = params_file(args, robot=robot)
     check_output(args.output, inputs=[args.input, params])
     check_output(physics_path_of(args.output), inputs=[args.input, params], flag="-o (its physics file)")
+    check_fit_output(args.output, [args.input, params])     # before the work; the base's own files after it
     with Progress(expected_robot_replays(args.fit, robot, args.max_nfev), "fit", enabled=False if args.no_progress else None) as bar:
         res = fit_robot_log(log, args.fit, params, overrides=_overrides(args.set), mode=args.mode or "open",
                             max_nfev=args.max_nfev, progress=bar)

@@ -157,8 +157,11 @@ class PamRobotEnv(gymnasium.Env):
         self.settings = st = build(RobotEnvSettings, {"action": action, **settings}, "", ScenarioError)
         spec = scenario_robot(scenario)
         if spec is None or spec.name == "testbed":
-            raise ScenarioError(f"scenario = {str(scenario)!r}: not a scenario of a robot other than the testbed "
-                                f"(the testbed's environment is pamtwin/PamArm-v0)")
+            from pamtwin.config import nearest
+            from pamtwin.robot import robots
+            names = [n for r in robots().values() if r.name != "testbed" for n in r.bundled()]
+            raise ScenarioError(f"scenario = {scenario!r}: not a scenario of a robot other than the testbed (the "
+                                f"testbed's environment is pamtwin/PamArm-v0){nearest(str(scenario), names)}")
         self._rand = RobotRandomization(scenario, sets, randomize, st.duration_s)
         self._sc = self._rand.resolve({})
         for point in self._rand.extremes():      # every random key's range, checked now
@@ -263,7 +266,7 @@ class PamRobotEnv(gymnasium.Env):
         self._closed("step")
         if self._steps is None:
             raise gymnasium.error.ResetNeeded("step(): the episode has ended (or none began); call reset() first")
-        self._driver.action = a = checked_action(action, self._low, self._high, self.settings.action)
+        self._driver.action = checked_action(action, self._low, self._high, self.settings.action)
         k, rw = self._k, self.reward_spec
         truncated = False
         try:
@@ -280,7 +283,7 @@ class PamRobotEnv(gymnasium.Env):
         obs = self._observe()
         q = obs[:self._nj]
         err = float(np.linalg.norm(self._refs[min(self._k, len(self._refs) - 1)] - q))
-        effort = rw.effort(a)
+        effort = rw.effort(self._driver.last.u_v)      # the valves' opening, whatever the action's mode
         reward = rw.step(err, effort)
         m = self.settings.stop_margin_rad
         terminated = bool(np.any(q <= self._limits[:, 0] + m) or np.any(q >= self._limits[:, 1] - m))

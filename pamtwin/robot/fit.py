@@ -53,10 +53,10 @@ from pamtwin.errors import ParameterError, PamtwinError, SimulationDiverged
 from pamtwin.log.robot import read_robot
 from pamtwin.params import MuscleEntry, TestbedParams
 from pamtwin.robot import load_robot
-from pamtwin.robot.replay import ROBOT_MODES, log_name, log_robot, replay_robot, replay_setup, robot_setup
+from pamtwin.robot.replay import ROBOT_MODES, aligned, log_name, log_robot, replay_robot, replay_setup, robot_setup
 
 __all__ = ["ROBOT_GROUPS", "RobotFit", "check_robot_groups", "expected_robot_replays", "fit_robot_log",
-           "format_robot_fit", "write_robot_params", "physics_path_of"]
+           "format_robot_fit", "write_robot_params", "physics_path_of", "check_fit_output"]
 
 #: the groups of :data:`pamtwin.analysis.fit.GROUPS` a robot's log can fit (its muscles', valves', gas's)
 ROBOT_GROUPS = ("valve", "force", "volume", "hysteresis", "damping", "tendon", "gamma", "offset")
@@ -132,6 +132,30 @@ def physics_path_of(out) -> pathlib.Path:
     return out.with_name(f"{out.stem}.physics.yaml")
 
 
+#: the first line of the two files a robot fit writes: such a file may be replaced by another fit
+HEADS = ("# pamtwin robot parameters fitted by `pamtwin fit`", "# pamtwin physics of ")
+
+
+def check_fit_output(out, inputs=()) -> None:
+    """``out`` may take a fit's two files: a YAML name, neither file an input (``inputs``: the recording, the
+    base parameter file and its physics file), and each either absent or written by an earlier fit."""
+    out = pathlib.Path(out)
+    if out.suffix.lower() not in (".yaml", ".yml"):
+        raise FitError(f"-o {out}: a fitted robot parameter file is YAML; name it .yaml or .yml")
+    for target in (out, physics_path_of(out)):
+        for inp in inputs:
+            if inp is not None and target.resolve() == pathlib.Path(inp).resolve():
+                raise FitError(f"-o {out}: would write {target}, an input of this fit; choose another output")
+        if target.exists():
+            try:
+                first = target.read_text(errors="replace").split("\n", 1)[0]
+            except OSError:
+                first = ""
+            if not first.startswith(HEADS):
+                raise FitError(f"-o {out}: {target} exists and is not a file `pamtwin fit` wrote; choose another "
+                               f"output or remove it")
+
+
 def _scores(rec: Mapping[str, np.ndarray], twin: Mapping[str, np.ndarray], units: Mapping[str, str]) -> dict:
     out = {}
     for k, x in rec.items():
@@ -172,7 +196,7 @@ def fit_robot_log(log, groups, params=None, overrides: Mapping[str, Any] | None 
     ranges = {**stated_ranges(physics_file), **stated_ranges(path)}
     fps = [fit_parameter(n, _at(bdict, n), bdict, ranges) for n in names]
 
-    rl = read_robot(log)
+    rl = aligned(read_robot(log))
     t = np.asarray(rl.joints[next(iter(spec.joints))]["t_s"], float)
     tr = t - t[0]
     rec, units = {}, {}
@@ -332,11 +356,12 @@ def write_robot_params(res: RobotFit, out) -> pathlib.Path:
         new["source"] = f"{what}: {how}"
         sec[parts[-1]] = new
     phys_out = physics_path_of(out)
+    check_fit_output(out, [res.input, src, physics_src, src.parent / str(robot_raw.get("base_file", src.name))])
     robot_raw["physics_file"] = phys_out.name
     names = ", ".join(fitted)
-    heads = (f"# pamtwin robot parameters fitted by `pamtwin fit` to {pathlib.Path(res.input).name}\n"
+    heads = (f"{HEADS[0]} to {pathlib.Path(res.input).name}\n"
              f"# base: {src.name}; physics: {phys_out.name}; fitted: {names}\n",
-             f"# pamtwin physics of {out.name}, fitted by `pamtwin fit` to {pathlib.Path(res.input).name}\n"
+             f"{HEADS[1]}{out.name}, fitted by `pamtwin fit` to {pathlib.Path(res.input).name}\n"
              f"# base: {physics_src.name}; fitted: {names}\n")
     tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent))
     try:

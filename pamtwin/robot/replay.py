@@ -45,7 +45,7 @@ from pamtwin.run.drivers import Command, RecordedInputs
 from pamtwin.robot.run import robot_log_sinks
 from pamtwin.run.loop import ArrayCollector, timed_run
 
-__all__ = ["ROBOT_MODES", "is_robot_log", "log_robot", "replay_robot", "replay_setup", "robot_setup"]
+__all__ = ["ROBOT_MODES", "aligned", "is_robot_log", "log_robot", "replay_robot", "replay_setup", "robot_setup"]
 
 #: the replay modes of a robot's log
 ROBOT_MODES = ("open", "pressure")
@@ -157,13 +157,30 @@ def _first(x: np.ndarray) -> float | None:
     return float(x[ok][0]) if ok.any() else None
 
 
+def aligned(rl):
+    """The joints' and muscles' topics (a :class:`pamtwin.log.robot.RobotLog`, or None) at the times every one
+    of them has a sample at: all of them in a finalized log; a recovered log (cut in the middle of a burst)
+    may hold more samples of some topics than of others."""
+    if rl is None:
+        return None
+    topics = [*rl.joints.values(), *rl.muscles.values()]
+    t = topics[0]["t_s"] if topics else np.zeros(0)
+    for a in topics:
+        t = np.intersect1d(t, a["t_s"])
+    for group in (rl.joints, rl.muscles):
+        for n, a in group.items():
+            if not np.array_equal(a["t_s"], t):
+                group[n] = {k: v[np.isin(a["t_s"], t)] for k, v in a.items()}
+    return rl
+
+
 def robot_inputs(log, spec, mode: str, dt: float, muscle_order) -> dict:
     """The recording's inputs on the twin's grid of period ``dt``: the initial state, the driver's rows.
 
     ``muscle_order``: the twin's muscles (its actuators' names) in the order its ``step`` takes them."""
     name = log_name(log)
     names = list(spec.joints)
-    rl = read_robot(log)
+    rl = aligned(read_robot(log))
     joints = rl.joints if rl is not None else {}
     muscles = rl.muscles if rl is not None else {}
     lacks = [j for j in names if j not in joints] + [m for m in spec.muscles if m not in muscles]
@@ -171,11 +188,6 @@ def robot_inputs(log, spec, mode: str, dt: float, muscle_order) -> dict:
         raise ReplayError(f"{name}: a log of robot {spec.name} needs the topics of every joint and muscle "
                           f"(/pam/joint/<name>, /pam/muscle/<name>); it lacks {', '.join(lacks)}")
     t = joints[names[0]]["t_s"]
-    for group in (joints, muscles):
-        for n, a in group.items():
-            if len(a["t_s"]) != len(t) or not np.array_equal(a["t_s"], t):
-                raise ReplayError(f"{name}: the topic of {n} holds other times than that of {names[0]}; "
-                                  f"a replay needs one sample of every joint and muscle at each time")
     if len(t) < 2:
         raise ReplayError(f"{name}: needs at least 2 samples to replay")
     if not np.isfinite(t).all() or np.any(np.diff(t) <= 0):
@@ -222,7 +234,12 @@ def robot_inputs(log, spec, mode: str, dt: float, muscle_order) -> dict:
         p = np.column_stack(cols)
     pres0 = [_first(muscles[m]["p_pa"]) for m in muscle_order]
     sig = log.signals if hasattr(log, "signals") else {}
-    pay = np.asarray(sig["payload_kg"], float) if "payload_kg" in sig and len(sig["payload_kg"]) == len(t) else None
+    pay = None
+    if "payload_kg" in sig and "t_s" in sig:     # /pam/sample's payload at the joints' times
+        ts, pk = np.asarray(sig["t_s"], float), np.asarray(sig["payload_kg"], float)
+        at = np.searchsorted(ts, t)
+        if len(ts) and np.all(at < len(ts)) and np.array_equal(ts[np.minimum(at, len(ts) - 1)], t):
+            pay = pk[at]
     payload = None
     if pay is not None and np.isfinite(pay).all():
         payload = pay[hold]

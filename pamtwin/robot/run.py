@@ -131,6 +131,9 @@ def resolved_robot_run(sc) -> tuple[dict, dict]:
     from pamtwin.config import to_plain
     from pamtwin.robot.driver import scenario_setup
     setup = scenario_setup(sc)
+    nominal = own_stage(setup.spec, "nominal_model")
+    if nominal is not None:      # the controller's model is built when the run starts: its values checked now
+        nominal(setup.mechanics, setup.params.arm.gravity_m_s2, sc.payload_kg)
     return sc.resolved(), {**setup.params.to_dict(), "mechanics": to_plain(setup.mechanics)}
 
 

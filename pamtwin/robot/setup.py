@@ -71,5 +71,6 @@ def load_setup(spec, path: str | pathlib.Path | None = None,
     base = dict(physics, arm=dict(physics.get("arm", {}), **(raw.get("arm") or {})), muscles=raw.get("muscles"))
     params = params_from_dict(base, t_over)
     if set(params.muscles) != set(spec.muscles):
-        raise ParameterError(f"muscles: must name the robot's muscles {', '.join(spec.muscles)}")
+        raise ParameterError(f"{path}: muscles = {', '.join(params.muscles)}: must name robot {spec.name}'s muscles "
+                             f"{', '.join(spec.muscles)} (a parameter file of another robot?)")
     return RobotSetup(spec, params, mech, path)
