@@ -425,6 +425,25 @@ def expected_replays(groups, params, max_nfev: int) -> int:
     return 1 + max(1, max_nfev) * (n + 1)
 
 
+def replay_residuals(sim_at, targets, pick, nfev: list, progress=None):
+    """``residuals(theta)`` of a fit by replays: each target signal's (name, recording, finite mask, scale)
+    against ``sim_at(theta)[name]`` at the samples ``pick``, divided by its scale; a replay that diverges or
+    whose parameters are invalid, and a non-finite residual, count 10 scales (``nfev[0]`` counts replays)."""
+    n_res = sum(int(ok[pick].sum()) for _, _, ok, _ in targets)
+
+    def residuals(theta):
+        nfev[0] += 1
+        if progress is not None:
+            progress.update(nfev[0], f"{nfev[0]} replays")
+        try:
+            out = sim_at(theta)
+        except (SimulationDiverged, ParameterError):
+            return np.full(n_res, 10.0)
+        r = np.concatenate([((out[f][pick] - x[pick]) / sd)[ok[pick]] for f, x, ok, sd in targets])
+        return np.where(np.isfinite(r), r, 10.0)
+    return residuals
+
+
 def fit_log(log, groups, params=None, mode: str | None = None, max_nfev: int = 60,
             start_s: float | None = None, duration_s: float | None = None, progress=None,
             ranges: Mapping[str, tuple[float, float]] | None = None, holdout: bool = False) -> DynamicFit:
@@ -491,19 +510,7 @@ def fit_log(log, groups, params=None, mode: str | None = None, max_nfev: int = 6
     def sim_at(theta):
         return on_recording_times(simulate(inp, params_at(theta)), t_rec)
 
-    n_res = sum(int(ok[pick].sum()) for _, _, ok, _ in targets)
-
-    def residuals(theta):
-        nfev[0] += 1
-        if progress is not None:
-            progress.update(nfev[0], f"{nfev[0]} replays")
-        try:
-            out = sim_at(theta)
-        except (SimulationDiverged, ParameterError):
-            return np.full(n_res, 10.0)
-        r = [((out[f][pick] - x[pick]) / sd)[ok[pick]] for f, x, ok, sd in targets]
-        r = np.concatenate(r)
-        return np.where(np.isfinite(r), r, 10.0)
+    residuals = replay_residuals(sim_at, targets, pick, nfev, progress)
 
     x0 = np.ones(len(names))
     r0 = residuals(x0)

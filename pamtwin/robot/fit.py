@@ -47,9 +47,9 @@ from scipy.optimize import least_squares
 
 from pamtwin.analysis.compare import fit_percent
 from pamtwin.analysis.fit import (GROUPS, MAX_SAMPLES_PER_SIGNAL, DynamicFit, FitError, check_fit_options,
-                                  expand_groups, fit_parameter, stated_ranges)
+                                  expand_groups, fit_parameter, replay_residuals, stated_ranges)
 from pamtwin.config import load_yaml, nearest, set_dotted
-from pamtwin.errors import ParameterError, PamtwinError, SimulationDiverged
+from pamtwin.errors import ParameterError, PamtwinError
 from pamtwin.log.robot import read_robot
 from pamtwin.params import MuscleEntry, TestbedParams
 from pamtwin.robot import load_robot
@@ -214,7 +214,6 @@ def fit_robot_log(log, groups, params=None, overrides: Mapping[str, Any] | None 
     if not targets:
         raise FitError(f"{name}: no varying joint angle or muscle pressure to fit on")
     pick = np.unique(np.linspace(0, len(t) - 1, int(min(len(t), MAX_SAMPLES_PER_SIGNAL))).round().astype(int))
-    n_res = sum(int(ok[pick].sum()) for _, _, ok, _ in targets)
     nfev = [0]
 
     def values_at(theta) -> dict:
@@ -230,16 +229,7 @@ def fit_robot_log(log, groups, params=None, overrides: Mapping[str, Any] | None 
             out[k] = np.interp(tr, grid, y, right=math.nan)
         return out
 
-    def residuals(theta):
-        nfev[0] += 1
-        if progress is not None:
-            progress.update(nfev[0], f"{nfev[0]} replays")
-        try:
-            out = sim_at(theta)
-        except (SimulationDiverged, ParameterError):
-            return np.full(n_res, 10.0)
-        r = np.concatenate([((out[k][pick] - x[pick]) / sd)[ok[pick]] for k, x, ok, sd in targets])
-        return np.where(np.isfinite(r), r, 10.0)
+    residuals = replay_residuals(sim_at, targets, pick, nfev, progress)
 
     x0 = np.ones(len(fps))
     r0 = residuals(x0)
