@@ -85,6 +85,8 @@ def test_keep_logs_writes_one_mcap_per_run(scheduler, tmp_path):
     spec = {"base": "open-loop-steps", "duration_s": 0.5, "grid": {"initial.angle_deg": [0, 5]}}
     run_sweep(spec, tmp_path / "o", scheduler=scheduler, keep_logs=True, progress=False)
     rows = load_results(tmp_path / "o" / "results.csv")
+    assert len(rows) == 2 and len({r["run_id"] for r in rows}) == 2
+    assert sorted(p.name for p in (tmp_path / "o" / "logs").glob("*.mcap")) == sorted(f"{r['run_id']}.mcap" for r in rows)
     for r in rows:
         log = tmp_path / "o" / "logs" / f"{r['run_id']}.mcap"
         assert r["log"] == str(log.resolve())
