@@ -57,3 +57,19 @@ def _ideal_as_measured(name: str) -> list[str]:
 def ideal_as_measured():
     """:func:`_ideal_as_measured`, for the test modules (conftest is not importable under importlib mode)."""
     return _ideal_as_measured
+
+
+@pytest.fixture
+def refused(capsys):
+    """``refused(argv, needle)``: the command line ``pamtwin ARGV`` exits 2 with one line holding ``needle`` and
+    no traceback; returns that line."""
+    from pamtwin.cli.main import main
+
+    def check(argv, needle):
+        assert main([str(a) for a in argv]) == 2
+        err = capsys.readouterr().err
+        lines = [ln for ln in err.splitlines() if ln.strip()]
+        assert len(lines) == 1 and "Traceback" not in err, err
+        assert needle in lines[0], lines[0]
+        return lines[0]
+    return check

@@ -96,27 +96,18 @@ def test_delta_valve_fit(logs):
     assert {f"{j}.q" for j in spec.joints} <= set(res.signals_fitted)
 
 
-def _refused(capsys, argv, needle):
-    assert main([str(a) for a in argv]) == 2
-    err = capsys.readouterr().err
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert len(lines) == 1 and "Traceback" not in err, err
-    assert needle in lines[0], lines[0]
-    return lines[0]
-
-
 @pytest.mark.parametrize("group", ["inertia", "friction", "joint", "force_poly", "arm.arm_inertia_kg_m2", "valv"])
-def test_testbed_only_groups_are_refused(logs, tmp_path, capsys, group):
+def test_testbed_only_groups_are_refused(logs, tmp_path, capsys, group, refused):
     out = tmp_path / "x.yaml"
-    line = _refused(capsys, ["fit", logs["arm2"], "--fit", f"valve,{group}", "-o", out, "-q"], f"--fit {group}:")
+    line = refused(["fit", logs["arm2"], "--fit", f"valve,{group}", "-o", out, "-q"], f"--fit {group}:")
     assert "robot arm2 fits valve, force" in line and "inertia" not in line.split("fits", 1)[1]
     assert not out.exists() and not physics_path_of(out).exists()
 
 
-def test_fit_options_of_a_testbed_recording_are_refused(logs, tmp_path, capsys):
+def test_fit_options_of_a_testbed_recording_are_refused(logs, tmp_path, capsys, refused):
     out = tmp_path / "x.yaml"
-    _refused(capsys, ["fit", logs["arm2"], "--fit", "valve", "-o", out, "-q", "--holdout"], "--holdout: not for")
-    _refused(capsys, ["fit", logs["arm2"], "--fit", "valve", "-o", out, "-q", "--params",
+    refused(["fit", logs["arm2"], "--fit", "valve", "-o", out, "-q", "--holdout"], "--holdout: not for")
+    refused(["fit", logs["arm2"], "--fit", "valve", "-o", out, "-q", "--params",
                       pathlib.Path(__file__).resolve().parents[1] / "models/testbed/params/bench.yaml"],
              "not a robot's parameter file")
     assert not out.exists()
@@ -141,16 +132,16 @@ def test_offset_fit_writes_each_muscle_entry_into_the_robot_file(logs, tmp_path,
     assert raw["physics_file"] == physics_path_of(out).name
 
 
-def test_the_output_never_replaces_an_input_or_a_file_fit_did_not_write(logs, tmp_path, capsys):
+def test_the_output_never_replaces_an_input_or_a_file_fit_did_not_write(logs, tmp_path, capsys, refused):
     """-o must be YAML; neither of its two files may be an input of the fit (the base's physics file too) or
     an existing file of another kind; a file an earlier fit wrote is replaced."""
     log = tmp_path / "kept.mcap"
     log.write_bytes(pathlib.Path(logs["arm2"]).read_bytes())
-    _refused(capsys, ["fit", logs["arm2"], "--fit", "valve", "-o", log, "-q"], "is YAML")
+    refused(["fit", logs["arm2"], "--fit", "valve", "-o", log, "-q"], "is YAML")
     assert log.read_bytes() == pathlib.Path(logs["arm2"]).read_bytes()
     other = tmp_path / "notes.yaml"
     other.write_text("mine: 1\n")
-    _refused(capsys, ["fit", logs["arm2"], "--fit", "valve", "-o", other, "-q"], "is not a file `pamtwin fit` wrote")
+    refused(["fit", logs["arm2"], "--fit", "valve", "-o", other, "-q"], "is not a file `pamtwin fit` wrote")
     assert other.read_text() == "mine: 1\n"
     first = tmp_path / "first.yaml"
     assert main(["fit", str(logs["arm2"]), "--fit", "valve", "-o", str(first), "--max-nfev", "1", "-q"]) == 0
@@ -161,6 +152,6 @@ def test_the_output_never_replaces_an_input_or_a_file_fit_did_not_write(logs, tm
     (tmp_path / "out.physics.yaml").write_text(physics_path_of(first).read_text())
     before = (tmp_path / "out.physics.yaml").read_text()
     capsys.readouterr()
-    _refused(capsys, ["fit", logs["arm2"], "--fit", "valve", "-o", tmp_path / "out.yaml", "--params", base,
+    refused(["fit", logs["arm2"], "--fit", "valve", "-o", tmp_path / "out.yaml", "--params", base,
                       "--max-nfev", "1", "-q"], "an input of this fit")
     assert (tmp_path / "out.physics.yaml").read_text() == before and not (tmp_path / "out.yaml").exists()

@@ -138,25 +138,16 @@ def test_parameters_of_no_profile_are_refused(logs):
         replay(log, "open", progress=False)
 
 
-def _refused(capsys, argv, needle):
-    assert main([str(a) for a in argv]) == 2
-    err = capsys.readouterr().err
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert len(lines) == 1 and "Traceback" not in err, err
-    assert needle in lines[0], lines[0]
-    return lines[0]
-
-
-def test_replay_closed_on_a_robot_log_is_refused(logs, tmp_path, capsys):
+def test_replay_closed_on_a_robot_log_is_refused(logs, tmp_path, capsys, refused):
     out = tmp_path / "c.mcap"
-    line = _refused(capsys, ["replay", logs["delta"], "--mode", "closed", "-o", out, "-q"], "--mode closed")
+    line = refused(["replay", logs["delta"], "--mode", "closed", "-o", out, "-q"], "--mode closed")
     assert "open, pressure" in line and not out.exists()
 
 
-def test_replay_window_and_testbed_params_on_a_robot_log_are_refused(logs, tmp_path, capsys):
+def test_replay_window_and_testbed_params_on_a_robot_log_are_refused(logs, tmp_path, capsys, refused):
     out = tmp_path / "w.mcap"
-    _refused(capsys, ["replay", logs["arm2"], "--mode", "open", "-o", out, "--window", "0:0.1", "-q"], "--window")
-    _refused(capsys, ["replay", logs["arm2"], "--mode", "open", "-o", out, "-q", "--params",
+    refused(["replay", logs["arm2"], "--mode", "open", "-o", out, "--window", "0:0.1", "-q"], "--window")
+    refused(["replay", logs["arm2"], "--mode", "open", "-o", out, "-q", "--params",
                       ROOT / "models/testbed/params/bench.yaml"], "not a robot's parameter file")
     assert not out.exists()
 
@@ -170,22 +161,22 @@ def test_replay_cli_writes_a_log_compare_passes(logs, tmp_path, capsys):
     assert all(f"{j}.q" in text for j in load_robot("arm2").joints)
 
 
-def test_fit_of_the_testbeds_arm_on_a_robot_log_is_refused(logs, tmp_path, capsys):
+def test_fit_of_the_testbeds_arm_on_a_robot_log_is_refused(logs, tmp_path, capsys, refused):
     out = tmp_path / "fit.yaml"
-    line = _refused(capsys, ["fit", logs["delta"], "--fit", "valve,friction", "-o", out, "-q"],
+    line = refused(["fit", logs["delta"], "--fit", "valve,friction", "-o", out, "-q"],
                     "--fit friction: fits the testbed's arm, not a robot's")
     assert "valve" in line and not out.exists()
 
 
 @pytest.mark.parametrize("robot", ["delta", "arm2"])
-def test_calibrate_refuses_a_robot_parameter_file(robot, capsys):
+def test_calibrate_refuses_a_robot_parameter_file(robot, capsys, refused):
     for f in sorted((ROOT / "models" / robot / "params").glob("*.yaml")):
-        line = _refused(capsys, ["calibrate", "--params", f, "--no-fit"], "a robot's parameter file")
+        line = refused(["calibrate", "--params", f, "--no-fit"], "a robot's parameter file")
         assert "calibrate fits the testbed to the paper's claims" in line
 
 
-def test_a_robot_parameter_file_is_refused_where_the_testbeds_is_read(tmp_path, capsys):
-    _refused(capsys, ["run", "open-loop-steps", "-o", tmp_path / "x.mcap", "--duration", "0.01", "-q", "--params",
+def test_a_robot_parameter_file_is_refused_where_the_testbeds_is_read(tmp_path, capsys, refused):
+    refused(["run", "open-loop-steps", "-o", tmp_path / "x.mcap", "--duration", "0.01", "-q", "--params",
                       ROOT / "models/delta/params/ideal.yaml"], "a robot's parameter file")
 
 

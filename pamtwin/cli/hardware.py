@@ -228,12 +228,13 @@ def _cmd_fit(args) -> int:
             res.plots = compare_logs(log, twin_path, plot_dir=out_dir).plots
     overrides = {**getattr(res, "scenario_overrides", {}), **overrides}
     write_params(res, args.output, base_path=params_file(args), overrides=overrides)
+    return _print_fit(args, res, format_fit(res), f"parameters: {args.output}")
+
+
+def _print_fit(args, res, text: str, written: str) -> int:
+    """A fit's result on stdout: its JSON (``--json``), else its text and what it wrote."""
     res.output = args.output
-    if args.json:
-        print(json.dumps(jsonable(res.to_json()), indent=2))
-    else:
-        print(format_fit(res))
-        print(f"parameters: {args.output}")
+    print(json.dumps(jsonable(res.to_json()), indent=2) if args.json else f"{text}\n{written}")
     return 0
 
 
@@ -260,13 +261,7 @@ def _fit_robot(args, log) -> int:
         res = fit_robot_log(log, args.fit, params, overrides=_overrides(args.set), mode=args.mode or "open",
                             max_nfev=args.max_nfev, progress=bar)
     write_robot_params(res, args.output)
-    res.output = args.output
-    if args.json:
-        print(json.dumps(jsonable(res.to_json()), indent=2))
-    else:
-        print(format_robot_fit(res))
-        print(f"parameters: {args.output} (physics: {physics_path_of(args.output)})")
-    return 0
+    return _print_fit(args, res, format_robot_fit(res), f"parameters: {args.output} (physics: {physics_path_of(args.output)})")
 
 
 def add_parsers(sub) -> None:
